@@ -1,0 +1,1 @@
+"""Command-line entry points: ``lila`` (sub-commands) and ``lila-run`` (a teleoperation session)."""

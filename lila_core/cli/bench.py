@@ -1,0 +1,62 @@
+"""``lila bench``: speed benchmarks, reported as numbers (never timed tests)."""
+from __future__ import annotations
+
+import argparse
+import math
+
+from .. import clock
+from ..inputs import InputDevice, InputFrame
+from ..loop import ControlLoop, LoopOptions
+from ..setups import build_section
+from .common import EXIT_OK, load_plugins, print_json
+
+
+class SweepInput(InputDevice):
+    """A deterministic two-axis sweep (incommensurate sines), so every benchmark run sees the same input."""
+
+    def read(self) -> InputFrame:
+        t = clock.now()
+        return InputFrame(axes=(math.sin(2 * math.pi * 0.4 * t), math.cos(2 * math.pi * 0.23 * t)))
+
+
+def bench_loop(args: argparse.Namespace) -> int:
+    registry = load_plugins(report=False).registry
+    robot_section = build_section(registry, "robot", "robots", {"type": args.robot, "headless": True})
+    robot = robot_section.build()
+    try:
+        scene = None
+        if args.scene:
+            scene = build_section(registry, "robot.scene", "scenes", {"type": args.scene}).build()
+            scene.setup(robot)
+        controller_raw = {"type": args.controller, **({"model": args.model} if args.model else {})}
+        controller = build_section(registry, "controller", "controllers", controller_raw).build()
+        options = LoopOptions(control_hz=robot_section.config.control_hz, fast=True, steps=args.steps)
+        summary = ControlLoop(robot, SweepInput(), controller, options, scene=scene).run()
+    finally:
+        robot.close()
+    result = {k: summary[k] for k in ("controller_p50_ms", "controller_p99_ms", "safety_p99_ms", "realtime_factor")}
+    result = {"loop_hz": summary["loop_hz_mean"], **result, "steps": summary["steps"], "robot": args.robot,
+              "controller": args.controller}
+    if args.json:
+        print_json(result)
+    else:
+        print(f"{args.robot} + {args.controller}: {result['loop_hz']:.0f} steps/s, "
+              f"{result['realtime_factor']:.1f}x real time, controller p50 {result['controller_p50_ms']:.3f} ms "
+              f"p99 {result['controller_p99_ms']:.3f} ms, safety p99 {result['safety_p99_ms']:.3f} ms")
+    return EXIT_OK
+
+
+def add(cli) -> None:  # type: ignore[no-untyped-def]
+    p = cli.add_command("bench", help="speed benchmarks (loop, and those plugins add)")
+    sub = p.add_subparsers(dest="bench", metavar="BENCH")
+    loop = sub.add_parser("loop", help="the control loop, headless, in simulated time",
+                          description="Runs the loop headless in fast mode on a deterministic input sweep and "
+                                      "reports steps/s, real-time factor and controller/safety latencies.")
+    loop.add_argument("--robot", default="cross2d")
+    loop.add_argument("--scene", default=None, help="attach a scene (its scoring is then part of each step)")
+    loop.add_argument("--controller", default="direct")
+    loop.add_argument("--model", default=None, help="model folder for learned controllers")
+    loop.add_argument("--steps", type=int, default=20000)
+    loop.add_argument("--json", action="store_true")
+    loop.set_defaults(handler=bench_loop)
+    p.set_defaults(handler=lambda args: (p.print_help(), 2)[1])

@@ -1,0 +1,29 @@
+"""Controllers turn an input frame (and the grounded instruction) into a robot command."""
+from __future__ import annotations
+
+from abc import ABC, abstractmethod
+
+from .grounding import Grounded
+from .inputs import InputFrame
+from .robot import Command, RobotBackend, RobotState
+
+
+class Controller(ABC):
+    """``act`` moves the robot; ``preview`` answers what an input would do, without side effects."""
+
+    #: the controller's current mode (e.g. which end-effector axes the joystick drives), logged every step
+    mode: str | None = None
+
+    def setup(self, robot: RobotBackend) -> None:
+        """Bind to the robot once, before the first step (read its dof, kinematics, limits)."""
+
+    def reset(self, state: RobotState) -> None:
+        """Forget per-episode state (modes, filters)."""
+
+    @abstractmethod
+    def act(self, state: RobotState, frame: InputFrame, grounded: Grounded | None) -> Command:
+        """The command for this step; may update internal state (mode cycling)."""
+
+    @abstractmethod
+    def preview(self, state: RobotState, frame: InputFrame, grounded: Grounded | None) -> Command:
+        """What ``act`` would command for this input now, leaving the controller unchanged."""

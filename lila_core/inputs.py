@@ -1,0 +1,38 @@
+"""The input-device contract: what every joystick, switch or replay file turns into."""
+from __future__ import annotations
+
+from abc import ABC, abstractmethod
+from dataclasses import dataclass, field
+
+#: Events the core acts on; devices may emit others, which are logged.
+CORE_EVENTS = frozenset({"gripper", "mode", "reset", "stop", "enable"})
+
+
+@dataclass(frozen=True)
+class InputFrame:
+    """One reading of a device. Axes are in [-1, 1]; ``t`` is filled by the loop when left out."""
+
+    axes: tuple[float, ...]
+    events: frozenset[str] = field(default_factory=frozenset)
+    t: float | None = None
+
+
+class InputDevice(ABC):
+    """A source of frames. ``read`` must never block the loop for more than a millisecond.
+
+    A device that holds a state (a joystick held still) returns it on every read; ``None`` means no data, and
+    ``None`` for longer than ``safety.input_timeout_s`` stops the robot (``stale_input``).
+    """
+
+    #: False while the device is unplugged or its stream has ended; the loop logs ``input_disconnected``
+    connected: bool = True
+
+    def open(self) -> None:
+        """Acquire the device. Raise :class:`lila_core.LilaError` with a clear message when it is missing."""
+
+    @abstractmethod
+    def read(self) -> InputFrame | None:
+        """Return the newest frame, or None when there is no data."""
+
+    def close(self) -> None:
+        """Release the device; called once, also after errors."""

@@ -1,0 +1,290 @@
+"""The one control loop: input -> controller -> safety -> robot -> log, at a fixed rate.
+
+Nothing here knows which plugins it drives. In real time it sleeps to the next tick, measures its own period and
+warns once when it falls behind; with ``fast`` it steps simulated time as fast as the machine allows.
+"""
+from __future__ import annotations
+
+import logging
+import math
+import time
+from collections import Counter
+from dataclasses import dataclass, field, replace
+
+import numpy as np
+
+from . import clock as clock_mod
+from .controller import Controller
+from .errors import LilaError
+from .grounding import Grounded, Grounding
+from .inputs import InputDevice, InputFrame
+from .robot import Command, RobotBackend, RobotState
+from .safety import SafetyConfig, SafetyFilter
+from .scene import Scene
+from .session import SessionLog
+from .stats import percentile_ms
+
+log = logging.getLogger("lila.loop")
+
+
+@dataclass
+class LoopOptions:
+    control_hz: float = 20.0
+    fast: bool = False
+    steps: int | None = None
+    duration_s: float | None = None
+    seed: int | None = None
+    task: str | None = None
+    instruction: str | None = None
+    stop_on_complete: bool = False
+    safety: SafetyConfig = field(default_factory=SafetyConfig)
+
+
+def _clean_axes(axes: tuple) -> tuple[float, ...]:
+    """Axes for the controller: non-finite values become 0 (the safety filter has latched on them), the rest
+    clipped to [-1, 1]."""
+    out = []
+    for a in axes:
+        try:
+            v = float(a)
+        except (TypeError, ValueError):
+            v = math.nan
+        out.append(min(1.0, max(-1.0, v)) if math.isfinite(v) else 0.0)
+    return tuple(out)
+
+
+def _valid_frame(frame: object) -> bool:
+    return isinstance(frame, InputFrame) and isinstance(frame.axes, tuple) and isinstance(frame.events, frozenset)
+
+
+class ControlLoop:
+    def __init__(self, robot: RobotBackend, device: InputDevice, controller: Controller, options: LoopOptions,
+                 scene: Scene | None = None, grounding: Grounding | None = None,
+                 session_log: SessionLog | None = None):
+        self.robot, self.device, self.controller = robot, device, controller
+        self.options, self.scene, self.grounding, self.log = options, scene, grounding, session_log
+        self.period = 1.0 / options.control_hz
+        self.clock: clock_mod.Clock = clock_mod.SimClock()
+        self.grounded: Grounded | None = None
+        self.task = options.task
+        self.gripper_closed = False
+        self.safety_counts: Counter[str] = Counter()
+        self.achieved: dict[str, bool] = {}
+        self.controller_s: list[float] = []
+        self.safety_s: list[float] = []
+        self.periods: list[float] = []
+        self.steps = 0
+        self.warnings: list[str] = []
+        self._warned: set[str] = set()
+        self._last_frame: InputFrame | None = None
+        self._last_fresh: float | None = None
+
+    # -- helpers -------------------------------------------------------------------------------------------
+    def _warn(self, key: str, message: str) -> None:
+        if key not in self._warned:
+            self._warned.add(key)
+            self.warnings.append(message)
+            log.warning(message)
+
+    def ground(self, utterance: str) -> Grounded | None:
+        """Ground an instruction now (before the loop starts, so the loop never waits on it)."""
+        if self.grounding is None:
+            self.grounded = None
+            return None
+        result = self.grounding.ground(utterance)
+        self.set_grounded(result)
+        return result
+
+    def set_grounded(self, result: Grounded) -> None:
+        self.grounded = result
+        if result.embedding is not None and not np.all(np.isfinite(result.embedding)):
+            self._safety.note_nonfinite()
+        if result.accepted and result.task:
+            self.task = result.task
+
+    def _read(self) -> tuple[InputFrame | None, bool]:
+        try:
+            frame = self.device.read()
+        except Exception as exc:
+            self._warn(f"read:{type(exc).__name__}", f"input device error: {exc}; no input until it recovers")
+            return None, True
+        if frame is not None and not _valid_frame(frame):
+            self._warn("badframe", f"input device returned {type(frame).__name__}, not an InputFrame; ignored")
+            frame = None
+        return frame, not getattr(self.device, "connected", True)
+
+    # -- the step ------------------------------------------------------------------------------------------
+    def _step(self, state: RobotState) -> RobotState:
+        now = self.clock.now()
+        frame, disconnected = self._read()
+        if frame is not None and frame.t is None:
+            frame = replace(frame, t=now)
+        self._safety.note_input(frame, disconnected)
+        events = frame.events if frame is not None else frozenset()
+        if "reset" in events:
+            state = self.robot.reset(self.options.seed)
+            self.controller.reset(state)
+            self.gripper_closed = False
+        if frame is not None:
+            self._last_frame, self._last_fresh = frame, now
+        fresh = self._last_fresh is not None and now - self._last_fresh <= self.options.safety.input_timeout_s
+        held = self._last_frame if fresh and self._last_frame is not None else InputFrame(axes=())
+        ctl_frame = InputFrame(axes=_clean_axes(held.axes), events=events, t=now)
+
+        t0 = time.perf_counter()
+        command: Command | None
+        try:
+            command = self.controller.act(state, ctl_frame, self.grounded)
+            if not isinstance(command, Command):
+                raise TypeError(f"act() returned {type(command).__name__}, not a Command")
+        except Exception as exc:
+            self._warn(f"ctl:{type(exc).__name__}", f"controller fault: {type(exc).__name__}: {exc}")
+            command = None
+        t1 = time.perf_counter()
+        if command is not None and not self.options.fast and t1 - t0 > self.period:
+            self._warn("deadline", f"controller missed its deadline ({(t1 - t0) * 1e3:.1f} ms > "
+                                   f"{self.period * 1e3:.1f} ms); commanding zero for that step")
+            command = None
+        filtered = self._safety.filter(command, state)
+        t2 = time.perf_counter()
+        self.controller_s.append(t1 - t0)
+        self.safety_s.append(t2 - t1)
+
+        if "gripper" in events and not self._safety.latched:
+            self.gripper_closed = not self.gripper_closed
+        if filtered.command.gripper is not None:
+            self.gripper_closed = filtered.command.gripper
+        safe = replace(filtered.command, gripper=self.gripper_closed)
+        self.robot.apply(safe)
+        self.robot.step(self.period)
+        new_state = self.robot.state()
+        self.safety_counts.update(filtered.events)
+        self._score(new_state)
+        if self.log is not None:
+            g = self.grounded
+            self.log.append({
+                "t": now, "q": state.q, "axes": frame.axes if frame is not None else None,
+                "events": events, "mode": self.controller.mode,
+                "instruction": g.utterance if g else self.options.instruction,
+                "exemplar": g.exemplar if g else None, "similarity": g.similarity if g else None,
+                "task": self.task,
+                "cmd": None if command is None else command.joint_velocity,
+                "cmd_safe": safe.joint_velocity, "gripper": self.gripper_closed, "safety": filtered.events,
+            })
+        self.steps += 1
+        return new_state
+
+    def _score(self, state: RobotState) -> None:
+        if self.scene is None or self.task is None:
+            return
+        for name, ok in self.scene.score(state, self.task).items():
+            self.achieved[name] = self.achieved.get(name, False) or bool(ok)
+
+    def _done(self) -> str | None:
+        o = self.options
+        if o.steps is not None and self.steps >= o.steps:
+            return "steps"
+        if o.duration_s is not None and self.clock.now() >= o.duration_s - 1e-9:
+            return "duration"
+        if o.stop_on_complete and self.achieved.get("complete"):
+            return "complete"
+        return None
+
+    def _tick(self, started: float, k: int) -> float:
+        """Advance time by one period; in real time sleep to the next tick and re-anchor when far behind."""
+        if self.options.fast:
+            self.clock.t = k * self.period  # type: ignore[attr-defined]  # no accumulated rounding
+            return started
+        target = started + k * self.period
+        now = time.perf_counter()
+        if now < target:
+            time.sleep(target - now)
+        elif now - target > self.period:
+            self._warn("behind", f"control loop is falling behind: a step took {(now - target) * 1e3 + self.period * 1e3:.1f} "
+                                 f"ms at {self.options.control_hz:g} Hz")
+            return now - k * self.period
+        return started
+
+    def _ramp_down(self, state: RobotState) -> None:
+        """Stop through the safety ramp (a few periods), then hold zero."""
+        self._safety.latched = self._safety.latched or "stop"
+        for _ in range(int(math.ceil(max(self._safety.speed_cap) / self._safety.dv_max)) + 1):
+            filtered = self._safety.filter(Command.zero(self.robot.dof), state)
+            self.robot.apply(replace(filtered.command, gripper=self.gripper_closed))
+            self.robot.step(self.period)
+            state = self.robot.state()
+            if not np.any(filtered.command.joint_velocity):
+                break
+        self.robot.apply(replace(Command.zero(self.robot.dof), gripper=self.gripper_closed))
+
+    # -- the session ---------------------------------------------------------------------------------------
+    def run(self) -> dict:
+        """Run until a bound, Ctrl-C or completion; always writes the summary. Returns it."""
+        reason, error = "ended", None
+        self.clock = clock_mod.SimClock() if self.options.fast else clock_mod.Clock()
+        with clock_mod.use(self.clock):
+            state = self.robot.reset(self.options.seed)
+            if self.scene is not None:
+                self.scene.reset(self.options.seed)
+            self.controller.setup(self.robot)
+            self.controller.reset(state)
+            self._safety = SafetyFilter(self.options.safety, self.robot.limits(), self.period, self.clock.now)
+            if self.options.instruction and self.grounding is not None:
+                self.ground(self.options.instruction)
+            wall0 = time.perf_counter()
+            anchor, last = wall0, wall0
+            try:
+                self.device.open()
+                while (reason := self._done() or "") == "":
+                    state = self._step(state)
+                    anchor = self._tick(anchor, self.steps)
+                    t = time.perf_counter()
+                    self.periods.append(t - last)
+                    last = t
+                self._ramp_down(state)
+            except KeyboardInterrupt:
+                reason = "interrupted"
+                self._ramp_down(state)
+            except Exception as exc:
+                reason = "error"
+                error = str(exc) if isinstance(exc, LilaError) else f"{type(exc).__name__}: {exc}"
+                try:
+                    self.robot.apply(replace(Command.zero(self.robot.dof), gripper=self.gripper_closed))
+                except Exception:
+                    pass
+            finally:
+                wall = time.perf_counter() - wall0
+                try:
+                    self.device.close()
+                except Exception as exc:
+                    self._warn("close", f"input device close failed: {exc}")
+                summary = self.summary(wall, reason, error)
+                if self.log is not None:
+                    self.log.write_summary(summary)
+                    self.log.close()
+        if error is not None:
+            raise LilaError(error if self.steps == 0 else f"session ended by an error after {self.steps} steps: {error}")
+        return summary
+
+    def summary(self, wall: float, reason: str, error: str | None = None) -> dict:
+        sim_time = self.steps * self.period
+        out = {
+            "steps": self.steps,
+            "duration_s": sim_time,
+            "wall_s": wall,
+            "loop_hz_mean": self.steps / wall if wall > 0 else 0.0,
+            "loop_period_p99_ms": percentile_ms(self.periods, 99),
+            "realtime_factor": sim_time / wall if wall > 0 else 0.0,
+            "controller_p50_ms": percentile_ms(self.controller_s, 50),
+            "controller_p99_ms": percentile_ms(self.controller_s, 99),
+            "safety_p99_ms": percentile_ms(self.safety_s, 99),
+            "safety_events": dict(sorted(self.safety_counts.items())),
+            "task": self.task,
+            "instruction": self.grounded.utterance if self.grounded else self.options.instruction,
+            "subtasks": dict(self.achieved) if self.scene is not None and self.task else None,
+            "ended_by": reason,
+            "warnings": self.warnings,
+        }
+        if error:
+            out["error"] = error
+        return out

@@ -1,0 +1,214 @@
+"""The plugin system: pluggy hooks over the ``lila`` entry-point group, filling typed registries."""
+from __future__ import annotations
+
+import os
+from collections import defaultdict
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from importlib import metadata
+from typing import Any
+
+import pluggy
+from pydantic import BaseModel, ConfigDict
+
+from .errors import ConfigError
+from .robot import RobotConfig
+
+PROJECT = "lila"
+hookspec = pluggy.HookspecMarker(PROJECT)
+hookimpl = pluggy.HookimplMarker(PROJECT)
+
+#: component kinds, in the order ``lila plugins`` lists them; each has a ``register_<kind>`` hook
+KINDS = ("inputs", "robots", "scenes", "groundings", "models", "controllers")
+SINGULAR = {"inputs": "input", "robots": "robot", "scenes": "scene", "groundings": "grounding",
+            "models": "model", "controllers": "controller"}
+
+
+class HookSpecs:
+    """The hooks a plugin may implement; each ``register_*`` hook receives a ``register`` callable."""
+
+    @hookspec
+    def register_inputs(self, register):  # type: ignore[no-untyped-def]
+        """Register input devices: ``register(name, factory, config=Model)``."""
+
+    @hookspec
+    def register_robots(self, register):  # type: ignore[no-untyped-def]
+        """Register robot backends; their config models subclass ``lila_core.RobotConfig``."""
+
+    @hookspec
+    def register_scenes(self, register):  # type: ignore[no-untyped-def]
+        """Register scenes."""
+
+    @hookspec
+    def register_groundings(self, register):  # type: ignore[no-untyped-def]
+        """Register language groundings."""
+
+    @hookspec
+    def register_models(self, register):  # type: ignore[no-untyped-def]
+        """Register latent-action model architectures."""
+
+    @hookspec
+    def register_controllers(self, register):  # type: ignore[no-untyped-def]
+        """Register controllers."""
+
+    @hookspec
+    def register_commands(self, cli):  # type: ignore[no-untyped-def]
+        """Add ``lila`` sub-commands: ``parser = cli.add_command(name, help=...)``."""
+
+
+class NoConfig(BaseModel):
+    """The config of a component that takes none: any key is an error."""
+
+    model_config = ConfigDict(extra="forbid")
+
+
+@dataclass(frozen=True)
+class Component:
+    kind: str
+    name: str
+    factory: Callable[[Any], Any]
+    config: type[BaseModel]
+    plugin: str
+
+    def build(self, config: BaseModel) -> Any:
+        return self.factory(config)
+
+
+@dataclass
+class PluginInfo:
+    name: str
+    dist: str
+    version: str
+    provides: dict[str, list[str]] = field(default_factory=lambda: {k: [] for k in KINDS})
+
+    def as_json(self) -> dict:
+        return {"name": self.name, "version": self.version, "provides": self.provides}
+
+
+class Registry:
+    """Name → component, per kind."""
+
+    def __init__(self) -> None:
+        self._by_kind: dict[str, dict[str, Component]] = {k: {} for k in KINDS}
+
+    def add(self, component: Component) -> None:
+        self._by_kind[component.kind][component.name] = component
+
+    def find(self, kind: str, name: str) -> Component | None:
+        return self._by_kind[kind].get(name)
+
+    def get(self, kind: str, name: str, where: str | None = None) -> Component:
+        """The component, or a ConfigError naming the available ones."""
+        found = self.find(kind, name)
+        if found is None:
+            available = ", ".join(self.names(kind)) or "none installed"
+            prefix = f"{where}: " if where else ""
+            raise ConfigError(f"{prefix}unknown {SINGULAR[kind]} {name!r}; available: {available}")
+        return found
+
+    def names(self, kind: str) -> list[str]:
+        return sorted(self._by_kind[kind])
+
+
+class PluginManager:
+    """Loads plugins, reports the ones that fail as one line each, and keeps the rest usable."""
+
+    def __init__(self, entry_points: bool = True, disabled: set[str] | None = None):
+        self.pm = pluggy.PluginManager(PROJECT)
+        self.pm.add_hookspecs(HookSpecs)
+        if disabled is None:
+            disabled = {n.strip() for n in os.environ.get("LILA_DISABLE_PLUGINS", "").split(",") if n.strip()}
+        self.disabled = disabled
+        self.registry = Registry()
+        self.plugins: list[PluginInfo] = []
+        self.errors: list[str] = []
+        self._info: dict[str, PluginInfo] = {}
+        if entry_points:
+            self._load_entry_points()
+        self._collect()
+
+    def _load_entry_points(self) -> None:
+        seen: set[str] = set()
+        for ep in sorted(metadata.entry_points(group=PROJECT), key=lambda e: e.name):
+            if ep.name in seen or ep.name in self.disabled:
+                continue
+            seen.add(ep.name)
+            dist = ep.dist.name if ep.dist else "?"
+            version = ep.dist.version if ep.dist else "?"
+            try:
+                module = ep.load()
+                self._add(module, ep.name, dist, version)
+            except Exception as exc:  # a broken plugin must not take the others down
+                self._fail(ep.name, dist, version, exc)
+
+    def _add(self, plugin: object, name: str, dist: str, version: str) -> None:
+        self.pm.register(plugin, name=name)
+        self.pm.check_pending()  # a misspelt hook name is a load error, not a silent no-op
+        self._info[name] = PluginInfo(name, dist, version)
+
+    def _fail(self, name: str, dist: str, version: str, exc: BaseException) -> None:
+        if self.pm.has_plugin(name):
+            self.pm.unregister(name=name)
+        self._info.pop(name, None)
+        reason = str(exc) or type(exc).__name__
+        self.errors.append(f'Error loading plugin "{name}" ({dist} {version}): {reason}')
+
+    def add_plugin(self, plugin: object, name: str, dist: str = "local", version: str = "0") -> None:
+        """Register a plugin object directly (tests, embedding applications) and collect what it provides."""
+        if name in self.disabled:
+            return
+        try:
+            self._add(plugin, name, dist, version)
+        except Exception as exc:
+            self._fail(name, dist, version, exc)
+            return
+        self._collect(only=name)
+
+    def _collect(self, only: str | None = None) -> None:
+        impls: dict[str, list[tuple[str, Callable]]] = defaultdict(list)
+        for kind in KINDS:
+            for impl in getattr(self.pm.hook, f"register_{kind}").get_hookimpls():
+                if only is None or impl.plugin_name == only:
+                    impls[impl.plugin_name].append((kind, impl.function))
+        for name, info in list(self._info.items()):
+            if only is not None and name != only:
+                continue
+            pending: list[Component] = []
+            try:
+                for kind, function in impls.get(name, []):
+                    function(register=self._registrar(kind, name, pending))
+                for comp in pending:
+                    other = self.registry.find(comp.kind, comp.name)
+                    if other is not None:
+                        raise ConfigError(f"{SINGULAR[comp.kind]} {comp.name!r} is registered by both plugin "
+                                          f"\"{other.plugin}\" and plugin \"{name}\"")
+            except Exception as exc:
+                self._fail(name, info.dist, info.version, exc)
+                continue
+            for comp in pending:
+                self.registry.add(comp)
+                info.provides[comp.kind].append(comp.name)
+            self.plugins.append(info)
+
+    @staticmethod
+    def _registrar(kind: str, plugin: str, pending: list[Component]) -> Callable[..., None]:
+        def register(name: str, factory: Callable[[Any], Any], config: type[BaseModel] | None = None) -> None:
+            config = config or NoConfig
+            if not (isinstance(config, type) and issubclass(config, BaseModel)):
+                raise TypeError(f"{SINGULAR[kind]} {name!r}: config must be a pydantic model class")
+            if kind == "robots" and not issubclass(config, RobotConfig):
+                raise TypeError(f"robot {name!r}: config must subclass lila_core.RobotConfig")
+            if any(c.kind == kind and c.name == name for c in pending):
+                raise ConfigError(f"{SINGULAR[kind]} {name!r} is registered twice by plugin \"{plugin}\"")
+            pending.append(Component(kind, name, factory, config, plugin))
+        return register
+
+    def call_commands(self, cli: object) -> None:
+        """Let every plugin add its sub-commands; a failing plugin is reported and skipped."""
+        for impl in self.pm.hook.register_commands.get_hookimpls():
+            try:
+                impl.function(cli=cli)
+            except Exception as exc:
+                info = self._info.get(impl.plugin_name)
+                self.errors.append(f'Error loading plugin "{impl.plugin_name}" '
+                                   f'({info.dist if info else "?"} {info.version if info else "?"}): {exc}')

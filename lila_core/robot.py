@@ -1,0 +1,85 @@
+"""Robot backends, their state and limits, and the command they execute."""
+from __future__ import annotations
+
+from abc import ABC, abstractmethod
+from collections.abc import Callable
+from dataclasses import dataclass, field
+
+import numpy as np
+from pydantic import BaseModel, ConfigDict, Field
+
+
+@dataclass
+class RobotState:
+    """What a backend reports after each step. ``ee_pose`` is position (3) + quaternion xyzw (4)."""
+
+    q: np.ndarray
+    dq: np.ndarray
+    ee_pose: np.ndarray
+    gripper: float  # opening width in metres (0 when closed)
+    t: float
+
+
+@dataclass
+class RobotLimits:
+    """Limits the safety filter enforces; ``jacobian(state)`` (6×n, linear rows first) enables the ee-speed rule."""
+
+    q_min: np.ndarray
+    q_max: np.ndarray
+    dq_max: np.ndarray  # datasheet joint speed limits, rad/s (or m/s for prismatic joints)
+    jacobian: Callable[[RobotState], np.ndarray] | None = None
+
+
+@dataclass
+class Command:
+    """What a controller asks for: joint velocities, or an end-effector twist (vx, vy, vz, wx, wy, wz).
+
+    ``gripper`` is True to close, False to open, None to keep the loop's gripper state (toggled by the
+    ``gripper`` event).
+    """
+
+    joint_velocity: np.ndarray | None = None
+    ee_twist: np.ndarray | None = None
+    gripper: bool | None = None
+    info: dict = field(default_factory=dict)
+
+    @classmethod
+    def zero(cls, dof: int) -> "Command":
+        return cls(joint_velocity=np.zeros(dof))
+
+
+class RobotConfig(BaseModel):
+    """Fields every robot section has; a robot plugin's config model subclasses this."""
+
+    model_config = ConfigDict(extra="forbid")
+    control_hz: float = Field(20.0, gt=0, le=1000, description="control loop rate")
+    headless: bool = Field(False, description="no GUI window, even when a display exists")
+
+
+class RobotBackend(ABC):
+    """A simulated or real arm driven by joint velocities at the loop's rate."""
+
+    dof: int
+
+    @abstractmethod
+    def limits(self) -> RobotLimits:
+        """Joint limits and, optionally, the Jacobian."""
+
+    @abstractmethod
+    def reset(self, seed: int | None = None) -> RobotState:
+        """Return to the home pose."""
+
+    @abstractmethod
+    def apply(self, command: Command) -> None:
+        """Hold these safety-filtered joint velocities until the next apply; ``command.gripper`` is always set."""
+
+    @abstractmethod
+    def step(self, dt: float) -> None:
+        """Advance by one control period; a simulator steps its physics, a real robot waits for its driver."""
+
+    @abstractmethod
+    def state(self) -> RobotState:
+        """The current state."""
+
+    def close(self) -> None:
+        """Release the simulator or the connection."""

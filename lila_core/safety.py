@@ -1,0 +1,204 @@
+"""The one safety filter every command passes, whatever produced it.
+
+Rules (DESIGN.md, safety contract): uniform joint-speed scaling to ``speed_scale`` × datasheet (and
+``max_joint_speed``), end-effector speed through the Jacobian, an acceleration ramp so every stop is a ramp,
+braking before joint limits, stale input, non-finite values and ``stop`` latched until ``reset``, controller
+faults. The filter reads time from an injectable clock, so each rule is testable without sleeping.
+"""
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import numpy as np
+from pydantic import BaseModel, ConfigDict, Field
+
+from .inputs import InputFrame
+from .robot import Command, RobotLimits, RobotState
+
+
+class SafetyConfig(BaseModel):
+    model_config = ConfigDict(extra="forbid")
+    speed_scale: float = Field(0.5, gt=0, le=1, description="fraction of the datasheet joint speed allowed")
+    max_joint_speed: float | None = Field(None, gt=0, description="absolute cap on every joint speed")
+    max_ee_speed: float = Field(0.25, gt=0, le=1.0, description="end-effector linear speed, m/s")
+    max_ee_angular_speed: float = Field(0.5, gt=0, le=3.0, description="end-effector angular speed, rad/s")
+    max_joint_accel: float = Field(5.0, gt=0, le=50, description="joint acceleration, rad/s²")
+    joint_limit_margin: float = Field(0.1, ge=0, le=0.5, description="no motion toward a limit closer than this")
+    input_timeout_s: float = Field(0.1, gt=0, le=5, description="no fresh frame for this long stops the robot")
+    require_enable: bool = Field(False, description="move only while frames carry the 'enable' event")
+
+
+@dataclass
+class Filtered:
+    command: Command  # joint_velocity always set, finite and within every limit
+    events: list[str]
+
+
+def _finite(x: np.ndarray | None) -> bool:
+    return x is None or bool(np.all(np.isfinite(x)))
+
+
+class SafetyFilter:
+    def __init__(self, config: SafetyConfig, limits: RobotLimits, period: float,
+                 clock: Callable[[], float]):
+        self.config = config
+        self.limits = limits
+        self.period = period
+        self.clock = clock
+        n = len(limits.dq_max)
+        self.dof = n
+        cap = config.speed_scale * np.asarray(limits.dq_max, dtype=float)
+        if config.max_joint_speed is not None:
+            cap = np.minimum(cap, config.max_joint_speed)
+        self.speed_cap = cap
+        self.dv_max = config.max_joint_accel * period
+        self.previous = np.zeros(n)
+        self.last_input_t: float | None = None
+        self.latched: str | None = None  # "stop" or "nonfinite", until a reset event
+        self.disconnected = False
+        self.enabled = not config.require_enable
+
+    def reset(self) -> None:
+        """Clear latches (the ``reset`` event); the robot starts from rest."""
+        self.latched = None
+        self.previous = np.zeros(self.dof)
+
+    def note_input(self, frame: InputFrame | None, disconnected: bool = False) -> None:
+        """Record what the device gave this step: freshness, stop/reset, non-finite axes."""
+        self.disconnected = disconnected
+        if frame is None:
+            return
+        if "reset" in frame.events:
+            self.reset()
+        if "stop" in frame.events:
+            self.latched = "stop"
+        if not all(np.isfinite(a) for a in frame.axes):
+            self.latched = "nonfinite"
+        self.enabled = (not self.config.require_enable) or "enable" in frame.events
+        self.last_input_t = self.clock()
+
+    def note_nonfinite(self) -> None:
+        """Latch on a non-finite value found upstream (an embedding, a model output)."""
+        self.latched = "nonfinite"
+
+    def filter(self, command: Command | None, state: RobotState) -> Filtered:
+        """Make ``command`` safe; ``None`` means the controller faulted this step."""
+        events: list[str] = []
+        target = self._target(command, state, events)
+        if self.latched:
+            events.append(self.latched)
+            target = np.zeros(self.dof)
+        if self.disconnected:
+            events.append("input_disconnected")
+        if self.last_input_t is None or self.clock() - self.last_input_t > self.config.input_timeout_s:
+            events.append("stale_input")
+            target = np.zeros(self.dof)
+        elif not self.enabled:
+            events.append("not_enabled")
+            target = np.zeros(self.dof)
+        q = np.asarray(state.q, dtype=float)
+        q_ok = q.shape == (self.dof,) and bool(np.all(np.isfinite(q)))
+        if q_ok:
+            target = self._brake_before_limits(target, q, events)
+        target = self._scale_speed(target, events)
+        target = self._scale_ee(target, state, events)
+        out = self._ramp(target, events)
+        if q_ok:
+            out = self._hard_limits(out, q)
+        out = self._scale_ee(self._scale_speed(out, []), state, [])
+        self.previous = out
+        gripper = None if self.latched or command is None else command.gripper
+        return Filtered(Command(joint_velocity=out, gripper=gripper), events)
+
+    def _target(self, command: Command | None, state: RobotState, events: list[str]) -> np.ndarray:
+        zero = np.zeros(self.dof)
+        if command is None:
+            events.append("controller_fault")
+            return zero
+        if not (_finite(command.joint_velocity) and _finite(command.ee_twist)):
+            self.latched = "nonfinite"
+            return zero
+        v = command.joint_velocity
+        if v is None and command.ee_twist is not None:
+            v = self._twist_to_joints(np.asarray(command.ee_twist, dtype=float), state)
+        if v is None:
+            events.append("controller_fault")
+            return zero
+        v = np.asarray(v, dtype=float).reshape(-1)
+        if v.shape != (self.dof,) or not np.all(np.isfinite(v)):
+            events.append("controller_fault")
+            return zero
+        return v
+
+    def _twist_to_joints(self, twist: np.ndarray, state: RobotState) -> np.ndarray | None:
+        if self.limits.jacobian is None or twist.shape != (6,):
+            return None
+        jac = self._jacobian(state)
+        if jac is None:
+            return None
+        damping = 1e-3
+        return jac.T @ np.linalg.solve(jac @ jac.T + damping * np.eye(6), twist)
+
+    def _jacobian(self, state: RobotState) -> np.ndarray | None:
+        if self.limits.jacobian is None:
+            return None
+        try:
+            jac = np.asarray(self.limits.jacobian(state), dtype=float)
+        except Exception:
+            return None
+        if jac.shape != (6, self.dof) or not np.all(np.isfinite(jac)):
+            return None
+        return jac
+
+    def _brake_before_limits(self, v: np.ndarray, q: np.ndarray, events: list[str]) -> np.ndarray:
+        """Cap speed toward a limit so the ramp can stop the joint at the margin."""
+        margin = self.config.joint_limit_margin
+        a, dt = self.config.max_joint_accel, self.period
+        room_up = np.asarray(self.limits.q_max) - margin - q
+        room_down = q - (np.asarray(self.limits.q_min) + margin)
+        # the largest speed from which decelerating by a·dt per step stops within the room left
+        def cap(room: np.ndarray) -> np.ndarray:
+            r = np.maximum(room, 0.0)
+            return np.maximum(-a * dt / 2 + np.sqrt((a * dt / 2) ** 2 + 2 * a * r) - a * dt, 0.0)
+        up, down = cap(room_up), cap(room_down)
+        out = np.clip(v, -down, up)
+        if np.any(np.abs(out - v) > 1e-12):
+            events.append("joint_limit")
+        return out
+
+    def _hard_limits(self, v: np.ndarray, q: np.ndarray) -> np.ndarray:
+        margin = self.config.joint_limit_margin
+        near_up = q >= np.asarray(self.limits.q_max) - margin
+        near_down = q <= np.asarray(self.limits.q_min) + margin
+        v = v.copy()
+        v[near_up & (v > 0)] = 0.0
+        v[near_down & (v < 0)] = 0.0
+        return v
+
+    def _scale_speed(self, v: np.ndarray, events: list[str]) -> np.ndarray:
+        ratio = float(np.max(np.abs(v) / self.speed_cap)) if v.size else 0.0
+        if ratio > 1.0:
+            events.append("speed_limit")
+            return v / ratio
+        return v
+
+    def _scale_ee(self, v: np.ndarray, state: RobotState, events: list[str]) -> np.ndarray:
+        jac = self._jacobian(state)
+        if jac is None:
+            return v
+        twist = jac @ v
+        ratio = max(np.linalg.norm(twist[:3]) / self.config.max_ee_speed,
+                    np.linalg.norm(twist[3:]) / self.config.max_ee_angular_speed)
+        if ratio > 1.0:
+            events.append("ee_speed_limit")
+            return v / ratio
+        return v
+
+    def _ramp(self, v: np.ndarray, events: list[str]) -> np.ndarray:
+        change = v - self.previous
+        ratio = float(np.max(np.abs(change))) / self.dv_max
+        if ratio > 1.0:
+            events.append("accel_limit")
+            return self.previous + change / ratio
+        return v

@@ -1,0 +1,245 @@
+"""Setups: YAML files composed with ``extends``, overridden with ``--set``, validated against the registries.
+
+Every problem becomes one line naming its field path; :class:`ConfigError` carries them all.
+"""
+from __future__ import annotations
+
+import copy
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import yaml
+from pydantic import BaseModel, ConfigDict, Field, ValidationError
+
+from .errors import ConfigError
+from .plugins import SINGULAR, Component, Registry
+from .safety import SafetyConfig
+
+#: section -> registry kind; ``robot.scene`` names a scene, the rest of ``robot`` configures the robot
+SECTIONS = {"robot": "robots", "input": "inputs", "controller": "controllers", "grounding": "groundings"}
+TOP_LEVEL = ("extends", *SECTIONS, "safety", "log", "session")
+
+
+class LogConfig(BaseModel):
+    model_config = ConfigDict(extra="forbid")
+    dir: Path | None = Field(None, description="session folder; default runs/session-<time>")
+    pictures: bool = Field(True, description="write pictures of the session when the robot can render")
+
+
+class SessionConfig(BaseModel):
+    model_config = ConfigDict(extra="forbid")
+    steps: int | None = Field(None, gt=0, description="stop after this many control steps")
+    duration_s: float | None = Field(None, gt=0, description="stop after this much session time")
+    fast: bool = Field(False, description="simulated time, as fast as the machine allows")
+    instruction: str | None = Field(None, description="the first instruction, grounded before the loop starts")
+    task: str | None = Field(None, description="the scene task to score when no instruction is grounded")
+    seed: int | None = Field(None, description="seed for the scene and the robot's reset noise")
+    stop_on_complete: bool = Field(False, description="end the session when the scene scores complete")
+
+
+@dataclass
+class Section:
+    """A component chosen in a setup, with its validated config."""
+
+    component: Component
+    config: BaseModel
+
+    def build(self) -> Any:
+        return self.component.build(self.config)
+
+
+@dataclass
+class Setup:
+    robot: Section
+    scene: Section | None
+    input: Section
+    controller: Section
+    grounding: Section | None
+    safety: SafetyConfig
+    log: LogConfig
+    session: SessionConfig
+    data: dict
+
+
+def _read_yaml(path: Path) -> dict:
+    try:
+        text = path.read_text()
+    except FileNotFoundError:
+        raise ConfigError(f"{path}: no such setup file") from None
+    except OSError as exc:
+        raise ConfigError(f"{path}: cannot read: {exc.strerror}") from None
+    try:
+        data = yaml.safe_load(text)
+    except yaml.YAMLError as exc:
+        mark = getattr(exc, "problem_mark", None)
+        where = f":{mark.line + 1}:{mark.column + 1}" if mark else ""
+        problem = getattr(exc, "problem", None) or str(exc).splitlines()[0]
+        raise ConfigError(f"{path}{where}: malformed YAML: {problem}") from None
+    if data is None:
+        return {}
+    if not isinstance(data, dict):
+        raise ConfigError(f"{path}: a setup must be a mapping of sections, got {type(data).__name__}")
+    return data
+
+
+def deep_merge(base: dict, over: dict) -> dict:
+    """``over`` wins; mappings merge key by key, a changed component ``type`` replaces its whole section."""
+    out = copy.deepcopy(base)
+    for key, value in over.items():
+        old = out.get(key)
+        if isinstance(old, dict) and isinstance(value, dict) and not _type_changes(old, value):
+            out[key] = deep_merge(old, value)
+        else:
+            out[key] = copy.deepcopy(value)
+    return out
+
+
+def _type_changes(old: dict, new: dict) -> bool:
+    return "type" in new and "type" in old and new["type"] != old["type"]
+
+
+def load_file(path: str | Path, _chain: tuple[Path, ...] = ()) -> dict:
+    """Read a setup and everything it ``extends`` (relative to the file), deep-merged."""
+    path = Path(path)
+    resolved = path.resolve()
+    if resolved in _chain:
+        raise ConfigError(f"{path}: extends itself through {' -> '.join(p.name for p in _chain)}")
+    data = _read_yaml(path)
+    parents = data.pop("extends", None)
+    if parents is None:
+        return data
+    if isinstance(parents, str):
+        parents = [parents]
+    if not isinstance(parents, list) or not all(isinstance(p, str) for p in parents):
+        raise ConfigError(f"{path}: extends: must be a file name or a list of file names")
+    merged: dict = {}
+    for parent in parents:
+        merged = deep_merge(merged, load_file(path.parent / parent, (*_chain, resolved)))
+    return deep_merge(merged, data)
+
+
+def parse_override(text: str) -> tuple[list[str], Any]:
+    """``a.b=value`` with the value read as YAML (so 30 is a number and [1, 2] a list)."""
+    key, sep, raw = text.partition("=")
+    if not sep or not key.strip() or any(not part for part in key.strip().split(".")):
+        raise ConfigError(f"--set {text!r}: expected KEY=VALUE with a dotted key, e.g. robot.control_hz=30")
+    try:
+        value = yaml.safe_load(raw) if raw.strip() else ""
+    except yaml.YAMLError:
+        value = raw
+    return key.strip().split("."), value
+
+
+def apply_overrides(data: dict, overrides: list[tuple[list[str], Any]]) -> dict:
+    """Apply parsed overrides; ``type`` changes go first so a new component does not inherit old keys."""
+    ordered = sorted(overrides, key=lambda kv: 0 if kv[0][-1] == "type" and len(kv[0]) == 2 else 1)
+    out = copy.deepcopy(data)
+    for path, value in ordered:
+        node = out
+        for i, part in enumerate(path[:-1]):
+            child = node.get(part)
+            if child is None:
+                child = node[part] = {}
+            if not isinstance(child, dict):
+                raise ConfigError(f"--set {'.'.join(path)}: {'.'.join(path[: i + 1])} is not a section")
+            node = child
+        last = path[-1]
+        if last == "type" and len(path) == 2 and isinstance(node.get("type"), str) and node["type"] != value:
+            node.clear()
+        node[last] = value
+    return out
+
+
+def _pydantic_problems(prefix: str, exc: ValidationError) -> list[str]:
+    problems = []
+    for err in exc.errors():
+        loc = ".".join(str(p) for p in (prefix, *err["loc"]) if p != "")
+        msg = err["msg"]
+        if err["type"] == "extra_forbidden":
+            msg = "unknown key"
+        elif "input" in err and not isinstance(err["input"], dict | list):
+            msg += f" (got {err['input']!r})"
+        problems.append(f"{loc}: {msg}")
+    return problems
+
+
+def build_section(registry: Registry, section: str, kind: str, raw: Any) -> Section:
+    """Validate one component section (``{type: ..., **config}``); raises ConfigError."""
+    problems: list[str] = []
+    result = _validate_component(registry, section, kind, raw, problems)
+    if result is None:
+        raise ConfigError(problems)
+    return result
+
+
+def _validate_component(registry: Registry, section: str, kind: str, raw: Any,
+                        problems: list[str]) -> Section | None:
+    if not isinstance(raw, dict):
+        problems.append(f"{section}: must be a mapping with a 'type', got {raw!r}")
+        return None
+    raw = dict(raw)
+    name = raw.pop("type", None)
+    if name is None:
+        problems.append(f"{section}.type: missing; available: {', '.join(registry.names(kind)) or 'none'}")
+        return None
+    try:
+        component = registry.get(kind, str(name), where=f"{section}.type")
+    except ConfigError as exc:
+        problems.extend(exc.problems)
+        return None
+    known = set(component.config.model_fields) | {
+        f.alias for f in component.config.model_fields.values() if f.alias}
+    unknown = sorted(set(raw) - known)
+    for key in unknown:
+        problems.append(f"{section}.{key}: unknown key for {SINGULAR[component.kind]} {name!r}; "
+                        f"known: {', '.join(sorted(known)) or 'none'}")
+    if unknown:
+        return None
+    try:
+        return Section(component, component.config.model_validate(raw))
+    except ValidationError as exc:
+        problems.extend(_pydantic_problems(section, exc))
+        return None
+
+
+def _validate_plain(model: type[BaseModel], section: str, raw: Any, problems: list[str]) -> Any:
+    try:
+        return model.model_validate(raw or {})
+    except ValidationError as exc:
+        problems.extend(_pydantic_problems(section, exc))
+        return None
+
+
+def build(data: dict, registry: Registry) -> Setup:
+    """Validate a merged setup against the installed components; raises ConfigError with every problem."""
+    problems: list[str] = []
+    for key in data:
+        if key not in TOP_LEVEL:
+            problems.append(f"{key}: unknown section; expected one of {', '.join(TOP_LEVEL[1:])}")
+    sections: dict[str, Section | None] = {}
+    scene: Section | None = None
+    for section, kind in SECTIONS.items():
+        raw = data.get(section)
+        if raw is None and section == "grounding":
+            sections[section] = None
+            continue
+        if raw is None:
+            problems.append(f"{section}: missing; available: {', '.join(registry.names(kind)) or 'none'}")
+            sections[section] = None
+            continue
+        if section == "robot" and isinstance(raw, dict) and "scene" in raw:
+            raw = dict(raw)
+            scene_raw = raw.pop("scene")
+            if scene_raw is not None:
+                scene_raw = {"type": scene_raw} if isinstance(scene_raw, str) else scene_raw
+                scene = _validate_component(registry, "robot.scene", "scenes", scene_raw, problems)
+        sections[section] = _validate_component(registry, section, kind, raw, problems)
+    safety = _validate_plain(SafetyConfig, "safety", data.get("safety"), problems)
+    log = _validate_plain(LogConfig, "log", data.get("log"), problems)
+    session = _validate_plain(SessionConfig, "session", data.get("session"), problems)
+    if problems:
+        raise ConfigError(problems)
+    return Setup(robot=sections["robot"], scene=scene, input=sections["input"],  # type: ignore[arg-type]
+                 controller=sections["controller"], grounding=sections["grounding"],  # type: ignore[arg-type]
+                 safety=safety, log=log, session=session, data=data)

@@ -1,0 +1,1 @@
+"""The keyboard input: terminal keys (works over SSH and without X11)."""

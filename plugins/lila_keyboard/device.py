@@ -1,0 +1,112 @@
+"""Terminal keyboard input: arrows or WASD for the axes, space gripper, m mode, r reset, Esc stop.
+
+Terminals send key presses, never releases; a held key arrives as an auto-repeat stream. A key therefore counts
+as held from its first press for ``hold_s`` (long enough to bridge the terminal's auto-repeat delay) and, once
+repeats arrive, for ``repeat_hold_s`` after the latest one. Event keys fire once per press, not per repeat.
+"""
+from __future__ import annotations
+
+import os
+import select
+import sys
+import termios
+import tty
+
+from pydantic import BaseModel, ConfigDict, Field
+
+import lila_core
+from lila_core import InputDevice, InputFrame, LilaError
+
+from .keys import decode
+
+#: key -> (axis index, direction)
+AXIS_KEYS = {"right": (0, 1.0), "d": (0, 1.0), "left": (0, -1.0), "a": (0, -1.0),
+             "up": (1, 1.0), "w": (1, 1.0), "down": (1, -1.0), "s": (1, -1.0)}
+EVENT_KEYS = {"space": "gripper", "m": "mode", "r": "reset", "esc": "stop"}
+
+
+class KeyboardConfig(BaseModel):
+    model_config = ConfigDict(extra="forbid")
+    device: str | None = Field(None, description="terminal device to read (default: this terminal's stdin)")
+    axes: int = Field(2, ge=1, le=2, description="number of axes to report (1 uses left/right only)")
+    speed: float = Field(1.0, gt=0, le=1, description="axis value while a key is held")
+    hold_s: float = Field(0.5, gt=0, le=2, description="a first press counts as held this long")
+    repeat_hold_s: float = Field(0.12, gt=0, le=1, description="held this long after each auto-repeat")
+
+
+class KeyboardInput(InputDevice):
+    def __init__(self, config: KeyboardConfig):
+        self.config = config
+        self.fd: int | None = None
+        self._own_fd = False
+        self._saved: list | None = None
+        self.held_until: dict[str, float] = {}
+
+    def open(self) -> None:
+        if self.config.device:
+            try:
+                self.fd = os.open(self.config.device, os.O_RDONLY | os.O_NONBLOCK | os.O_NOCTTY)
+            except OSError as exc:
+                raise LilaError(f"keyboard: cannot open {self.config.device}: {exc.strerror}") from None
+            self._own_fd = True
+        else:
+            self.fd = sys.stdin.fileno()
+        if not os.isatty(self.fd):
+            self.close()
+            raise LilaError("keyboard: input is not a terminal; run lila-run in a terminal (SSH works), "
+                            "or use --input replay --set input.path=FILE")
+        self._saved = termios.tcgetattr(self.fd)
+        tty.setcbreak(self.fd)  # keys arrive one by one, no echo; Ctrl-C still interrupts
+        attrs = termios.tcgetattr(self.fd)
+        attrs[3] &= ~termios.ECHO
+        termios.tcsetattr(self.fd, termios.TCSANOW, attrs)
+
+    def _drain(self) -> bytes | None:
+        chunks = []
+        while True:
+            ready, _, _ = select.select([self.fd], [], [], 0)
+            if not ready:
+                break
+            try:
+                data = os.read(self.fd, 1024)  # type: ignore[arg-type]
+            except BlockingIOError:
+                break
+            except OSError:
+                data = b""
+            if not data:
+                self.connected = False
+                return None if not chunks else b"".join(chunks)
+            chunks.append(data)
+        return b"".join(chunks)
+
+    def read(self) -> InputFrame | None:
+        if self.fd is None or not self.connected:
+            return None
+        data = self._drain()
+        if data is None:
+            return None
+        now = lila_core.now()
+        events: set[str] = set()
+        for key in decode(data):
+            held = self.held_until.get(key, -1.0) >= now
+            if key in AXIS_KEYS or key in EVENT_KEYS:
+                if key in EVENT_KEYS and not held:
+                    events.add(EVENT_KEYS[key])
+                self.held_until[key] = now + (self.config.repeat_hold_s if held else self.config.hold_s)
+        axes = [0.0] * self.config.axes
+        for key, (index, sign) in AXIS_KEYS.items():
+            if index < self.config.axes and self.held_until.get(key, -1.0) >= now:
+                axes[index] += sign * self.config.speed
+        return InputFrame(axes=tuple(max(-1.0, min(1.0, a)) for a in axes), events=frozenset(events))
+
+    def close(self) -> None:
+        if self.fd is None:
+            return
+        if self._saved is not None:
+            try:
+                termios.tcsetattr(self.fd, termios.TCSADRAIN, self._saved)
+            except termios.error:
+                pass
+        if self._own_fd:
+            os.close(self.fd)
+        self.fd, self._saved = None, None

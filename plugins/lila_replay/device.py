@@ -1,0 +1,102 @@
+"""Replays ``{"t": s, "axes": [...], "events": [...]}`` lines when the loop clock reaches ``t``.
+
+A gap between lines is a silence (no frames, so the loop's stale-input stop applies). A malformed line or value
+is logged with its line number and counts as no input; it never raises out of ``read``. Non-finite axis values
+are passed on as they are, so the safety filter sees what a faulty device would send.
+"""
+from __future__ import annotations
+
+import json
+import logging
+import math
+from dataclasses import dataclass
+
+from pydantic import BaseModel, ConfigDict, Field, FilePath
+
+import lila_core
+from lila_core import InputDevice, InputFrame, LilaError
+
+log = logging.getLogger("lila.replay")
+
+
+class ReplayConfig(BaseModel):
+    model_config = ConfigDict(extra="forbid")
+    path: FilePath = Field(description="the JSON-lines trace")
+    loop: bool = Field(False, description="start again from the first line after the last")
+    speed: float = Field(1.0, gt=0, le=100, description="playback speed factor")
+
+
+@dataclass(frozen=True)
+class Line:
+    t: float
+    frame: InputFrame | None  # None: a malformed line, replayed as no input
+
+
+def _number(value: object) -> float:
+    if isinstance(value, bool) or not isinstance(value, int | float):
+        raise ValueError(f"{value!r} is not a number")
+    return float(value)
+
+
+def parse_line(text: str) -> tuple[float, InputFrame]:
+    """One trace line; raises ValueError naming what is wrong."""
+    obj = json.loads(text)
+    if not isinstance(obj, dict):
+        raise ValueError("not a JSON object")
+    t = _number(obj.get("t"))
+    if not math.isfinite(t):
+        raise ValueError(f"t is {t}")
+    axes = obj.get("axes", [])
+    if not isinstance(axes, list):
+        raise ValueError("axes is not a list")
+    events = obj.get("events", [])
+    if not isinstance(events, list) or not all(isinstance(e, str) for e in events):
+        raise ValueError("events is not a list of names")
+    return t, InputFrame(axes=tuple(_number(a) for a in axes), events=frozenset(events))
+
+
+class ReplayInput(InputDevice):
+    def __init__(self, config: ReplayConfig):
+        self.config = config
+        self.lines: list[Line] = []
+        self.index = 0
+        self.offset = 0.0
+        self.malformed = 0
+
+    def open(self) -> None:
+        try:
+            raw = self.config.path.read_text(encoding="utf-8", errors="replace").splitlines()
+        except OSError as exc:
+            raise LilaError(f"replay: cannot read {self.config.path}: {exc.strerror}") from None
+        last_t = -math.inf
+        for number, text in enumerate(raw, 1):
+            if not text.strip():
+                continue
+            try:
+                t, frame = parse_line(text)
+                last_t = t
+                self.lines.append(Line(t, frame))
+            except (ValueError, TypeError) as exc:
+                self.malformed += 1
+                log.warning("%s:%d: malformed line, replayed as no input: %s", self.config.path.name, number, exc)
+                self.lines.append(Line(last_t if math.isfinite(last_t) else 0.0, None))
+        self.start = lila_core.now()
+
+    def read(self) -> InputFrame | None:
+        if not self.lines:
+            return None
+        now = (lila_core.now() - self.start) * self.config.speed - self.offset
+        due: list[InputFrame | None] = []
+        while self.index < len(self.lines) and self.lines[self.index].t <= now + 1e-9:
+            due.append(self.lines[self.index].frame)
+            self.index += 1
+            if self.index == len(self.lines) and self.config.loop:
+                self.index = 0
+                self.offset += self.lines[-1].t + 1e-3
+                break
+        frames = [f for f in due if f is not None]
+        if not frames:
+            return None
+        # several lines in one control period: the newest axes, and no event lost
+        events = frozenset().union(*(f.events for f in frames))
+        return InputFrame(axes=frames[-1].axes, events=events)

@@ -1,0 +1,40 @@
+"""The cross scene: start at the centre; each task is one end of the cross, complete within ``radius``."""
+from __future__ import annotations
+
+import numpy as np
+from pydantic import BaseModel, ConfigDict, Field
+
+from lila_core import LilaError, RobotBackend, RobotState, Scene, Subgoal
+
+DIRECTIONS = {"up": (0.0, 1.0), "down": (0.0, -1.0), "left": (-1.0, 0.0), "right": (1.0, 0.0)}
+
+
+class CrossConfig(BaseModel):
+    model_config = ConfigDict(extra="forbid")
+    distance: float = Field(1.0, gt=0, le=10, description="distance of each goal from the centre")
+    radius: float = Field(0.1, gt=0, le=1, description="how close to the goal counts as complete")
+
+
+class CrossScene(Scene):
+    tasks = tuple(DIRECTIONS)
+    subtasks = ("complete",)
+
+    def __init__(self, config: CrossConfig):
+        self.config = config
+
+    def goal(self, task: str) -> np.ndarray:
+        return np.asarray(DIRECTIONS[task]) * self.config.distance
+
+    def setup(self, robot: RobotBackend) -> None:
+        if robot.dof != 2:
+            raise LilaError(f"the cross scene needs a planar robot with 2 axes, not {robot.dof} joints")
+
+    def reset(self, seed: int | None = None) -> None:
+        """The goals are fixed; nothing to place."""
+
+    def subgoals(self, task: str) -> list[Subgoal]:
+        gx, gy = self.goal(task)
+        return [Subgoal("move", (float(gx), float(gy), 0.0), tolerance=self.config.radius)]
+
+    def score(self, state: RobotState, task: str) -> dict[str, bool]:
+        return {"complete": bool(np.linalg.norm(state.q[:2] - self.goal(task)) <= self.config.radius)}
