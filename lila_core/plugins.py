@@ -129,7 +129,11 @@ class PluginManager:
 
     def _load_entry_points(self) -> None:
         seen: set[str] = set()
-        for ep in sorted(metadata.entry_points(group=PROJECT), key=lambda e: e.name):
+        # built-ins first, so a third-party plugin cannot take over a built-in name; then by name
+        def order(ep: metadata.EntryPoint) -> tuple[bool, str]:
+            return (ep.dist is None or ep.dist.name != PROJECT, ep.name)
+
+        for ep in sorted(metadata.entry_points(group=PROJECT), key=order):
             if ep.name in seen or ep.name in self.disabled:
                 continue
             seen.add(ep.name)

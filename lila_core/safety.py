@@ -152,18 +152,23 @@ class SafetyFilter:
         return jac
 
     def _brake_before_limits(self, v: np.ndarray, q: np.ndarray, events: list[str]) -> np.ndarray:
-        """Cap speed toward a limit so the ramp can stop the joint at the margin."""
+        """Cap speed toward a limit so the ramp can stop the joint at the margin.
+
+        A joint with no room left stops (the others keep moving); otherwise the vector is scaled uniformly,
+        like the speed limit, so the direction of motion is kept.
+        """
         margin = self.config.joint_limit_margin
         a, dt = self.config.max_joint_accel, self.period
-        room_up = np.asarray(self.limits.q_max) - margin - q
-        room_down = q - (np.asarray(self.limits.q_min) + margin)
+        room = np.where(v > 0, np.asarray(self.limits.q_max) - margin - q, q - np.asarray(self.limits.q_min) - margin)
+        r = np.maximum(room, 0.0)
         # the largest speed from which decelerating by a·dt per step stops within the room left
-        def cap(room: np.ndarray) -> np.ndarray:
-            r = np.maximum(room, 0.0)
-            return np.maximum(-a * dt / 2 + np.sqrt((a * dt / 2) ** 2 + 2 * a * r) - a * dt, 0.0)
-        up, down = cap(room_up), cap(room_down)
-        out = np.clip(v, -down, up)
-        if np.any(np.abs(out - v) > 1e-12):
+        cap = np.maximum(-a * dt / 2 + np.sqrt((a * dt / 2) ** 2 + 2 * a * r) - a * dt, 0.0)
+        out = np.where((cap <= 1e-12) & (v != 0), 0.0, v)
+        moving = out != 0
+        ratio = float(np.max(np.abs(out[moving]) / cap[moving])) if np.any(moving) else 0.0
+        if ratio > 1.0:
+            out = out / ratio
+        if ratio > 1.0 or np.any(out != v):
             events.append("joint_limit")
         return out
 

@@ -1,0 +1,52 @@
+"""Shared fixtures: the real-data path, a CLI runner (subprocesses, as a user runs them), replay traces."""
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+os.environ.setdefault("HF_HUB_OFFLINE", "1")
+os.environ.setdefault("MPLBACKEND", "Agg")
+
+ROOT = Path(__file__).resolve().parents[1]
+BIN = Path(sys.executable).parent
+LILA_DATA = ROOT.parent / "shared" / "lila-data"
+
+
+def run(cmd: str, *args: str, env: dict | None = None, timeout: float = 120, input: str | None = None,
+        cwd: Path | None = None) -> subprocess.CompletedProcess:
+    """Run a console script of this venv (``lila``, ``lila-run``) and capture its output."""
+    full_env = {**os.environ, **(env or {})}
+    return subprocess.run([str(BIN / cmd), *args], capture_output=True, text=True, timeout=timeout,
+                          env=full_env, input=input, cwd=cwd)
+
+
+def write_trace(path: Path, lines: list) -> Path:
+    """A replay trace; dict items become JSON lines, str items are written verbatim (for malformed lines)."""
+    path.write_text("".join((item if isinstance(item, str) else json.dumps(item)) + "\n" for item in lines))
+    return path
+
+
+def read_steps(folder: Path) -> list[dict]:
+    return [json.loads(line) for line in (folder / "steps.jsonl").read_text().splitlines()]
+
+
+@pytest.fixture
+def cli():
+    return run
+
+
+def make_dist(root: Path, dist: str, version: str, entry_points: dict[str, str], modules: dict[str, str]) -> Path:
+    """An installed distribution on disk (dist-info + modules), found through PYTHONPATH=root like any other."""
+    root.mkdir(parents=True, exist_ok=True)
+    info = root / f"{dist.replace('-', '_')}-{version}.dist-info"
+    info.mkdir()
+    (info / "METADATA").write_text(f"Metadata-Version: 2.1\nName: {dist}\nVersion: {version}\n")
+    (info / "entry_points.txt").write_text("[lila]\n" + "".join(f"{k} = {v}\n" for k, v in entry_points.items()))
+    for name, source in modules.items():
+        (root / f"{name}.py").write_text(source)
+    return root

@@ -1,0 +1,103 @@
+"""Setups: extends, overrides, and every broken setup ending with status 2 and one line naming the field."""
+from __future__ import annotations
+
+import pytest
+
+from lila_core import ConfigError
+from lila_core.plugins import PluginManager
+from lila_core.setups import apply_overrides, build, load_file, parse_override
+
+
+@pytest.fixture(scope="module")
+def registry():
+    return PluginManager().registry
+
+
+def test_extends_deep_merges_relative_to_the_file(tmp_path):
+    (tmp_path / "base").mkdir()
+    (tmp_path / "base" / "robot.yaml").write_text("robot: {type: cross2d, control_hz: 10, extent: 2.0}\n")
+    (tmp_path / "base" / "safety.yaml").write_text("safety: {speed_scale: 0.3}\n")
+    (tmp_path / "mine.yaml").write_text(
+        "extends: [base/robot.yaml, base/safety.yaml]\nrobot: {control_hz: 30}\nsafety: {input_timeout_s: 0.2}\n")
+    data = load_file(tmp_path / "mine.yaml")
+    assert data["robot"] == {"type": "cross2d", "control_hz": 30, "extent": 2.0}
+    assert data["safety"] == {"speed_scale": 0.3, "input_timeout_s": 0.2}
+
+
+def test_extends_cycle_is_an_error(tmp_path):
+    (tmp_path / "a.yaml").write_text("extends: b.yaml\n")
+    (tmp_path / "b.yaml").write_text("extends: a.yaml\n")
+    with pytest.raises(ConfigError, match="extends itself"):
+        load_file(tmp_path / "a.yaml")
+
+
+def test_overrides_parse_yaml_values_and_type_change_resets_section():
+    data = {"input": {"type": "joystick", "deadband": 0.1}, "robot": {"type": "cross2d"}}
+    out = apply_overrides(data, [parse_override("input.type=keyboard"), parse_override("robot.control_hz=30"),
+                                 parse_override("input.speed=0.5")])
+    assert out["input"] == {"type": "keyboard", "speed": 0.5}
+    assert out["robot"] == {"type": "cross2d", "control_hz": 30}
+    assert data["input"]["type"] == "joystick"  # the original is untouched
+
+
+def test_a_valid_setup_builds(registry, tmp_path):
+    trace = tmp_path / "t.jsonl"
+    trace.write_text('{"t": 0, "axes": [1, 0]}\n')
+    setup = build({"robot": {"type": "cross2d", "scene": "cross", "control_hz": 25},
+                   "input": {"type": "replay", "path": str(trace)}, "controller": {"type": "direct"},
+                   "safety": {"speed_scale": 0.4}}, registry)
+    assert setup.robot.config.control_hz == 25 and setup.scene.component.name == "cross"
+    assert setup.safety.speed_scale == 0.4 and setup.grounding is None
+
+
+@pytest.mark.parametrize("data, expected", [
+    ({"robot": {"type": "cross2d", "colour": "red"}}, "robot.colour: unknown key"),
+    ({"robot": {"type": "cross2d", "control_hz": "fast"}}, "robot.control_hz: Input should be a valid number"),
+    ({"robot": {"type": "cross2d", "control_hz": -5}}, "robot.control_hz: Input should be greater than 0"),
+    ({"robot": {"type": "crosss"}}, "robot.type: unknown robot 'crosss'; available: cross2d"),
+    ({"robot": {"type": "cross2d", "scene": "kitchen"}}, "robot.scene.type: unknown scene 'kitchen'"),
+    ({"robot": {"type": "cross2d"}, "safety": {"speed_scale": 3}}, "safety.speed_scale: Input should be less"),
+    ({"robot": {"type": "cross2d"}, "robots": {}}, "robots: unknown section"),
+    ({"robot": {"control_hz": 20}}, "robot.type: missing; available: cross2d"),
+    ({"robot": "cross2d"}, "robot: must be a mapping"),
+])
+def test_each_problem_names_its_field(registry, data, expected):
+    base = {"robot": {"type": "cross2d"}, "input": {"type": "keyboard"}, "controller": {"type": "direct"}}
+    with pytest.raises(ConfigError) as err:
+        build({**base, **data}, registry)
+    assert any(p.startswith(expected) for p in err.value.problems), err.value.problems
+
+
+def _one_error_line(res, fragment: str) -> None:
+    assert res.returncode == 2, (res.returncode, res.stderr)
+    lines = [line for line in res.stderr.splitlines() if line.strip()]
+    assert len(lines) == 1, lines
+    assert fragment in lines[0] and "Traceback" not in res.stderr
+
+
+@pytest.mark.parametrize("args, fragment", [
+    (["--set", "robot.control_hz=abc"], "robot.control_hz: Input should be a valid number, unable to parse string as a number (got 'abc')"),
+    (["--set", "robot.wheels=4"], "robot.wheels: unknown key for robot 'cross2d'"),
+    (["--input", "joystik"], "input.type: unknown input 'joystik'; available: keyboard, replay"),
+    (["--set", "safety.max_joint_accel=0"], "safety.max_joint_accel: Input should be greater than 0"),
+    (["--set", "input.path=/nonexistent/trace.jsonl"], "input.path: Path does not point to a file"),
+    (["--set", "session.task=diagonal"], "session.task: unknown task 'diagonal' for scene 'cross'"),
+    (["--set", "robot.control_hz"], "expected KEY=VALUE"),
+    (["--config", "/nonexistent/setup.yaml"], "/nonexistent/setup.yaml: no such setup file"),
+])
+def test_cli_config_errors(cli, tmp_path, args, fragment):
+    res = cli("lila-run", *args, "--log", str(tmp_path / "s"))
+    _one_error_line(res, fragment)
+
+
+def test_cli_malformed_yaml(cli, tmp_path):
+    bad = tmp_path / "bad.yaml"
+    bad.write_text("robot:\n  type: cross2d\n   control_hz: 20\n")
+    res = cli("lila-run", "--config", str(bad))
+    _one_error_line(res, f"{bad}:3:")
+    assert "malformed YAML" in res.stderr
+
+
+def test_cli_usage_error_is_status_2(cli):
+    res = cli("lila-run", "--steps", "ten")
+    assert res.returncode == 2 and "invalid int value" in res.stderr
