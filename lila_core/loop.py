@@ -74,6 +74,7 @@ class ControlLoop:
         self.safety_s: list[float] = []
         self.periods: list[float] = []
         self.steps = 0
+        self.final_speed: float | None = None  # joint speed after the final ramp-down: 0 when stopped
         self.warnings: list[str] = []
         self._warned: set[str] = set()
         self._last_frame: InputFrame | None = None
@@ -160,19 +161,23 @@ class ControlLoop:
         new_state = self.robot.state()
         self.safety_counts.update(filtered.events)
         self._score(new_state)
-        if self.log is not None:
-            g = self.grounded
-            self.log.append({
-                "t": now, "q": state.q, "axes": frame.axes if frame is not None else None,
-                "events": events, "mode": self.controller.mode,
-                "instruction": g.utterance if g else self.options.instruction,
-                "exemplar": g.exemplar if g else None, "similarity": g.similarity if g else None,
-                "task": self.task,
-                "cmd": None if command is None else command.joint_velocity,
-                "cmd_safe": safe.joint_velocity, "gripper": self.gripper_closed, "safety": filtered.events,
-            })
+        self._record(now, state, frame, events, command, safe, filtered.events)
         self.steps += 1
         return new_state
+
+    def _record(self, now: float, state: RobotState, frame: InputFrame | None, events: frozenset[str],
+                command: Command | None, safe: Command, safety_events: list[str]) -> None:
+        if self.log is None:
+            return
+        g = self.grounded
+        self.log.append({
+            "t": now, "q": state.q, "axes": frame.axes if frame is not None else None,
+            "events": events, "mode": self.controller.mode,
+            "instruction": g.utterance if g else self.options.instruction,
+            "exemplar": g.exemplar if g else None, "similarity": g.similarity if g else None,
+            "task": self.task, "cmd": None if command is None else command.joint_velocity,
+            "cmd_safe": safe.joint_velocity, "gripper": self.gripper_closed, "safety": safety_events,
+        })
 
     def _score(self, state: RobotState) -> None:
         if self.scene is None or self.task is None:
@@ -206,16 +211,19 @@ class ControlLoop:
         return started
 
     def _ramp_down(self, state: RobotState) -> None:
-        """Stop through the safety ramp (a few periods), then hold zero."""
+        """Stop through the safety ramp (a few periods, not logged as session steps), then hold zero."""
         self._safety.latched = self._safety.latched or "stop"
+        zero = Command.zero(self.robot.dof)
         for _ in range(int(math.ceil(max(self._safety.speed_cap) / self._safety.dv_max)) + 1):
-            filtered = self._safety.filter(Command.zero(self.robot.dof), state)
+            if not np.any(self._safety.previous):
+                break
+            filtered = self._safety.filter(zero, state)
             self.robot.apply(replace(filtered.command, gripper=self.gripper_closed))
             self.robot.step(self.period)
             state = self.robot.state()
-            if not np.any(filtered.command.joint_velocity):
-                break
-        self.robot.apply(replace(Command.zero(self.robot.dof), gripper=self.gripper_closed))
+        self.robot.apply(replace(zero, gripper=self.gripper_closed))
+        self._safety.previous = np.zeros(self.robot.dof)
+        self.final_speed = float(np.max(np.abs(self.robot.state().dq), initial=0.0))
 
     # -- the session ---------------------------------------------------------------------------------------
     def run(self) -> dict:
@@ -283,6 +291,7 @@ class ControlLoop:
             "instruction": self.grounded.utterance if self.grounded else self.options.instruction,
             "subtasks": dict(self.achieved) if self.scene is not None and self.task else None,
             "ended_by": reason,
+            "final_speed": self.final_speed,
             "warnings": self.warnings,
         }
         if error:

@@ -1,0 +1,162 @@
+"""The control loop and the session folder, through lila-run and with in-test components."""
+from __future__ import annotations
+
+import json
+import signal
+import subprocess
+import time
+
+import numpy as np
+import pytest
+
+from lila_core import Command, Controller, InputDevice, InputFrame
+from lila_core.loop import ControlLoop, LoopOptions
+from lila_core.session import SessionLog
+from lila_cross2d.robot import Cross2D, Cross2DConfig
+from lila_cross2d.scene import CrossConfig, CrossScene
+from lila_direct.controller import DirectConfig, DirectController
+from conftest import BIN, read_steps, write_trace
+
+STEP_FIELDS = {"t", "q", "axes", "events", "mode", "instruction", "exemplar", "similarity", "cmd", "cmd_safe",
+               "gripper", "safety"}
+SUMMARY_FIELDS = {"steps", "duration_s", "loop_hz_mean", "loop_period_p99_ms", "safety_events", "task",
+                  "subtasks"}
+
+
+def test_default_session_reaches_its_goal(cli, tmp_path):
+    res = cli("lila-run", "--json", "--log", str(tmp_path / "s"))
+    assert res.returncode == 0, res.stderr
+    summary = json.loads(res.stdout)
+    assert SUMMARY_FIELDS <= set(summary)
+    assert summary["task"] == "right" and summary["subtasks"] == {"complete": True}
+    steps = read_steps(tmp_path / "s")
+    assert len(steps) == summary["steps"] == 80
+    assert all(STEP_FIELDS <= set(s) for s in steps)
+    on_disk = json.loads((tmp_path / "s" / "summary.json").read_text())
+    assert on_disk["steps"] == 80 and (tmp_path / "s" / "setup.yaml").exists()
+
+
+def test_steps_bound_and_existing_folder_is_never_overwritten(cli, tmp_path):
+    for _ in range(2):
+        assert cli("lila-run", "--steps", "40", "--log", str(tmp_path / "s")).returncode == 0
+    assert len(read_steps(tmp_path / "s")) == 40
+    nested = [p for p in (tmp_path / "s").iterdir() if p.is_dir()]
+    assert len(nested) == 1 and len(read_steps(nested[0])) == 40
+
+
+def test_real_time_is_paced(cli, tmp_path):
+    start = time.monotonic()
+    res = cli("lila-run", "--duration", "0.5", "--set", "session.fast=false", "--json", "--log", str(tmp_path / "s"))
+    assert res.returncode == 0, res.stderr
+    assert time.monotonic() - start >= 0.5
+    summary = json.loads(res.stdout)
+    assert summary["steps"] == 10 and summary["wall_s"] >= 0.45
+
+
+def _real_time_session(tmp_path, seconds: float = 30):
+    trace = write_trace(tmp_path / "t.jsonl", [{"t": i * 0.05, "axes": [0.3, 0.2]} for i in range(int(seconds * 20))])
+    folder = tmp_path / "s"
+    proc = subprocess.Popen([str(BIN / "lila-run"), "--input", "replay", "--set", f"input.path={trace}",
+                             "--set", "session.fast=false", "--duration", str(seconds), "--log", str(folder)],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    deadline = time.monotonic() + 20
+    while time.monotonic() < deadline:
+        if (folder / "steps.jsonl").exists() and len((folder / "steps.jsonl").read_text().splitlines()) > 10:
+            break
+        time.sleep(0.05)
+    return proc, folder
+
+
+def test_ctrl_c_ends_cleanly_with_the_robot_stopped(tmp_path):
+    proc, folder = _real_time_session(tmp_path)
+    proc.send_signal(signal.SIGINT)
+    out, err = proc.communicate(timeout=20)
+    assert proc.returncode == 0, err
+    summary = json.loads((folder / "summary.json").read_text())
+    assert summary["ended_by"] == "interrupted" and summary["final_speed"] == 0.0
+    assert len(read_steps(folder)) == summary["steps"] > 10
+
+
+def test_killed_session_keeps_every_step(tmp_path):
+    proc, folder = _real_time_session(tmp_path)
+    proc.kill()
+    proc.wait(timeout=10)
+    steps = read_steps(folder)  # every line parses: nothing half-written
+    assert len(steps) > 10 and not (folder / "summary.json").exists()
+
+
+class Scripted(InputDevice):
+    """In-test device: frames from a list, None for silence, exceptions when asked."""
+
+    def __init__(self, script):
+        self.script, self.i = list(script), 0
+
+    def read(self):
+        item = self.script[min(self.i, len(self.script) - 1)]
+        self.i += 1
+        if isinstance(item, Exception):
+            raise item
+        if item == "unplugged":
+            self.connected = False
+            return None
+        return item
+
+
+class Flaky(Controller):
+    """Raises on every third call, returns garbage on every fifth."""
+
+    def __init__(self):
+        self.calls = 0
+
+    def act(self, state, frame, grounded):
+        self.calls += 1
+        if self.calls % 3 == 0:
+            raise RuntimeError("solver diverged")
+        if self.calls % 5 == 0:
+            return "not a command"
+        return Command(joint_velocity=np.array([0.2, 0.0]))
+
+    preview = act
+
+
+def loop(device, controller=None, steps=30, folder=None, **opts):
+    robot = Cross2D(Cross2DConfig())
+    controller = controller or DirectController(DirectConfig())
+    log = SessionLog(folder) if folder else None
+    return ControlLoop(robot, device, controller, LoopOptions(fast=True, steps=steps, **opts),
+                       scene=CrossScene(CrossConfig()), session_log=log), robot
+
+
+def test_controller_faults_give_zero_and_the_session_goes_on(tmp_path):
+    lp, _ = loop(Scripted([InputFrame(axes=(1.0, 0.0))]), Flaky(), steps=30, folder=tmp_path)
+    summary = lp.run()
+    assert summary["steps"] == 30 and summary["safety_events"]["controller_fault"] == 14  # calls divisible by 3 or 5
+    faulty = [s for s in read_steps(tmp_path) if "controller_fault" in s["safety"]]
+    assert faulty and all(s["cmd"] is None for s in faulty)
+    assert any("solver diverged" in w for w in summary["warnings"])
+
+
+def test_device_errors_and_unplugging_stop_the_robot():
+    frames = [InputFrame(axes=(1.0, 1.0))] * 10 + [OSError("device vanished")] * 5 + ["unplugged"]
+    lp, robot = loop(Scripted(frames), steps=40)
+    summary = lp.run()
+    assert summary["safety_events"]["input_disconnected"] >= 25
+    assert summary["safety_events"]["stale_input"] >= 20
+    assert np.all(robot.state().dq == 0)
+
+
+def test_reset_returns_home_and_gripper_toggles(tmp_path):
+    frames = ([InputFrame(axes=(1.0, 0.0))] * 10 + [InputFrame(axes=(0.0, 0.0), events=frozenset({"gripper"}))]
+              + [InputFrame(axes=(0.0, 0.0), events=frozenset({"reset"}))] + [InputFrame(axes=(0.0, 0.0))] * 5)
+    lp, robot = loop(Scripted(frames), steps=16, folder=tmp_path)
+    lp.run()
+    steps = read_steps(tmp_path)
+    assert steps[10]["q"][0] > 0.1 and steps[10]["gripper"] is True
+    assert steps[12]["q"] == [0.0, 0.0] and steps[12]["gripper"] is False
+
+
+def test_task_completion_can_end_the_session():
+    lp, _ = loop(Scripted([InputFrame(axes=(0.0, 1.0))]), steps=500, task="up", stop_on_complete=True)
+    summary = lp.run()
+    assert summary["ended_by"] == "complete" and summary["subtasks"] == {"complete": True}
+    assert summary["steps"] < 100

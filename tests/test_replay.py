@@ -1,0 +1,113 @@
+"""The replay input and, through it, the loop under adversarial input (the core issue's acceptance check)."""
+from __future__ import annotations
+
+import json
+import math
+
+import numpy as np
+
+from lila_core import clock
+from lila_replay.device import ReplayConfig, ReplayInput
+from conftest import read_steps, write_trace
+
+DT = 0.05
+CAP = 0.5  # cross2d: speed_scale 0.5 × max_speed 1.0
+
+
+def span(t0: float, t1: float, axes, events=()) -> list[dict]:
+    n = int(round((t1 - t0) / DT)) + 1
+    return [{"t": round(t0 + i * DT, 3), "axes": axes, "events": list(events)} for i in range(n)]
+
+
+def hostile_trace() -> list:
+    return [
+        *span(0.0, 0.5, [1e12, -1e12]),                      # huge values
+        "this is not json",                                    # malformed lines: no input
+        '{"t": "soon", "axes": [1, 1]}',
+        '{"t": 0.65, "axes": ["x", 1]}',
+        '{"t": 0.7, "axes": [1, 1], "events": "stop"}',
+        *span(0.75, 1.2, [0.5, 0.5]),
+        # 1.25 .. 2.0: silence
+        *span(2.0, 2.45, [0.5, 0.0]),
+        {"t": 2.5, "axes": [float("nan"), 0.0]},              # NaN latches until reset
+        *span(2.55, 3.0, [0.5, 0.0]),
+        {"t": 3.05, "axes": [0.0, 0.0], "events": ["reset"]},
+        *span(3.1, 3.5, [0.5, 0.0]),
+        {"t": 3.55, "axes": [float("inf"), -float("inf")]},   # inf latches too
+        {"t": 3.6, "axes": [0.0, 0.0], "events": ["reset"]},
+        *span(3.65, 4.0, [-1.0, 0.0]),
+        {"t": 4.05, "axes": [0.0, 0.0], "events": ["stop"]},  # stop latches until reset
+        *span(4.1, 4.5, [1.0, 1.0]),
+        {"t": 4.55, "axes": [0.0, 0.0], "events": ["reset"]},
+        *span(4.6, 5.0, [1.0, 1.0]),
+    ]
+
+
+def window(steps, t0, t1):
+    return [s for s in steps if t0 - 1e-6 <= s["t"] < t1 - 1e-6]
+
+
+def test_adversarial_replay_never_produces_an_unsafe_command(cli, tmp_path):
+    trace = write_trace(tmp_path / "hostile.jsonl", hostile_trace())
+    res = cli("lila-run", "--robot", "cross2d", "--input", "replay", "--set", f"input.path={trace}",
+              "--controller", "direct", "--duration", "6", "--fast", "--headless", "--json",
+              "--log", str(tmp_path / "s"))
+    assert res.returncode == 0, res.stderr
+    assert res.stderr.count("malformed line") == 4
+    steps = read_steps(tmp_path / "s")
+    assert len(steps) == 120
+    previous = np.zeros(2)
+    for s in steps:
+        v = np.array(s["cmd_safe"], dtype=float)
+        assert np.all(np.isfinite(v)) and np.all(np.abs(v) <= CAP + 1e-9), s
+        assert np.all(np.abs(v - previous) <= 5.0 * DT + 1e-9) or "reset" in s["events"], s
+        assert all(x is not None and math.isfinite(x) for x in s["q"])
+        previous = v
+    moving = lambda ss: any(np.any(s["cmd_safe"]) for s in ss)  # noqa: E731
+    still = lambda ss: all(not np.any(s["cmd_safe"]) for s in ss)  # noqa: E731
+    assert moving(window(steps, 0.1, 0.5)) and max(abs(s["cmd_safe"][0]) for s in steps[:11]) == CAP
+    # silence: a ramp to zero within the timeout plus the ramp, then still
+    assert still(window(steps, 1.25 + 0.1 + 3 * DT, 2.0))
+    assert all("stale_input" in s["safety"] for s in window(steps, 1.4, 2.0))
+    # NaN: zero and latched until the reset at 3.05, even though good input follows
+    nan_steps = window(steps, 2.5, 3.05)
+    assert still(nan_steps[1:]) and all("nonfinite" in s["safety"] for s in nan_steps)
+    assert nan_steps[0]["axes"][0] is None  # logged as sent (null), never as an invalid JSON NaN
+    assert moving(window(steps, 3.1, 3.5))
+    assert still(window(steps, 3.55 + 0.05, 3.6)) and moving(window(steps, 3.7, 4.0))
+    stop_steps = window(steps, 4.05, 4.55)
+    assert all("stop" in s["safety"] for s in stop_steps) and still(stop_steps[3:])
+    assert moving(window(steps, 4.6, 5.0))
+    assert still(window(steps, 5.3, 6.0))  # the trace ended: silence again
+    summary = json.loads(res.stdout)
+    assert summary["safety_events"]["nonfinite"] >= 11 and summary["safety_events"]["stop"] >= 10
+
+
+def test_replay_emits_on_the_loop_clock_and_merges_events(tmp_path):
+    trace = write_trace(tmp_path / "t.jsonl", [
+        {"t": 0.0, "axes": [0.1]}, {"t": 0.01, "axes": [0.2], "events": ["gripper"]},
+        {"t": 0.02, "axes": [0.3]}, {"t": 0.5, "axes": [0.4], "events": ["mode"]}])
+    sim = clock.SimClock()
+    with clock.use(sim):
+        dev = ReplayInput(ReplayConfig(path=trace))
+        dev.open()
+        sim.t = 0.05
+        frame = dev.read()
+        assert frame.axes == (0.3,) and frame.events == {"gripper"}  # newest axes, no event lost
+        assert dev.read() is None  # each line once: a gap is silence
+        sim.t = 0.5
+        assert dev.read().events == {"mode"}
+
+
+def test_replay_loops_when_asked(tmp_path):
+    trace = write_trace(tmp_path / "t.jsonl", [{"t": 0.0, "axes": [1.0]}, {"t": 0.1, "axes": [-1.0]}])
+    sim = clock.SimClock()
+    with clock.use(sim):
+        dev = ReplayInput(ReplayConfig(path=trace, loop=True))
+        dev.open()
+        seen = []
+        for k in range(8):
+            sim.t = k * 0.06
+            f = dev.read()
+            seen.append(None if f is None else f.axes[0])
+    assert seen.count(1.0) >= 2 and seen.count(-1.0) >= 2
