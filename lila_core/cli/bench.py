@@ -48,10 +48,10 @@ def bench_loop(args: argparse.Namespace) -> int:
 
 def add(cli) -> None:  # type: ignore[no-untyped-def]
     p = cli.add_command("bench", help="speed benchmarks (loop, and those plugins add)")
-    sub = p.add_subparsers(dest="bench", metavar="BENCH")
-    loop = sub.add_parser("loop", help="the control loop, headless, in simulated time",
-                          description="Runs the loop headless in fast mode on a deterministic input sweep and "
-                                      "reports steps/s, real-time factor and controller/safety latencies.")
+    cli.bench = p.add_subparsers(dest="bench", metavar="BENCH")
+    loop = cli.add_bench("loop", help="the control loop, headless, in simulated time",
+                         description="Runs the loop headless in fast mode on a deterministic input sweep and "
+                                     "reports steps/s, real-time factor and controller/safety latencies.")
     loop.add_argument("--robot", default="cross2d")
     loop.add_argument("--scene", default=None, help="attach a scene (its scoring is then part of each step)")
     loop.add_argument("--controller", default="direct")

@@ -11,13 +11,18 @@ from .common import EXIT_OK, EXIT_USAGE, guarded, load_plugins, print_json, setu
 
 
 class Commands:
-    """What ``register_commands(cli)`` receives: ``cli.add_command(name, help=...)`` returns an argparse
-    parser; set its handler with ``parser.set_defaults(handler=fn)``, where ``fn(args) -> int``."""
+    """What ``register_commands(cli)`` receives: ``cli.add_command(name, help=...)`` (and ``cli.add_bench``)
+    return an argparse parser; set its handler with ``parser.set_defaults(handler=fn)``, ``fn(args) -> int``."""
 
     def __init__(self, subparsers: argparse._SubParsersAction, manager: PluginManager):
         self._sub = subparsers
         self.manager = manager
         self.names: set[str] = set()
+        self.bench: argparse._SubParsersAction  # set by the built-in bench command
+
+    def add_bench(self, name: str, *, help: str, description: str | None = None) -> argparse.ArgumentParser:
+        """A ``lila bench NAME`` benchmark; set its handler like a command's."""
+        return self.bench.add_parser(name, help=help, description=description or help)
 
     def add_command(self, name: str, *, help: str, description: str | None = None) -> argparse.ArgumentParser:
         if name in self.names:

@@ -1,0 +1,83 @@
+"""The keyboard input through a real pseudo-terminal: arrows, WASD, events, held keys via auto-repeat."""
+from __future__ import annotations
+
+import os
+
+import pytest
+
+from lila_core import LilaError, clock
+from lila_keyboard.device import KeyboardConfig, KeyboardInput
+from lila_keyboard.keys import decode
+
+
+def test_decode_sequences():
+    assert decode(b"\x1b[A\x1b[Dw s\x1bOC") == ["up", "left", "w", "space", "s", "right"]
+    assert decode(b"\x1b") == ["esc"]
+    assert decode(b"\x1b[15~m") == ["m"]  # F5 is skipped whole
+
+
+@pytest.fixture
+def pty_keyboard():
+    master, slave = os.openpty()
+    sim = clock.SimClock()
+    with clock.use(sim):
+        dev = KeyboardInput(KeyboardConfig(device=os.ttyname(slave)))
+        dev.open()
+        yield dev, master, sim
+        dev.close()
+    os.close(master)
+    os.close(slave)
+
+
+def test_keys_become_axes_and_events(pty_keyboard):
+    dev, master, sim = pty_keyboard
+    os.write(master, b"\x1b[C")
+    assert dev.read().axes == (1.0, 0.0)
+    os.write(master, b"w ")
+    frame = dev.read()
+    assert frame.axes == (1.0, 1.0) and frame.events == {"gripper"}
+    sim.t = 0.6  # past hold_s with no repeat: released
+    assert dev.read().axes == (0.0, 0.0)
+    os.write(master, b"m\x1b")
+    assert dev.read().events == {"mode", "stop"}
+
+
+def test_auto_repeat_is_a_held_key_and_events_fire_once(pty_keyboard):
+    dev, master, sim = pty_keyboard
+    os.write(master, b"a ")
+    assert dev.read().axes == (-1.0, 0.0)
+    held, gripper_events = [], 0
+    for k in range(1, 40):  # auto-repeat at ~30 Hz after the first press, as a terminal sends it
+        sim.t = 0.3 + k * 0.033
+        os.write(master, b"a ")
+        frame = dev.read()
+        held.append(frame.axes[0])
+        gripper_events += "gripper" in frame.events
+    assert set(held) == {-1.0} and gripper_events == 0
+    sim.t += 0.2  # key released: repeats stop
+    assert dev.read().axes == (0.0, 0.0)
+
+
+def test_hung_up_terminal_is_a_disconnect():
+    master, slave = os.openpty()
+    dev = KeyboardInput(KeyboardConfig(device=os.ttyname(slave)))
+    dev.open()
+    os.write(master, b"d")
+    assert dev.read().axes == (1.0, 0.0) and dev.connected
+    os.close(master)  # the SSH connection drops
+    assert dev.read() is None and not dev.connected
+    dev.close()
+    os.close(slave)
+
+
+def test_not_a_terminal_is_a_clear_error(tmp_path):
+    path = tmp_path / "plain"
+    path.write_text("")
+    dev = KeyboardInput(KeyboardConfig(device=str(path)))
+    with pytest.raises(LilaError, match="not a terminal"):
+        dev.open()
+
+
+def test_lila_run_keyboard_without_a_terminal(cli, tmp_path):
+    res = cli("lila-run", "--input", "keyboard", "--steps", "5", "--log", str(tmp_path / "s"), input="")
+    assert res.returncode == 1 and "not a terminal" in res.stderr and "Traceback" not in res.stderr
