@@ -6,7 +6,7 @@ import sys
 from collections.abc import Callable
 
 from ..plugins import KINDS, PluginManager
-from . import bench
+from . import bench, data
 from .common import EXIT_OK, EXIT_USAGE, guarded, load_plugins, print_json, setup_logging
 
 
@@ -59,6 +59,7 @@ def build_parser(manager: PluginManager) -> argparse.ArgumentParser:
     p.add_argument("--json", action="store_true", help="machine-readable list on stdout")
     p.set_defaults(handler=_plugins(manager))
     bench.add(cli)
+    data.add(cli)
     manager.call_commands(cli)
     return parser
 

@@ -1,0 +1,111 @@
+"""Demonstration datasets on disk: one folder, an ``index.json`` and one compressed ``.npz`` per demonstration.
+
+``index.json``: ``{"format": "lila-dataset/1", "data_hz": 10.0, "demos": [{"file", "task", "utterances",
+"style"}]}``; each ``.npz`` holds ``q`` (T×n joint positions), optionally ``dq`` (T×n) and ``gripper`` (the step
+indices at which the gripper toggles).
+"""
+from __future__ import annotations
+
+import json
+import zipfile
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from .errors import LilaError
+
+FORMAT = "lila-dataset/1"
+
+
+@dataclass
+class Demo:
+    task: str
+    q: np.ndarray
+    utterances: list[str]
+    dq: np.ndarray | None = None
+    gripper: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=np.int64))
+    style: str | None = None
+
+
+@dataclass
+class Dataset:
+    demos: list[Demo]
+    data_hz: float
+
+    @property
+    def tasks(self) -> list[str]:
+        return sorted({d.task for d in self.demos})
+
+    @property
+    def dof(self) -> int:
+        return int(self.demos[0].q.shape[1])
+
+    def by_task(self) -> dict[str, list[Demo]]:
+        out: dict[str, list[Demo]] = {}
+        for d in self.demos:
+            out.setdefault(d.task, []).append(d)
+        return out
+
+    def save(self, folder: Path) -> Path:
+        folder.mkdir(parents=True, exist_ok=True)
+        entries, counts = [], {}
+        for demo in self.demos:
+            k = counts[demo.task] = counts.get(demo.task, -1) + 1
+            name = f"{demo.task}-{k:03d}.npz"
+            arrays = {"q": demo.q, "gripper": np.asarray(demo.gripper, dtype=np.int64)}
+            if demo.dq is not None:
+                arrays["dq"] = demo.dq
+            np.savez_compressed(folder / name, **arrays)
+            entries.append({"file": name, "task": demo.task, "utterances": demo.utterances, "style": demo.style})
+        index = {"format": FORMAT, "data_hz": self.data_hz, "demos": entries}
+        (folder / "index.json").write_text(json.dumps(index, indent=1) + "\n")
+        return folder
+
+    @classmethod
+    def load(cls, folder: Path) -> "Dataset":
+        """Read and check a dataset; every problem is a LilaError naming the file."""
+        folder = Path(folder)
+        index_path = folder / "index.json"
+        if not index_path.is_file():
+            raise LilaError(f"{folder}: not a dataset (no index.json); make one with `lila import-lila` "
+                            f"or `lila demos`")
+        try:
+            index = json.loads(index_path.read_text())
+        except json.JSONDecodeError as exc:
+            raise LilaError(f"{index_path}: not valid JSON ({exc})") from None
+        if not isinstance(index, dict) or index.get("format") != FORMAT:
+            raise LilaError(f"{index_path}: unknown format {index.get('format') if isinstance(index, dict) else index!r};"
+                            f" expected {FORMAT}")
+        demos = []
+        for i, entry in enumerate(index.get("demos", [])):
+            try:
+                demos.append(_load_demo(folder, entry))
+            except (KeyError, TypeError, ValueError, OSError, zipfile.BadZipFile) as exc:
+                raise LilaError(f"{index_path}: demo {i}: {exc}") from None
+        if not demos:
+            raise LilaError(f"{index_path}: no demonstrations")
+        dofs = {d.q.shape[1] for d in demos}
+        if len(dofs) != 1:
+            raise LilaError(f"{index_path}: demonstrations mix joint counts {sorted(dofs)}")
+        hz = index.get("data_hz")
+        if not isinstance(hz, int | float) or not hz > 0:
+            raise LilaError(f"{index_path}: data_hz must be a positive number")
+        return cls(demos=demos, data_hz=float(hz))
+
+
+def _load_demo(folder: Path, entry: dict) -> Demo:
+    path = folder / entry["file"]
+    with np.load(path, allow_pickle=False) as npz:
+        q = np.asarray(npz["q"], dtype=np.float64)
+        dq = np.asarray(npz["dq"], dtype=np.float64) if "dq" in npz else None
+        gripper = np.asarray(npz["gripper"], dtype=np.int64) if "gripper" in npz else np.zeros(0, np.int64)
+    if q.ndim != 2 or q.shape[0] < 2:
+        raise ValueError(f"{path.name}: q must be T×n with T ≥ 2, got shape {q.shape}")
+    if not np.all(np.isfinite(q)):
+        raise ValueError(f"{path.name}: q has non-finite values")
+    utterances = entry.get("utterances") or []
+    if not all(isinstance(u, str) for u in utterances):
+        raise ValueError("utterances must be strings")
+    return Demo(task=str(entry["task"]), q=q, dq=dq, gripper=gripper, utterances=list(utterances),
+                style=entry.get("style"))

@@ -1,0 +1,1 @@
+"""Sentence-transformers grounding: embeddings, nearest-exemplar retrieval, and the annotation filter."""
