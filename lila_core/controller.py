@@ -13,6 +13,10 @@ class Controller(ABC):
 
     #: the controller's current mode (e.g. which end-effector axes the joystick drives), logged every step
     mode: str | None = None
+    #: how many input axes it reads (None: as many as the device gives); simulated users and docs use it
+    input_axes: int | None = None
+    #: whether it needs a grounded instruction (the session then adds a grounding if the setup has none)
+    needs_language: bool = False
 
     def setup(self, robot: RobotBackend) -> None:
         """Bind to the robot once, before the first step (read its dof, kinematics, limits)."""
@@ -27,3 +31,7 @@ class Controller(ABC):
     @abstractmethod
     def preview(self, state: RobotState, frame: InputFrame, grounded: Grounded | None) -> Command:
         """What ``act`` would command for this input now, leaving the controller unchanged."""
+
+    def preview_many(self, state: RobotState, frames: list[InputFrame], grounded: Grounded | None) -> list[Command]:
+        """``preview`` for several candidate inputs; controllers override this to batch the work."""
+        return [self.preview(state, f, grounded) for f in frames]

@@ -21,10 +21,32 @@ from .inputs import InputDevice, InputFrame
 from .robot import Command, RobotBackend, RobotState
 from .safety import SafetyConfig, SafetyFilter
 from .scene import Scene
-from .session import SessionLog
+from .session import MemoryLog, SessionLog
 from .stats import percentile_ms
 
 log = logging.getLogger("lila.loop")
+
+
+class SessionContext:
+    """What a device that plays a person (the simulated user) may see: the robot, the scene, the current task
+    and instruction, and the controller's ``preview``. Given to ``device.attach(context)`` before ``open``."""
+
+    def __init__(self, loop: "ControlLoop"):
+        self._loop = loop
+        self.robot, self.scene, self.controller = loop.robot, loop.scene, loop.controller
+        self.period = loop.period
+
+    @property
+    def task(self) -> str | None:
+        return self._loop.task
+
+    @property
+    def grounded(self) -> Grounded | None:
+        return self._loop.grounded
+
+    @property
+    def gripper_closed(self) -> bool:
+        return self._loop.gripper_closed
 
 
 @dataclass
@@ -60,7 +82,7 @@ def _valid_frame(frame: object) -> bool:
 class ControlLoop:
     def __init__(self, robot: RobotBackend, device: InputDevice, controller: Controller, options: LoopOptions,
                  scene: Scene | None = None, grounding: Grounding | None = None,
-                 session_log: SessionLog | None = None):
+                 session_log: SessionLog | MemoryLog | None = None):
         self.robot, self.device, self.controller = robot, device, controller
         self.options, self.scene, self.grounding, self.log = options, scene, grounding, session_log
         self.period = 1.0 / options.control_hz
@@ -177,6 +199,7 @@ class ControlLoop:
             "exemplar": g.exemplar if g else None, "similarity": g.similarity if g else None,
             "task": self.task, "cmd": None if command is None else command.joint_velocity,
             "cmd_safe": safe.joint_velocity, "gripper": self.gripper_closed, "safety": safety_events,
+            "ee": state.ee_pose[:3],
         })
 
     def _score(self, state: RobotState) -> None:
@@ -242,6 +265,9 @@ class ControlLoop:
             wall0 = time.perf_counter()
             anchor, last = wall0, wall0
             try:
+                attach = getattr(self.device, "attach", None)
+                if callable(attach):
+                    attach(SessionContext(self))
                 self.device.open()
                 while (reason := self._done() or "") == "":
                     state = self._step(state)

@@ -81,5 +81,11 @@ class RobotBackend(ABC):
     def state(self) -> RobotState:
         """The current state."""
 
+    def forward(self, q: np.ndarray) -> np.ndarray | None:
+        """End-effector pose (position + quaternion xyzw) at joint positions ``q``, or None without kinematics.
+
+        Simulated users and pictures use it to predict where an input would take the arm."""
+        return None
+
     def close(self) -> None:
         """Release the simulator or the connection."""

@@ -3,9 +3,9 @@ from __future__ import annotations
 
 from abc import ABC, abstractmethod
 from dataclasses import dataclass
-from typing import Literal
+from typing import Literal, Protocol
 
-from .robot import RobotBackend, RobotState
+from .robot import Command, RobotBackend, RobotState
 
 
 @dataclass(frozen=True)
@@ -18,11 +18,23 @@ class Subgoal:
     tolerance: float = 0.02
 
 
+class Expert(Protocol):
+    """A scripted demonstrator: the next command for a state, or None when the task is done."""
+
+    def act(self, state: RobotState) -> Command | None: ...
+
+
 class Scene(ABC):
-    """Objects around a robot and the tasks defined on them."""
+    """Objects around a robot and the tasks defined on them.
+
+    Optional, for the tools around the method: ``default_robot`` (the robot ``lila demos`` and ``lila study``
+    use), ``annotations(task)`` (phrasings that label demonstrations), ``requests(task)`` (held-out phrasings a
+    simulated user types) and ``expert(robot, task, style, rng)`` (a scripted demonstrator).
+    """
 
     tasks: tuple[str, ...]
     subtasks: tuple[str, ...] = ("complete",)  # the scored subset of reach, grasp, bring, complete
+    default_robot: str | None = None
 
     def setup(self, robot: RobotBackend) -> None:
         """Attach to the robot once (spawn objects); raise LilaError if the robot does not fit the scene."""
@@ -38,3 +50,15 @@ class Scene(ABC):
     @abstractmethod
     def score(self, state: RobotState, task: str) -> dict[str, bool]:
         """Which of ``subtasks`` are achieved now."""
+
+    def annotations(self, task: str) -> list[str]:
+        """Phrasings that label demonstrations of ``task``."""
+        raise NotImplementedError(f"{type(self).__name__} has no built-in annotations")
+
+    def requests(self, task: str) -> list[str]:
+        """Held-out phrasings a simulated user types for ``task``; by default the annotations."""
+        return self.annotations(task)
+
+    def expert(self, robot: RobotBackend, task: str, style: str, rng) -> Expert:  # type: ignore[no-untyped-def]
+        """A scripted demonstrator of ``task`` in ``style`` ('lila' with back-and-forth segments, or 'il')."""
+        raise NotImplementedError(f"{type(self).__name__} has no scripted expert")

@@ -67,3 +67,22 @@ class SessionLog:
     def close(self) -> None:
         if not self._steps.closed:
             self._steps.close()
+
+
+class MemoryLog:
+    """The session log's interface, kept in memory (studies read the steps back without touching disk)."""
+
+    def __init__(self) -> None:
+        self.steps: list[dict] = []
+        self.summary: dict | None = None
+        self.count = 0
+
+    def append(self, record: dict) -> None:
+        self.steps.append(record)
+        self.count += 1
+
+    def write_summary(self, summary: dict) -> None:
+        self.summary = summary
+
+    def close(self) -> None:
+        """Nothing to release."""

@@ -19,6 +19,7 @@ class DirectController(Controller):
 
     def setup(self, robot: RobotBackend) -> None:
         self.scale = self.config.gain * np.asarray(robot.limits().dq_max, dtype=float)
+        self.input_axes = robot.dof
 
     def preview(self, state: RobotState, frame: InputFrame, grounded: Grounded | None) -> Command:
         n = len(self.scale)

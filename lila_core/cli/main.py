@@ -6,7 +6,7 @@ import sys
 from collections.abc import Callable
 
 from ..plugins import KINDS, PluginManager
-from . import bench, data
+from . import bench, data, demos, study
 from .common import EXIT_OK, EXIT_USAGE, guarded, load_plugins, print_json, setup_logging
 
 
@@ -60,6 +60,8 @@ def build_parser(manager: PluginManager) -> argparse.ArgumentParser:
     p.set_defaults(handler=_plugins(manager))
     bench.add(cli)
     data.add(cli)
+    demos.add(cli)
+    study.add(cli)
     manager.call_commands(cli)
     return parser
 

@@ -41,6 +41,8 @@ class Cross2D(RobotBackend):
         self.q = np.clip(self.q + self.dq * dt, -e, e)
         self.t += dt
 
+    def forward(self, q: np.ndarray) -> np.ndarray:
+        return np.array([q[0], q[1], 0.0, 0.0, 0.0, 0.0, 1.0])
+
     def state(self) -> RobotState:
-        pose = np.array([self.q[0], self.q[1], 0.0, 0.0, 0.0, 0.0, 1.0])
-        return RobotState(q=self.q.copy(), dq=self.dq.copy(), ee_pose=pose, gripper=0.0, t=self.t)
+        return RobotState(q=self.q.copy(), dq=self.dq.copy(), ee_pose=self.forward(self.q), gripper=0.0, t=self.t)

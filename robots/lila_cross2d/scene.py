@@ -6,6 +6,9 @@ from pydantic import BaseModel, ConfigDict, Field
 
 from lila_core import LilaError, RobotBackend, RobotState, Scene, Subgoal
 
+from .expert import CrossExpert
+from .language import ANNOTATIONS, REQUESTS
+
 DIRECTIONS = {"up": (0.0, 1.0), "down": (0.0, -1.0), "left": (-1.0, 0.0), "right": (1.0, 0.0)}
 
 
@@ -18,6 +21,7 @@ class CrossConfig(BaseModel):
 class CrossScene(Scene):
     tasks = tuple(DIRECTIONS)
     subtasks = ("complete",)
+    default_robot = "cross2d"
 
     def __init__(self, config: CrossConfig):
         self.config = config
@@ -38,3 +42,12 @@ class CrossScene(Scene):
 
     def score(self, state: RobotState, task: str) -> dict[str, bool]:
         return {"complete": bool(np.linalg.norm(state.q[:2] - self.goal(task)) <= self.config.radius)}
+
+    def annotations(self, task: str) -> list[str]:
+        return list(ANNOTATIONS[task])
+
+    def requests(self, task: str) -> list[str]:
+        return list(REQUESTS[task])
+
+    def expert(self, robot: RobotBackend, task: str, style: str, rng: np.random.Generator) -> CrossExpert:
+        return CrossExpert(self.goal(task), style, rng, self.config.radius)

@@ -1,0 +1,35 @@
+"""Building components by name for the tools (demos, studies, benchmarks), with the same validation as setups."""
+from __future__ import annotations
+
+from typing import Any
+
+from .errors import ConfigError
+from .plugins import Registry
+from .robot import RobotBackend
+from .scene import Scene
+from .setups import build_section
+
+
+def robot_and_scene(registry: Registry, scene_name: str | None, robot_name: str | None,
+                    robot_config: dict[str, Any] | None = None,
+                    scene_config: dict[str, Any] | None = None) -> tuple[RobotBackend, Scene | None, float]:
+    """(robot, attached scene or None, control_hz); the robot defaults to the scene's ``default_robot``."""
+    scene_section = None
+    if scene_name:
+        scene_section = build_section(registry, "scene", "scenes", {"type": scene_name, **(scene_config or {})})
+    if robot_name is None:
+        robot_name = getattr(scene_section.component.factory, "default_robot", None) if scene_section else None
+    if robot_name is None:
+        raise ConfigError("--robot: required (the scene names no default robot)")
+    robot_section = build_section(registry, "robot", "robots",
+                                  {"type": robot_name, "headless": True, **(robot_config or {})})
+    robot = robot_section.build()
+    scene = None
+    if scene_section is not None:
+        try:
+            scene = scene_section.build()
+            scene.setup(robot)
+        except Exception:
+            robot.close()
+            raise
+    return robot, scene, robot_section.config.control_hz

@@ -1,0 +1,75 @@
+"""``lila study``: simulated-user studies that reproduce the paper's experiments."""
+from __future__ import annotations
+
+import argparse
+import json
+import logging
+from pathlib import Path
+
+from ..assemble import robot_and_scene
+from ..errors import ConfigError
+from ..study import Method, aggregate, run_study
+from .common import EXIT_OK, load_plugins, print_json
+
+log = logging.getLogger("lila.study")
+
+
+def study(args: argparse.Namespace) -> int:
+    registry = load_plugins(report=False).registry
+    methods = [Method.parse(m) for m in args.method]
+    if not methods:
+        raise ConfigError("--method: give at least one, e.g. --method lila-1:lila=models/lila-1d")
+    labels = [m.label for m in methods]
+    if len(set(labels)) != len(labels):
+        raise ConfigError(f"--method: labels must differ ({', '.join(labels)}); use LABEL:CONTROLLER=MODEL")
+    if registry.find("inputs", "sim-user") is None:
+        raise ConfigError("the sim-user input plugin is not installed")
+    robot, scene, hz = robot_and_scene(registry, args.scene, args.robot)
+    try:
+        episodes = run_study(registry, robot, scene, hz, methods, args.users, args.seed, args.max_seconds)
+        result = aggregate(episodes, scene.subtasks)
+        if args.out:
+            out = Path(args.out)
+            out.mkdir(parents=True, exist_ok=True)
+            (out / "results.json").write_text(json.dumps(result, indent=2) + "\n")
+            (out / "episodes.jsonl").write_text("".join(json.dumps(e.as_json()) + "\n" for e in episodes))
+            from .. import plots
+            from ..study import _controller, _grounding
+
+            plots.trajectories(out / "trajectories.png", episodes, scene)
+            panels = []
+            for m in methods:
+                controller = _controller(registry, m)
+                grounding = _grounding(registry, controller, m)
+                grounded = ({t: grounding.ground(scene.requests(t)[0]) for t in scene.tasks} if grounding else {})
+                panels.append((m.label, controller, grounded))
+            plots.control_space(out / "control-space.png", robot, scene, panels, hz)
+            log.info("results, episodes and pictures in %s", out)
+    finally:
+        robot.close()
+    if args.json:
+        print_json(result)
+    else:
+        for label, r in result["methods"].items():
+            rates = ", ".join(f"{k} {v:.0%}" for k, v in r["subtasks"].items())
+            time_s = "-" if r["time_s"] is None else f"{r['time_s']:.1f} s"
+            print(f"{label}: {rates}; time {time_s}; jerk input {r['jerk_input']:.2f}, ee {r['jerk_ee']:.2f} "
+                  f"({r['episodes']} episodes)")
+    return EXIT_OK
+
+
+def add(cli) -> None:  # type: ignore[no-untyped-def]
+    p = cli.add_command("study", help="simulated-user study comparing control methods on a scene",
+                        description="Runs every method with N simulated users on every task of the scene "
+                                    "(the real loop, in simulated time) and reports subtask success rates, time "
+                                    "and jerk. With --out also writes episodes, trajectories and control spaces.")
+    p.add_argument("--scene", required=True)
+    p.add_argument("--robot", help="robot (default: the scene's own)")
+    p.add_argument("--method", action="append", default=[], metavar="[LABEL:]CONTROLLER[=MODEL_DIR]",
+                   help="a method to compare (repeatable)")
+    p.add_argument("--users", type=int, default=10)
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--max-seconds", type=float, default=20.0, help="longest episode (simulated time)")
+    p.add_argument("--out", metavar="DIR", help="write results.json, episodes.jsonl and pictures here")
+    p.add_argument("--json", action="store_true")
+    p.set_defaults(handler=study)

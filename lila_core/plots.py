@@ -1,0 +1,111 @@
+"""Pictures for studies: end-effector trajectories per method, and each method's learned control space.
+
+The control space is drawn as the paths the end effector takes when a single input is held from the start
+state, one panel per method and one colour per instruction (Figure 2 of the paper); for planar robots the
+decoded velocity field of the first input axis is drawn under them.
+"""
+from __future__ import annotations
+
+import os
+from pathlib import Path
+
+import numpy as np
+
+os.environ.setdefault("MPLBACKEND", "Agg")
+
+COLOURS = ["#1f77b4", "#d62728", "#2ca02c", "#9467bd", "#ff7f0e", "#8c564b", "#e377c2", "#17becf"]
+
+
+def _plt():  # type: ignore[no-untyped-def]
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    return plt
+
+
+def _goal_points(scene, task: str) -> np.ndarray:  # type: ignore[no-untyped-def]
+    pts = [g.position[:2] for g in scene.subgoals(task) if g.kind == "move"]
+    return np.asarray(pts) if pts else np.zeros((0, 2))
+
+
+def trajectories(path: Path, episodes, scene) -> Path:  # type: ignore[no-untyped-def]
+    plt = _plt()
+    labels = list(dict.fromkeys(e.method for e in episodes))
+    fig, axes = plt.subplots(1, len(labels), figsize=(4.2 * len(labels), 4.2), squeeze=False)
+    for ax, label in zip(axes[0], labels):
+        for t, task in enumerate(scene.tasks):
+            colour = COLOURS[t % len(COLOURS)]
+            for e in (e for e in episodes if e.method == label and e.task == task):
+                ax.plot(e.trajectory[:, 0], e.trajectory[:, 1], color=colour, alpha=0.6, lw=1.2)
+                ax.plot(*e.trajectory[-1, :2], "o" if e.subtasks.get("complete") else "x", color=colour, ms=5)
+            goals = _goal_points(scene, task)
+            if len(goals):
+                ax.plot(goals[-1, 0], goals[-1, 1], "*", color=colour, ms=14, mec="k", label=task)
+        rate = np.mean([e.subtasks.get("complete", False) for e in episodes if e.method == label])
+        ax.set_title(f"{label}: {rate:.0%} complete")
+        ax.set_aspect("equal")
+        ax.set_xlabel("x")
+        ax.set_ylabel("y")
+        ax.legend(fontsize=7, loc="best")
+    fig.suptitle("End-effector trajectories of simulated users (o: complete, x: not)")
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
+
+
+def control_space(path: Path, robot, scene, panels, control_hz: float, seconds: float = 3.0) -> Path:  # type: ignore[no-untyped-def]
+    """``panels``: (label, controller, {task: Grounded or None}) per method."""
+    from .inputs import InputFrame
+    from .robot import RobotState
+
+    plt = _plt()
+    fig, axes = plt.subplots(1, len(panels), figsize=(4.2 * len(panels), 4.2), squeeze=False)
+    start = robot.reset(0)
+    dt = 1.0 / control_hz
+    limits = robot.limits()
+    for ax, (label, controller, grounded_by_task) in zip(axes[0], panels):
+        controller.setup(robot)
+        n_axes = controller.input_axes or 2
+        holds = [tuple(s * (i == k) for i in range(n_axes)) for k in range(min(n_axes, 2)) for s in (1.0, -1.0)]
+        for t, task in enumerate(scene.tasks):
+            colour = COLOURS[t % len(COLOURS)]
+            grounded = grounded_by_task.get(task)
+            if robot.dof == 2 and t == 0 or (robot.dof == 2 and grounded is not None):
+                xs = np.linspace(-1.2, 1.2, 9)
+                grid = [(x, y) for x in xs for y in xs]
+                vel = []
+                for x, y in grid:
+                    st = RobotState(q=np.array([x, y]), dq=np.zeros(2), ee_pose=robot.forward(np.array([x, y])),
+                                    gripper=0.0, t=0.0)
+                    vel.append(controller.preview(st, InputFrame(axes=holds[0]), grounded).joint_velocity)
+                g, v = np.asarray(grid), np.asarray(vel)
+                ax.quiver(g[:, 0], g[:, 1], v[:, 0], v[:, 1], color=colour, alpha=0.25, width=0.004)
+            for h, hold in enumerate(holds):
+                q = start.q.astype(float).copy()
+                pts = [robot.forward(q)[:2]]
+                for _ in range(int(seconds * control_hz)):
+                    st = RobotState(q=q, dq=np.zeros_like(q), ee_pose=robot.forward(q), gripper=0.0, t=0.0)
+                    v = controller.preview(st, InputFrame(axes=hold), grounded).joint_velocity
+                    if v is None or not np.all(np.isfinite(v)):
+                        break
+                    q = np.clip(q + np.clip(v, -limits.dq_max, limits.dq_max) * dt, limits.q_min, limits.q_max)
+                    pts.append(robot.forward(q)[:2])
+                pts = np.asarray(pts)
+                ax.plot(pts[:, 0], pts[:, 1], color=colour, lw=2, ls="-" if h % 2 == 0 else "--",
+                        label=f"{task}: axis {h // 2 + 1} {'+' if h % 2 == 0 else '−'}" if grounded is not None or t == 0 else None)
+            goals = _goal_points(scene, task)
+            if len(goals):
+                ax.plot(goals[-1, 0], goals[-1, 1], "*", color=colour, ms=14, mec="k")
+            if grounded is None and not getattr(controller, "needs_language", False):
+                break  # without language every instruction gives the same space
+        ax.set_title(label)
+        ax.set_aspect("equal")
+        ax.legend(fontsize=6, loc="lower left")
+    fig.suptitle("Learned control spaces: paths while holding one input from the start")
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path

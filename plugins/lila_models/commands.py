@@ -1,0 +1,91 @@
+"""``lila train`` and ``lila bench train``."""
+from __future__ import annotations
+
+import argparse
+import logging
+from pathlib import Path
+
+from lila_core import ConfigError, LilaError
+from lila_core.cli.common import EXIT_OK, print_json
+from lila_core.datasets import Dataset
+
+ARCHS = ("lila", "nolang", "imitation")
+
+log = logging.getLogger("lila.train")
+REPORT = ("train_loss", "val_loss", "epochs", "samples_per_epoch", "seconds", "samples_per_s")
+
+
+def recipe_from(args: argparse.Namespace):  # type: ignore[no-untyped-def]
+    from .train import Recipe
+
+    r = Recipe(arch=args.arch, seed=args.seed)
+    for name in ("latent_dim", "epochs", "lr", "windows", "group_size", "groups_per_batch", "hidden"):
+        value = getattr(args, name, None)
+        if value is not None:
+            setattr(r, name, value)
+    if r.epochs < 1 or r.latent_dim < 1 or r.lr <= 0 or r.windows < 1 or r.group_size < 1:
+        raise ConfigError("--epochs, --latent-dim, --windows, --group-size must be ≥ 1 and --lr > 0")
+    return r
+
+
+def train(args: argparse.Namespace) -> int:
+    from lila_sbert.bankio import bank_from_dataset
+
+    from . import folder
+    from .train import Trainer
+
+    if args.out is None:
+        raise ConfigError("--out: required (the model folder to write)")
+    dataset = Dataset.load(Path(args.data))
+    bank = bank_from_dataset(dataset, args.embedding_model)
+    trainer = Trainer(dataset, bank, recipe_from(args))
+    log.info("%d training samples per epoch from %d demonstrations (%d held out), built in %.1f s",
+             len(trainer.train), trainer.n_train_demos, trainer.n_val_demos, trainer.build_s)
+    trained = trainer.run(progress=True)
+    out = folder.save(trained, bank, dataset.data_hz, Path(args.out), dataset.tasks)
+    m = trained.metrics
+    log.info("trained %s in %.1f s (%.0f samples/s): train %.3e, val %s -> %s", args.arch, m["seconds"],
+             m["samples_per_s"], m["train_loss"], "-" if m["val_loss"] is None else f"{m['val_loss']:.3e}", out)
+    if args.json:
+        print_json({**{k: m[k] for k in REPORT}, "build_s": m["build_s"], "out": str(out)})
+    return EXIT_OK
+
+
+def add_recipe_arguments(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--arch", choices=ARCHS, default="lila", help="lila (FiLM CAE), nolang (CAE), imitation")
+    p.add_argument("--latent-dim", type=int, help="latent (joystick) dimensions (default 2)")
+    p.add_argument("--epochs", type=int, help="passes over the augmented set (default 20)")
+    p.add_argument("--seed", type=int, default=0, help="seed: same data + seed = same model")
+    p.add_argument("--lr", type=float, help="Adam learning rate (default 0.01)")
+    p.add_argument("--windows", type=int, help="window-consistency augmentation: w = 1..W (default 10)")
+    p.add_argument("--hidden", type=int, help="hidden width (default 30)")
+    p.add_argument("--group-size", type=int, help="samples per utterance group (default 512)")
+    p.add_argument("--groups-per-batch", type=int, help="utterance groups per gradient step (default 16)")
+    p.add_argument("--embedding-model", default="default", help="sentence-transformers model (default: embedded)")
+
+
+def add(cli) -> None:  # type: ignore[no-untyped-def]
+    p = cli.add_command("train", help="train a LILA, no-language or imitation model on a dataset",
+                        description="Trains on a dataset folder (from `lila import-lila` or `lila demos`) and "
+                                    "writes a model folder (model.safetensors + model.json with the exemplar bank).")
+    p.add_argument("--data", required=True, metavar="DIR", help="dataset folder")
+    p.add_argument("--out", metavar="DIR", help="model folder to write")
+    p.add_argument("--json", action="store_true", help="losses and speed as JSON on stdout")
+    add_recipe_arguments(p)
+    p.set_defaults(handler=train)
+    b = cli.add_bench("train", help="training speed: vectorised trainer vs. a per-sample pipeline",
+                      description="Trains on the real release (or --data) with the vectorised trainer, then runs "
+                                  "the per-sample pipeline on the same data for --reference-seconds.")
+    b.add_argument("--data", help="dataset or release folder (default: ../shared/lila-data/lila-demonstrations-mturk)")
+    b.add_argument("--arch", default="lila", choices=ARCHS)
+    b.add_argument("--epochs", type=int, default=1)
+    b.add_argument("--reference-seconds", type=float, default=20.0, help="0 skips the per-sample pipeline")
+    b.add_argument("--threads", type=int, default=2)
+    b.add_argument("--json", action="store_true")
+    b.set_defaults(handler=_bench_train)
+
+
+def _bench_train(args: argparse.Namespace) -> int:
+    from .bench import bench_train
+
+    return bench_train(args)

@@ -1,0 +1,103 @@
+"""The networks, sized as in the paper's appendix: hidden width 30, GELU, FiLM from the sentence embedding.
+
+Every forward takes inputs grouped by utterance — ``x`` of shape (groups, samples, features) with one embedding
+per group — so FiLM parameters are computed once per unique utterance and broadcast, never per sample.
+"""
+from __future__ import annotations
+
+import torch
+import torch.nn.functional as F
+from torch import nn
+
+ARCHS = ("lila", "nolang", "imitation")
+
+
+class FilmGenerator(nn.Module):
+    """A two-layer GELU MLP on the sentence embedding, giving FiLM's (gamma, beta)."""
+
+    def __init__(self, embedding_dim: int, hidden: int):
+        super().__init__()
+        self.body = nn.Sequential(nn.Linear(embedding_dim, hidden), nn.GELU(), nn.Linear(hidden, hidden), nn.GELU())
+        self.gamma = nn.Linear(hidden, hidden)
+        self.beta = nn.Linear(hidden, hidden)
+
+    def forward(self, embedding: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        h = self.body(embedding)
+        return self.gamma(h).unsqueeze(-2), self.beta(h).unsqueeze(-2)  # broadcast over a group's samples
+
+
+def _film(h: torch.Tensor, film: tuple[torch.Tensor, torch.Tensor] | None) -> torch.Tensor:
+    return h if film is None else film[0] * h + film[1]
+
+
+class LatentAutoencoder(nn.Module):
+    """Encoder (s, a) -> z and decoder (s, z) -> a; FiLM after the first block of each when ``film``."""
+
+    def __init__(self, state_dim: int, latent_dim: int, hidden: int = 30, embedding_dim: int = 384,
+                 film: bool = True):
+        super().__init__()
+        self.state_dim, self.latent_dim, self.hidden = state_dim, latent_dim, hidden
+        self.enc_in = nn.Sequential(nn.Linear(2 * state_dim, hidden), nn.GELU(), nn.Linear(hidden, hidden))
+        self.enc_out = nn.Linear(hidden, latent_dim)
+        self.dec_first = nn.Linear(state_dim + latent_dim, hidden)
+        self.dec_mid = nn.Linear(hidden, hidden)
+        self.dec_out = nn.Linear(hidden, state_dim)
+        self.enc_film = FilmGenerator(embedding_dim, hidden) if film else None
+        self.dec_film = FilmGenerator(embedding_dim, hidden) if film else None
+
+    def films(self, embedding: torch.Tensor | None):
+        if self.enc_film is None or embedding is None:
+            return None, None
+        return self.enc_film(embedding), self.dec_film(embedding)
+
+    def encode(self, s: torch.Tensor, a: torch.Tensor, film) -> torch.Tensor:
+        return self.enc_out(F.gelu(_film(self.enc_in(torch.cat([s, a], -1)), film)))
+
+    def _dec_tail(self, h: torch.Tensor, film) -> torch.Tensor:
+        return self.dec_out(F.gelu(_film(self.dec_mid(F.gelu(h)), film)))
+
+    def decode(self, s: torch.Tensor, z: torch.Tensor, film) -> torch.Tensor:
+        return self._dec_tail(self.dec_first(torch.cat([s, z], -1)), film)
+
+    def losses(self, s: torch.Tensor, a_in: torch.Tensor, a: torch.Tensor, embedding: torch.Tensor | None,
+               zero_rows: int) -> tuple[torch.Tensor, torch.Tensor]:
+        """Reconstruction MSE, and the z = 0 ⇒ a = 0 term on the first ``zero_rows`` samples of each group.
+
+        Every window of a state shares its zero-input decoding, so a tenth of the rows estimates that term
+        without bias; the first decoder layer is split so the state half is computed once for both passes.
+        """
+        enc_film, dec_film = self.films(embedding)
+        z = self.encode(s, a_in, enc_film)
+        w = self.dec_first.weight
+        h_state = F.linear(s, w[:, : self.state_dim], self.dec_first.bias)
+        recon = self._dec_tail(h_state + F.linear(z, w[:, self.state_dim:]), dec_film)
+        zero = self._dec_tail(h_state[:, :zero_rows], dec_film)
+        return F.mse_loss(recon, a), zero.pow(2).mean()
+
+
+class ImitationPolicy(nn.Module):
+    """One MLP (state -> action) with the encoder + decoder's depth; FiLM after its first block."""
+
+    def __init__(self, state_dim: int, hidden: int = 30, embedding_dim: int = 384):
+        super().__init__()
+        self.state_dim, self.latent_dim, self.hidden = state_dim, 0, hidden
+        self.first = nn.Sequential(nn.Linear(state_dim, hidden), nn.GELU(), nn.Linear(hidden, hidden))
+        self.rest = nn.Sequential(nn.GELU(), nn.Linear(hidden, hidden), nn.GELU(), nn.Linear(hidden, hidden),
+                                  nn.GELU(), nn.Linear(hidden, hidden), nn.GELU(), nn.Linear(hidden, state_dim))
+        self.film = FilmGenerator(embedding_dim, hidden)
+
+    def act(self, s: torch.Tensor, film) -> torch.Tensor:
+        return self.rest(_film(self.first(s), film))
+
+    def losses(self, s, a_in, a, embedding, zero_rows):  # type: ignore[no-untyped-def]
+        return F.mse_loss(self.act(s, self.film(embedding)), a), torch.zeros((), dtype=s.dtype)
+
+
+def build(arch: str, state_dim: int, latent_dim: int, hidden: int, embedding_dim: int) -> nn.Module:
+    if arch == "lila":
+        return LatentAutoencoder(state_dim, latent_dim, hidden, embedding_dim, film=True)
+    if arch == "nolang":
+        return LatentAutoencoder(state_dim, latent_dim, hidden, embedding_dim, film=False)
+    if arch == "imitation":
+        return ImitationPolicy(state_dim, hidden, embedding_dim)
+    raise ValueError(f"unknown architecture {arch!r}; expected one of {', '.join(ARCHS)}")

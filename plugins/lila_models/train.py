@@ -1,0 +1,187 @@
+"""Vectorised training: the augmented set lives in tensors, batches are groups of samples sharing an utterance.
+
+Recipe defaults follow the paper's code (Adam, lr 0.01, 20 epochs, windows 1..10, σ = 0.01, z = 0 weight 10,
+hidden 30); the validation split is by demonstration (the last 10 % of each task's demonstrations).
+"""
+from __future__ import annotations
+
+import logging
+import math
+import sys
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+import torch
+from tqdm import tqdm
+
+from lila_core import LilaError
+from lila_core.bank import ExemplarBank
+from lila_core.datasets import Dataset, Demo
+
+from .nets import build
+from .samples import Samples, build_samples, epoch_groups
+
+log = logging.getLogger("lila.train")
+
+
+@dataclass
+class Recipe:
+    arch: str = "lila"
+    latent_dim: int = 2
+    hidden: int = 30
+    epochs: int = 20
+    lr: float = 0.01
+    windows: int = 10
+    noise_std: float = 0.01
+    rounds: int | None = None  # augmentation rounds; None: 1, or 3 for imitation as in the paper
+    zaug_weight: float = 10.0
+    group_size: int = 512
+    groups_per_batch: int = 16
+    val_fraction: float = 0.1
+    seed: int = 0
+
+    def augmentation_rounds(self) -> int:
+        return self.rounds if self.rounds is not None else (3 if self.arch == "imitation" else 1)
+
+    def effective_windows(self) -> int:
+        return 1 if self.arch == "imitation" else self.windows
+
+
+@dataclass
+class Trained:
+    net: torch.nn.Module
+    recipe: Recipe
+    state_mean: np.ndarray
+    state_std: np.ndarray
+    latent_scale: np.ndarray
+    metrics: dict = field(default_factory=dict)
+
+
+def split_by_demo(dataset: Dataset, val_fraction: float) -> tuple[list[Demo], list[Demo]]:
+    train, val = [], []
+    for demos in dataset.by_task().values():
+        n_val = int(round(len(demos) * val_fraction)) if len(demos) > 1 else 0
+        n_val = max(1, n_val) if val_fraction > 0 and len(demos) > 1 else n_val
+        train += demos[: len(demos) - n_val]
+        val += demos[len(demos) - n_val:]
+    return train, val
+
+
+class Trainer:
+    def __init__(self, dataset: Dataset, bank: ExemplarBank, recipe: Recipe):
+        if not all(d.utterances for d in dataset.demos):
+            raise LilaError("every demonstration needs at least one utterance to train on")
+        self.recipe, self.bank = recipe, bank
+        torch.manual_seed(recipe.seed)
+        t0 = time.perf_counter()
+        train, val = split_by_demo(dataset, recipe.val_fraction)
+        self.n_train_demos, self.n_val_demos = len(train), len(val)
+        w, r = recipe.effective_windows(), recipe.augmentation_rounds()
+        self.train = build_samples(train, bank, w, r, recipe.noise_std, recipe.seed)
+        self.val = build_samples(val, bank, w, 1, recipe.noise_std, recipe.seed + 1) if val else None
+        states = self.train.clean
+        self.mean = states.mean(0)
+        self.std = states.std(0).clamp_min(1e-3)
+        sample_actions = self.train.actions(torch.arange(0, len(self.train), max(1, len(self.train) // 50000)),
+                                            self.train.states(torch.arange(0, len(self.train),
+                                                                           max(1, len(self.train) // 50000))))
+        self.action_scale = float(1.0 / sample_actions.abs().mean().clamp_min(1e-6))
+        self.embeddings = torch.from_numpy(bank.embeddings)
+        self.net = build(recipe.arch, dataset.dof, recipe.latent_dim, recipe.hidden, bank.dim)
+        self.opt = torch.optim.Adam(self.net.parameters(), lr=recipe.lr, foreach=True)
+        smallest = min(hi - lo for lo, hi in self.train.bounds.values())
+        self.group = max(1, min(recipe.group_size, smallest))
+        self.build_s = time.perf_counter() - t0
+
+    def _inputs(self, samples: Samples, idx: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+        noisy = samples.states(idx)
+        a = samples.actions(idx, noisy)
+        return (noisy - self.mean) / self.std, a * self.action_scale, a
+
+    def _losses(self, samples: Samples, idx: torch.Tensor, owners: torch.Tensor):
+        s, a_in, a = self._inputs(samples, idx)
+        zero_rows = max(1, math.ceil(idx.shape[1] / self.recipe.effective_windows()))
+        return self.net.losses(s, a_in, a, self.embeddings[owners], zero_rows)
+
+    def epoch(self, generator: torch.Generator, bar: tqdm | None = None) -> tuple[float, int]:
+        self.net.train()
+        groups, owners = epoch_groups(self.train, self.group, generator)
+        k = self.recipe.groups_per_batch
+        total, seen = 0.0, 0
+        for b in range(0, len(groups), k):
+            idx, own = groups[b:b + k], owners[b:b + k]
+            recon, zero = self._losses(self.train, idx, own)
+            loss = recon + self.recipe.zaug_weight * zero
+            self.opt.zero_grad(set_to_none=True)
+            loss.backward()
+            self.opt.step()
+            n = idx.numel()
+            total += float(recon.detach()) * n
+            seen += n
+            if bar is not None:
+                bar.update(n)
+        return total / max(seen, 1), seen
+
+    @torch.no_grad()
+    def validate(self) -> float | None:
+        if self.val is None:
+            return None
+        self.net.eval()
+        gen = torch.Generator().manual_seed(self.recipe.seed + 7)
+        groups, owners = epoch_groups(self.val, min(self.group, min(hi - lo for lo, hi in self.val.bounds.values())),
+                                      gen)
+        total, n = 0.0, 0
+        for b in range(0, len(groups), 64):
+            idx, own = groups[b:b + 64], owners[b:b + 64]
+            recon, _ = self._losses(self.val, idx, own)
+            total += float(recon) * idx.numel()
+            n += idx.numel()
+        return total / max(n, 1)
+
+    @torch.no_grad()
+    def latent_scale(self) -> np.ndarray:
+        """The 95th percentile of |z| over training samples: joystick ±1 maps to ± this."""
+        if self.recipe.arch == "imitation":
+            return np.zeros(0)
+        self.net.eval()
+        gen = torch.Generator().manual_seed(self.recipe.seed + 11)
+        idx = torch.randint(0, len(self.train), (min(len(self.train), 20000),), generator=gen)
+        s, a_in, _ = self._inputs(self.train, idx)
+        film = self.net.films(self.embeddings[self.train.utt[idx]])[0]
+        z = self.net.encode(s.unsqueeze(1), a_in.unsqueeze(1), film).squeeze(1)
+        return np.maximum(torch.quantile(z.abs(), 0.95, dim=0).numpy(), 1e-3)
+
+    def run(self, progress: bool = True) -> Trained:
+        torch.set_num_threads(max(1, torch.get_num_threads()))
+        gen = torch.Generator().manual_seed(self.recipe.seed)
+        per_epoch = sum(((hi - lo) // self.group) * self.group for lo, hi in self.train.bounds.values())
+        show = progress and sys.stderr.isatty()
+        bar = tqdm(total=per_epoch * self.recipe.epochs, unit="samples", unit_scale=True, disable=not show,
+                   desc=f"training {self.recipe.arch}", file=sys.stderr, dynamic_ncols=True)
+        t0 = time.perf_counter()
+        train_loss, val_loss, seen = math.nan, None, 0
+        history = []
+        train_s = 0.0
+        for e in range(self.recipe.epochs):
+            t_epoch = time.perf_counter()
+            train_loss, n = self.epoch(gen, bar)
+            train_s += time.perf_counter() - t_epoch
+            seen += n
+            val_loss = self.validate()
+            history.append({"epoch": e + 1, "train_loss": train_loss, "val_loss": val_loss})
+            bar.set_postfix(train=f"{train_loss:.2e}", val="-" if val_loss is None else f"{val_loss:.2e}")
+            if not show and progress:
+                log.info("epoch %d/%d: train %.3e, val %s", e + 1, self.recipe.epochs, train_loss,
+                         "-" if val_loss is None else f"{val_loss:.3e}")
+            if not math.isfinite(train_loss):
+                bar.close()
+                raise LilaError(f"training diverged at epoch {e + 1} (loss {train_loss}); try a lower --lr")
+        bar.close()
+        seconds = time.perf_counter() - t0
+        metrics = {"train_loss": train_loss, "val_loss": val_loss, "epochs": self.recipe.epochs,
+                   "samples_per_epoch": per_epoch, "seconds": seconds,
+                   "samples_per_s": seen / train_s if train_s > 0 else 0.0, "build_s": self.build_s,
+                   "train_demos": self.n_train_demos, "val_demos": self.n_val_demos, "history": history}
+        return Trained(net=self.net, recipe=self.recipe, state_mean=self.mean.numpy(), state_std=self.std.numpy(),
+                       latent_scale=self.latent_scale(), metrics=metrics)

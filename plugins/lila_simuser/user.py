@@ -1,0 +1,122 @@
+"""A simulated person at the joystick.
+
+Every ``reaction_s`` it looks at the arm as it was ``delay_s`` ago, asks the controller what each candidate
+input would do (``preview``: the way a person learns what a stick direction does), and holds the input that
+brings the end effector closest to its current subgoal over a short look-ahead, with hand noise. It toggles the
+gripper when the scene's next subgoal is a grasp or a release. It sees what a person sees — the arm, the scene,
+its own intent — never the model's internals.
+"""
+from __future__ import annotations
+
+import math
+from collections import deque
+
+import numpy as np
+from pydantic import BaseModel, ConfigDict, Field
+
+import lila_core
+from lila_core import InputDevice, InputFrame, LilaError
+
+
+class SimUserConfig(BaseModel):
+    model_config = ConfigDict(extra="forbid")
+    seed: int = Field(0, description="the user's own randomness (noise, hesitation)")
+    reaction_s: float = Field(0.2, gt=0, le=2, description="how often the user revises the input")
+    delay_s: float = Field(0.15, ge=0, le=2, description="perception delay: decisions use the arm as it was")
+    noise: float = Field(0.05, ge=0, le=1, description="std of hand noise on each axis")
+    lookahead_s: float = Field(0.5, gt=0, le=5, description="how far ahead an input's effect is judged")
+    axes: int | None = Field(None, ge=1, le=6, description="input axes (default: what the controller reads)")
+    directions: int = Field(8, ge=4, le=64, description="candidate directions for a 2-axis input")
+    min_progress: float = Field(0.002, ge=0, description="below this predicted gain (m) the user holds still")
+
+
+class SimUser(InputDevice):
+    def __init__(self, config: SimUserConfig):
+        self.config = config
+        self.rng = np.random.default_rng(config.seed)
+        self.context = None
+        self.axes: tuple[float, ...] = ()
+        self.next_decision = 0.0
+        self.subgoal = 0
+        self.history: deque = deque()
+        self.pending: set[str] = set()
+
+    def attach(self, context) -> None:  # type: ignore[no-untyped-def]
+        self.context = context
+
+    def open(self) -> None:
+        if self.context is None or self.context.scene is None:
+            raise LilaError("sim-user: needs a scene with subgoals (robot.scene) to know what to do")
+        n = self.config.axes or self.context.controller.input_axes or 2
+        self.n_axes = int(n)
+        self.axes = (0.0,) * self.n_axes
+        self.candidates = self._candidates(self.n_axes)
+        self.subgoal, self.next_decision = 0, lila_core.now()
+        self.history.clear()
+
+    def _candidates(self, n: int) -> list[tuple[float, ...]]:
+        if n == 1:
+            return [(-1.0,), (-0.5,), (0.5,), (1.0,)]
+        out = []
+        for k in range(self.config.directions):
+            a = 2 * math.pi * k / self.config.directions
+            for r in (0.5, 1.0):
+                v = [0.0] * n
+                v[0], v[1] = r * math.cos(a), r * math.sin(a)
+                out.append(tuple(v))
+        return out
+
+    def _target(self) -> tuple[list, int]:
+        task = self.context.task
+        goals = self.context.scene.subgoals(task) if task else []
+        return goals, min(self.subgoal, len(goals))
+
+    def read(self) -> InputFrame | None:
+        now = lila_core.now()
+        robot = self.context.robot
+        state = robot.state()
+        self.history.append((now, state))
+        while len(self.history) > 1 and self.history[1][0] <= now - self.config.delay_s:
+            self.history.popleft()
+        seen = self.history[0][1]
+        events: set[str] = set()
+        goals, i = self._target()
+        if i < len(goals) and goals[i].kind in ("grasp", "release"):
+            want_closed = goals[i].kind == "grasp"
+            if self.context.gripper_closed != want_closed:
+                events.add("gripper")
+            self.subgoal += 1
+            self.axes = (0.0,) * self.n_axes
+        elif now >= self.next_decision:
+            self.next_decision = now + self.config.reaction_s
+            self.axes = self._decide(seen, goals, i)
+        return InputFrame(axes=self.axes, events=frozenset(events))
+
+    def _decide(self, state, goals, i) -> tuple[float, ...]:  # type: ignore[no-untyped-def]
+        robot = self.context.robot
+        while i < len(goals) and goals[i].kind == "move":
+            here = robot.forward(state.q)
+            if here is None:
+                raise LilaError("sim-user: the robot has no forward kinematics to judge inputs by")
+            if np.linalg.norm(here[:3] - np.asarray(goals[i].position[:3])) > goals[i].tolerance:
+                break
+            i = self.subgoal = i + 1
+        if i >= len(goals) or goals[i].kind != "move":
+            return (0.0,) * self.n_axes
+        target = np.asarray(goals[i].position[:3])
+        frames = [InputFrame(axes=c) for c in self.candidates]
+        commands = self.context.controller.preview_many(state, frames, self.context.grounded)
+        base = np.linalg.norm(robot.forward(state.q)[:3] - target)
+        best, best_gain = None, self.config.min_progress
+        for cand, cmd in zip(self.candidates, commands):
+            v = cmd.joint_velocity
+            if v is None or not np.all(np.isfinite(v)):
+                continue
+            ahead = robot.forward(state.q + np.asarray(v) * self.config.lookahead_s)
+            gain = base - np.linalg.norm(ahead[:3] - target)
+            if gain > best_gain:
+                best, best_gain = cand, gain
+        if best is None:
+            return (0.0,) * self.n_axes
+        noisy = np.asarray(best) + self.rng.normal(0.0, self.config.noise, len(best))
+        return tuple(float(x) for x in np.clip(noisy, -1.0, 1.0))
