@@ -211,6 +211,27 @@ def _validate_plain(model: type[BaseModel], section: str, raw: Any, problems: li
         return None
 
 
+def _default_grounding(registry: Registry, controller: Section, problems: list[str]) -> Section | None:
+    """A controller that needs language gets the ``sbert`` grounding (or the only one installed) by default."""
+    if not getattr(controller.component.factory, "needs_language", False):
+        return None
+    names = registry.names("groundings")
+    name = "sbert" if "sbert" in names else (names[0] if len(names) == 1 else None)
+    if name is None:
+        problems.append(f"grounding: controller {controller.component.name!r} needs a grounding; "
+                        f"{'none is installed' if not names else 'choose one of ' + ', '.join(names)}")
+        return None
+    return _validate_component(registry, "grounding", "groundings", {"type": name}, problems)
+
+
+def _share_model_folder(grounding: Section, controller: Section) -> None:
+    """``grounding.bank`` defaults to ``controller.model``: the exemplars the model was trained on."""
+    if "bank" in type(grounding.config).model_fields and getattr(grounding.config, "bank") is None:
+        model = getattr(controller.config, "model", None)
+        if model is not None:
+            grounding.config.bank = model
+
+
 def build(data: dict, registry: Registry) -> Setup:
     """Validate a merged setup against the installed components; raises ConfigError with every problem."""
     problems: list[str] = []
@@ -235,6 +256,10 @@ def build(data: dict, registry: Registry) -> Setup:
                 scene_raw = {"type": scene_raw} if isinstance(scene_raw, str) else scene_raw
                 scene = _validate_component(registry, "robot.scene", "scenes", scene_raw, problems)
         sections[section] = _validate_component(registry, section, kind, raw, problems)
+    if sections["grounding"] is None and sections["controller"] is not None:
+        sections["grounding"] = _default_grounding(registry, sections["controller"], problems)
+    if sections["grounding"] is not None and sections["controller"] is not None:
+        _share_model_folder(sections["grounding"], sections["controller"])
     safety = _validate_plain(SafetyConfig, "safety", data.get("safety"), problems)
     log = _validate_plain(LogConfig, "log", data.get("log"), problems)
     session = _validate_plain(SessionConfig, "session", data.get("session"), problems)

@@ -48,6 +48,7 @@ class Episode:
     user: int
     task: str
     request: str | None
+    tries: int  # how many requests the user typed before one grounded to the intended task (0: no language)
     subtasks: dict[str, bool]
     time_s: float
     jerk_input: float
@@ -74,6 +75,20 @@ def _grounding(registry: Registry, controller, method: Method):  # type: ignore[
     return build_section(registry, "grounding", "groundings", {"type": "sbert", "bank": str(method.model)}).build()
 
 
+def _type_request(grounding, phrasings: list[str], task: str, rng: np.random.Generator,  # type: ignore[no-untyped-def]
+                  max_tries: int = 3) -> tuple[str, int]:
+    """Type a request; like a person reading the retrieved exemplar on the console, rephrase when it was
+    refused or grounded to another task (up to ``max_tries`` requests)."""
+    order = rng.permutation(len(phrasings))
+    request = phrasings[int(order[0])]
+    for tries, i in enumerate(order[:max_tries], 1):
+        request = phrasings[int(i)]
+        result = grounding.ground(request)
+        if result.accepted and result.task == task:
+            return request, tries
+    return request, min(max_tries, len(phrasings))
+
+
 def run_study(registry: Registry, robot, scene, control_hz: float, methods: list[Method], users: int,  # type: ignore[no-untyped-def]
               seed: int, max_s: float, user_config: dict | None = None) -> list[Episode]:
     episodes: list[Episode] = []
@@ -85,10 +100,9 @@ def run_study(registry: Registry, robot, scene, control_hz: float, methods: list
         for user in range(users):
             rng = np.random.default_rng([seed, user])
             for t, task in enumerate(scene.tasks):
-                request = None
+                request, tries = None, 0
                 if grounding is not None:
-                    phrasings = scene.requests(task)
-                    request = phrasings[int(rng.integers(len(phrasings)))]
+                    request, tries = _type_request(grounding, scene.requests(task), task, rng)
                 ep_seed = int(rng.integers(2**31))
                 device = build_section(registry, "input", "inputs",
                                        {"type": "sim-user", "seed": ep_seed, **(user_config or {})}).build()
@@ -105,7 +119,7 @@ def run_study(registry: Registry, robot, scene, control_hz: float, methods: list
                 accepted = None if loop.grounded is None else bool(loop.grounded.accepted)
                 if loop.grounded is not None and not loop.grounded.accepted:
                     log.info("%s user %d: %r was refused", method.label, user, request)
-                episodes.append(Episode(method.label, user, task, request,
+                episodes.append(Episode(method.label, user, task, request, tries,
                                         {k: bool(summary["subtasks"].get(k)) if summary["subtasks"] else False
                                          for k in scene.subtasks},
                                         summary["duration_s"], mean_jerk(axes, period, 2), mean_jerk(ee, period, 3),
@@ -126,6 +140,7 @@ def aggregate(episodes: list[Episode], subtasks: tuple[str, ...]) -> dict:
             "jerk_input": float(np.mean([e.jerk_input for e in mine])),
             "jerk_ee": float(np.mean([e.jerk_ee for e in mine])),
             "episodes": len(mine),
+            "requests_per_episode": float(np.mean([e.tries for e in mine])),
             "per_task": {t: float(np.mean([e.subtasks.get("complete", False) for e in mine if e.task == t]))
                          for t in dict.fromkeys(e.task for e in mine)},
         }

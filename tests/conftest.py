@@ -5,12 +5,15 @@ import json
 import os
 import subprocess
 import sys
+import tempfile
 from pathlib import Path
 
 import pytest
 
 os.environ.setdefault("HF_HUB_OFFLINE", "1")
 os.environ.setdefault("MPLBACKEND", "Agg")
+# one embedding cache per test session: the first use really runs the model, later ones reuse its vectors
+os.environ["LILA_CACHE"] = tempfile.mkdtemp(prefix="lila-cache-")
 
 ROOT = Path(__file__).resolve().parents[1]
 BIN = Path(sys.executable).parent

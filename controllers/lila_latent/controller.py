@@ -85,6 +85,7 @@ class LearnedController(Controller):
 
 class LilaController(LearnedController):
     arch = "lila"
+    needs_language = True
 
 
 class NoLangController(LearnedController):
@@ -93,3 +94,4 @@ class NoLangController(LearnedController):
 
 class ImitationController(LearnedController):
     arch = "imitation"
+    needs_language = True

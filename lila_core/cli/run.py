@@ -68,7 +68,12 @@ def main(argv: list[str] | None = None) -> int:
 
     def body() -> int:
         manager = load_plugins()
-        data = setups.load_file(args.config) if args.config else default_setup()
+        if args.config:
+            data = setups.load_file(args.config)
+        else:
+            data = default_setup()
+            if args.robot or args.input or args.controller:
+                data.pop("session", None)  # the default's bounds and task belong to the default session only
         data = setups.apply_overrides(data, overrides(args))
         setup = setups.build(data, manager.registry)
         summary, folder = run_session(setup)

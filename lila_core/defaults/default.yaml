@@ -3,4 +3,4 @@
 robot: {type: cross2d, scene: cross, headless: true, control_hz: 20}
 input: {type: replay}
 controller: {type: direct}
-session: {task: right, duration_s: 4.0, fast: true}
+session: {task: right, duration_s: 4.0}

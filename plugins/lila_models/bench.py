@@ -104,16 +104,20 @@ def bench_train(args: argparse.Namespace) -> int:
     result = {"arch": args.arch, "samples_per_s": m["samples_per_s"], "samples_per_epoch": m["samples_per_epoch"],
               "epoch_s": m["seconds"] / m["epochs"], "epochs": m["epochs"], "build_s": build_s,
               "train_loss": m["train_loss"], "val_loss": m["val_loss"]}
-    if args.reference_seconds > 0:
-        reference = Trainer(dataset, bank, recipe)
-        train_demos, _ = split_by_demo(dataset, recipe.val_fraction)
-        loader = per_sample_loader(train_demos, reference, recipe, 1024)
-        ref = run_per_sample(reference, loader, args.reference_seconds, None)
+    if args.reference_seconds > 0 or args.reference_epochs > 0:
+        constant = Recipe(arch=args.arch, epochs=max(1, args.reference_epochs), seed=0, schedule="constant")
+        reference = Trainer(dataset, bank, constant)
+        train_demos, _ = split_by_demo(dataset, constant.val_fraction)
+        loader = per_sample_loader(train_demos, reference, constant, 1024)
+        if args.reference_epochs > 0:
+            ref = run_per_sample(reference, loader, None, args.reference_epochs)
+            result["reference_val_loss"] = ref["val_loss"]
+            result["reference_epochs"] = args.reference_epochs
+        else:
+            ref = run_per_sample(reference, loader, args.reference_seconds, None)
         result.update({"reference_samples_per_s": ref["samples_per_s"],
                        "speedup": m["samples_per_s"] / ref["samples_per_s"],
-                       "reference_samples": ref["samples"], "reference_val_loss": ref["val_loss"],
-                       "reference_full_recipe_hours": m["samples_per_epoch"] * recipe.epochs
-                       / ref["samples_per_s"] / 3600})
+                       "reference_full_recipe_hours": m["samples_per_epoch"] * 20 / ref["samples_per_s"] / 3600})
     if args.json:
         print_json(result)
     else:

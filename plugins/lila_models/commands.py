@@ -19,7 +19,7 @@ def recipe_from(args: argparse.Namespace):  # type: ignore[no-untyped-def]
     from .train import Recipe
 
     r = Recipe(arch=args.arch, seed=args.seed)
-    for name in ("latent_dim", "epochs", "lr", "windows", "group_size", "groups_per_batch", "hidden"):
+    for name in ("latent_dim", "epochs", "lr", "windows", "group_size", "groups_per_batch", "hidden", "schedule"):
         value = getattr(args, name, None)
         if value is not None:
             setattr(r, name, value)
@@ -62,6 +62,7 @@ def add_recipe_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--group-size", type=int, help="samples per utterance group (default 512)")
     p.add_argument("--groups-per-batch", type=int, help="utterance groups per gradient step (default 16)")
     p.add_argument("--embedding-model", default="default", help="sentence-transformers model (default: embedded)")
+    p.add_argument("--schedule", choices=["cosine", "constant"], help="learning-rate schedule (default cosine)")
 
 
 def add(cli) -> None:  # type: ignore[no-untyped-def]
@@ -78,8 +79,12 @@ def add(cli) -> None:  # type: ignore[no-untyped-def]
                                   "the per-sample pipeline on the same data for --reference-seconds.")
     b.add_argument("--data", help="dataset or release folder (default: ../shared/lila-data/lila-demonstrations-mturk)")
     b.add_argument("--arch", default="lila", choices=ARCHS)
-    b.add_argument("--epochs", type=int, default=1)
-    b.add_argument("--reference-seconds", type=float, default=20.0, help="0 skips the per-sample pipeline")
+    b.add_argument("--epochs", type=int, default=20, help="epochs of the vectorised recipe (default: the full 20)")
+    b.add_argument("--reference-seconds", type=float, default=30.0,
+                   help="time the per-sample pipeline for this long (0 skips it)")
+    b.add_argument("--reference-epochs", type=int, default=0,
+                   help="instead train the per-sample pipeline this many full epochs and report its validation "
+                        "loss (about 11 minutes an epoch on the real data)")
     b.add_argument("--threads", type=int, default=2)
     b.add_argument("--json", action="store_true")
     b.set_defaults(handler=_bench_train)

@@ -39,6 +39,7 @@ class Recipe:
     group_size: int = 512
     groups_per_batch: int = 16
     val_fraction: float = 0.1
+    schedule: str = "cosine"  # "cosine": anneal lr to 0 over the run; "constant": the original code's
     seed: int = 0
 
     def augmentation_rounds(self) -> int:
@@ -90,6 +91,7 @@ class Trainer:
         self.embeddings = torch.from_numpy(bank.embeddings)
         self.net = build(recipe.arch, dataset.dof, recipe.latent_dim, recipe.hidden, bank.dim)
         self.opt = torch.optim.Adam(self.net.parameters(), lr=recipe.lr, foreach=True)
+        self.sched: torch.optim.lr_scheduler.LRScheduler | None = None
         smallest = min(hi - lo for lo, hi in self.train.bounds.values())
         self.group = max(1, min(recipe.group_size, smallest))
         self.build_s = time.perf_counter() - t0
@@ -116,6 +118,8 @@ class Trainer:
             self.opt.zero_grad(set_to_none=True)
             loss.backward()
             self.opt.step()
+            if self.sched is not None:
+                self.sched.step()
             n = idx.numel()
             total += float(recon.detach()) * n
             seen += n
@@ -156,6 +160,9 @@ class Trainer:
         torch.set_num_threads(max(1, torch.get_num_threads()))
         gen = torch.Generator().manual_seed(self.recipe.seed)
         per_epoch = sum(((hi - lo) // self.group) * self.group for lo, hi in self.train.bounds.values())
+        if self.recipe.schedule == "cosine":
+            steps = self.recipe.epochs * math.ceil(per_epoch / self.group / self.recipe.groups_per_batch)
+            self.sched = torch.optim.lr_scheduler.CosineAnnealingLR(self.opt, T_max=max(1, steps))
         show = progress and sys.stderr.isatty()
         bar = tqdm(total=per_epoch * self.recipe.epochs, unit="samples", unit_scale=True, disable=not show,
                    desc=f"training {self.recipe.arch}", file=sys.stderr, dynamic_ncols=True)

@@ -38,9 +38,30 @@ def _resolve(name: str) -> str:
     return str(Path(name).expanduser()) if Path(name).expanduser().exists() else name
 
 
+def cache_dir() -> Path:
+    """Where embeddings of already-seen texts are kept: ``$LILA_CACHE`` or ``~/.cache/lila``."""
+    root = os.environ.get("LILA_CACHE") or os.path.join(os.environ.get("XDG_CACHE_HOME", "~/.cache"), "lila")
+    return Path(root).expanduser() / "embeddings"
+
+
 class Embedder:
+    """Loads the model only when a text is not in the on-disk cache (training the same dataset twice, or
+    grounding a known exemplar, then needs no model load at all)."""
+
     def __init__(self, name: str):
+        self.requested = name
         self.name = canonical(name)
+        self.model = None
+        safe = "".join(c if c.isalnum() or c in "-_." else "_" for c in self.name)
+        self.cache_path = cache_dir() / f"{safe}.npz"
+        self.cache: dict[str, np.ndarray] = {}
+        try:
+            with np.load(self.cache_path, allow_pickle=False) as data:
+                self.cache = dict(zip(data["texts"].tolist(), data["vectors"]))
+        except (OSError, KeyError, ValueError):
+            self.cache = {}
+
+    def _load(self) -> None:
         os.environ.setdefault("HF_HUB_OFFLINE", "1")  # never reach for a hub at run time
         os.environ.setdefault("TOKENIZERS_PARALLELISM", "false")
         os.environ.setdefault("HF_HUB_DISABLE_PROGRESS_BARS", "1")
@@ -49,27 +70,48 @@ class Embedder:
             from sentence_transformers import SentenceTransformer
         except ImportError:
             raise LilaError("sentence-transformers is not installed (pip install sentence-transformers)") from None
-        path = _resolve(name)
+        log.info("loading sentence embedding model %s", self.name)
         try:
-            self.model = SentenceTransformer(path, device="cpu")
+            self.model = SentenceTransformer(_resolve(self.requested), device="cpu")
         except Exception as exc:
-            raise LilaError(f"cannot load sentence-transformers model {name!r} offline: {exc}. Use 'default' "
-                            f"(the embedded all-MiniLM-L6-v2) or a local model folder") from None
-        self.dim = int(self.embed(["x"]).shape[1])
+            raise LilaError(f"cannot load sentence-transformers model {self.requested!r} offline: {exc}. Use "
+                            f"'default' (the embedded all-MiniLM-L6-v2) or a local model folder") from None
+
+    def _save(self) -> None:
+        try:
+            self.cache_path.parent.mkdir(parents=True, exist_ok=True)
+            tmp = self.cache_path.with_suffix(f".{os.getpid()}.tmp.npz")
+            texts = list(self.cache)
+            np.savez(tmp, texts=np.asarray(texts, dtype=str), vectors=np.stack([self.cache[t] for t in texts]))
+            tmp.replace(self.cache_path)
+        except OSError as exc:
+            log.debug("embedding cache not written: %s", exc)
 
     def embed(self, texts: list[str]) -> np.ndarray:
-        """Unit-norm float32 embeddings, one row per text, in one batched pass."""
+        """Unit-norm float32 embeddings, one row per text; unseen texts are embedded in one batched pass."""
+        texts = list(texts)
+        missing = list(dict.fromkeys(t for t in texts if t not in self.cache))
+        if missing:
+            if self.model is None:
+                self._load()
+            out = self.model.encode(missing, batch_size=64, convert_to_numpy=True, normalize_embeddings=True,
+                                    show_progress_bar=False)
+            self.cache.update(zip(missing, np.asarray(out, dtype=np.float32)))
+            self._save()
         if not texts:
-            return np.zeros((0, getattr(self, "dim", 0)), dtype=np.float32)
-        out = self.model.encode(list(texts), batch_size=64, convert_to_numpy=True, normalize_embeddings=True,
-                                show_progress_bar=False)
-        return np.asarray(out, dtype=np.float32)
+            return np.zeros((0, self.dim), dtype=np.float32)
+        return np.stack([self.cache[t] for t in texts]).astype(np.float32)
+
+    @property
+    def dim(self) -> int:
+        if self.cache:
+            return int(next(iter(self.cache.values())).shape[0])
+        return int(self.embed(["x"]).shape[1])
 
 
 def get_embedder(name: str = "default") -> Embedder:
     key = canonical(name)
     with _lock:
         if key not in _cache:
-            log.info("loading sentence embedding model %s", key)
             _cache[key] = Embedder(name)
         return _cache[key]

@@ -13,8 +13,12 @@ ANNOTATIONS = {
 }
 
 REQUESTS = {
-    "up": ["take me to the top one", "upwards please", "the top point", "top"],
-    "down": ["take me to the bottom one", "downwards please", "the bottom point", "bottom"],
-    "left": ["take me to the left one", "to the left please", "the left point", "left side"],
-    "right": ["take me to the right one", "to the right please", "the right point", "right side"],
+    "up": ["take me to the top one", "upwards please", "the top point", "top", "go to the top",
+           "up to the top target please", "move upward", "top goal", "go upwards", "north please"],
+    "down": ["take me to the bottom one", "downwards please", "the bottom point", "bottom", "go to the bottom",
+             "down to the bottom target please", "move downward", "bottom goal", "go downwards", "south please"],
+    "left": ["take me to the left one", "to the left please", "the left point", "left side", "go to the left",
+             "over to the left target please", "move leftward", "left goal", "go leftwards", "west please"],
+    "right": ["take me to the right one", "to the right please", "the right point", "right side", "go to the right",
+              "over to the right target please", "move rightward", "right goal", "go rightwards", "east please"],
 }

@@ -1,0 +1,38 @@
+"""The paper's cross experiment (appendix, Figure 2) through the command line alone, end to end.
+
+Demonstrations of the four cross tasks -> three models (no-language 1-DoF, LILA 1-DoF, no-language 2-DoF) ->
+a simulated-user study. As in the paper: without language one axis cannot reach all four goals; with language,
+or with a second axis, it can.
+"""
+from __future__ import annotations
+
+import json
+
+import pytest
+
+pytestmark = pytest.mark.slow
+
+
+def test_cross_experiment(cli, tmp_path):
+    demos = cli("lila", "demos", "--scene", "cross", "--per-task", "12", "--seed", "0", "--out",
+                str(tmp_path / "demos"), "--json")
+    assert demos.returncode == 0, demos.stderr
+    assert all(v["kept"] == 12 for v in json.loads(demos.stdout)["tasks"].values())
+    models = {}
+    for label, arch, dim in (("nolang-1", "nolang", 1), ("lila-1", "lila", 1), ("nolang-2", "nolang", 2)):
+        out = tmp_path / label
+        res = cli("lila", "train", "--data", str(tmp_path / "demos"), "--arch", arch, "--latent-dim", str(dim),
+                  "--epochs", "4", "--seed", "0", "--out", str(out), "--json", timeout=300)
+        assert res.returncode == 0, res.stderr
+        models[label] = f"{label}:{arch}={out}"
+    study = cli("lila", "study", "--scene", "cross", *[a for m in models.values() for a in ("--method", m)],
+                "--users", "3", "--seed", "0", "--max-seconds", "8", "--out", str(tmp_path / "study"), "--json",
+                timeout=600)
+    assert study.returncode == 0, study.stderr
+    methods = json.loads(study.stdout)["methods"]
+    assert methods["nolang-1"]["subtasks"]["complete"] <= 0.5
+    assert methods["lila-1"]["subtasks"]["complete"] >= 0.95
+    assert methods["nolang-2"]["subtasks"]["complete"] >= 0.95
+    assert all(m["episodes"] == 12 and m["jerk_input"] >= 0 for m in methods.values())
+    for picture in ("trajectories.png", "control-space.png"):
+        assert (tmp_path / "study" / picture).stat().st_size > 10_000

@@ -1,0 +1,127 @@
+"""Models: training is deterministic and vectorised, folders are safetensors + JSON and fail clearly."""
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+import torch
+
+from lila_core import LilaError
+from lila_core.bank import ExemplarBank
+from lila_core.datasets import Dataset, Demo
+from lila_models import folder
+from lila_models.runtime import TrainedModel
+from lila_models.samples import build_samples
+from lila_models.train import Recipe, Trainer
+
+
+def synthetic(n_demos=6, t=40, seed=0) -> Dataset:
+    """Two tasks on a 3-joint arm: joint 0 rises, or joint 1 falls, with a little wobble."""
+    rng = np.random.default_rng(seed)
+    demos = []
+    for k in range(n_demos):
+        task = "raise" if k % 2 == 0 else "lower"
+        q = np.zeros((t, 3))
+        axis, sign = (0, 1.0) if task == "raise" else (1, -1.0)
+        q[:, axis] = sign * np.linspace(0, 1, t)
+        q += rng.normal(0, 0.002, q.shape)
+        demos.append(Demo(task, q, ["lift it", "raise the arm"] if task == "raise" else ["drop it", "lower it"]))
+    return Dataset(demos, 20.0)
+
+
+def bank_for(ds: Dataset) -> ExemplarBank:
+    pairs = sorted({(u, d.task) for d in ds.demos for u in d.utterances})
+    rng = np.random.default_rng(1)
+    return ExemplarBank([u for u, _ in pairs], [t for _, t in pairs], rng.normal(size=(len(pairs), 16)), "test")
+
+
+def test_samples_recompute_actions_from_noisy_states():
+    ds = synthetic()
+    s = build_samples(ds.demos, bank_for(ds), windows=3, rounds=2, noise_std=0.01, seed=0)
+    expected = sum(2 * len(d.utterances) * sum(len(d.q) - w for w in (1, 2, 3)) for d in ds.demos)
+    assert len(s) == expected
+    idx = torch.arange(0, len(s), 7)
+    noisy = s.states(idx)
+    assert torch.allclose(s.actions(idx, noisy) + noisy, s.clean[s.dst[idx]])
+    assert 0.005 < float((noisy - s.clean[s.src[idx]]).std()) < 0.015  # σ = 0.01 noise
+
+
+def train_small(arch="lila", seed=3, epochs=2, latent=1):
+    ds = synthetic()
+    bank = bank_for(ds)
+    recipe = Recipe(arch=arch, latent_dim=latent, epochs=epochs, seed=seed, group_size=64, groups_per_batch=4,
+                    windows=4)
+    return Trainer(ds, bank, recipe).run(progress=False), bank, ds
+
+
+def test_training_is_deterministic_for_a_seed():
+    a, _, _ = train_small(seed=5)
+    b, _, _ = train_small(seed=5)
+    c, _, _ = train_small(seed=6)
+    for (k, va), vb, vc in zip(a.net.state_dict().items(), b.net.state_dict().values(), c.net.state_dict().values()):
+        assert torch.equal(va, vb), k
+    assert any(not torch.equal(va, vc) for va, vc in zip(a.net.state_dict().values(), c.net.state_dict().values()))
+    assert a.metrics["val_loss"] is not None and a.metrics["samples_per_s"] > 0
+
+
+@pytest.mark.parametrize("arch", ["lila", "nolang", "imitation"])
+def test_folder_roundtrip(tmp_path, arch):
+    trained, bank, ds = train_small(arch=arch)
+    out = folder.save(trained, bank, ds.data_hz, tmp_path / arch, ds.tasks)
+    assert sorted(p.name for p in out.iterdir()) == ["model.json", "model.safetensors"]
+    model = TrainedModel.from_folder(out, arch)
+    q = ds.demos[0].q[5]
+    emb = bank.embeddings[0]
+    direct = trained.net
+    direct.eval()
+    v = model.velocity(q, np.array([0.7]), emb if model.conditioned else None)
+    assert v.shape == (3,) and np.all(np.isfinite(v))
+    batch = model.decode(np.stack([q, q]), np.array([[0.5], [0.5]]), emb if model.conditioned else None)
+    assert np.allclose(batch[0], batch[1])
+
+
+def test_lila_learns_language_conditioned_directions(tmp_path):
+    trained, bank, ds = train_small(arch="lila", epochs=30)
+    model = TrainedModel.from_folder(folder.save(trained, bank, ds.data_hz, tmp_path / "m", ds.tasks))
+    raise_emb = bank.embeddings[bank.utterances.index("lift it")]
+    lower_emb = bank.embeddings[bank.utterances.index("lower it")]
+    up = [model.velocity(np.array([0.4, 0.0, 0.0]), np.array([z]), raise_emb) for z in (1.0, -1.0)]
+    down = [model.velocity(np.array([0.0, -0.4, 0.0]), np.array([z]), lower_emb) for z in (1.0, -1.0)]
+    # one input axis, two meanings: the stronger direction moves joint 0 for "raise", joint 1 for "lower"
+    strong_up = max(up, key=np.linalg.norm)
+    strong_down = max(down, key=np.linalg.norm)
+    assert abs(strong_up[0]) > 3 * abs(strong_up[1]) and abs(strong_down[1]) > 3 * abs(strong_down[0])
+    assert np.sign(up[0][0]) != np.sign(up[1][0])  # and the other direction of the stick goes back
+
+
+def test_corrupt_or_mismatched_folders_fail_clearly(tmp_path):
+    trained, bank, ds = train_small()
+    out = folder.save(trained, bank, ds.data_hz, tmp_path / "m", ds.tasks)
+    meta = json.loads((out / "model.json").read_text())
+    with pytest.raises(LilaError, match="not 'nolang'"):
+        TrainedModel.from_folder(out, "nolang")
+    (out / "model.json").write_text(json.dumps({**meta, "hidden_dim": 31}))
+    with pytest.raises(LilaError, match="does not match"):
+        TrainedModel.from_folder(out)
+    (out / "model.json").write_text(json.dumps({k: v for k, v in meta.items() if k != "state_std"}))
+    with pytest.raises(LilaError, match="missing field"):
+        TrainedModel.from_folder(out)
+    (out / "model.json").write_text(json.dumps(meta))
+    (out / "model.safetensors").write_bytes(b"\x00" * 64)
+    with pytest.raises(LilaError, match="corrupt weights"):
+        TrainedModel.from_folder(out)
+    with pytest.raises(LilaError, match="not a model folder"):
+        TrainedModel.from_folder(tmp_path)
+
+
+def test_lila_train_cli(cli, tmp_path):
+    synthetic().save(tmp_path / "ds")
+    res = cli("lila", "train", "--data", str(tmp_path / "ds"), "--arch", "nolang", "--latent-dim", "2",
+              "--epochs", "2", "--group-size", "32", "--out", str(tmp_path / "m"), "--json", timeout=300)
+    assert res.returncode == 0, res.stderr
+    out = json.loads(res.stdout)
+    assert {"train_loss", "val_loss", "epochs", "samples_per_epoch", "seconds", "samples_per_s"} <= set(out)
+    assert out["epochs"] == 2 and out["samples_per_epoch"] > 0
+    bad = cli("lila", "train", "--data", str(tmp_path / "nothing"), "--out", str(tmp_path / "x"))
+    assert bad.returncode == 1 and "not a dataset" in bad.stderr
