@@ -70,10 +70,16 @@ def control_space(path: Path, robot, scene, panels, control_hz: float, seconds: 
         controller.setup(robot)
         n_axes = controller.input_axes or 2
         holds = [tuple(s * (i == k) for i in range(n_axes)) for k in range(min(n_axes, 2)) for s in (1.0, -1.0)]
+        conditioned = bool(getattr(controller, "needs_language", False))
         for t, task in enumerate(scene.tasks):
-            colour = COLOURS[t % len(COLOURS)]
-            grounded = grounded_by_task.get(task)
-            if robot.dof == 2 and t == 0 or (robot.dof == 2 and grounded is not None):
+            goals = _goal_points(scene, task)
+            if len(goals):
+                ax.plot(goals[-1, 0], goals[-1, 1], "*", color=COLOURS[t % len(COLOURS)] if conditioned else "k",
+                        ms=14, mec="k")
+        for t, task in enumerate(scene.tasks if conditioned else scene.tasks[:1]):
+            grounded = grounded_by_task.get(task) if conditioned else None
+            name = task if conditioned else "any instruction"
+            if robot.dof == 2:
                 xs = np.linspace(-1.2, 1.2, 9)
                 grid = [(x, y) for x in xs for y in xs]
                 vel = []
@@ -82,7 +88,8 @@ def control_space(path: Path, robot, scene, panels, control_hz: float, seconds: 
                                     gripper=0.0, t=0.0)
                     vel.append(controller.preview(st, InputFrame(axes=holds[0]), grounded).joint_velocity)
                 g, v = np.asarray(grid), np.asarray(vel)
-                ax.quiver(g[:, 0], g[:, 1], v[:, 0], v[:, 1], color=colour, alpha=0.25, width=0.004)
+                ax.quiver(g[:, 0], g[:, 1], v[:, 0], v[:, 1], color=COLOURS[t % len(COLOURS)], alpha=0.25,
+                          width=0.004)
             for h, hold in enumerate(holds):
                 q = start.q.astype(float).copy()
                 pts = [robot.forward(q)[:2]]
@@ -94,13 +101,9 @@ def control_space(path: Path, robot, scene, panels, control_hz: float, seconds: 
                     q = np.clip(q + np.clip(v, -limits.dq_max, limits.dq_max) * dt, limits.q_min, limits.q_max)
                     pts.append(robot.forward(q)[:2])
                 pts = np.asarray(pts)
+                colour = COLOURS[(t if conditioned else h // 2) % len(COLOURS)]
                 ax.plot(pts[:, 0], pts[:, 1], color=colour, lw=2, ls="-" if h % 2 == 0 else "--",
-                        label=f"{task}: axis {h // 2 + 1} {'+' if h % 2 == 0 else '−'}" if grounded is not None or t == 0 else None)
-            goals = _goal_points(scene, task)
-            if len(goals):
-                ax.plot(goals[-1, 0], goals[-1, 1], "*", color=colour, ms=14, mec="k")
-            if grounded is None and not getattr(controller, "needs_language", False):
-                break  # without language every instruction gives the same space
+                        label=f"{name}: axis {h // 2 + 1} {'+' if h % 2 == 0 else '−'}")
         ax.set_title(label)
         ax.set_aspect("equal")
         ax.legend(fontsize=6, loc="lower left")
