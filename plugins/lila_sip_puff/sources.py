@@ -1,0 +1,99 @@
+"""Where the pressure comes from: a recorded trace, a CAN signal, or sip/puff switches on a joystick."""
+from __future__ import annotations
+
+import json
+import logging
+from pathlib import Path
+
+import lila_core
+from lila_core import LilaError
+
+log = logging.getLogger("lila.sip_puff")
+
+
+class TraceSource:
+    """JSON lines ``{"t": s, "kpa": p}`` sampled and held on the loop clock; None after the last line."""
+
+    def __init__(self, path: Path, hold_s: float = 0.5):
+        self.path, self.hold_s = Path(path), hold_s
+        self.samples: list[tuple[float, float]] = []
+        self.i = 0
+
+    def open(self) -> None:
+        if not self.path.is_file():
+            raise LilaError(f"sip-puff: no such trace {self.path}")
+        for n, line in enumerate(self.path.read_text().splitlines(), 1):
+            if not line.strip():
+                continue
+            try:
+                obj = json.loads(line)
+                self.samples.append((float(obj["t"]), float(obj["kpa"])))
+            except (ValueError, KeyError, TypeError) as exc:
+                log.warning("%s:%d: malformed sample skipped (%s)", self.path.name, n, exc)
+        self.start = lila_core.now()
+        self.connected = True
+
+    def pressure(self) -> float | None:
+        now = lila_core.now() - self.start
+        while self.i + 1 < len(self.samples) and self.samples[self.i + 1][0] <= now:
+            self.i += 1
+        if not self.samples or now < self.samples[0][0] or now > self.samples[-1][0] + self.hold_s:
+            return None
+        return self.samples[self.i][1]
+
+    def close(self) -> None:
+        """Nothing to release."""
+
+
+class CanSource:
+    """A pressure signal in CAN frames (python-can, read off the loop)."""
+
+    def __init__(self, interface: str, channel: str, bitrate: int | None, signal, timeout_s: float):  # type: ignore[no-untyped-def]
+        from lila_can.reader import CanReader
+
+        self.reader = CanReader(interface, channel, bitrate, {"pressure": signal})
+        self.timeout_s = timeout_s
+        self.connected = False
+
+    def open(self) -> None:
+        self.reader.open()
+
+    def pressure(self) -> float | None:
+        values = self.reader.snapshot(self.timeout_s)
+        self.connected = values is not None
+        return None if values is None else values.get("pressure")
+
+    def close(self) -> None:
+        self.reader.close()
+
+
+class SwitchSource:
+    """Commercial sip/puff switches that present as joystick buttons: each pressed switch reads as a pressure
+    beyond its level's threshold (the Linux joystick event stream)."""
+
+    def __init__(self, device: str, buttons: dict[str, int], thresholds, reconnect_s: float = 1.0):  # type: ignore[no-untyped-def]
+        from lila_joystick.linux_js import LinuxJs
+
+        self.js = LinuxJs(device, reconnect_s)
+        self.buttons = buttons
+        th = thresholds
+        self.kpa = {"puff": th.soft_kpa + 0.5 * (th.hard_kpa - th.soft_kpa), "sip": -(th.soft_kpa + 0.5 * (
+            th.hard_kpa - th.soft_kpa)), "hard_puff": th.hard_kpa * 1.5, "hard_sip": -th.hard_kpa * 1.5}
+
+    def open(self) -> None:
+        self.js.open()
+
+    @property
+    def connected(self) -> bool:
+        return self.js.connected
+
+    def pressure(self) -> float | None:
+        if not self.js.poll():
+            return None
+        pressed = [name for name, b in self.buttons.items() if self.js.buttons.get(b)]
+        if not pressed:
+            return 0.0
+        return max((self.kpa[p] for p in pressed), key=abs)
+
+    def close(self) -> None:
+        self.js.close()
