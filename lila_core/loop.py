@@ -17,6 +17,7 @@ from . import clock as clock_mod
 from .controller import Controller
 from .errors import LilaError
 from .grounding import Grounded, Grounding
+from .instructions import Console, InstructionWorker, describe
 from .inputs import InputDevice, InputFrame
 from .robot import Command, RobotBackend, RobotState
 from .safety import SafetyConfig, SafetyFilter
@@ -48,6 +49,10 @@ class SessionContext:
     def gripper_closed(self) -> bool:
         return self._loop.gripper_closed
 
+    def submit_instruction(self, text: str) -> None:
+        """A new instruction from the person; grounded in the background."""
+        self._loop.submit_instruction(text)
+
 
 @dataclass
 class LoopOptions:
@@ -59,6 +64,7 @@ class LoopOptions:
     task: str | None = None
     instruction: str | None = None
     stop_on_complete: bool = False
+    console: bool = False  # read instructions from stdin during the session
     safety: SafetyConfig = field(default_factory=SafetyConfig)
 
 
@@ -101,6 +107,8 @@ class ControlLoop:
         self._warned: set[str] = set()
         self._last_frame: InputFrame | None = None
         self._last_fresh: float | None = None
+        self._worker: InstructionWorker | None = None
+        self.instruction = options.instruction
 
     # -- helpers -------------------------------------------------------------------------------------------
     def _warn(self, key: str, message: str) -> None:
@@ -118,8 +126,19 @@ class ControlLoop:
         self.set_grounded(result)
         return result
 
+    def submit_instruction(self, text: str) -> None:
+        """Ground ``text`` off the loop; the result takes effect at the step it arrives."""
+        self.instruction = text
+        if self.grounding is None:
+            log.info("instruction %r (no grounding configured)", text)
+            return
+        if self._worker is None:
+            self._worker = InstructionWorker(self.grounding)
+        self._worker.submit(text)
+
     def set_grounded(self, result: Grounded) -> None:
         self.grounded = result
+        self.instruction = result.utterance
         if result.embedding is not None and not np.all(np.isfinite(result.embedding)):
             self._safety.note_nonfinite()
         if result.accepted and result.task:
@@ -139,6 +158,9 @@ class ControlLoop:
     # -- the step ------------------------------------------------------------------------------------------
     def _step(self, state: RobotState) -> RobotState:
         now = self.clock.now()
+        if self._worker is not None and (result := self._worker.poll()) is not None:
+            self.set_grounded(result)
+            log.info(describe(result))
         frame, disconnected = self._read()
         if frame is not None and frame.t is None:
             frame = replace(frame, t=now)
@@ -148,6 +170,9 @@ class ControlLoop:
             state = self.robot.reset(self.options.seed)
             self.controller.reset(state)
             self.gripper_closed = False
+            if self.grounding is not None and self.steps > 0:
+                self.grounded = None  # a new start asks for a new instruction
+                log.info("reset to the home pose: type a new instruction")
         if frame is not None:
             self._last_frame, self._last_fresh = frame, now
         fresh = self._last_fresh is not None and now - self._last_fresh <= self.options.safety.input_timeout_s
@@ -195,8 +220,9 @@ class ControlLoop:
         self.log.append({
             "t": now, "q": state.q, "axes": frame.axes if frame is not None else None,
             "events": events, "mode": self.controller.mode,
-            "instruction": g.utterance if g else self.options.instruction,
+            "instruction": self.instruction,
             "exemplar": g.exemplar if g else None, "similarity": g.similarity if g else None,
+            "accepted": g.accepted if g else None,
             "task": self.task, "cmd": None if command is None else command.joint_velocity,
             "cmd_safe": safe.joint_velocity, "gripper": self.gripper_closed, "safety": safety_events,
             "ee": state.ee_pose[:3],
@@ -261,7 +287,9 @@ class ControlLoop:
             self.controller.reset(state)
             self._safety = SafetyFilter(self.options.safety, self.robot.limits(), self.period, self.clock.now)
             if self.options.instruction and self.grounding is not None:
-                self.ground(self.options.instruction)
+                log.info(describe(self.ground(self.options.instruction)))
+            if self.options.console:
+                Console(self.submit_instruction).start()
             wall0 = time.perf_counter()
             anchor, last = wall0, wall0
             try:
@@ -292,6 +320,8 @@ class ControlLoop:
                     self.device.close()
                 except Exception as exc:
                     self._warn("close", f"input device close failed: {exc}")
+                if self._worker is not None:
+                    self._worker.close()
                 summary = self.summary(wall, reason, error)
                 if self.log is not None:
                     self.log.write_summary(summary)
@@ -314,7 +344,7 @@ class ControlLoop:
             "safety_p99_ms": percentile_ms(self.safety_s, 99),
             "safety_events": dict(sorted(self.safety_counts.items())),
             "task": self.task,
-            "instruction": self.grounded.utterance if self.grounded else self.options.instruction,
+            "instruction": self.instruction,
             "subtasks": dict(self.achieved) if self.scene is not None and self.task else None,
             "ended_by": reason,
             "final_speed": self.final_speed,

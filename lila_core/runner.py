@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 import logging
+import sys
 from pathlib import Path
 
 import yaml
@@ -40,9 +41,13 @@ def run_session(setup: Setup) -> tuple[dict, Path]:
         folder = session_dir(setup.log.dir)
         (folder / "setup.yaml").write_text(yaml.safe_dump(jsonable(setup.data), sort_keys=False))
         s = setup.session
+        console = s.console
+        if console is None:  # a person at a terminal, with a device that does not read the terminal itself
+            console = (not s.fast and grounding is not None and sys.stdin is not None and sys.stdin.isatty()
+                       and not getattr(device, "reads_terminal", False))
         options = LoopOptions(control_hz=setup.robot.config.control_hz, fast=s.fast, steps=s.steps,
                               duration_s=s.duration_s, seed=s.seed, task=s.task, instruction=s.instruction,
-                              stop_on_complete=s.stop_on_complete, safety=setup.safety)
+                              stop_on_complete=s.stop_on_complete, console=console, safety=setup.safety)
         log.info("session folder %s", folder)
         loop = ControlLoop(robot, device, controller, options, scene=scene, grounding=grounding,
                            session_log=SessionLog(folder))

@@ -36,6 +36,8 @@ class SessionConfig(BaseModel):
     task: str | None = Field(None, description="the scene task to score when no instruction is grounded")
     seed: int | None = Field(None, description="seed for the scene and the robot's reset noise")
     stop_on_complete: bool = Field(False, description="end the session when the scene scores complete")
+    console: bool | None = Field(None, description="read instructions typed on stdin during the session "
+                                                   "(default: when stdin is a terminal and the input is not)")
 
 
 @dataclass

@@ -81,3 +81,30 @@ def test_not_a_terminal_is_a_clear_error(tmp_path):
 def test_lila_run_keyboard_without_a_terminal(cli, tmp_path):
     res = cli("lila-run", "--input", "keyboard", "--steps", "5", "--log", str(tmp_path / "s"), input="")
     assert res.returncode == 1 and "not a terminal" in res.stderr and "Traceback" not in res.stderr
+
+
+class Context:
+    def __init__(self):
+        self.submitted = []
+
+    def submit_instruction(self, text):
+        self.submitted.append(text)
+
+
+def test_typing_an_instruction(pty_keyboard):
+    dev, master, sim = pty_keyboard
+    ctx = Context()
+    dev.attach(ctx)
+    os.write(master, b"d")
+    assert dev.read().axes == (1.0, 0.0)
+    os.write(master, b"iput the banana")
+    assert dev.read().axes == (0.0, 0.0)  # typing: the arm is left alone
+    os.write(master, b" in the baskex\x7ft\r")
+    dev.read()
+    assert ctx.submitted == ["put the banana in the basket"]
+    os.write(master, b"igo left\x1b")  # Esc cancels the instruction, and is no stop while typing
+    frame = dev.read()
+    assert ctx.submitted == ["put the banana in the basket"] and "stop" not in frame.events
+    sim.t = 2.0
+    os.write(master, b"w")
+    assert dev.read().axes == (0.0, 1.0)

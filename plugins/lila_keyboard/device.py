@@ -1,4 +1,5 @@
-"""Terminal keyboard input: arrows or WASD for the axes, space gripper, m mode, r reset, Esc stop.
+"""Terminal keyboard input: arrows or WASD for the axes, space gripper, m mode, r reset, Esc stop, and i to
+type a new instruction (Enter sends it, Esc cancels).
 
 Terminals send key presses, never releases; a held key arrives as an auto-repeat stream. A key therefore counts
 as held from its first press for ``hold_s`` (long enough to bridge the terminal's auto-repeat delay) and, once
@@ -35,12 +36,40 @@ class KeyboardConfig(BaseModel):
 
 
 class KeyboardInput(InputDevice):
+    #: the session's console stays off: this device reads the terminal, instructions included
+    reads_terminal = True
+
     def __init__(self, config: KeyboardConfig):
         self.config = config
+        self.context = None
+        self.typing: str | None = None  # the instruction being typed, or None
         self.fd: int | None = None
         self._own_fd = False
         self._saved: list | None = None
         self.held_until: dict[str, float] = {}
+
+    def attach(self, context) -> None:  # type: ignore[no-untyped-def]
+        self.context = context
+
+    def _text(self, data: bytes) -> None:
+        """Bytes while typing an instruction: Enter sends it, Esc cancels, Backspace deletes."""
+        for b in data:
+            if b in (0x0A, 0x0D):
+                text, self.typing = (self.typing or "").strip(), None
+                if text and self.context is not None:
+                    self.context.submit_instruction(text)
+                sys.stderr.write("\n")
+                return
+            if b == 0x1B:
+                self.typing = None
+                sys.stderr.write("  (cancelled)\n")
+                return
+            if b in (0x7F, 0x08):
+                self.typing = (self.typing or "")[:-1]
+            elif 0x20 <= b < 0x7F:
+                self.typing = (self.typing or "") + chr(b)
+        sys.stderr.write(f"\rinstruction> {self.typing}\x1b[K")
+        sys.stderr.flush()
 
     def open(self) -> None:
         if self.config.device:
@@ -87,6 +116,16 @@ class KeyboardInput(InputDevice):
             return None
         now = lila_core.now()
         events: set[str] = set()
+        if self.typing is None and b"i" in data:
+            data, rest = data[: data.index(b"i")], data[data.index(b"i") + 1:]
+            self.typing = ""
+            self.held_until.clear()
+            self._text(rest)
+        elif self.typing is not None:
+            self._text(data)
+            data = b""
+        if self.typing is not None:
+            return InputFrame(axes=(0.0,) * self.config.axes)  # hands off the arm while typing
         for key in decode(data):
             held = self.held_until.get(key, -1.0) >= now
             if key in AXIS_KEYS or key in EVENT_KEYS:

@@ -1,0 +1,77 @@
+"""Instructions typed during a session: grounded in a background thread, so the loop never waits for them.
+
+The console reads lines from stdin (a terminal or a pipe); a device that reads the terminal itself (the
+keyboard) submits what the person types through the session context instead.
+"""
+from __future__ import annotations
+
+import logging
+import queue
+import sys
+import threading
+from collections.abc import Callable
+
+from .grounding import Grounded, Grounding
+
+log = logging.getLogger("lila.instruction")
+
+
+def describe(result: Grounded) -> str:
+    """What the session shows the person: the retrieved exemplar, its similarity, accepted or refused."""
+    if result.accepted:
+        return (f"instruction {result.utterance!r} -> {result.exemplar!r} ({result.task}, similarity "
+                f"{result.similarity:.2f}): accepted")
+    nearest = f"nearest {result.exemplar!r}, {result.similarity:.2f}" if result.exemplar else "empty"
+    return f"instruction {result.utterance!r} refused ({nearest}): please rephrase"
+
+
+class InstructionWorker:
+    def __init__(self, grounding: Grounding):
+        self.grounding = grounding
+        self.requests: queue.Queue[str | None] = queue.Queue()
+        self.results: queue.Queue[Grounded] = queue.Queue()
+        self.thread = threading.Thread(target=self._run, name="lila-grounding", daemon=True)
+        self.thread.start()
+
+    def _run(self) -> None:
+        while (text := self.requests.get()) is not None:
+            try:
+                self.results.put(self.grounding.ground(text))
+            except Exception as exc:  # a failing grounding refuses, it never stops the session
+                log.warning("grounding %r failed: %s", text, exc)
+                self.results.put(Grounded(text, None, None, None, 0.0, False))
+
+    def submit(self, text: str) -> None:
+        self.requests.put(text)
+
+    def poll(self) -> Grounded | None:
+        """The newest finished result, if any (older ones are superseded)."""
+        latest = None
+        while True:
+            try:
+                latest = self.results.get_nowait()
+            except queue.Empty:
+                return latest
+
+    def close(self) -> None:
+        self.requests.put(None)
+
+
+class Console:
+    """Reads instructions, one per line, from stdin in a background thread."""
+
+    def __init__(self, submit: Callable[[str], None], stream=None):  # type: ignore[no-untyped-def]
+        self.submit, self.stream = submit, stream or sys.stdin
+        self.thread = threading.Thread(target=self._run, name="lila-console", daemon=True)
+
+    def start(self) -> None:
+        log.info("type an instruction and press Enter at any time")
+        self.thread.start()
+
+    def _run(self) -> None:
+        try:
+            for line in self.stream:
+                if line.strip():
+                    self.submit(line.strip())
+        except (OSError, ValueError):
+            pass
