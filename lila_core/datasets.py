@@ -14,6 +14,7 @@ from pathlib import Path
 import numpy as np
 
 from .errors import LilaError
+from .jsonfile import read_object
 
 FORMAT = "lila-dataset/1"
 
@@ -70,13 +71,9 @@ class Dataset:
         if not index_path.is_file():
             raise LilaError(f"{folder}: not a dataset (no index.json); make one with `lila import-lila` "
                             f"or `lila demos`")
-        try:
-            index = json.loads(index_path.read_text())
-        except json.JSONDecodeError as exc:
-            raise LilaError(f"{index_path}: not valid JSON ({exc})") from None
-        if not isinstance(index, dict) or index.get("format") != FORMAT:
-            raise LilaError(f"{index_path}: unknown format {index.get('format') if isinstance(index, dict) else index!r};"
-                            f" expected {FORMAT}")
+        index = read_object(index_path)
+        if index.get("format") != FORMAT:
+            raise LilaError(f"{index_path}: unknown format {index.get('format')!r}; expected {FORMAT}")
         demos = []
         for i, entry in enumerate(index.get("demos", [])):
             try:

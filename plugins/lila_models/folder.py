@@ -16,6 +16,7 @@ from safetensors.torch import load_file, save_file
 
 from lila_core import LilaError
 from lila_core.bank import ExemplarBank
+from lila_core.jsonfile import read_object
 
 from .nets import ARCHS, build
 from .train import Trained
@@ -54,12 +55,7 @@ class LoadedModel:
         if not meta_path.is_file() or not weights_path.is_file():
             raise LilaError(f"{folder}: not a model folder (needs model.json and model.safetensors); "
                             f"train one with `lila train`")
-        try:
-            meta = json.loads(meta_path.read_text())
-        except json.JSONDecodeError as exc:
-            raise LilaError(f"{meta_path}: not valid JSON ({exc})") from None
-        if not isinstance(meta, dict):
-            raise LilaError(f"{meta_path}: expected an object")
+        meta = read_object(meta_path)
         missing = [k for k in REQUIRED if k not in meta]
         if missing:
             raise LilaError(f"{meta_path}: missing field(s) {', '.join(missing)}")

@@ -1,12 +1,12 @@
 """Where an exemplar bank comes from: a model folder's model.json, or a dataset's utterances embedded now."""
 from __future__ import annotations
 
-import json
 from pathlib import Path
 
 from lila_core import LilaError
 from lila_core.bank import ExemplarBank
 from lila_core.datasets import Dataset
+from lila_core.jsonfile import read_object
 
 from .embedder import get_embedder
 
@@ -26,10 +26,7 @@ def load_bank(source: Path, embedding_model: str = "default") -> ExemplarBank:
     source = Path(source)
     model_json = source / "model.json" if source.is_dir() else source
     if model_json.is_file() and model_json.suffix == ".json" and model_json.name != "index.json":
-        try:
-            data = json.loads(model_json.read_text())
-        except json.JSONDecodeError as exc:
-            raise LilaError(f"{model_json}: not valid JSON ({exc})") from None
+        data = read_object(model_json)
         if "bank" not in data:
             raise LilaError(f"{model_json}: no exemplar bank ('bank' field)")
         return ExemplarBank.from_json(data["bank"])
