@@ -1,0 +1,96 @@
+"""The ``endeff`` controller: the 2-DoF input drives two end-effector velocity axes at a time.
+
+Modes (x, y), (z, roll), (pitch, yaw), cycled by the ``mode`` event. Every step placo's KinematicsSolver solves a
+QP with a frame task that moves the tool by twist × dt, under joint-position and joint-velocity limits. Near a
+singularity (low manipulability) the twist is scaled down, and it halts before one. A failed solve is a
+``controller_fault`` for that step, never a crash.
+"""
+from __future__ import annotations
+
+import numpy as np
+from pydantic import BaseModel, ConfigDict, Field
+
+from lila_core import Command, Controller, Grounded, InputFrame, LilaError, RobotBackend, RobotState
+
+MODES = (("x", "y"), ("z", "roll"), ("pitch", "yaw"))
+AXIS = {"x": 0, "y": 1, "z": 2, "roll": 3, "pitch": 4, "yaw": 5}
+
+
+class EndEffConfig(BaseModel):
+    model_config = ConfigDict(extra="forbid")
+    linear_speed: float = Field(0.15, gt=0, le=0.25, description="m/s at full deflection")
+    angular_speed: float = Field(0.5, gt=0, le=1.0, description="rad/s at full deflection")
+    slow_manipulability: float = Field(0.04, gt=0, description="below this manipulability, slow down")
+    halt_manipulability: float = Field(0.01, gt=0, description="below this, refuse to move further in")
+
+
+def manipulability(jac: np.ndarray) -> float:
+    return float(np.sqrt(max(np.linalg.det(jac @ jac.T), 0.0)))
+
+
+class EndEffController(Controller):
+    input_axes = 2
+
+    def __init__(self, config: EndEffConfig):
+        self.config = config
+        self.mode_index = 0
+        self.mode = "x-y"
+
+    def setup(self, robot: RobotBackend) -> None:
+        kin = getattr(robot, "kin", None)
+        if kin is None or robot.dof != 7:
+            raise LilaError("the endeff controller needs a robot with placo kinematics (panda-bullet)")
+        self.kin = kin
+        self.period = 1.0 / robot.config.control_hz
+        self.solver = kin.solver(self.period)
+        self.task = self.solver.add_frame_task("panda_grasptarget", np.eye(4))
+        self.task.configure("tool", "soft", 1.0, 1.0)
+        self.solver.add_regularization_task(1e-4)
+
+    def reset(self, state: RobotState) -> None:
+        self.mode_index, self.mode = 0, "x-y"
+
+    def twist(self, frame: InputFrame, mode_index: int) -> np.ndarray:
+        twist = np.zeros(6)
+        for axis_name, value in zip(MODES[mode_index], frame.axes[:2]):
+            k = AXIS[axis_name]
+            twist[k] = value * (self.config.linear_speed if k < 3 else self.config.angular_speed)
+        return twist
+
+    def _solve(self, q: np.ndarray, twist: np.ndarray) -> np.ndarray:
+        if not np.any(twist):
+            return np.zeros(7)
+        jac = self.kin.jacobian(q)
+        m = manipulability(jac)
+        c = self.config
+        if m < c.halt_manipulability:
+            return np.zeros(7)
+        twist = twist * min(1.0, (m - c.halt_manipulability) / (c.slow_manipulability - c.halt_manipulability))
+        T = self.kin.tool_T(q)
+        target = T.copy()
+        target[:3, 3] += twist[:3] * self.period
+        w = twist[3:] * self.period
+        angle = float(np.linalg.norm(w))
+        if angle > 0:
+            k = w / angle
+            K = np.array([[0, -k[2], k[1]], [k[2], 0, -k[0]], [-k[1], k[0], 0]])
+            R = np.eye(3) + np.sin(angle) * K + (1 - np.cos(angle)) * K @ K
+            target[:3, :3] = R @ T[:3, :3]  # rotate about world axes at the tool
+        self.task.T_world_frame = target
+        self.solver.solve(True)
+        dq = (self.kin.arm_q() - q) / self.period
+        if not np.all(np.isfinite(dq)):
+            raise LilaError("IK produced a non-finite solution")
+        return dq
+
+    def preview(self, state: RobotState, frame: InputFrame, grounded: Grounded | None) -> Command:
+        mode = (self.mode_index + ("mode" in frame.events)) % len(MODES)
+        twist = self.twist(frame, mode)
+        return Command(joint_velocity=self._solve(np.asarray(state.q, dtype=float), twist), ee_twist=twist)
+
+    def act(self, state: RobotState, frame: InputFrame, grounded: Grounded | None) -> Command:
+        if "mode" in frame.events:
+            self.mode_index = (self.mode_index + 1) % len(MODES)
+            self.mode = "-".join(MODES[self.mode_index])
+        twist = self.twist(frame, self.mode_index)
+        return Command(joint_velocity=self._solve(np.asarray(state.q, dtype=float), twist), ee_twist=twist)

@@ -1,0 +1,1 @@
+"""The Franka Panda in PyBullet, the breakfast-buffet scene, and its scripted expert."""

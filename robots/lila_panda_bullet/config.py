@@ -1,0 +1,21 @@
+"""Configs of the Panda robot and the breakfast scene (importable without PyBullet)."""
+from __future__ import annotations
+
+from pydantic import BaseModel, ConfigDict, Field
+
+from lila_core import RobotConfig
+
+
+class PandaConfig(RobotConfig):
+    physics_hz: float = Field(240.0, ge=60, le=2000, description="PyBullet steps per second")
+    reset_noise: float = Field(0.0, ge=0, le=0.3, description="std (rad) of noise on the home pose at reset")
+    dispatch_jitter_s: float = Field(0.0, ge=0, le=0.2, description="random delay of commands and state reads")
+    seed: int = Field(0, description="seed of the jitter")
+    camera_width: int = Field(320, ge=32, le=1920)
+    camera_height: int = Field(240, ge=32, le=1080)
+
+
+class BreakfastConfig(BaseModel):
+    model_config = ConfigDict(extra="forbid")
+    randomize: float = Field(0.02, ge=0, le=0.08, description="std (m) of object placement noise per seed")
+    marbles: int = Field(10, ge=8, le=30, description="marbles in the blue cup")

@@ -1,0 +1,160 @@
+"""The ``panda-bullet`` robot: the Panda URDF of pybullet_data, joint-velocity commands at the control rate over
+240 Hz physics, a two-finger gripper, and placo kinematics for the pose and the Jacobian.
+
+PyBullet runs DIRECT when headless or without a display, GUI otherwise. ``dispatch_jitter_s`` delays command
+dispatch and state reads by random amounts within each control period, the uneven timing the paper's appendix
+blames for imitation learning's failures on the real robot.
+"""
+from __future__ import annotations
+
+import os
+import sys
+from contextlib import contextmanager
+
+import numpy as np
+from lila_core import Command, LilaError, RobotBackend, RobotLimits, RobotState
+
+from .config import PandaConfig
+
+from .kinematics import DQ_MAX, HOME, Q_MAX, Q_MIN, PandaKinematics, urdf_path
+
+ARM_JOINTS = list(range(7))
+FINGER_JOINTS = [9, 10]
+FORCES = [87.0] * 4 + [12.0] * 3
+OPEN, CLOSED = 0.04, 0.0
+
+
+@contextmanager
+def _stdout_to_stderr():
+    """PyBullet's C code prints to stdout on connect; keep stdout for the command's JSON."""
+    sys.stdout.flush()
+    saved = os.dup(1)
+    os.dup2(2, 1)
+    try:
+        yield
+    finally:
+        sys.stdout.flush()
+        os.dup2(saved, 1)
+        os.close(saved)
+
+
+class PandaBullet(RobotBackend):
+    dof = 7
+
+    def __init__(self, config: PandaConfig):
+        with _stdout_to_stderr():
+            try:
+                import pybullet
+                import pybullet_data
+                from pybullet_utils import bullet_client
+            except ImportError:
+                raise LilaError("panda-bullet needs pybullet (pip install pybullet)") from None
+            gui = not config.headless and bool(os.environ.get("DISPLAY"))
+            self.sim = bullet_client.BulletClient(connection_mode=pybullet.GUI if gui else pybullet.DIRECT)
+        self.config = config
+        self.p = pybullet
+        self.sim.setAdditionalSearchPath(pybullet_data.getDataPath())
+        self.sim.setGravity(0, 0, -9.81)
+        self.sim.setTimeStep(1.0 / config.physics_hz)
+        self.substeps = max(1, int(round(config.physics_hz / config.control_hz)))
+        self.table = self._table()
+        self.body = self.sim.loadURDF(urdf_path(), [0, 0, 0], useFixedBase=True,
+                                      flags=self.sim.URDF_USE_INERTIA_FROM_FILE)
+        for j in FINGER_JOINTS:
+            self.sim.changeDynamics(self.body, j, lateralFriction=1.5, spinningFriction=0.01)
+        self.kin = PandaKinematics()
+        self.rng = np.random.default_rng(config.seed)
+        self.velocity = np.zeros(7)
+        self.gripper_closed = False
+        self.t = 0.0
+        self.delayed_state: RobotState | None = None
+        self.grasp_hooks: list = []  # scenes watch the gripper (to attach what the fingers hold)
+
+    def _table(self) -> int:
+        s = self.sim
+        half = [0.6, 0.7, 0.35]
+        col = s.createCollisionShape(s.GEOM_BOX, halfExtents=half)
+        vis = s.createVisualShape(s.GEOM_BOX, halfExtents=half, rgbaColor=[0.93, 0.93, 0.9, 1])
+        return s.createMultiBody(0, col, vis, basePosition=[0.35, 0, -half[2]])
+
+    # -- the RobotBackend contract --------------------------------------------------------------------------
+    def limits(self) -> RobotLimits:
+        return RobotLimits(q_min=Q_MIN, q_max=Q_MAX, dq_max=DQ_MAX, jacobian=lambda st: self.kin.jacobian(st.q))
+
+    def reset(self, seed: int | None = None) -> RobotState:
+        rng = np.random.default_rng(seed)
+        q = HOME + (rng.normal(0, self.config.reset_noise, 7) if self.config.reset_noise else 0.0)
+        q = np.clip(q, Q_MIN + 0.15, Q_MAX - 0.15)
+        for j, v in zip(ARM_JOINTS, q):
+            self.sim.resetJointState(self.body, j, float(v), 0.0)
+        for j in FINGER_JOINTS:
+            self.sim.resetJointState(self.body, j, OPEN, 0.0)
+        self.velocity = np.zeros(7)
+        self.gripper_closed = False
+        self._drive(self.velocity, False)
+        self.delayed_state = None
+        for hook in self.grasp_hooks:
+            hook(False)
+        return self.state()
+
+    def _drive(self, velocity: np.ndarray, closed: bool) -> None:
+        s = self.sim
+        s.setJointMotorControlArray(self.body, ARM_JOINTS, s.VELOCITY_CONTROL, targetVelocities=velocity.tolist(),
+                                    forces=FORCES)
+        s.setJointMotorControlArray(self.body, FINGER_JOINTS, s.POSITION_CONTROL,
+                                    targetPositions=[CLOSED if closed else OPEN] * 2, forces=[40.0, 40.0])
+
+    def apply(self, command: Command) -> None:
+        v = np.zeros(7) if command.joint_velocity is None else np.asarray(command.joint_velocity, dtype=float)
+        if v.shape != (7,) or not np.all(np.isfinite(v)):
+            v = np.zeros(7)  # the safety filter never lets this through; a backend still refuses it
+        self.pending = (v, bool(command.gripper))
+
+    def step(self, dt: float) -> None:
+        v, closed = getattr(self, "pending", (self.velocity, self.gripper_closed))
+        jitter = self.config.dispatch_jitter_s
+        late = int(round(self.rng.uniform(0, jitter) * self.config.physics_hz)) if jitter else 0
+        read_at = self.substeps - 1 - (int(round(self.rng.uniform(0, jitter) * self.config.physics_hz))
+                                       if jitter else 0)
+        self.delayed_state = None
+        for k in range(self.substeps):
+            if k == min(late, self.substeps - 1):
+                self._drive(v, closed)
+                if closed != self.gripper_closed:
+                    self.gripper_closed = closed
+                    for hook in self.grasp_hooks:
+                        hook(closed)
+            self.sim.stepSimulation()
+            if jitter and k == max(0, read_at):
+                self.delayed_state = self._read()
+        self.velocity = v
+        self.t += dt
+
+    def _read(self) -> RobotState:
+        states = self.sim.getJointStates(self.body, ARM_JOINTS + FINGER_JOINTS)
+        q = np.array([s[0] for s in states[:7]])
+        dq = np.array([s[1] for s in states[:7]])
+        width = float(states[7][0] + states[8][0])
+        return RobotState(q=q, dq=dq, ee_pose=self.kin.pose(q), gripper=width, t=self.t)
+
+    def state(self) -> RobotState:
+        return self.delayed_state if self.delayed_state is not None else self._read()
+
+    def forward(self, q: np.ndarray) -> np.ndarray:
+        return self.kin.pose(np.asarray(q, dtype=float))
+
+    def close(self) -> None:
+        try:
+            self.sim.disconnect()
+        except Exception:
+            pass
+
+    # -- pictures ----------------------------------------------------------------------------------------------
+    def render(self, target=(0.45, 0.0, 0.1), distance: float = 1.3, yaw: float = 50.0, pitch: float = -35.0):  # type: ignore[no-untyped-def]
+        """An RGB frame (H×W×3 uint8) from the headless renderer."""
+        s, c = self.sim, self.config
+        view = s.computeViewMatrixFromYawPitchRoll(target, distance, yaw, pitch, 0, 2)
+        proj = s.computeProjectionMatrixFOV(55, c.camera_width / c.camera_height, 0.05, 5.0)
+        _, _, rgba, _, _ = s.getCameraImage(c.camera_width, c.camera_height, view, proj,
+                                            renderer=s.ER_TINY_RENDERER)
+        return np.asarray(rgba, dtype=np.uint8).reshape(c.camera_height, c.camera_width, 4)[:, :, :3]
