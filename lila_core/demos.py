@@ -40,6 +40,7 @@ def record(robot: RobotBackend, scene: Scene, task: str, style: str, seed: int, 
     period = 1.0 / control_hz
     state = robot.reset(seed)
     scene.reset(seed)
+    scene.arrange(task)
     expert = scene.expert(robot, task, style, np.random.default_rng(seed))
     step = _runner(robot, period)
     qs, grips, commands, gripper = [state.q.copy()], [], [], False
@@ -64,6 +65,7 @@ def replays(robot: RobotBackend, scene: Scene, recording: Recording, seed: int, 
     period = 1.0 / control_hz
     state = robot.reset(seed)
     scene.reset(seed)
+    scene.arrange(task)
     step = _runner(robot, period)
     for velocity, gripper in recording.commands:
         _, state = step(Command(joint_velocity=velocity), state, gripper)

@@ -283,6 +283,8 @@ class ControlLoop:
             state = self.robot.reset(self.options.seed)
             if self.scene is not None:
                 self.scene.reset(self.options.seed)
+                if self.task is not None:
+                    self.scene.arrange(self.task)
             self.controller.setup(self.robot)
             self.controller.reset(state)
             self._safety = SafetyFilter(self.options.safety, self.robot.limits(), self.period, self.clock.now)

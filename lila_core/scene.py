@@ -51,6 +51,9 @@ class Scene(ABC):
     def score(self, state: RobotState, task: str) -> dict[str, bool]:
         """Which of ``subtasks`` are achieved now."""
 
+    def arrange(self, task: str) -> None:
+        """Task-specific layout after a reset (e.g. the bowl on the tray for a pouring task); optional."""
+
     def annotations(self, task: str) -> list[str]:
         """Phrasings that label demonstrations of ``task``."""
         raise NotImplementedError(f"{type(self).__name__} has no built-in annotations")

@@ -56,6 +56,7 @@ class PandaBullet(RobotBackend):
         self.sim.setAdditionalSearchPath(pybullet_data.getDataPath())
         self.sim.setGravity(0, 0, -9.81)
         self.sim.setTimeStep(1.0 / config.physics_hz)
+        self.sim.setPhysicsEngineParameter(numSolverIterations=20)
         self.substeps = max(1, int(round(config.physics_hz / config.control_hz)))
         self.table = self._table()
         self.body = self.sim.loadURDF(urdf_path(), [0, 0, 0], useFixedBase=True,
@@ -120,15 +121,14 @@ class PandaBullet(RobotBackend):
         for k in range(self.substeps):
             if k == min(late, self.substeps - 1):
                 self._drive(v, closed)
-                if closed != self.gripper_closed:
-                    self.gripper_closed = closed
-                    for hook in self.grasp_hooks:
-                        hook(closed)
+                self.gripper_closed = closed
             self.sim.stepSimulation()
             if jitter and k == max(0, read_at):
                 self.delayed_state = self._read()
         self.velocity = v
         self.t += dt
+        for hook in self.grasp_hooks:  # a scene attaches what both fingers hold, and lets go on opening
+            hook(self.gripper_closed)
 
     def _read(self) -> RobotState:
         states = self.sim.getJointStates(self.body, ARM_JOINTS + FINGER_JOINTS)

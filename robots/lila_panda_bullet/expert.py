@@ -1,0 +1,103 @@
+"""A scripted expert: placo IK drives the tool through a task's subgoals at a person-like pace.
+
+Style ``il`` is the pure forward demonstration; style ``lila`` adds the appendix's back-and-forth segments:
+reach, back off, reach again; lift, lower, lift again; carry part way, come back a little, carry on.
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from lila_core import Command, RobotState, Subgoal
+
+SPEED, TURN = 0.12, 0.6  # m/s, rad/s
+HOLD_S = 0.6  # gripper closing / opening time
+PATIENCE_S = 5.0  # a waypoint not reached by then (blocked by contact) is passed
+
+
+def _axis_angle(r: np.ndarray) -> tuple[np.ndarray, float]:
+    angle = math.acos(max(-1.0, min(1.0, (np.trace(r) - 1) / 2)))
+    if angle < 1e-9:
+        return np.array([0.0, 0.0, 1.0]), 0.0
+    axis = np.array([r[2, 1] - r[1, 2], r[0, 2] - r[2, 0], r[1, 0] - r[0, 1]])
+    n = np.linalg.norm(axis)
+    if n < 1e-9:  # 180°: any axis orthogonal to the rotation's fixed points
+        w, v = np.linalg.eigh(r + r.T)
+        return v[:, -1], angle
+    return axis / n, angle
+
+
+def _rotate(axis: np.ndarray, angle: float) -> np.ndarray:
+    k = np.array([[0, -axis[2], axis[1]], [axis[2], 0, -axis[0]], [-axis[1], axis[0], 0]])
+    return np.eye(3) + math.sin(angle) * k + (1 - math.cos(angle)) * k @ k
+
+
+def _matrix(q: tuple[float, float, float, float]) -> np.ndarray:
+    x, y, z, w = q
+    return np.array([[1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
+                     [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
+                     [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)]])
+
+
+def sweeping(goals: list[Subgoal], rng: np.random.Generator) -> list[Subgoal]:
+    """Insert back-off segments before the grasp and after the lift, and a partial return while carrying."""
+    out: list[Subgoal] = []
+    for i, g in enumerate(goals):
+        out.append(g)
+        nxt = goals[i + 1] if i + 1 < len(goals) else None
+        if g.kind == "move" and nxt is not None and nxt.kind == "move" and i == 0:
+            back = (g.position[0] - 0.08, g.position[1], g.position[2] + float(rng.uniform(0.04, 0.1)))
+            out += [Subgoal("move", back, g.orientation, 0.03), Subgoal("move", g.position, g.orientation, 0.02)]
+        if i > 0 and goals[i - 1].kind == "grasp" and g.kind == "move":
+            low = (g.position[0], g.position[1], g.position[2] - float(rng.uniform(0.05, 0.09)))
+            out += [Subgoal("move", low, g.orientation, 0.025), Subgoal("move", g.position, g.orientation, 0.03)]
+    return out
+
+
+class PandaExpert:
+    def __init__(self, robot, scene, task: str, style: str, rng: np.random.Generator):  # type: ignore[no-untyped-def]
+        self.robot, self.scene, self.task = robot, scene, task
+        goals = scene.subgoals(task)
+        self.goals = sweeping(goals, rng) if style == "lila" else goals
+        self.kin = robot.kin
+        self.dt = 1.0 / robot.config.control_hz
+        self.solver = self.kin.solver(self.dt)
+        self.frame = self.solver.add_frame_task("panda_grasptarget", np.eye(4))
+        self.frame.configure("tool", "soft", 1.0, 1.0)
+        self.solver.add_regularization_task(1e-4)
+        self.speed = SPEED * float(rng.uniform(0.85, 1.1))
+        self.index, self.wait, self.gripper = 0, 0.0, False
+        self.spent = 0.0
+
+    def act(self, state: RobotState) -> Command | None:
+        q = np.asarray(state.q, dtype=float)
+        while self.index < len(self.goals):
+            g = self.goals[self.index]
+            if g.kind in ("grasp", "release"):
+                self.gripper = g.kind == "grasp"
+                self.wait += self.dt
+                if self.wait < HOLD_S:
+                    return Command(joint_velocity=np.zeros(7), gripper=self.gripper)
+                self.wait = 0.0
+                self.index += 1
+                continue
+            T = self.kin.tool_T(q)
+            target_r = _matrix(g.orientation) if g.orientation is not None else T[:3, :3]
+            delta = np.asarray(g.position[:3]) - T[:3, 3]
+            axis, angle = _axis_angle(target_r @ T[:3, :3].T)
+            self.spent += self.dt
+            if (np.linalg.norm(delta) < g.tolerance * 0.5 and angle < 0.05) or self.spent > PATIENCE_S:
+                self.index += 1
+                self.spent = 0.0
+                continue
+            dist = float(np.linalg.norm(delta))
+            step = delta / max(dist, 1e-9) * min(dist, self.speed * self.dt, max(0.3 * dist, 0.004))
+            target = T.copy()
+            target[:3, 3] += step
+            target[:3, :3] = _rotate(axis, min(angle, TURN * self.dt)) @ T[:3, :3]
+            self.frame.T_world_frame = target
+            self.solver.solve(True)
+            v = (self.kin.arm_q() - q) / self.dt
+            return Command(joint_velocity=v, gripper=self.gripper)
+        return None

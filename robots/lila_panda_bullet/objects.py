@@ -1,0 +1,111 @@
+"""The breakfast buffet's objects, built from PyBullet primitives: each a base part plus fixed-joint parts, so
+every part keeps its own colour (the basket's handle is green, its body purple)."""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+BLACK, PURPLE, GREEN, YELLOW, BLUE = [0.1, 0.1, 0.1, 1], [0.5, 0.2, 0.7, 1], [0.2, 0.7, 0.3, 1], [0.95, 0.85, 0.2, 1], \
+    [0.25, 0.45, 0.9, 1]
+WHITE = [0.95, 0.95, 0.95, 1]
+
+
+@dataclass
+class Part:
+    half: tuple[float, float, float] | None = None  # a box
+    radius: float | None = None                     # or a sphere
+    offset: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    color: list = None  # type: ignore[assignment]
+    yaw: float = 0.0
+
+
+def build(sim, parts: list[Part], mass: float, position, yaw: float = 0.0, friction: float = 1.0) -> int:  # type: ignore[no-untyped-def]
+    def shapes(part: Part):  # type: ignore[no-untyped-def]
+        if part.radius is not None:
+            col = sim.createCollisionShape(sim.GEOM_SPHERE, radius=part.radius)
+            vis = sim.createVisualShape(sim.GEOM_SPHERE, radius=part.radius, rgbaColor=part.color)
+        else:
+            col = sim.createCollisionShape(sim.GEOM_BOX, halfExtents=part.half)
+            vis = sim.createVisualShape(sim.GEOM_BOX, halfExtents=part.half, rgbaColor=part.color)
+        return col, vis
+
+    base_col, base_vis = shapes(parts[0])
+    rest = parts[1:]
+    cols, viss = zip(*[shapes(p) for p in rest]) if rest else ((), ())
+    orn = sim.getQuaternionFromEuler([0, 0, yaw])
+    body = sim.createMultiBody(
+        baseMass=mass * 0.5 if rest else mass, baseCollisionShapeIndex=base_col, baseVisualShapeIndex=base_vis,
+        basePosition=list(np.asarray(position) + np.asarray(parts[0].offset)), baseOrientation=orn,
+        linkMasses=[mass * 0.5 / max(1, len(rest))] * len(rest), linkCollisionShapeIndices=list(cols),
+        linkVisualShapeIndices=list(viss),
+        linkPositions=[list(np.asarray(p.offset) - np.asarray(parts[0].offset)) for p in rest],
+        linkOrientations=[sim.getQuaternionFromEuler([0, 0, p.yaw]) for p in rest],
+        linkInertialFramePositions=[[0, 0, 0]] * len(rest),
+        linkInertialFrameOrientations=[[0, 0, 0, 1]] * len(rest), linkParentIndices=[0] * len(rest),
+        linkJointTypes=[sim.JOINT_FIXED] * len(rest), linkJointAxis=[[0, 0, 1]] * len(rest))
+    for link in range(-1, len(rest)):
+        sim.changeDynamics(body, link, lateralFriction=friction)
+    return body
+
+
+def ring(radius: float, height: float, thickness: float, color, segments: int = 8, z0: float = 0.0) -> list[Part]:
+    """A round container: a floor and ``segments`` wall boxes turned to face the centre."""
+    parts = [Part(half=(radius * 0.8, radius * 0.8, thickness / 2), offset=(0, 0, z0 + thickness / 2), color=color)]
+    side = 2 * radius * math.tan(math.pi / segments) + thickness
+    for k in range(segments):
+        a = 2 * math.pi * k / segments
+        parts.append(Part(half=(thickness / 2, side / 2, height / 2), yaw=a,
+                          offset=(radius * math.cos(a), radius * math.sin(a), z0 + height / 2), color=color))
+    return parts
+
+
+def tray(sim, position) -> int:  # type: ignore[no-untyped-def]
+    return build(sim, [Part(half=(0.14, 0.18, 0.01), offset=(0, 0, 0.01), color=BLACK)], 0.0, position)
+
+
+def basket(sim, position) -> int:  # type: ignore[no-untyped-def]
+    hx, hy, h, t = 0.08, 0.1, 0.06, 0.006
+    parts = [Part(half=(hx, hy, t / 2), offset=(0, 0, t / 2), color=PURPLE),
+             Part(half=(t / 2, hy, h / 2), offset=(hx, 0, h / 2), color=PURPLE),
+             Part(half=(t / 2, hy, h / 2), offset=(-hx, 0, h / 2), color=PURPLE),
+             Part(half=(hx, t / 2, h / 2), offset=(0, hy, h / 2), color=PURPLE),
+             Part(half=(hx, t / 2, h / 2), offset=(0, -hy, h / 2), color=PURPLE),
+             # the handle: two posts on the long walls and a bar across, along x, at 0.12
+             Part(half=(0.006, 0.006, 0.03), offset=(0.05, 0, h + 0.03), color=GREEN),
+             Part(half=(0.006, 0.006, 0.03), offset=(-0.05, 0, h + 0.03), color=GREEN),
+             Part(half=(0.056, 0.008, 0.006), offset=(0, 0, h + 0.066), color=GREEN)]
+    return build(sim, parts, 0.25, position)
+
+
+def banana(sim, position, yaw: float) -> int:  # type: ignore[no-untyped-def]
+    parts = [Part(half=(0.045, 0.016, 0.016), offset=(0, 0, 0.016), color=YELLOW),
+             Part(half=(0.025, 0.014, 0.014), offset=(0.06, 0.012, 0.016), color=YELLOW),
+             Part(half=(0.025, 0.014, 0.014), offset=(-0.06, 0.012, 0.016), color=YELLOW)]
+    return build(sim, parts, 0.12, position, yaw, friction=1.2)
+
+
+def bowl(sim, position) -> int:  # type: ignore[no-untyped-def]
+    return build(sim, ring(0.065, 0.045, 0.008, GREEN), 0.2, position)
+
+
+def cup(sim, position, radius: float, height: float, color, handle: bool) -> int:  # type: ignore[no-untyped-def]
+    parts = ring(radius, height, 0.005, color)
+    if handle:  # a plate on the +y side, held from above
+        parts.append(Part(half=(0.012, 0.005, 0.03), offset=(0, radius + 0.012, height - 0.03), color=color))
+    return build(sim, parts, 0.15 if handle else 0.4, position)
+
+
+def marbles(sim, center, count: int, radius: float = 0.008) -> list[int]:  # type: ignore[no-untyped-def]
+    col = sim.createCollisionShape(sim.GEOM_SPHERE, radius=radius)
+    vis = sim.createVisualShape(sim.GEOM_SPHERE, radius=radius, rgbaColor=WHITE)
+    out = []
+    for k in range(count):
+        layer, i = divmod(k, 4)
+        dx, dy = [(-1, -1), (1, -1), (-1, 1), (1, 1)][i]
+        pos = [center[0] + dx * 0.011, center[1] + dy * 0.011, center[2] + 0.012 + layer * 2.1 * radius]
+        body = sim.createMultiBody(0.004, col, vis, basePosition=pos)
+        sim.changeDynamics(body, -1, lateralFriction=0.3, rollingFriction=0.0001)
+        out.append(body)
+    return out

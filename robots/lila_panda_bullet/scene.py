@@ -1,0 +1,243 @@
+"""The breakfast buffet: the paper's five tasks on a table in front of the Panda, scored by their subtasks.
+
+Tasks (named as in the real release): ``pick-banana`` (banana into the basket), ``pick-fruit-basket`` (the
+basket, by its handle, onto the tray), ``pick-cereal`` (the bowl onto the tray), ``pour-cereal`` (the marbles
+from the blue cup into the bowl standing on the tray), ``pour-coffee`` (the marbles into the coffee cup).
+Subtasks: ``reach`` (the tool at the object's grasp region), ``grasp`` (lifted and held between the fingers),
+``bring`` (the object at its target), ``complete``. A grasp needs both fingers touching the object when the
+gripper closes; a fixed constraint then holds it until the gripper opens — never an object at a distance.
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from lila_core import LilaError, RobotBackend, RobotState, Scene, Subgoal
+
+from . import objects as obj
+from .config import BreakfastConfig
+from .language import ANNOTATIONS, REQUESTS
+
+TASKS = ("pick-banana", "pick-fruit-basket", "pick-cereal", "pour-cereal", "pour-coffee")
+#: tool orientation pointing down with the fingers closing along world y; R_X for closing along world x
+R_Y = np.diag([1.0, -1.0, -1.0])
+R_X = np.array([[0.0, 1.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, -1.0]])
+LEFT_FINGER, RIGHT_FINGER, HAND = 9, 10, 8
+TRAY = np.array([0.58, -0.28])
+TRAY_HALF = np.array([0.14, 0.18])
+
+
+def quat(r: np.ndarray) -> tuple[float, float, float, float]:
+    from .kinematics import quat_from_matrix
+
+    return tuple(float(x) for x in quat_from_matrix(r))
+
+
+def rot_x(angle: float) -> np.ndarray:
+    c, s = math.cos(angle), math.sin(angle)
+    return np.array([[1, 0, 0], [0, c, -s], [0, s, c]])
+
+
+def rot_z(angle: float) -> np.ndarray:
+    c, s = math.cos(angle), math.sin(angle)
+    return np.array([[c, -s, 0], [s, c, 0], [0, 0, 1]])
+
+
+class BreakfastScene(Scene):
+    tasks = TASKS
+    subtasks = ("reach", "grasp", "bring", "complete")
+    default_robot = "panda-bullet"
+
+    def __init__(self, config: BreakfastConfig):
+        self.config = config
+        self.robot = None
+        self.bodies: dict[str, int] = {}
+        self.marble_ids: list[int] = []
+        self.held: tuple[int, int] | None = None  # (object body, constraint id)
+        self.task: str | None = None
+        self.plan: dict[str, list[Subgoal]] = {}
+
+    # -- building -------------------------------------------------------------------------------------------
+    def setup(self, robot: RobotBackend) -> None:
+        if not hasattr(robot, "sim") or robot.dof != 7:
+            raise LilaError("the breakfast scene needs the panda-bullet robot")
+        self.robot = robot
+        self.sim = robot.sim
+        robot.grasp_hooks.append(self._gripper)
+
+    def _clear(self) -> None:
+        self._release()
+        for body in [*self.bodies.values(), *self.marble_ids]:
+            self.sim.removeBody(body)
+        self.bodies, self.marble_ids = {}, []
+
+    def reset(self, seed: int | None = None) -> None:
+        self._clear()
+        rng = np.random.default_rng(seed)
+        j = lambda: rng.normal(0, self.config.randomize, 2)  # noqa: E731
+        s = self.sim
+        self.bodies["tray"] = obj.tray(s, [*TRAY, 0.0])
+        self.bodies["basket"] = obj.basket(s, [*(np.array([0.42, 0.30]) + j()), 0.0])
+        self.bodies["banana"] = obj.banana(s, [*(np.array([0.60, 0.10]) + j()), 0.0], float(rng.normal(0, 0.2)))
+        self.bodies["bowl"] = obj.bowl(s, [*(np.array([0.36, -0.14]) + j()), 0.0])
+        cup_xy = np.array([0.46, 0.02]) + j()
+        self.bodies["cup"] = obj.cup(s, [*cup_xy, 0.0], 0.03, 0.07, obj.BLUE, handle=True)
+        self.bodies["coffee"] = obj.cup(s, [0.64, -0.38, 0.02], 0.04, 0.08, obj.YELLOW, handle=False)
+        self.marble_ids = obj.marbles(s, [*cup_xy, 0.0], self.config.marbles)
+        self.task = None
+        self._settle()
+
+    def arrange(self, task: str) -> None:
+        """Task-specific layout: for pour-cereal the bowl stands on the tray."""
+        self.task = task
+        if task == "pour-cereal":
+            self.sim.resetBasePositionAndOrientation(self.bodies["bowl"], [0.52, -0.22, 0.021], [0, 0, 0, 1])
+            self._settle()
+        self.start = {name: self.position(name) for name in self.bodies}
+        self.plan = {t: self._subgoals(t) for t in TASKS}
+
+    def _settle(self, steps: int = 120) -> None:
+        for _ in range(steps):
+            self.sim.stepSimulation()
+
+    # -- geometry ---------------------------------------------------------------------------------------------
+    def position(self, name: str) -> np.ndarray:
+        return np.asarray(self.sim.getBasePositionAndOrientation(self.bodies[name])[0])
+
+    def yaw(self, name: str) -> float:
+        return float(self.sim.getEulerFromQuaternion(self.sim.getBasePositionAndOrientation(self.bodies[name])[1])[2])
+
+    def grasp_point(self, name: str) -> np.ndarray:
+        p = self.position(name)
+        if name == "banana":
+            return p + [0, 0, 0.016]
+        if name == "basket":
+            return p + [0, 0, 0.126]
+        if name == "bowl":
+            return p + [-0.065, 0, 0.035]
+        if name == "cup":
+            return p + [0, 0.042, 0.06]
+        raise KeyError(name)
+
+    # -- grasping ----------------------------------------------------------------------------------------------
+    def _touching(self, body: int) -> bool:
+        s, panda = self.sim, self.robot.body
+        return bool(s.getContactPoints(panda, body, LEFT_FINGER) and s.getContactPoints(panda, body, RIGHT_FINGER))
+
+    def _gripper(self, closed: bool) -> None:
+        """Called by the robot every step with the gripper command: attach what both fingers touch."""
+        if not closed:
+            self._release()
+            return
+        if self.held is not None:
+            return
+        for name in ("banana", "basket", "bowl", "cup"):
+            body = self.bodies.get(name)
+            if body is not None and self._touching(body):
+                s, panda = self.sim, self.robot.body
+                hand = s.getLinkState(panda, HAND, computeForwardKinematics=True)
+                ob = s.getBasePositionAndOrientation(body)
+                inv_p, inv_o = s.invertTransform(hand[4], hand[5])
+                rel_p, rel_o = s.multiplyTransforms(inv_p, inv_o, ob[0], ob[1])
+                cid = s.createConstraint(panda, HAND, body, -1, s.JOINT_FIXED, [0, 0, 0], rel_p, [0, 0, 0], rel_o)
+                s.changeConstraint(cid, maxForce=300)
+                self.held = (body, cid)
+                return
+
+    def _release(self) -> None:
+        if self.held is not None:
+            try:
+                self.sim.removeConstraint(self.held[1])
+            except Exception:
+                pass
+            self.held = None
+
+    def holding(self, name: str) -> bool:
+        return self.held is not None and self.held[0] == self.bodies.get(name)
+
+    # -- tasks --------------------------------------------------------------------------------------------------
+    @staticmethod
+    def _object(task: str) -> str:
+        return {"pick-banana": "banana", "pick-fruit-basket": "basket", "pick-cereal": "bowl",
+                "pour-cereal": "cup", "pour-coffee": "cup"}[task]
+
+    def _target(self, task: str) -> np.ndarray:
+        if task == "pick-banana":
+            return self.position("basket")
+        if task in ("pick-fruit-basket", "pick-cereal"):
+            return np.array([TRAY[0], TRAY[1] + 0.03, 0.02])
+        return self.position("bowl" if task == "pour-cereal" else "coffee")
+
+    def _subgoals(self, task: str) -> list[Subgoal]:
+        name = self._object(task)
+        g = self.grasp_point(name)
+        r_grasp = R_X if name == "bowl" else (rot_z(self.yaw("banana")) @ R_Y if name == "banana" else R_Y)
+        o = quat(r_grasp)
+        above = lambda p, dz: (float(p[0]), float(p[1]), float(p[2] + dz))  # noqa: E731
+        goals = [Subgoal("move", above(g, 0.12), o, 0.02), Subgoal("move", above(g, 0.0), o, 0.012),
+                 Subgoal("grasp", above(g, 0.0), o), Subgoal("move", above(g, 0.15), o, 0.03)]
+        t = self._target(task)
+        if task.startswith("pour"):
+            rim = 0.045 if task == "pour-cereal" else 0.1
+            pre = np.array([t[0], t[1] + 0.02, t[2] + rim + 0.12])
+            poured = quat(rot_x(2.2) @ r_grasp)
+            goals += [Subgoal("move", above(pre, 0.0), o, 0.025), Subgoal("move", above(pre, 0.0), poured, 0.03),
+                      Subgoal("move", above(pre, 0.0), o, 0.03)]
+        else:
+            lift = {"pick-banana": 0.17, "pick-fruit-basket": 0.16, "pick-cereal": 0.09}[task]
+            beside_handle = [0, 0.05, 0] if task == "pick-banana" else [0, 0, 0]  # the basket's handle spans its middle
+            drop = g - self.position(name) + t + beside_handle + [0, 0, 0.02 if task != "pick-banana" else 0.07]
+            goals += [Subgoal("move", above(t + (g - self.position(name)) + beside_handle, lift), o, 0.03),
+                      Subgoal("move", above(drop, 0.0), o, 0.02), Subgoal("release", above(drop, 0.0), o),
+                      Subgoal("move", above(drop, 0.1), o, 0.03)]
+        return goals
+
+    def subgoals(self, task: str) -> list[Subgoal]:
+        if task not in self.plan:
+            self.arrange(task)
+        return list(self.plan[task])
+
+    # -- scoring ------------------------------------------------------------------------------------------------
+    def _on_tray(self, p: np.ndarray) -> bool:
+        return bool(np.all(np.abs(p[:2] - TRAY) < TRAY_HALF) and p[2] < 0.06)
+
+    def _inside(self, p: np.ndarray, container: str, radius: float, height: float) -> bool:
+        c = self.position(container)
+        return bool(np.linalg.norm(p[:2] - c[:2]) < radius and c[2] - 0.01 < p[2] < c[2] + height)
+
+    def score(self, state: RobotState, task: str) -> dict[str, bool]:
+        name = self._object(task)
+        tool = np.asarray(state.ee_pose[:3])
+        p = self.position(name)
+        start = getattr(self, "start", {}).get(name, p)
+        out = {"reach": bool(np.linalg.norm(tool - self.grasp_point(name)) < 0.05)}
+        out["grasp"] = self.holding(name) and p[2] > start[2] + 0.03
+        t = self._target(task)
+        if task == "pick-banana":
+            out["bring"] = bool(np.linalg.norm(p[:2] - t[:2]) < 0.12)
+            out["complete"] = not self.holding(name) and self._inside(p, "basket", 0.1, 0.08)
+        elif task in ("pick-fruit-basket", "pick-cereal"):
+            out["bring"] = bool(np.all(np.abs(p[:2] - TRAY) < TRAY_HALF))
+            out["complete"] = not self.holding(name) and self._on_tray(p)
+        else:
+            target = "bowl" if task == "pour-cereal" else "coffee"
+            out["bring"] = bool(np.linalg.norm(p[:2] - t[:2]) < 0.12 and p[2] > t[2] + 0.03)
+            radius = 0.065 if target == "bowl" else 0.04
+            inside = sum(self._inside(np.asarray(self.sim.getBasePositionAndOrientation(m)[0]), target, radius, 0.09)
+                         for m in self.marble_ids)
+            out["complete"] = inside * 2 >= len(self.marble_ids)
+        return out
+
+    # -- language and the expert -------------------------------------------------------------------------------
+    def annotations(self, task: str) -> list[str]:
+        return list(ANNOTATIONS[task])
+
+    def requests(self, task: str) -> list[str]:
+        return list(REQUESTS[task])
+
+    def expert(self, robot, task: str, style: str, rng):  # type: ignore[no-untyped-def]
+        from .expert import PandaExpert
+
+        self.arrange(task)
+        return PandaExpert(robot, self, task, style, rng)
