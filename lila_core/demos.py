@@ -65,7 +65,7 @@ def replays(robot: RobotBackend, scene: Scene, recording: Recording, seed: int, 
     period = 1.0 / control_hz
     state = robot.reset(seed)
     scene.reset(seed)
-    scene.arrange(task)
+    scene.arrange(recording.demo.task)
     step = _runner(robot, period)
     for velocity, gripper in recording.commands:
         _, state = step(Command(joint_velocity=velocity), state, gripper)

@@ -94,7 +94,7 @@ def cup(sim, position, radius: float, height: float, color, handle: bool) -> int
     parts = ring(radius, height, 0.005, color)
     if handle:  # a plate on the +y side, held from above
         parts.append(Part(half=(0.012, 0.005, 0.03), offset=(0, radius + 0.012, height - 0.03), color=color))
-    return build(sim, parts, 0.15 if handle else 0.4, position)
+    return build(sim, parts, 0.15 if handle else 0.0, position)  # the coffee cup is heavy: it stands fast
 
 
 def marbles(sim, center, count: int, radius: float = 0.008) -> list[int]:  # type: ignore[no-untyped-def]

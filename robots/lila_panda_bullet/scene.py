@@ -83,7 +83,7 @@ class BreakfastScene(Scene):
         self.bodies["bowl"] = obj.bowl(s, [*(np.array([0.36, -0.14]) + j()), 0.0])
         cup_xy = np.array([0.46, 0.02]) + j()
         self.bodies["cup"] = obj.cup(s, [*cup_xy, 0.0], 0.03, 0.07, obj.BLUE, handle=True)
-        self.bodies["coffee"] = obj.cup(s, [0.64, -0.38, 0.02], 0.04, 0.08, obj.YELLOW, handle=False)
+        self.bodies["coffee"] = obj.cup(s, [0.66, -0.40, 0.02], 0.045, 0.08, obj.YELLOW, handle=False)
         self.marble_ids = obj.marbles(s, [*cup_xy, 0.0], self.config.marbles)
         self.task = None
         self._settle()
@@ -166,7 +166,7 @@ class BreakfastScene(Scene):
         if task == "pick-banana":
             return self.position("basket")
         if task in ("pick-fruit-basket", "pick-cereal"):
-            return np.array([TRAY[0], TRAY[1] + 0.03, 0.02])
+            return np.array([0.54, -0.22, 0.02])  # clear of the coffee cup on the tray's far corner
         return self.position("bowl" if task == "pour-cereal" else "coffee")
 
     def _subgoals(self, task: str) -> list[Subgoal]:
@@ -179,8 +179,9 @@ class BreakfastScene(Scene):
                  Subgoal("grasp", above(g, 0.0), o), Subgoal("move", above(g, 0.15), o, 0.03)]
         t = self._target(task)
         if task.startswith("pour"):
-            rim = 0.045 if task == "pour-cereal" else 0.1
-            pre = np.array([t[0], t[1] + 0.02, t[2] + rim + 0.12])
+            # where the tool holds the handle so that, tilted, the cup's mouth is over the target's opening
+            pre = (np.array([t[0], t[1] + 0.02, t[2] + 0.165]) if task == "pour-cereal"
+                   else np.array([t[0], t[1] + 0.04, t[2] + 0.2]))
             poured = quat(rot_x(2.2) @ r_grasp)
             goals += [Subgoal("move", above(pre, 0.0), o, 0.025), Subgoal("move", above(pre, 0.0), poured, 0.03),
                       Subgoal("move", above(pre, 0.0), o, 0.03)]
@@ -223,7 +224,7 @@ class BreakfastScene(Scene):
         else:
             target = "bowl" if task == "pour-cereal" else "coffee"
             out["bring"] = bool(np.linalg.norm(p[:2] - t[:2]) < 0.12 and p[2] > t[2] + 0.03)
-            radius = 0.065 if target == "bowl" else 0.04
+            radius = 0.065 if target == "bowl" else 0.045
             inside = sum(self._inside(np.asarray(self.sim.getBasePositionAndOrientation(m)[0]), target, radius, 0.09)
                          for m in self.marble_ids)
             out["complete"] = inside * 2 >= len(self.marble_ids)

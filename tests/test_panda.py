@@ -1,0 +1,92 @@
+"""The PyBullet Panda, the breakfast scene, the endeff controller: safety under hostile input, grasps that need
+contact, verified scripted demonstrations, and the benchmark's report."""
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+from lila_core import Command
+from lila_core.assemble import robot_and_scene
+from lila_core.plugins import PluginManager
+from conftest import read_steps, write_trace
+from test_replay import hostile_trace, window
+
+pytestmark = pytest.mark.slow
+PANDA_LIMIT = 0.5 * np.array([2.175] * 4 + [2.61] * 3)
+
+
+@pytest.fixture(scope="module")
+def breakfast():
+    robot, scene, hz = robot_and_scene(PluginManager().registry, "breakfast", None)
+    yield robot, scene, hz
+    robot.close()
+
+
+def test_endeff_under_hostile_input_stays_within_half_the_datasheet(cli, tmp_path):
+    trace = write_trace(tmp_path / "hostile.jsonl", hostile_trace())
+    res = cli("lila-run", "--robot", "panda-bullet", "--input", "replay", "--set", f"input.path={trace}",
+              "--controller", "endeff", "--duration", "6", "--fast", "--headless", "--json",
+              "--log", str(tmp_path / "s"))
+    assert res.returncode == 0, res.stderr
+    json.loads(res.stdout)  # stdout holds only the summary, even with PyBullet's own printing
+    steps = read_steps(tmp_path / "s")
+    assert len(steps) == 120
+    for s in steps:
+        v = np.array(s["cmd_safe"], dtype=float)
+        assert v.shape == (7,) and np.all(np.isfinite(v)) and np.all(np.abs(v) <= PANDA_LIMIT + 1e-9), s
+        assert all(x is not None for x in s["q"])
+    moving = [s for s in window(steps, 0.2, 0.5) if np.any(s["cmd_safe"])]
+    assert moving  # the huge input did move the arm, within limits
+    assert all(not np.any(s["cmd_safe"]) for s in window(steps, 1.5, 2.0))  # silence: stopped
+    stop_steps = window(steps, 4.2, 4.55)
+    assert stop_steps and all(not np.any(s["cmd_safe"]) and "stop" in s["safety"] for s in stop_steps)
+
+
+def test_bench_loop_on_the_panda(cli):
+    res = cli("lila", "bench", "loop", "--robot", "panda-bullet", "--controller", "endeff", "--steps", "400",
+              "--json")
+    assert res.returncode == 0, res.stderr
+    out = json.loads(res.stdout)
+    assert out["steps"] == 400 and out["realtime_factor"] > 0 and out["controller_p99_ms"] > 0
+
+
+def test_a_grasp_needs_both_fingers_on_the_object(breakfast):
+    robot, scene, hz = breakfast
+    robot.reset(0)
+    scene.reset(0)
+    scene.arrange("pick-banana")
+    for _ in range(10):  # close the gripper in the air, far from everything
+        robot.apply(Command(joint_velocity=np.zeros(7), gripper=True))
+        robot.step(1 / hz)
+    assert scene.held is None
+    score = scene.score(robot.state(), "pick-banana")
+    assert score == {"reach": False, "grasp": False, "bring": False, "complete": False}
+    frame = robot.render()
+    assert frame.shape == (240, 320, 3) and frame.std() > 10
+
+
+def test_subgoals_are_published_for_every_task(breakfast):
+    robot, scene, _ = breakfast
+    robot.reset(1)
+    scene.reset(1)
+    for task in scene.tasks:
+        scene.arrange(task)
+        goals = scene.subgoals(task)
+        kinds = [g.kind for g in goals]
+        assert "grasp" in kinds and goals[0].kind == "move" and len(goals[0].position) == 3
+        assert ("release" in kinds) != task.startswith("pour")
+
+
+@pytest.mark.parametrize("style", ["il", "lila"])
+def test_verified_demonstrations(cli, tmp_path, style):
+    tasks = "pick-banana,pick-fruit-basket,pick-cereal,pour-cereal"
+    res = cli("lila", "demos", "--scene", "breakfast", "--tasks", tasks, "--style", style, "--per-task", "1",
+              "--seed", "0", "--out", str(tmp_path / style), "--json", timeout=600)
+    assert res.returncode == 0, res.stderr
+    report = json.loads(res.stdout)["tasks"]
+    assert all(report[t]["kept"] == 1 for t in tasks.split(",")), report
+    index = json.loads((tmp_path / style / "index.json").read_text())
+    assert {d["task"] for d in index["demos"]} == set(tasks.split(","))
+    assert all(d["style"] == style and len(d["utterances"]) >= 15 for d in index["demos"])
