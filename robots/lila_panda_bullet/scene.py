@@ -48,6 +48,9 @@ class BreakfastScene(Scene):
     tasks = TASKS
     subtasks = ("reach", "grasp", "bring", "complete")
     default_robot = "panda-bullet"
+    #: tool position relative to the target for pouring, found by trying offsets in the simulator
+    POUR_CEREAL = np.array([0.0, 0.02, 0.165])
+    POUR_COFFEE = np.array([0.0, -0.02, 0.22])
 
     def __init__(self, config: BreakfastConfig):
         self.config = config
@@ -83,7 +86,7 @@ class BreakfastScene(Scene):
         self.bodies["bowl"] = obj.bowl(s, [*(np.array([0.36, -0.14]) + j()), 0.0])
         cup_xy = np.array([0.46, 0.02]) + j()
         self.bodies["cup"] = obj.cup(s, [*cup_xy, 0.0], 0.03, 0.07, obj.BLUE, handle=True)
-        self.bodies["coffee"] = obj.cup(s, [0.66, -0.40, 0.02], 0.045, 0.08, obj.YELLOW, handle=False)
+        self.bodies["coffee"] = obj.cup(s, [0.49, -0.39, 0.02], 0.045, 0.08, obj.YELLOW, handle=False)
         self.marble_ids = obj.marbles(s, [*cup_xy, 0.0], self.config.marbles)
         self.task = None
         self._settle()
@@ -92,7 +95,7 @@ class BreakfastScene(Scene):
         """Task-specific layout: for pour-cereal the bowl stands on the tray."""
         self.task = task
         if task == "pour-cereal":
-            self.sim.resetBasePositionAndOrientation(self.bodies["bowl"], [0.52, -0.22, 0.021], [0, 0, 0, 1])
+            self.sim.resetBasePositionAndOrientation(self.bodies["bowl"], [0.60, -0.21, 0.021], [0, 0, 0, 1])
             self._settle()
         self.start = {name: self.position(name) for name in self.bodies}
         self.plan = {t: self._subgoals(t) for t in TASKS}
@@ -166,7 +169,7 @@ class BreakfastScene(Scene):
         if task == "pick-banana":
             return self.position("basket")
         if task in ("pick-fruit-basket", "pick-cereal"):
-            return np.array([0.54, -0.22, 0.02])  # clear of the coffee cup on the tray's far corner
+            return np.array([0.60, -0.22, 0.02])  # clear of the coffee cup on the tray's near corner
         return self.position("bowl" if task == "pour-cereal" else "coffee")
 
     def _subgoals(self, task: str) -> list[Subgoal]:
@@ -180,8 +183,7 @@ class BreakfastScene(Scene):
         t = self._target(task)
         if task.startswith("pour"):
             # where the tool holds the handle so that, tilted, the cup's mouth is over the target's opening
-            pre = (np.array([t[0], t[1] + 0.02, t[2] + 0.165]) if task == "pour-cereal"
-                   else np.array([t[0], t[1] + 0.04, t[2] + 0.2]))
+            pre = np.asarray(t) + (self.POUR_CEREAL if task == "pour-cereal" else self.POUR_COFFEE)
             poured = quat(rot_x(2.2) @ r_grasp)
             goals += [Subgoal("move", above(pre, 0.0), o, 0.025), Subgoal("move", above(pre, 0.0), poured, 0.03),
                       Subgoal("move", above(pre, 0.0), o, 0.03)]
