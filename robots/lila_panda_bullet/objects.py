@@ -80,9 +80,9 @@ def basket(sim, position) -> int:  # type: ignore[no-untyped-def]
 
 
 def banana(sim, position, yaw: float) -> int:  # type: ignore[no-untyped-def]
-    parts = [Part(half=(0.045, 0.016, 0.016), offset=(0, 0, 0.016), color=YELLOW),
-             Part(half=(0.025, 0.014, 0.014), offset=(0.06, 0.012, 0.016), color=YELLOW),
-             Part(half=(0.025, 0.014, 0.014), offset=(-0.06, 0.012, 0.016), color=YELLOW)]
+    parts = [Part(half=(0.035, 0.016, 0.016), offset=(0, 0, 0.016), color=YELLOW),
+             Part(half=(0.02, 0.014, 0.014), offset=(0.05, 0.01, 0.016), color=YELLOW),
+             Part(half=(0.02, 0.014, 0.014), offset=(-0.05, 0.01, 0.016), color=YELLOW)]
     return build(sim, parts, 0.12, position, yaw, friction=1.2)
 
 

@@ -189,11 +189,12 @@ class BreakfastScene(Scene):
                       Subgoal("move", above(pre, 0.0), o, 0.03)]
         else:
             lift = {"pick-banana": 0.17, "pick-fruit-basket": 0.16, "pick-cereal": 0.09}[task]
-            beside_handle = [0, 0.05, 0] if task == "pick-banana" else [0, 0, 0]  # the basket's handle spans its middle
+            beside_handle = [0, 0.054, 0] if task == "pick-banana" else [0, 0, 0]  # the handle spans the middle
             drop = g - self.position(name) + t + beside_handle + [0, 0, 0.02 if task != "pick-banana" else 0.07]
-            goals += [Subgoal("move", above(t + (g - self.position(name)) + beside_handle, lift), o, 0.03),
-                      Subgoal("move", above(drop, 0.0), o, 0.02), Subgoal("release", above(drop, 0.0), o),
-                      Subgoal("move", above(drop, 0.1), o, 0.03)]
+            od = quat(R_Y) if task == "pick-banana" else o  # turn the banana to lie along the basket
+            goals += [Subgoal("move", above(t + (g - self.position(name)) + beside_handle, lift), od, 0.03),
+                      Subgoal("move", above(drop, 0.0), od, 0.02), Subgoal("release", above(drop, 0.0), od),
+                      Subgoal("move", above(drop, 0.1), od, 0.03)]
         return goals
 
     def subgoals(self, task: str) -> list[Subgoal]:
