@@ -109,6 +109,8 @@ class ControlLoop:
         self._last_fresh: float | None = None
         self._worker: InstructionWorker | None = None
         self.instruction = options.instruction
+        #: called with the session time after every step (pictures, displays); failures are theirs to handle
+        self.observers: list = []
 
     # -- helpers -------------------------------------------------------------------------------------------
     def _warn(self, key: str, message: str) -> None:
@@ -210,6 +212,8 @@ class ControlLoop:
         self._score(new_state)
         self._record(now, state, frame, events, command, safe, filtered.events)
         self.steps += 1
+        for observer in self.observers:
+            observer(now)
         return new_state
 
     def _record(self, now: float, state: RobotState, frame: InputFrame | None, events: frozenset[str],

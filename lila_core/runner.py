@@ -9,6 +9,7 @@ import yaml
 
 from .errors import ConfigError, LilaError
 from .loop import ControlLoop, LoopOptions
+from .pictures import PictureRecorder
 from .session import SessionLog, jsonable, session_dir
 from .setups import Setup
 
@@ -51,7 +52,13 @@ def run_session(setup: Setup) -> tuple[dict, Path]:
         log.info("session folder %s", folder)
         loop = ControlLoop(robot, device, controller, options, scene=scene, grounding=grounding,
                            session_log=SessionLog(folder))
+        pictures = None
+        if setup.log.pictures and callable(getattr(robot, "render", None)):
+            pictures = PictureRecorder(robot, folder, setup.log.picture_every_s)
+            loop.observers.append(pictures)
         summary = loop.run()
+        if pictures is not None and (gif := pictures.finish()) is not None:
+            log.info("pictures: %s and %d frames", gif, len(pictures.frames))
         return summary, folder
     finally:
         robot.close()

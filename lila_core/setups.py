@@ -25,6 +25,7 @@ class LogConfig(BaseModel):
     model_config = ConfigDict(extra="forbid")
     dir: Path | None = Field(None, description="session folder; default runs/session-<time>")
     pictures: bool = Field(True, description="write pictures of the session when the robot can render")
+    picture_every_s: float = Field(0.5, gt=0, le=60, description="session time between camera frames")
 
 
 class SessionConfig(BaseModel):

@@ -72,10 +72,14 @@ def basket(sim, position) -> int:  # type: ignore[no-untyped-def]
              Part(half=(t / 2, hy, h / 2), offset=(-hx, 0, h / 2), color=PURPLE),
              Part(half=(hx, t / 2, h / 2), offset=(0, hy, h / 2), color=PURPLE),
              Part(half=(hx, t / 2, h / 2), offset=(0, -hy, h / 2), color=PURPLE),
-             # the handle: two posts on the long walls and a bar across, along x, at 0.12
-             Part(half=(0.006, 0.006, 0.03), offset=(0.05, 0, h + 0.03), color=GREEN),
-             Part(half=(0.006, 0.006, 0.03), offset=(-0.05, 0, h + 0.03), color=GREEN),
-             Part(half=(0.056, 0.008, 0.006), offset=(0, 0, h + 0.066), color=GREEN)]
+             ]
+    for side in (-1, 1):  # a green handle on each end: two posts and a bar along y, outside the wall
+        x = side * (hx + 0.012)
+        parts += [Part(half=(0.012, 0.005, 0.005), offset=(side * (hx + 0.006), 0.035, h - 0.005), color=GREEN),
+                  Part(half=(0.012, 0.005, 0.005), offset=(side * (hx + 0.006), -0.035, h - 0.005), color=GREEN),
+                  Part(half=(0.004, 0.005, 0.012), offset=(x, 0.035, h + 0.008), color=GREEN),
+                  Part(half=(0.004, 0.005, 0.012), offset=(x, -0.035, h + 0.008), color=GREEN),
+                  Part(half=(0.005, 0.04, 0.004), offset=(x, 0, h + 0.02), color=GREEN)]
     return build(sim, parts, 0.25, position)
 
 

@@ -150,7 +150,7 @@ class PandaBullet(RobotBackend):
             pass
 
     # -- pictures ----------------------------------------------------------------------------------------------
-    def render(self, target=(0.45, 0.0, 0.1), distance: float = 1.3, yaw: float = 50.0, pitch: float = -35.0):  # type: ignore[no-untyped-def]
+    def render(self, target=(0.42, -0.05, 0.2), distance: float = 1.55, yaw: float = 55.0, pitch: float = -32.0):  # type: ignore[no-untyped-def]
         """An RGB frame (H×W×3 uint8) from the headless renderer."""
         s, c = self.sim, self.config
         view = s.computeViewMatrixFromYawPitchRoll(target, distance, yaw, pitch, 0, 2)

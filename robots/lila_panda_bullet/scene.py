@@ -115,8 +115,8 @@ class BreakfastScene(Scene):
         p = self.position(name)
         if name == "banana":
             return p + [0, 0, 0.016]
-        if name == "basket":
-            return p + [0, 0, 0.126]
+        if name == "basket":  # the handle on the end nearest the robot
+            return p + [-0.092, 0, 0.08]
         if name == "bowl":
             return p + [-0.065, 0, 0.035]
         if name == "cup":
@@ -175,7 +175,7 @@ class BreakfastScene(Scene):
     def _subgoals(self, task: str) -> list[Subgoal]:
         name = self._object(task)
         g = self.grasp_point(name)
-        r_grasp = R_X if name == "bowl" else (rot_z(self.yaw("banana")) @ R_Y if name == "banana" else R_Y)
+        r_grasp = R_X if name in ("bowl", "basket") else (rot_z(self.yaw("banana")) @ R_Y if name == "banana" else R_Y)
         o = quat(r_grasp)
         above = lambda p, dz: (float(p[0]), float(p[1]), float(p[2] + dz))  # noqa: E731
         goals = [Subgoal("move", above(g, 0.12), o, 0.02), Subgoal("move", above(g, 0.0), o, 0.012),
@@ -189,12 +189,12 @@ class BreakfastScene(Scene):
                       Subgoal("move", above(pre, 0.0), o, 0.03)]
         else:
             lift = {"pick-banana": 0.17, "pick-fruit-basket": 0.16, "pick-cereal": 0.09}[task]
-            beside_handle = [0, 0.054, 0] if task == "pick-banana" else [0, 0, 0]  # the handle spans the middle
+            beside_handle = [0, 0, 0]
             drop = g - self.position(name) + t + beside_handle + [0, 0, 0.02 if task != "pick-banana" else 0.07]
             od = quat(R_Y) if task == "pick-banana" else o  # turn the banana to lie along the basket
             goals += [Subgoal("move", above(t + (g - self.position(name)) + beside_handle, lift), od, 0.03),
                       Subgoal("move", above(drop, 0.0), od, 0.02), Subgoal("release", above(drop, 0.0), od),
-                      Subgoal("move", above(drop, 0.1), od, 0.03)]
+                      Subgoal("move", above(drop, 0.12), od, 0.03)]
         return goals
 
     def subgoals(self, task: str) -> list[Subgoal]:
