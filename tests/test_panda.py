@@ -81,8 +81,8 @@ def test_subgoals_are_published_for_every_task(breakfast):
 
 @pytest.mark.parametrize("style", ["il", "lila"])
 def test_verified_demonstrations(cli, tmp_path, style):
-    tasks = "pick-banana,pick-fruit-basket,pick-cereal,pour-cereal"
-    res = cli("lila", "demos", "--scene", "breakfast", "--tasks", tasks, "--style", style, "--per-task", "1",
+    tasks = "pick-banana,pick-fruit-basket,pick-cereal,pour-cereal,pour-coffee"
+    res = cli("lila", "demos", "--scene", "breakfast", "--tasks", "all", "--style", style, "--per-task", "1",
               "--seed", "0", "--out", str(tmp_path / style), "--json", timeout=600)
     assert res.returncode == 0, res.stderr
     report = json.loads(res.stdout)["tasks"]
