@@ -90,3 +90,43 @@ def test_verified_demonstrations(cli, tmp_path, style):
     index = json.loads((tmp_path / style / "index.json").read_text())
     assert {d["task"] for d in index["demos"]} == set(tasks.split(","))
     assert all(d["style"] == style and len(d["utterances"]) >= 15 for d in index["demos"])
+
+
+def test_dispatch_jitter_delays_commands_and_reads():
+    from lila_core.assemble import robot_and_scene as build
+
+    registry = PluginManager().registry
+    speeds = {}
+    for jitter in (0.0, 0.04):
+        robot, _, hz = build(registry, None, "panda-bullet", robot_config={"dispatch_jitter_s": jitter, "seed": 3})
+        try:
+            robot.reset(0)
+            v = np.zeros(7)
+            v[0] = 0.5
+            robot.apply(Command(joint_velocity=v, gripper=False))
+            robot.step(1 / hz)
+            speeds[jitter] = robot.state().q[0]
+        finally:
+            robot.close()
+    assert 0 < speeds[0.04] < speeds[0.0]  # late dispatch and an early read: less motion seen after one step
+
+
+def test_endeff_halts_before_a_singularity():
+    from lila_core import InputFrame, RobotState
+    from lila_placo_ee.controller import EndEffConfig, EndEffController
+
+    registry = PluginManager().registry
+    robot, _, _ = robot_and_scene(registry, None, "panda-bullet")
+    try:
+        ctl = EndEffController(EndEffConfig())
+        ctl.setup(robot)
+        home = robot.reset(0)
+        moving = ctl.act(home, InputFrame(axes=(1.0, 0.0)), None).joint_velocity
+        assert np.linalg.norm(moving) > 0.05
+        straight = np.array([0.0, 0.0, 0.0, -0.0698, 0.0, 0.0, 0.0])  # arm stretched: a singular configuration
+        st = RobotState(q=straight, dq=np.zeros(7), ee_pose=robot.forward(straight), gripper=0.08, t=0.0)
+        assert not np.any(ctl.act(st, InputFrame(axes=(1.0, 0.0)), None).joint_velocity)
+        ctl.act(home, InputFrame(axes=(0.0, 0.0), events=frozenset({"mode"})), None)
+        assert ctl.mode == "z-roll"
+    finally:
+        robot.close()
