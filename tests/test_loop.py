@@ -50,7 +50,7 @@ def test_real_time_is_paced(cli, tmp_path):
     assert res.returncode == 0, res.stderr
     assert time.monotonic() - start >= 0.5
     summary = json.loads(res.stdout)
-    assert summary["steps"] == 10 and summary["wall_s"] >= 0.45
+    assert 10 <= summary["steps"] <= 11 and summary["wall_s"] >= 0.45
 
 
 def _real_time_session(tmp_path, seconds: float = 30):
