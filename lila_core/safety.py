@@ -85,7 +85,8 @@ class SafetyFilter:
     def filter(self, command: Command | None, state: RobotState) -> Filtered:
         """Make ``command`` safe; ``None`` means the controller faulted this step."""
         events: list[str] = []
-        target = self._target(command, state, events)
+        jac = self._jacobian(state)  # once per step: the speed rule and twist commands share it
+        target = self._target(command, jac, events)
         if self.latched:
             events.append(self.latched)
             target = np.zeros(self.dof)
@@ -102,16 +103,16 @@ class SafetyFilter:
         if q_ok:
             target = self._brake_before_limits(target, q, events)
         target = self._scale_speed(target, events)
-        target = self._scale_ee(target, state, events)
+        target = self._scale_ee(target, jac, events)
         out = self._ramp(target, events)
         if q_ok:
             out = self._hard_limits(out, q)
-        out = self._scale_ee(self._scale_speed(out, []), state, [])
+        out = self._scale_ee(self._scale_speed(out, []), jac, [])
         self.previous = out
         gripper = None if self.latched or command is None else command.gripper
         return Filtered(Command(joint_velocity=out, gripper=gripper), events)
 
-    def _target(self, command: Command | None, state: RobotState, events: list[str]) -> np.ndarray:
+    def _target(self, command: Command | None, jac: np.ndarray | None, events: list[str]) -> np.ndarray:
         zero = np.zeros(self.dof)
         if command is None:
             events.append("controller_fault")
@@ -121,7 +122,7 @@ class SafetyFilter:
             return zero
         v = command.joint_velocity
         if v is None and command.ee_twist is not None:
-            v = self._twist_to_joints(np.asarray(command.ee_twist, dtype=float), state)
+            v = self._twist_to_joints(np.asarray(command.ee_twist, dtype=float), jac)
         if v is None:
             events.append("controller_fault")
             return zero
@@ -131,11 +132,9 @@ class SafetyFilter:
             return zero
         return v
 
-    def _twist_to_joints(self, twist: np.ndarray, state: RobotState) -> np.ndarray | None:
-        if self.limits.jacobian is None or twist.shape != (6,):
-            return None
-        jac = self._jacobian(state)
-        if jac is None:
+    @staticmethod
+    def _twist_to_joints(twist: np.ndarray, jac: np.ndarray | None) -> np.ndarray | None:
+        if jac is None or twist.shape != (6,):
             return None
         damping = 1e-3
         return jac.T @ np.linalg.solve(jac @ jac.T + damping * np.eye(6), twist)
@@ -188,8 +187,7 @@ class SafetyFilter:
             return v / ratio
         return v
 
-    def _scale_ee(self, v: np.ndarray, state: RobotState, events: list[str]) -> np.ndarray:
-        jac = self._jacobian(state)
+    def _scale_ee(self, v: np.ndarray, jac: np.ndarray | None, events: list[str]) -> np.ndarray:
         if jac is None:
             return v
         twist = jac @ v
