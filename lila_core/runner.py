@@ -50,6 +50,9 @@ def run_session(setup: Setup) -> tuple[dict, Path]:
                               duration_s=s.duration_s, seed=s.seed, task=s.task, instruction=s.instruction,
                               stop_on_complete=s.stop_on_complete, console=console, safety=setup.safety)
         log.info("session folder %s", folder)
+        if getattr(controller, "needs_language", False) and not s.instruction and not console:
+            log.warning("controller %r needs an instruction: give --instruction TEXT, or type one with "
+                        "--set session.console=true; the arm stays still until then", setup.controller.component.name)
         loop = ControlLoop(robot, device, controller, options, scene=scene, grounding=grounding,
                            session_log=SessionLog(folder))
         pictures = None

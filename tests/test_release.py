@@ -92,3 +92,17 @@ def test_real_release_imports(cli, tmp_path):
     ds = Dataset.load(tmp_path / "lila")
     assert all(len(d.utterances) == 15 and d.q.shape[1] == 7 for d in ds.demos)
     assert sum(len(d.gripper) for d in ds.demos) >= 75  # every demonstration grasps at least once
+
+
+@needs_data
+def test_real_release_trains(cli, tmp_path):
+    """One epoch of the LILA recipe on the real demonstrations (the speed itself is `lila bench train`)."""
+    assert cli("lila", "import-lila", str(REAL), "--out", str(tmp_path / "lila")).returncode == 0
+    res = cli("lila", "train", "--data", str(tmp_path / "lila"), "--arch", "lila", "--epochs", "1", "--seed", "0",
+              "--out", str(tmp_path / "model"), "--json", timeout=600)
+    assert res.returncode == 0, res.stderr
+    out = json.loads(res.stdout)
+    assert out["samples_per_epoch"] > 3_000_000 and out["epochs"] == 1
+    assert 0 < out["val_loss"] < 5e-3 and out["samples_per_s"] > 0
+    meta = json.loads((tmp_path / "model" / "model.json").read_text())
+    assert meta["arch"] == "lila" and len(set(meta["bank"]["tasks"])) == 5 and meta["state_dim"] == 7
