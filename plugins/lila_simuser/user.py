@@ -3,7 +3,8 @@
 Every ``reaction_s`` it looks at the arm as it was ``delay_s`` ago, asks the controller what each candidate
 input would do (``preview``: the way a person learns what a stick direction does), and holds the input that
 brings the end effector closest to its current subgoal over a short look-ahead, with hand noise. It toggles the
-gripper when the scene's next subgoal is a grasp or a release. It sees what a person sees — the arm, the scene,
+gripper when the scene's next subgoal is a grasp or a release, and, with a mode-switching controller, presses
+``mode`` when an input in the next mode would help more than anything in the current one. It sees what a person sees — the arm, the scene,
 its own intent — never the model's internals.
 """
 from __future__ import annotations
@@ -28,6 +29,7 @@ class SimUserConfig(BaseModel):
     axes: int | None = Field(None, ge=1, le=6, description="input axes (default: what the controller reads)")
     directions: int = Field(8, ge=4, le=64, description="candidate directions for a 2-axis input")
     min_progress: float = Field(0.002, ge=0, description="below this predicted gain (m) the user holds still")
+    turn_weight: float = Field(0.1, ge=0, description="metres of error one radian of orientation error counts as")
 
 
 class SimUser(InputDevice):
@@ -90,7 +92,18 @@ class SimUser(InputDevice):
         elif now >= self.next_decision:
             self.next_decision = now + self.config.reaction_s
             self.axes = self._decide(seen, goals, i)
+        if self.pending:
+            events |= self.pending
+            self.pending = set()
         return InputFrame(axes=self.axes, events=frozenset(events))
+
+    def _error(self, pose: np.ndarray, goal) -> float:  # type: ignore[no-untyped-def]
+        """Distance to a subgoal as a person judges it: position, plus orientation when the subgoal has one."""
+        err = float(np.linalg.norm(pose[:3] - np.asarray(goal.position[:3])))
+        if goal.orientation is not None and self.config.turn_weight > 0 and len(pose) >= 7:
+            dot = abs(float(np.dot(pose[3:7], np.asarray(goal.orientation))))
+            err += self.config.turn_weight * 2 * math.acos(min(1.0, dot))
+        return err
 
     def _decide(self, state, goals, i) -> tuple[float, ...]:  # type: ignore[no-untyped-def]
         robot = self.context.robot
@@ -98,25 +111,37 @@ class SimUser(InputDevice):
             here = robot.forward(state.q)
             if here is None:
                 raise LilaError("sim-user: the robot has no forward kinematics to judge inputs by")
-            if np.linalg.norm(here[:3] - np.asarray(goals[i].position[:3])) > goals[i].tolerance:
+            if np.linalg.norm(here[:3] - np.asarray(goals[i].position[:3])) > goals[i].tolerance or \
+                    self._error(here, goals[i]) - np.linalg.norm(here[:3] - np.asarray(goals[i].position[:3])) > \
+                    self.config.turn_weight * 0.15:
                 break
             i = self.subgoal = i + 1
         if i >= len(goals) or goals[i].kind != "move":
             return (0.0,) * self.n_axes
-        target = np.asarray(goals[i].position[:3])
+        goal = goals[i]
+        base = self._error(robot.forward(state.q), goal)
+        # inputs in the current mode, and the same inputs after one press of `mode` (for mode-switching controllers)
         frames = [InputFrame(axes=c) for c in self.candidates]
+        modal = self.context.controller.mode is not None
+        if modal:
+            frames += [InputFrame(axes=c, events=frozenset({"mode"})) for c in self.candidates]
         commands = self.context.controller.preview_many(state, frames, self.context.grounded)
-        base = np.linalg.norm(robot.forward(state.q)[:3] - target)
-        best, best_gain = None, self.config.min_progress
-        for cand, cmd in zip(self.candidates, commands):
+        gains = []
+        for frame, cmd in zip(frames, commands):
             v = cmd.joint_velocity
             if v is None or not np.all(np.isfinite(v)):
+                gains.append(-np.inf)
                 continue
-            ahead = robot.forward(state.q + np.asarray(v) * self.config.lookahead_s)
-            gain = base - np.linalg.norm(ahead[:3] - target)
-            if gain > best_gain:
-                best, best_gain = cand, gain
-        if best is None:
+            gains.append(base - self._error(robot.forward(state.q + np.asarray(v) * self.config.lookahead_s), goal))
+        n = len(self.candidates)
+        here_best = int(np.argmax(gains[:n]))
+        next_best = n + int(np.argmax(gains[n:])) if modal else here_best
+        if gains[here_best] >= self.config.min_progress and gains[here_best] >= 0.5 * gains[next_best]:
+            chosen = here_best
+        elif gains[next_best] >= self.config.min_progress and gains[next_best] > gains[here_best]:
+            self.pending.add("mode")  # nothing in this mode helps enough: press mode, as a person would
             return (0.0,) * self.n_axes
-        noisy = np.asarray(best) + self.rng.normal(0.0, self.config.noise, len(best))
+        else:
+            return (0.0,) * self.n_axes
+        noisy = np.asarray(self.candidates[chosen]) + self.rng.normal(0.0, self.config.noise, self.n_axes)
         return tuple(float(x) for x in np.clip(noisy, -1.0, 1.0))
