@@ -125,3 +125,25 @@ def test_lila_train_cli(cli, tmp_path):
     assert out["epochs"] == 2 and out["samples_per_epoch"] > 0
     bad = cli("lila", "train", "--data", str(tmp_path / "nothing"), "--out", str(tmp_path / "x"))
     assert bad.returncode == 1 and "not a dataset" in bad.stderr
+
+
+def test_learned_controller_holds_still_without_an_accepted_instruction(tmp_path):
+    from lila_core import Grounded, InputFrame, RobotState
+    from lila_latent.controller import LearnedConfig, LilaController
+
+    trained, bank, ds = train_small(arch="lila", epochs=4)
+    out = folder.save(trained, bank, ds.data_hz, tmp_path / "m", ds.tasks)
+    ctl = LilaController(LearnedConfig(model=out))
+    assert ctl.needs_language and ctl.input_axes == 1
+    state = RobotState(q=np.array([0.3, 0.0, 0.0]), dq=np.zeros(3), ee_pose=np.zeros(7), gripper=0.0, t=0.0)
+    i = bank.utterances.index("lift it")
+    accepted = Grounded("raise it", "lift it", bank.embeddings[i], "raise", 0.9, True)
+    refused = Grounded("make tea", "lift it", bank.embeddings[i], "raise", 0.1, False)
+    push = InputFrame(axes=(1.0,))
+    assert np.any(ctl.act(state, push, accepted).joint_velocity)
+    assert not np.any(ctl.act(state, push, refused).joint_velocity)
+    assert not np.any(ctl.act(state, push, None).joint_velocity)
+    assert not np.any(ctl.act(state, InputFrame(axes=(0.0,)), accepted).joint_velocity)
+    batch = ctl.preview_many(state, [push, InputFrame(axes=(-1.0,)), InputFrame(axes=(0.0,))], accepted)
+    assert np.allclose(batch[0].joint_velocity, ctl.preview(state, push, accepted).joint_velocity, atol=1e-5)
+    assert not np.any(batch[2].joint_velocity)
