@@ -30,6 +30,8 @@ class SimUserConfig(BaseModel):
     directions: int = Field(8, ge=4, le=64, description="candidate directions for a 2-axis input")
     min_progress: float = Field(0.002, ge=0, description="below this predicted gain (m) the user holds still")
     turn_weight: float = Field(0.1, ge=0, description="metres of error one radian of orientation error counts as")
+    patience_s: float = Field(1.0, gt=0, le=30, description="stuck this long near a waypoint: take it as reached")
+    near_factor: float = Field(3.0, ge=1, le=20, description="'near' is within this many times its tolerance")
 
 
 class SimUser(InputDevice):
@@ -42,6 +44,7 @@ class SimUser(InputDevice):
         self.subgoal = 0
         self.history: deque = deque()
         self.pending: set[str] = set()
+        self.stuck_s = 0.0
 
     def attach(self, context) -> None:  # type: ignore[no-untyped-def]
         self.context = context
@@ -142,6 +145,13 @@ class SimUser(InputDevice):
             self.pending.add("mode")  # nothing in this mode helps enough: press mode, as a person would
             return (0.0,) * self.n_axes
         else:
+            # no input helps: close enough to this waypoint counts as there, as it would for a person
+            self.stuck_s += self.config.reaction_s
+            near = np.linalg.norm(robot.forward(state.q)[:3] - np.asarray(goal.position[:3])) <= \
+                goal.tolerance * self.config.near_factor
+            if near and self.stuck_s >= self.config.patience_s:
+                self.subgoal, self.stuck_s = i + 1, 0.0
             return (0.0,) * self.n_axes
+        self.stuck_s = 0.0
         noisy = np.asarray(self.candidates[chosen]) + self.rng.normal(0.0, self.config.noise, self.n_axes)
         return tuple(float(x) for x in np.clip(noisy, -1.0, 1.0))
