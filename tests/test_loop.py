@@ -7,7 +7,6 @@ import subprocess
 import time
 
 import numpy as np
-import pytest
 
 from lila_core import Command, Controller, InputDevice, InputFrame
 from lila_core.loop import ControlLoop, LoopOptions

@@ -69,7 +69,6 @@ class LearnedController(Controller):
     def preview_many(self, state: RobotState, frames: list[InputFrame], grounded: Grounded | None) -> list[Command]:
         """One batched decode for all candidate inputs (the simulated user asks for many each decision)."""
         embedding = self._embedding(grounded)
-        dof = self.model.state_dim
         if (self.model.conditioned and embedding is None) or self.arch == "imitation":
             return [self.preview(state, f, grounded) for f in frames]
         axes = np.zeros((len(frames), self.model.latent_dim))

@@ -5,7 +5,7 @@ import argparse
 import logging
 from pathlib import Path
 
-from lila_core import ConfigError, LilaError
+from lila_core import ConfigError
 from lila_core.cli.common import EXIT_OK, print_json
 from lila_core.datasets import Dataset
 
