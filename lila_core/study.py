@@ -60,19 +60,27 @@ class Episode:
         return {k: v for k, v in vars(self).items() if k != "trajectory"}
 
 
-def _controller(registry: Registry, method: Method):  # type: ignore[no-untyped-def]
+@dataclass
+class Prepared:
+    """A method's controller and (for language-conditioned ones) grounding, built once for a whole study."""
+
+    method: Method
+    controller: object
+    grounding: object | None
+
+
+def prepare(registry: Registry, method: Method) -> Prepared:
     raw = {"type": method.controller}
     if method.model is not None:
         raw["model"] = str(method.model)
-    return build_section(registry, f"--method {method.label}", "controllers", raw).build()
-
-
-def _grounding(registry: Registry, controller, method: Method):  # type: ignore[no-untyped-def]
-    if not getattr(controller, "needs_language", False):
-        return None
-    if registry.find("groundings", "sbert") is None:
-        raise ConfigError(f"--method {method.label}: needs a grounding, and sbert is not installed")
-    return build_section(registry, "grounding", "groundings", {"type": "sbert", "bank": str(method.model)}).build()
+    controller = build_section(registry, f"--method {method.label}", "controllers", raw).build()
+    grounding = None
+    if getattr(controller, "needs_language", False):
+        if registry.find("groundings", "sbert") is None:
+            raise ConfigError(f"--method {method.label}: needs a grounding, and sbert is not installed")
+        grounding = build_section(registry, "grounding", "groundings",
+                                  {"type": "sbert", "bank": str(method.model)}).build()
+    return Prepared(method, controller, grounding)
 
 
 def _type_request(grounding, phrasings: list[str], task: str, rng: np.random.Generator,  # type: ignore[no-untyped-def]
@@ -89,14 +97,13 @@ def _type_request(grounding, phrasings: list[str], task: str, rng: np.random.Gen
     return request, min(max_tries, len(phrasings))
 
 
-def run_study(registry: Registry, robot, scene, control_hz: float, methods: list[Method], users: int,  # type: ignore[no-untyped-def]
+def run_study(registry: Registry, robot, scene, control_hz: float, methods: list[Prepared], users: int,  # type: ignore[no-untyped-def]
               seed: int, max_s: float, user_config: dict | None = None) -> list[Episode]:
     episodes: list[Episode] = []
     total = len(methods) * users * len(scene.tasks)
     bar = tqdm(total=total, desc="episodes", unit="ep", file=sys.stderr, disable=not sys.stderr.isatty())
-    for method in methods:
-        controller = _controller(registry, method)
-        grounding = _grounding(registry, controller, method)
+    for prepared in methods:
+        method, controller, grounding = prepared.method, prepared.controller, prepared.grounding
         for user in range(users):
             rng = np.random.default_rng([seed, user])
             for t, task in enumerate(scene.tasks):

@@ -8,7 +8,7 @@ from pathlib import Path
 
 from ..assemble import robot_and_scene
 from ..errors import ConfigError
-from ..study import Method, aggregate, run_study
+from ..study import Method, aggregate, prepare, run_study
 from .common import EXIT_OK, load_plugins, print_json
 
 log = logging.getLogger("lila.study")
@@ -26,7 +26,8 @@ def study(args: argparse.Namespace) -> int:
         raise ConfigError("the sim-user input plugin is not installed")
     robot, scene, hz = robot_and_scene(registry, args.scene, args.robot)
     try:
-        episodes = run_study(registry, robot, scene, hz, methods, args.users, args.seed, args.max_seconds)
+        prepared = [prepare(registry, m) for m in methods]
+        episodes = run_study(registry, robot, scene, hz, prepared, args.users, args.seed, args.max_seconds)
         result = aggregate(episodes, scene.subtasks)
         if args.out:
             out = Path(args.out)
@@ -34,15 +35,11 @@ def study(args: argparse.Namespace) -> int:
             (out / "results.json").write_text(json.dumps(result, indent=2) + "\n")
             (out / "episodes.jsonl").write_text("".join(json.dumps(e.as_json()) + "\n" for e in episodes))
             from .. import plots
-            from ..study import _controller, _grounding
 
             plots.trajectories(out / "trajectories.png", episodes, scene)
-            panels = []
-            for m in methods:
-                controller = _controller(registry, m)
-                grounding = _grounding(registry, controller, m)
-                grounded = ({t: grounding.ground(scene.requests(t)[0]) for t in scene.tasks} if grounding else {})
-                panels.append((m.label, controller, grounded))
+            panels = [(p.method.label, p.controller,
+                       {t: p.grounding.ground(scene.requests(t)[0]) for t in scene.tasks} if p.grounding else {})
+                      for p in prepared]
             plots.control_space(out / "control-space.png", robot, scene, panels, hz)
             log.info("results, episodes and pictures in %s", out)
     finally:
