@@ -75,9 +75,7 @@ class LearnedController(Controller):
         for i, f in enumerate(frames):
             k = min(len(f.axes), self.model.latent_dim)
             axes[i, :k] = f.axes[:k]
-        z = axes * self.model.latent_scale
-        q = np.repeat(np.asarray(state.q, dtype=np.float64)[None], len(frames), axis=0)
-        v = self.model.decode(q, z, embedding).astype(np.float64) * self.model.to_velocity * self.config.speed
+        v = self.model.velocities(state.q, axes, embedding) * self.config.speed
         v[~np.any(axes, axis=1)] = 0.0
         return [Command(joint_velocity=row) for row in v]
 

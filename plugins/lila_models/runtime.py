@@ -68,9 +68,15 @@ class TrainedModel(LatentActionModel):
             out = net.decode(s3, z3, None if films is None else films[1])
         return out.reshape(s.shape[0], -1).numpy()
 
+    def velocities(self, q: np.ndarray, axes: np.ndarray, embedding: np.ndarray | None) -> np.ndarray:
+        """rad/s (B×n) at one state for B inputs (B×k axes in [-1, 1], scaled to the latent range of training)."""
+        axes = np.atleast_2d(np.asarray(axes, dtype=np.float32))
+        z = np.zeros((axes.shape[0], self.latent_dim), dtype=np.float32)
+        k = min(axes.shape[1], self.latent_dim)
+        z[:, :k] = axes[:, :k] * self.latent_scale[:k]
+        states = np.repeat(np.asarray(q, dtype=np.float32)[None], axes.shape[0], axis=0)
+        return self.decode(states, z, embedding).astype(np.float64) * self.to_velocity
+
     def velocity(self, q: np.ndarray, axes: np.ndarray, embedding: np.ndarray | None) -> np.ndarray:
-        """rad/s for one state: axes in [-1, 1] scaled to the latent range seen in training."""
-        z = np.zeros(self.latent_dim, dtype=np.float32)
-        k = min(len(axes), self.latent_dim)
-        z[:k] = np.asarray(axes[:k], dtype=np.float32) * self.latent_scale[:k]
-        return self.decode(q, z, embedding)[0].astype(np.float64) * self.to_velocity
+        """rad/s for one state and one input."""
+        return self.velocities(q, np.asarray(axes).reshape(1, -1), embedding)[0]
