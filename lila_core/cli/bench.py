@@ -5,6 +5,7 @@ import argparse
 import math
 
 from .. import clock
+from ..assemble import robot_and_scene
 from ..inputs import InputDevice, InputFrame
 from ..loop import ControlLoop, LoopOptions
 from ..setups import build_section
@@ -21,16 +22,11 @@ class SweepInput(InputDevice):
 
 def bench_loop(args: argparse.Namespace) -> int:
     registry = load_plugins(report=False).registry
-    robot_section = build_section(registry, "robot", "robots", {"type": args.robot, "headless": True})
-    robot = robot_section.build()
+    robot, scene, control_hz = robot_and_scene(registry, args.scene, args.robot)
     try:
-        scene = None
-        if args.scene:
-            scene = build_section(registry, "robot.scene", "scenes", {"type": args.scene}).build()
-            scene.setup(robot)
         controller_raw = {"type": args.controller, **({"model": args.model} if args.model else {})}
         controller = build_section(registry, "controller", "controllers", controller_raw).build()
-        options = LoopOptions(control_hz=robot_section.config.control_hz, fast=True, steps=args.steps)
+        options = LoopOptions(control_hz=control_hz, fast=True, steps=args.steps)
         summary = ControlLoop(robot, SweepInput(), controller, options, scene=scene).run()
     finally:
         robot.close()
