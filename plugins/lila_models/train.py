@@ -84,9 +84,8 @@ class Trainer:
         states = self.train.clean
         self.mean = states.mean(0)
         self.std = states.std(0).clamp_min(1e-3)
-        sample_actions = self.train.actions(torch.arange(0, len(self.train), max(1, len(self.train) // 50000)),
-                                            self.train.states(torch.arange(0, len(self.train),
-                                                                           max(1, len(self.train) // 50000))))
+        probe = torch.arange(0, len(self.train), max(1, len(self.train) // 50000))  # ~50k evenly spread samples
+        sample_actions = self.train.actions(probe, self.train.states(probe))
         self.action_scale = float(1.0 / sample_actions.abs().mean().clamp_min(1e-6))
         self.embeddings = torch.from_numpy(bank.embeddings)
         self.net = build(recipe.arch, dataset.dof, recipe.latent_dim, recipe.hidden, bank.dim)

@@ -114,9 +114,9 @@ class SimUser(InputDevice):
             here = robot.forward(state.q)
             if here is None:
                 raise LilaError("sim-user: the robot has no forward kinematics to judge inputs by")
-            if np.linalg.norm(here[:3] - np.asarray(goals[i].position[:3])) > goals[i].tolerance or \
-                    self._error(here, goals[i]) - np.linalg.norm(here[:3] - np.asarray(goals[i].position[:3])) > \
-                    self.config.turn_weight * 0.15:
+            off = float(np.linalg.norm(here[:3] - np.asarray(goals[i].position[:3])))
+            turned_off = self._error(here, goals[i]) - off  # the orientation part of the error
+            if off > goals[i].tolerance or turned_off > self.config.turn_weight * 0.15:
                 break
             i = self.subgoal = i + 1
         if i >= len(goals) or goals[i].kind != "move":
