@@ -4,13 +4,16 @@ from .controller import Controller
 from .errors import ConfigError, LilaError
 from .grounding import Grounded, Grounding
 from .inputs import CORE_EVENTS, InputDevice, InputFrame
-from .model import LatentActionModel
-from .plugins import hookimpl, hookspec
-from .robot import Command, RobotBackend, RobotConfig, RobotLimits, RobotState
+from .model import LatentActionModel, NetworkSpec, TrainableNetwork
+from .modelfolder import load_model
+from .plugins import ModelRegister, Register, RobotRegister, hookimpl, hookspec, registry
+from .robot import Command, Physics, RobotBackend, RobotDescription, RobotConfig, RobotLimits, RobotState, require_physics
 from .scene import Scene, Subgoal
+from .setups import build_component
 
 __all__ = [
     "CORE_EVENTS", "Command", "ConfigError", "Controller", "Grounded", "Grounding", "InputDevice", "InputFrame",
-    "LatentActionModel", "LilaError", "RobotBackend", "RobotConfig", "RobotLimits", "RobotState", "Scene",
-    "Subgoal", "hookimpl", "hookspec", "now",
+    "LatentActionModel", "LilaError", "ModelRegister", "NetworkSpec", "Physics", "Register", "RobotBackend",
+    "RobotConfig", "RobotDescription", "RobotLimits", "RobotRegister", "RobotState", "Scene", "Subgoal", "TrainableNetwork",
+    "build_component", "hookimpl", "hookspec", "load_model", "now", "registry", "require_physics",
 ]

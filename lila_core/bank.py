@@ -1,6 +1,7 @@
 """The exemplar bank: training utterances with their task labels and unit-norm embeddings, searched exactly."""
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
@@ -54,3 +55,13 @@ class ExemplarBank:
                        embedding_model=str(data["embedding_model"]))
         except (KeyError, TypeError, ValueError) as exc:
             raise LilaError(f"exemplar bank: missing or malformed field ({exc})") from None
+
+
+def embed_pairs(pairs: list[tuple[str, str]], embed: Callable[[list[str]], np.ndarray],
+                embedding_model: str) -> ExemplarBank:
+    """A bank of (utterance, task) pairs, embedded in one batch by ``embed`` (a grounding's)."""
+    pairs = sorted(set(pairs))
+    if not pairs:
+        raise LilaError("no utterances to build an exemplar bank from")
+    return ExemplarBank(utterances=[u for u, _ in pairs], tasks=[t for _, t in pairs],
+                        embeddings=embed([u for u, _ in pairs]), embedding_model=embedding_model)

@@ -38,6 +38,10 @@ class Dataset:
     def tasks(self) -> list[str]:
         return sorted({d.task for d in self.demos})
 
+    def utterance_pairs(self) -> list[tuple[str, str]]:
+        """Every distinct (utterance, task), sorted: the exemplars a model trained on this dataset carries."""
+        return sorted({(u, d.task) for d in self.demos for u in d.utterances})
+
     @property
     def dof(self) -> int:
         return int(self.demos[0].q.shape[1])

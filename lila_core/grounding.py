@@ -23,6 +23,9 @@ class Grounded:
 class Grounding(ABC):
     """Maps free text to the nearest exemplar of a bank of training utterances."""
 
+    #: the sentence-embedding model's name, recorded in the banks it embeds (``embed`` below)
+    embedding_model: str | None = None
+
     @abstractmethod
     def ground(self, utterance: str) -> Grounded:
         """Ground one utterance; may take tens of milliseconds, so the loop runs it in the background."""
@@ -30,3 +33,8 @@ class Grounding(ABC):
     def ground_many(self, utterances: list[str]) -> list[Grounded]:
         """Ground a batch; implementations override this to embed in one pass."""
         return [self.ground(u) for u in utterances]
+
+    def embed(self, texts: list[str]) -> np.ndarray:
+        """Unit-norm sentence embeddings, one row per text: ``lila train`` embeds a dataset's utterances into
+        a model's exemplar bank with it. Optional; a grounding that cannot embed raises NotImplementedError."""
+        raise NotImplementedError(f"{type(self).__name__} cannot embed texts")

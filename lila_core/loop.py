@@ -109,6 +109,7 @@ class ControlLoop:
         self._last_fresh: float | None = None
         self._worker: InstructionWorker | None = None
         self.instruction = options.instruction
+        self.controller_done = False  # a controller that finished its job (a scripted expert) ends the session
         #: called with the session time after every step (pictures, displays); failures are theirs to handle
         self.observers: list = []
 
@@ -195,6 +196,8 @@ class ControlLoop:
             self._warn("deadline", f"controller missed its deadline ({(t1 - t0) * 1e3:.1f} ms > "
                                    f"{self.period * 1e3:.1f} ms); commanding zero for that step")
             command = None
+        if command is not None and command.info.get("done"):
+            self.controller_done = True
         filtered = self._safety.filter(command, state)
         t2 = time.perf_counter()
         self.controller_s.append(t1 - t0)
@@ -246,6 +249,8 @@ class ControlLoop:
             return "duration"
         if o.stop_on_complete and self.achieved.get("complete"):
             return "complete"
+        if self.controller_done:
+            return "done"
         return None
 
     def _tick(self, started: float, k: int) -> float:

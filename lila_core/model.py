@@ -1,18 +1,69 @@
-"""Latent-action models: decoders from a low-dimensional input (and language) to joint velocities."""
+"""Latent-action models: decoders from a low-dimensional input (and language) to joint velocities.
+
+A decoder is a plugin like any other: ``register_models`` maps an architecture name (a model folder's
+``model.json`` ``arch``) to a factory, and the latent-action controllers drive every registered architecture
+through :class:`LatentActionModel` alone.
+"""
 from __future__ import annotations
 
 from abc import ABC, abstractmethod
+from dataclasses import dataclass
+from typing import Any, Protocol
 
 import numpy as np
 
+from .bank import ExemplarBank
+
 
 class LatentActionModel(ABC):
-    """A decoder ``(state, z, embedding) -> action``; batched, numpy in and out."""
+    """A decoder ``(state, z, embedding) -> joint velocities (rad/s)``; batched, numpy in and out."""
 
     state_dim: int
-    latent_dim: int
+    latent_dim: int  # 0 for a policy that reads no latent input (imitation)
     conditioned: bool  # whether the decoder reads the language embedding
+    #: the exemplars the model was trained with, for grounding instructions against; None if it carries none
+    bank: ExemplarBank | None = None
 
     @abstractmethod
     def decode(self, state: np.ndarray, z: np.ndarray, embedding: np.ndarray | None) -> np.ndarray:
-        """Actions (B×state_dim) for states (B×state_dim), latents (B×latent_dim), embeddings (B×E) or None."""
+        """Joint velocities in rad/s, B×state_dim.
+
+        :param state: B×state_dim joint positions.
+        :param z: B×latent_dim latents in the input's own range [-1, 1]; scaling to a training range is the
+            model's business.
+        :param embedding: one sentence embedding (E) for every row, one per row (B×E), or None for an
+            unconditioned model.
+        """
+
+
+@dataclass(frozen=True)
+class NetworkSpec:
+    """The dimensions ``lila train`` asks an architecture's network for."""
+
+    state_dim: int
+    latent_dim: int
+    hidden: int
+    embedding_dim: int
+
+
+class TrainableNetwork(Protocol):
+    """What ``lila train --arch NAME`` trains: a ``torch.nn.Module`` built by the ``network(spec)`` callable
+    given to ``register_models``. Tensors are grouped by utterance: G groups of S samples share one embedding.
+
+    ``lila train`` writes the folder (``model.safetensors`` from ``state_dict()``, ``model.json`` with
+    ``arch`` and the fields of :class:`lila_core.modelfolder.TrainedFolder`); the architecture's model factory
+    loads it back.
+    """
+
+    def losses(self, states: Any, actions_in: Any, actions: Any, embeddings: Any, zero_rows: int) -> tuple[Any, Any]:
+        """(reconstruction loss, z = 0 ⇒ a = 0 loss) for normalised states G×S×n, scaled actions G×S×n (the
+        encoder's input), raw actions Δq G×S×n (the target) and embeddings G×E; the second term is computed
+        on the first ``zero_rows`` samples of each group (return a zero tensor when it does not apply)."""
+        ...
+
+    def latents(self, states: Any, actions_in: Any, embeddings: Any) -> Any:
+        """Encoded latents G×S×latent_dim (only for latent_dim > 0): ``lila train`` maps the joystick's ±1 to
+        their 95th percentile."""
+        ...
+
+    def state_dict(self) -> dict[str, Any]: ...

@@ -6,7 +6,7 @@ from collections import defaultdict
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from importlib import metadata
-from typing import Any
+from typing import Any, Protocol
 
 import pluggy
 from pydantic import BaseModel, ConfigDict
@@ -20,40 +20,95 @@ hookimpl = pluggy.HookimplMarker(PROJECT)
 
 #: component kinds, in the order ``lila plugins`` lists them; each has a ``register_<kind>`` hook
 KINDS = ("inputs", "robots", "scenes", "groundings", "models", "controllers")
+#: keyword arguments a kind's ``register`` takes beyond ``name, factory, config``
+EXTRAS = {"robots": ("preset",), "models": ("network",)}
 SINGULAR = {"inputs": "input", "robots": "robot", "scenes": "scene", "groundings": "grounding",
             "models": "model", "controllers": "controller"}
 
 
+class Register(Protocol):
+    """The ``register`` callable every ``register_<kind>`` hook receives (all kinds but models).
+
+    The core checks what it is given (a pydantic config class, a unique name), so plugins need not.
+    """
+
+    def __call__(self, name: str, factory: Callable[[Any], Any], config: type[BaseModel] | None = None) -> None: ...
+
+
+class RobotRegister(Protocol):
+    """``register`` of ``register_robots``: the config class subclasses :class:`lila_core.RobotConfig`; a
+    ``preset`` (a partial setup: ``scene``, ``input``, ``controller``, ``grounding``, ``session`` sections) is
+    what ``--robot NAME`` brings with it."""
+
+    def __call__(self, name: str, factory: Callable[[Any], Any], config: type[RobotConfig] | None = None,
+                 preset: dict[str, Any] | None = None) -> None: ...
+
+
+class ModelRegister(Protocol):
+    """``register`` of ``register_models``: ``factory(config)`` loads a model folder (the config has ``path``)
+    into a :class:`lila_core.LatentActionModel`; ``network``, when given, lets ``lila train --arch NAME`` train
+    the architecture (see :class:`lila_core.TrainableNetwork`)."""
+
+    def __call__(self, name: str, factory: Callable[[Any], Any], config: type[BaseModel] | None = None,
+                 network: Callable[..., Any] | None = None) -> None: ...
+
+
 class HookSpecs:
-    """The hooks a plugin may implement; each ``register_*`` hook receives a ``register`` callable."""
+    """The hooks a plugin may implement. ``docs/interfaces.md`` has one heading per hook with its signature,
+    and a test keeps the two in step."""
 
     @hookspec
-    def register_inputs(self, register):  # type: ignore[no-untyped-def]
-        """Register input devices: ``register(name, factory, config=Model)``."""
+    def register_inputs(self, register: Register) -> None:
+        """Register input devices (:class:`lila_core.InputDevice`), chosen by ``input.type``.
+
+        :param register: ``register(name, factory, config=Model)``; ``factory(config)`` returns the device.
+        """
 
     @hookspec
-    def register_robots(self, register):  # type: ignore[no-untyped-def]
-        """Register robot backends; their config models subclass ``lila_core.RobotConfig``."""
+    def register_robots(self, register: RobotRegister) -> None:
+        """Register robot backends (:class:`lila_core.RobotBackend`), chosen by ``robot.type``.
+
+        :param register: ``register(name, factory, config=Model, preset=None)``; ``Model`` subclasses
+            :class:`lila_core.RobotConfig`; ``preset`` is the partial setup ``--robot NAME`` brings.
+        """
 
     @hookspec
-    def register_scenes(self, register):  # type: ignore[no-untyped-def]
-        """Register scenes."""
+    def register_scenes(self, register: Register) -> None:
+        """Register scenes (:class:`lila_core.Scene`), chosen by ``robot.scene``.
+
+        :param register: ``register(name, factory, config=Model)``.
+        """
 
     @hookspec
-    def register_groundings(self, register):  # type: ignore[no-untyped-def]
-        """Register language groundings."""
+    def register_groundings(self, register: Register) -> None:
+        """Register language groundings (:class:`lila_core.Grounding`), chosen by ``grounding.type``.
+
+        :param register: ``register(name, factory, config=Model)``.
+        """
 
     @hookspec
-    def register_models(self, register):  # type: ignore[no-untyped-def]
-        """Register latent-action model architectures."""
+    def register_models(self, register: ModelRegister) -> None:
+        """Register latent-action model architectures; a model folder's ``model.json`` names its ``arch``.
+
+        :param register: ``register(arch, factory, config=Model, network=None)``; ``factory(config)`` with
+            ``config.path`` the folder returns a :class:`lila_core.LatentActionModel`; ``network(spec)`` builds
+            a trainable network for ``lila train --arch``.
+        """
 
     @hookspec
-    def register_controllers(self, register):  # type: ignore[no-untyped-def]
-        """Register controllers."""
+    def register_controllers(self, register: Register) -> None:
+        """Register controllers (:class:`lila_core.Controller`), chosen by ``controller.type``.
+
+        :param register: ``register(name, factory, config=Model)``.
+        """
 
     @hookspec
-    def register_commands(self, cli):  # type: ignore[no-untyped-def]
-        """Add ``lila`` sub-commands: ``parser = cli.add_command(name, help=...)``."""
+    def register_commands(self, cli: Any) -> None:
+        """Add ``lila`` sub-commands.
+
+        :param cli: ``cli.add_command(name, help=...)`` and ``cli.add_bench(name, help=...)`` return argparse
+            parsers; ``parser.set_defaults(handler=fn)`` with ``fn(args) -> int``, the exit status.
+        """
 
 
 class NoConfig(BaseModel):
@@ -69,6 +124,8 @@ class Component:
     factory: Callable[[Any], Any]
     config: type[BaseModel]
     plugin: str
+    #: what the kind's register accepts beyond the factory: ``preset`` (robots), ``network`` (models)
+    extras: dict[str, Any] = field(default_factory=dict)
 
     def build(self, config: BaseModel) -> Any:
         return self.factory(config)
@@ -110,6 +167,18 @@ class Registry:
         return sorted(self._by_kind[kind])
 
 
+_active: "PluginManager | None" = None
+
+
+def registry() -> Registry:
+    """The registry of the installed plugins this process loaded last (loading them now if it has not).
+
+    Components that compose others by name use it: a learned controller loads a model folder's ``arch``, a
+    sip-and-puff device builds the CAN input it reads pressure from.
+    """
+    return (_active or PluginManager()).registry
+
+
 class PluginManager:
     """Loads plugins, reports the ones that fail as one line each, and keeps the rest usable."""
 
@@ -126,6 +195,9 @@ class PluginManager:
         if entry_points:
             self._load_entry_points()
         self._collect()
+        if entry_points:  # a manager of the installed plugins (not a test's hand-filled one) serves registry()
+            global _active
+            _active = self
 
     def _load_entry_points(self) -> None:
         seen: set[str] = set()
@@ -196,23 +268,40 @@ class PluginManager:
 
     @staticmethod
     def _registrar(kind: str, plugin: str, pending: list[Component]) -> Callable[..., None]:
-        def register(name: str, factory: Callable[[Any], Any], config: type[BaseModel] | None = None) -> None:
+        allowed = EXTRAS.get(kind, ())
+
+        def register(name: str, factory: Callable[[Any], Any], config: type[BaseModel] | None = None,
+                     **extras: Any) -> None:
             config = config or NoConfig
+            unknown = sorted(set(extras) - set(allowed))
+            if unknown:
+                raise TypeError(f"{SINGULAR[kind]} {name!r}: register() got unexpected argument(s) "
+                                f"{', '.join(unknown)}" + (f"; it takes {', '.join(allowed)}" if allowed else ""))
             if not (isinstance(config, type) and issubclass(config, BaseModel)):
                 raise TypeError(f"{SINGULAR[kind]} {name!r}: config must be a pydantic model class")
             if kind == "robots" and not issubclass(config, RobotConfig):
                 raise TypeError(f"robot {name!r}: config must subclass lila_core.RobotConfig")
+            if extras.get("preset") is not None and not isinstance(extras["preset"], dict):
+                raise TypeError(f"robot {name!r}: preset must be a mapping of setup sections")
+            if extras.get("network") is not None and not callable(extras["network"]):
+                raise TypeError(f"model {name!r}: network must be callable")
             if any(c.kind == kind and c.name == name for c in pending):
                 raise ConfigError(f"{SINGULAR[kind]} {name!r} is registered twice by plugin \"{plugin}\"")
-            pending.append(Component(kind, name, factory, config, plugin))
+            pending.append(Component(kind, name, factory, config, plugin,
+                                     {k: v for k, v in extras.items() if v is not None}))
         return register
 
-    def call_commands(self, cli: object) -> None:
-        """Let every plugin add its sub-commands; a failing plugin is reported and skipped."""
+    def call_commands(self, cli: Any) -> None:
+        """Let every plugin add its sub-commands (listed under ``commands`` by ``lila plugins``); a failing
+        plugin is reported and skipped."""
         for impl in self.pm.hook.register_commands.get_hookimpls():
+            before = set(getattr(cli, "names", ()))
+            info = self._info.get(impl.plugin_name)
             try:
                 impl.function(cli=cli)
             except Exception as exc:
-                info = self._info.get(impl.plugin_name)
                 self.errors.append(f'Error loading plugin "{impl.plugin_name}" '
                                    f'({info.dist if info else "?"} {info.version if info else "?"}): {exc}')
+                continue
+            if info is not None:
+                info.provides.setdefault("commands", []).extend(sorted(set(getattr(cli, "names", ())) - before))

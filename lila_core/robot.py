@@ -4,9 +4,12 @@ from __future__ import annotations
 from abc import ABC, abstractmethod
 from collections.abc import Callable
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field
+
+from .errors import LilaError
 
 
 @dataclass
@@ -56,10 +59,52 @@ class RobotConfig(BaseModel):
     headless: bool = Field(False, description="no GUI window, even when a display exists")
 
 
+@dataclass(frozen=True)
+class RobotDescription:
+    """The arm's kinematic model, for controllers that solve their own inverse kinematics (the placo QP of
+    ``endeff``): a URDF, the names of the joints the backend drives (in ``q`` order), the tool frame, and the
+    URDF's other movable joints (fingers), which such a solver holds fixed."""
+
+    urdf: str
+    joints: tuple[str, ...]
+    tool_frame: str
+    other_joints: tuple[str, ...] = ()
+
+
+@dataclass
+class Physics:
+    """The simulator a simulated robot runs in, for scenes that build objects in it.
+
+    ``engine`` names it (``"pybullet"``); ``client`` is the engine's own API object (a PyBullet
+    ``BulletClient``); ``robot_id`` the arm's body in it; ``fingers`` the gripper's finger links and ``hand`` the
+    link a held object is fixed to; the robot calls
+    every ``after_step(gripper_closed)`` callback after each control step and after a reset (scenes attach
+    what the fingers hold there).
+    """
+
+    engine: str
+    client: Any
+    robot_id: int
+    fingers: tuple[int, ...] = ()
+    hand: int = -1
+    after_step: list[Callable[[bool], None]] = field(default_factory=list)
+
+
+def require_physics(robot: "RobotBackend", engine: str, who: str) -> Physics:
+    """The robot's ``physics()`` if it runs in ``engine``; a LilaError that says so otherwise."""
+    physics = robot.physics()
+    if physics is None or physics.engine != engine:
+        has = "no simulator" if physics is None else f"a {physics.engine} simulation"
+        raise LilaError(f"{who} needs a robot simulated in {engine}; {type(robot).__name__} has {has}")
+    return physics
+
+
 class RobotBackend(ABC):
     """A simulated or real arm driven by joint velocities at the loop's rate."""
 
     dof: int
+    #: the control rate the backend was configured for (its ``robot.control_hz``)
+    control_hz: float = 20.0
 
     @abstractmethod
     def limits(self) -> RobotLimits:
@@ -85,6 +130,18 @@ class RobotBackend(ABC):
         """End-effector pose (position + quaternion xyzw) at joint positions ``q``, or None without kinematics.
 
         Simulated users and pictures use it to predict where an input would take the arm."""
+        return None
+
+    def jacobian(self, q: np.ndarray) -> np.ndarray | None:
+        """The 6×dof tool Jacobian (linear rows first, world frame) at ``q``, or None without kinematics."""
+        return None
+
+    def description(self) -> RobotDescription | None:
+        """The kinematic model for controllers that solve their own IK, or None."""
+        return None
+
+    def physics(self) -> Physics | None:
+        """The simulator handle for scenes that build in it (see :class:`Physics`), or None (a real arm)."""
         return None
 
     def close(self) -> None:

@@ -7,7 +7,7 @@ from __future__ import annotations
 import copy
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import Any, get_args
 
 import yaml
 from pydantic import BaseModel, ConfigDict, Field, ValidationError
@@ -102,14 +102,26 @@ def _type_changes(old: dict, new: dict) -> bool:
     return "type" in new and "type" in old and new["type"] != old["type"]
 
 
+#: the private key of a loaded setup that remembers which file stated each ``section.key`` (its folder)
+ORIGINS = "_origins"
+
+
+def _origins(data: dict, folder: Path) -> dict[str, str]:
+    return {f"{section}.{key}": str(folder) for section, body in data.items() if isinstance(body, dict)
+            for key in body}
+
+
 def load_file(path: str | Path, _chain: tuple[Path, ...] = ()) -> dict:
-    """Read a setup and everything it ``extends`` (relative to the file), deep-merged."""
+    """Read a setup and everything it ``extends`` (relative to the file), deep-merged.
+
+    Path fields are resolved later against the folder of the file that states them (see :func:`build`)."""
     path = Path(path)
     resolved = path.resolve()
     if resolved in _chain:
         raise ConfigError(f"{path}: extends itself through {' -> '.join(p.name for p in _chain)}")
     data = _read_yaml(path)
     parents = data.pop("extends", None)
+    data[ORIGINS] = _origins(data, resolved.parent)
     if parents is None:
         return data
     if isinstance(parents, str):
@@ -120,6 +132,27 @@ def load_file(path: str | Path, _chain: tuple[Path, ...] = ()) -> dict:
     for parent in parents:
         merged = deep_merge(merged, load_file(path.parent / parent, (*_chain, resolved)))
     return deep_merge(merged, data)
+
+
+def _is_path(annotation: Any) -> bool:
+    """Whether a field's type is a path (``Path``, ``FilePath``, ``Path | None`` …)."""
+    if annotation is Path or (isinstance(annotation, type) and issubclass(annotation, Path)):
+        return True
+    return any(_is_path(a) for a in get_args(annotation))
+
+
+def absolute_paths(section: str, raw: dict, model: type[BaseModel], origins: dict[str, str]) -> dict:
+    """``raw`` with its relative path fields made absolute, against the folder of the file that stated each one
+    (the working directory for ``--set``, the command line and the embedded default), before validation, so
+    ``FilePath`` checks look in the right place and the session's saved setup records where files really are."""
+    out = dict(raw)
+    for name, info in model.model_fields.items():
+        value = out.get(name)
+        if isinstance(value, str) and value and _is_path(info.annotation):
+            path = Path(value).expanduser()
+            if not path.is_absolute():
+                out[name] = str((Path(origins.get(f"{section}.{name}", ".")) / path).resolve())
+    return out
 
 
 def parse_override(text: str) -> tuple[list[str], Any]:
@@ -151,6 +184,7 @@ def apply_overrides(data: dict, overrides: list[tuple[list[str], Any]]) -> dict:
         if last == "type" and len(path) == 2 and isinstance(node.get("type"), str) and node["type"] != value:
             node.clear()
         node[last] = value
+        out.get(ORIGINS, {}).pop(".".join(path), None)  # relative to the working directory, not a file
     return out
 
 
@@ -177,7 +211,8 @@ def build_section(registry: Registry, section: str, kind: str, raw: Any) -> Sect
 
 
 def _validate_component(registry: Registry, section: str, kind: str, raw: Any,
-                        problems: list[str]) -> Section | None:
+                        problems: list[str], origins: dict[str, str] | None = None,
+                        resolved: dict | None = None) -> Section | None:
     if not isinstance(raw, dict):
         problems.append(f"{section}: must be a mapping with a 'type', got {raw!r}")
         return None
@@ -199,6 +234,9 @@ def _validate_component(registry: Registry, section: str, kind: str, raw: Any,
                         f"known: {', '.join(sorted(known)) or 'none'}")
     if unknown:
         return None
+    raw = absolute_paths(section, raw, component.config, origins or {})
+    if resolved is not None:
+        resolved.update(raw)
     try:
         return Section(component, component.config.model_validate(raw))
     except ValidationError as exc:
@@ -238,6 +276,8 @@ def _share_model_folder(grounding: Section, controller: Section) -> None:
 def build(data: dict, registry: Registry) -> Setup:
     """Validate a merged setup against the installed components; raises ConfigError with every problem."""
     problems: list[str] = []
+    origins = data.get(ORIGINS, {})
+    data = {k: copy.deepcopy(v) for k, v in data.items() if k != ORIGINS}
     for key in data:
         if key not in TOP_LEVEL:
             problems.append(f"{key}: unknown section; expected one of {', '.join(TOP_LEVEL[1:])}")
@@ -258,12 +298,17 @@ def build(data: dict, registry: Registry) -> Setup:
             if scene_raw is not None:
                 scene_raw = {"type": scene_raw} if isinstance(scene_raw, str) else scene_raw
                 scene = _validate_component(registry, "robot.scene", "scenes", scene_raw, problems)
-        sections[section] = _validate_component(registry, section, kind, raw, problems)
+        resolved: dict = {}
+        sections[section] = _validate_component(registry, section, kind, raw, problems, origins, resolved)
+        if isinstance(data.get(section), dict):
+            data[section].update({k: v for k, v in resolved.items() if k in data[section]})
     if sections["grounding"] is None and sections["controller"] is not None:
         sections["grounding"] = _default_grounding(registry, sections["controller"], problems)
     if sections["grounding"] is not None and sections["controller"] is not None:
         _share_model_folder(sections["grounding"], sections["controller"])
     safety = _validate_plain(SafetyConfig, "safety", data.get("safety"), problems)
+    if isinstance(data.get("log"), dict):
+        data["log"] = absolute_paths("log", data["log"], LogConfig, origins)
     log = _validate_plain(LogConfig, "log", data.get("log"), problems)
     session = _validate_plain(SessionConfig, "session", data.get("session"), problems)
     if problems:
@@ -271,3 +316,14 @@ def build(data: dict, registry: Registry) -> Setup:
     return Setup(robot=sections["robot"], scene=scene, input=sections["input"],  # type: ignore[arg-type]
                  controller=sections["controller"], grounding=sections["grounding"],  # type: ignore[arg-type]
                  safety=safety, log=log, session=session, data=data)
+
+
+def build_component(kind: str, raw: dict[str, Any], where: str) -> Any:
+    """Build a registered component from its section (``{type: NAME, **config}``), validated like a setup's.
+
+    For components that compose others through the registry instead of importing them; ``where`` names the
+    field in error messages (``input.source``).
+    """
+    from .plugins import registry
+
+    return build_section(registry(), where, kind, raw).build()

@@ -10,14 +10,14 @@ import pytest
 
 from lila_core import LilaError, clock
 from lila_joystick.device import JoystickInput
-from lila_joystick.linux_js import JS_AXIS, JS_BUTTON, JS_INIT, pack
+from lila_core.linux_js import JS_AXIS, JS_BUTTON, JS_INIT, pack
 from lila_joystick.mapping import JoystickConfig, Mapper, deadband
 from conftest import BIN, ROOT, read_steps
 
 FEEDER = r'''
 import os, sys, time
 sys.path.insert(0, sys.argv[2])
-from lila_joystick.linux_js import pack
+from lila_core.linux_js import pack
 fd = os.open(sys.argv[1], os.O_WRONLY)   # blocks until lila-run opens the FIFO
 t0 = time.monotonic()
 ms = lambda: int((time.monotonic() - t0) * 1000)

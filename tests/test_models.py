@@ -75,9 +75,10 @@ def test_folder_roundtrip(tmp_path, arch):
     emb = bank.embeddings[0]
     direct = trained.net
     direct.eval()
-    v = model.velocity(q, np.array([0.7]), emb if model.conditioned else None)
+    z = np.zeros((1, model.latent_dim)) + 0.7
+    v = model.decode(q[None], z, emb if model.conditioned else None)[0]
     assert v.shape == (3,) and np.all(np.isfinite(v))
-    batch = model.decode(np.stack([q, q]), np.array([[0.5], [0.5]]), emb if model.conditioned else None)
+    batch = model.decode(np.stack([q, q]), np.zeros((2, model.latent_dim)) + 0.5, emb if model.conditioned else None)
     assert np.allclose(batch[0], batch[1])
 
 
@@ -86,8 +87,8 @@ def test_lila_learns_language_conditioned_directions(tmp_path):
     model = TrainedModel.from_folder(folder.save(trained, bank, ds.data_hz, tmp_path / "m", ds.tasks))
     raise_emb = bank.embeddings[bank.utterances.index("lift it")]
     lower_emb = bank.embeddings[bank.utterances.index("lower it")]
-    up = [model.velocity(np.array([0.4, 0.0, 0.0]), np.array([z]), raise_emb) for z in (1.0, -1.0)]
-    down = [model.velocity(np.array([0.0, -0.4, 0.0]), np.array([z]), lower_emb) for z in (1.0, -1.0)]
+    up = [model.decode(np.array([[0.4, 0.0, 0.0]]), np.array([[z]]), raise_emb)[0] for z in (1.0, -1.0)]
+    down = [model.decode(np.array([[0.0, -0.4, 0.0]]), np.array([[z]]), lower_emb)[0] for z in (1.0, -1.0)]
     # one input axis, two meanings: the stronger direction moves joint 0 for "raise", joint 1 for "lower"
     strong_up = max(up, key=np.linalg.norm)
     strong_down = max(down, key=np.linalg.norm)

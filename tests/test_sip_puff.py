@@ -10,9 +10,8 @@ import can
 import numpy as np
 import pytest
 
-from lila_can.layout import Signal
 from lila_core import clock
-from lila_joystick.linux_js import JS_BUTTON, pack
+from lila_core.linux_js import JS_BUTTON, pack
 from lila_sip_puff.decoder import SipPuffDecoder, Thresholds
 from lila_sip_puff.device import SipPuffConfig, SipPuffInput
 
@@ -108,7 +107,7 @@ def test_device_2d_and_1d_mappings_and_the_long_sip_event(tmp_path):
 def test_pressure_over_can_and_a_silent_bus(request):
     channel = f"sip-{request.node.name}"
     dev = SipPuffInput(SipPuffConfig(source="can", interface="virtual", channel=channel, timeout_s=0.2,
-                                     signal=Signal(id=0x200, start=0, size=2, signed=True, scale=0.001)))
+                                     signal={"id": 0x200, "start": 0, "size": 2, "signed": True, "scale": 0.001}))
     sender = can.Bus(interface="virtual", channel=channel)
     sim = clock.SimClock()
     try:

@@ -1,11 +1,12 @@
-"""Controllers around a trained model folder.
+"""Controllers around a model folder, of any architecture a plugin registers (``lila_core.load_model``).
 
-``lila`` / ``nolang``: the joystick axes are the latent action z (scaled to the range the encoder used in
-training); the decoder, conditioned on the grounded exemplar for ``lila``, gives joint velocities. With no
-accepted instruction a language-conditioned controller holds still. All-zero input commands exactly zero.
+``lila`` / ``nolang``: the joystick axes are the latent action z in [-1, 1]; the decoder, conditioned on the
+grounded exemplar for ``lila``, gives joint velocities. With no accepted instruction a language-conditioned
+controller holds still. All-zero input commands exactly zero.
 
-``imitation``: the policy drives the arm by itself toward the instructed task while the person holds the
-joystick deflected (the deflection scales the speed, like a dead-man's handle); releasing it stops the arm.
+``imitation``: a policy (a model with no latent input) drives the arm by itself toward the instructed task
+while the person holds the joystick deflected (the deflection scales the speed, like a dead-man's handle);
+releasing it stops the arm.
 """
 from __future__ import annotations
 
@@ -15,27 +16,38 @@ import numpy as np
 from pydantic import BaseModel, ConfigDict, Field
 
 from lila_core import Command, ConfigError, Controller, Grounded, InputFrame, LilaError, RobotBackend, RobotState
+from lila_core.modelfolder import load_model
 
 
 class LearnedConfig(BaseModel):
     model_config = ConfigDict(extra="forbid")
-    model: Path = Field(description="model folder from `lila train`")
+    model: Path = Field(description="model folder (`lila train`, or any architecture a plugin registers)")
     speed: float = Field(1.0, gt=0, le=5, description="multiplies the decoded joint velocities")
 
 
 class LearnedController(Controller):
-    arch: str = "lila"
+    #: True: drives a policy (latent_dim 0) by deflection; False: the axes are the latent action
+    policy: bool = False
 
     def __init__(self, config: LearnedConfig):
         self.config = config
-        from lila_models.runtime import TrainedModel  # torch loads only when a learned controller is used
-
         try:
-            self.model = TrainedModel.from_folder(config.model, self.arch)
+            self.model = load_model(config.model)
+        except ConfigError:
+            raise
         except LilaError as exc:
             raise ConfigError(f"controller.model: {exc}") from None
+        name = type(self).__name__.removesuffix("Controller").lower()
+        if self.policy != (self.model.latent_dim == 0):
+            want = "a policy with no latent input" if self.policy else "a latent-action decoder (latent_dim >= 1)"
+            raise ConfigError(f"controller.model: the {name} controller drives {want}; {config.model} has "
+                              f"latent_dim {self.model.latent_dim}")
+        if bool(self.model.conditioned) != self.needs_language and not self.policy:
+            other = "lila" if self.model.conditioned else "nolang"
+            raise ConfigError(f"controller.model: {config.model} is {'' if self.model.conditioned else 'not '}"
+                              f"language-conditioned; drive it with --controller {other}")
         self.mode = None
-        self.needs_language = self.model.conditioned
+        self.needs_language = bool(self.model.conditioned)
         self.input_axes = self.model.latent_dim or 1
 
     def setup(self, robot: RobotBackend) -> None:
@@ -50,17 +62,29 @@ class LearnedController(Controller):
             return None
         return grounded.embedding
 
+    def _decode(self, q: np.ndarray, axes: np.ndarray, embedding: np.ndarray | None) -> np.ndarray:
+        """rad/s (B×n) at one state for B inputs (B×k axes in [-1, 1])."""
+        b, d = axes.shape[0], self.model.latent_dim
+        z = np.zeros((b, d), dtype=np.float32)
+        k = min(axes.shape[1], d)
+        z[:, :k] = axes[:, :k]
+        states = np.repeat(np.asarray(q, dtype=np.float32)[None], b, axis=0)
+        v = np.asarray(self.model.decode(states, z, embedding), dtype=np.float64)
+        if v.shape != (b, self.model.state_dim):
+            raise LilaError(f"the model returned velocities of shape {v.shape}, expected {(b, self.model.state_dim)}")
+        return v
+
     def preview(self, state: RobotState, frame: InputFrame, grounded: Grounded | None) -> Command:
         dof = self.model.state_dim
         embedding = self._embedding(grounded)
-        axes = np.asarray(frame.axes, dtype=np.float64)
+        axes = np.asarray(frame.axes, dtype=np.float64).reshape(1, -1)
         if (self.model.conditioned and embedding is None) or not np.any(axes):
             return Command(joint_velocity=np.zeros(dof), info={"waiting": embedding is None})
-        if self.arch == "imitation":
+        if self.policy:
             gate = float(min(1.0, np.max(np.abs(axes))))
-            v = self.model.velocity(state.q, np.zeros(0), embedding) * gate
+            v = self._decode(state.q, np.zeros((1, 0)), embedding)[0] * gate
         else:
-            v = self.model.velocity(state.q, axes, embedding)
+            v = self._decode(state.q, axes, embedding)[0]
         return Command(joint_velocity=v * self.config.speed)
 
     def act(self, state: RobotState, frame: InputFrame, grounded: Grounded | None) -> Command:
@@ -69,26 +93,25 @@ class LearnedController(Controller):
     def preview_many(self, state: RobotState, frames: list[InputFrame], grounded: Grounded | None) -> list[Command]:
         """One batched decode for all candidate inputs (the simulated user asks for many each decision)."""
         embedding = self._embedding(grounded)
-        if (self.model.conditioned and embedding is None) or self.arch == "imitation":
+        if (self.model.conditioned and embedding is None) or self.policy:
             return [self.preview(state, f, grounded) for f in frames]
-        axes = np.zeros((len(frames), self.model.latent_dim))
+        axes = np.zeros((len(frames), max(1, self.model.latent_dim)))
         for i, f in enumerate(frames):
-            k = min(len(f.axes), self.model.latent_dim)
+            k = min(len(f.axes), axes.shape[1])
             axes[i, :k] = f.axes[:k]
-        v = self.model.velocities(state.q, axes, embedding) * self.config.speed
+        v = self._decode(state.q, axes, embedding) * self.config.speed
         v[~np.any(axes, axis=1)] = 0.0
         return [Command(joint_velocity=row) for row in v]
 
 
 class LilaController(LearnedController):
-    arch = "lila"
     needs_language = True
 
 
 class NoLangController(LearnedController):
-    arch = "nolang"
+    needs_language = False
 
 
 class ImitationController(LearnedController):
-    arch = "imitation"
+    policy = True
     needs_language = True

@@ -4,6 +4,9 @@ Modes (x, y), (z, roll), (pitch, yaw), cycled by the ``mode`` event. Every step 
 QP with a frame task that moves the tool by twist × dt, under joint-position and joint-velocity limits. Near a
 singularity (low manipulability) the twist is scaled down, and it halts before one. A failed solve is a
 ``controller_fault`` for that step, never a crash.
+
+It knows the arm only through ``RobotBackend``: the URDF of ``robot.description()`` for its own placo model, and
+``robot.jacobian(q)`` for the manipulability.
 """
 from __future__ import annotations
 
@@ -11,6 +14,8 @@ import numpy as np
 from pydantic import BaseModel, ConfigDict, Field
 
 from lila_core import Command, Controller, Grounded, InputFrame, LilaError, RobotBackend, RobotState
+
+from .placo_model import PlacoArm
 
 MODES = (("x", "y"), ("z", "roll"), ("pitch", "yaw"))
 AXIS = {"x": 0, "y": 1, "z": 2, "roll": 3, "pitch": 4, "yaw": 5}
@@ -37,15 +42,15 @@ class EndEffController(Controller):
         self.mode = "x-y"
 
     def setup(self, robot: RobotBackend) -> None:
-        kin = getattr(robot, "kin", None)
-        if kin is None or robot.dof != 7:
-            raise LilaError("the endeff controller needs a robot with placo kinematics (panda-bullet)")
-        self.kin = kin
-        self.period = 1.0 / robot.config.control_hz
-        self.solver = kin.solver(self.period)
-        self.task = self.solver.add_frame_task("panda_grasptarget", np.eye(4))
-        self.task.configure("tool", "soft", 1.0, 1.0)
-        self.solver.add_regularization_task(1e-4)
+        description = robot.description()
+        if description is None or robot.jacobian(np.zeros(robot.dof)) is None:
+            raise LilaError(f"the endeff controller needs a robot with a kinematic description and a Jacobian; "
+                            f"{type(robot).__name__} has none")
+        if len(description.joints) != robot.dof:
+            raise LilaError(f"the robot's description names {len(description.joints)} joints, it drives {robot.dof}")
+        self.robot = robot
+        self.period = 1.0 / robot.control_hz
+        self.arm = PlacoArm(description, self.period)
 
     def reset(self, state: RobotState) -> None:
         self.mode_index, self.mode = 0, "x-y"
@@ -60,13 +65,13 @@ class EndEffController(Controller):
     def _solve(self, q: np.ndarray, twist: np.ndarray) -> np.ndarray:
         if not np.any(twist):
             return np.zeros(7)
-        jac = self.kin.jacobian(q)
+        jac = self.robot.jacobian(q)
         m = manipulability(jac)
         c = self.config
         if m < c.halt_manipulability:
             return np.zeros(7)
         twist = twist * min(1.0, (m - c.halt_manipulability) / (c.slow_manipulability - c.halt_manipulability))
-        T = self.kin.tool_T(q)
+        T = self.arm.tool(q)
         target = T.copy()
         target[:3, 3] += twist[:3] * self.period
         w = twist[3:] * self.period
@@ -76,9 +81,7 @@ class EndEffController(Controller):
             K = np.array([[0, -k[2], k[1]], [k[2], 0, -k[0]], [-k[1], k[0], 0]])
             R = np.eye(3) + np.sin(angle) * K + (1 - np.cos(angle)) * K @ K
             target[:3, :3] = R @ T[:3, :3]  # rotate about world axes at the tool
-        self.task.T_world_frame = target
-        self.solver.solve(True)
-        dq = (self.kin.arm_q() - q) / self.period
+        dq = (self.arm.solve(target) - q) / self.period
         if not np.all(np.isfinite(dq)):
             raise LilaError("IK produced a non-finite solution")
         return dq

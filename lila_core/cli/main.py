@@ -6,7 +6,7 @@ import sys
 from collections.abc import Callable
 
 from ..plugins import KINDS, PluginManager
-from . import bench, data, demos, study
+from . import bench
 from .common import EXIT_OK, EXIT_USAGE, guarded, load_plugins, print_json, setup_logging
 
 
@@ -41,8 +41,8 @@ def _plugins(manager: PluginManager) -> Callable[[argparse.Namespace], int]:
             return EXIT_OK
         for p in manager.plugins:
             print(f"{p.name} {p.version} ({p.dist})")
-            for kind in KINDS:
-                if p.provides[kind]:
+            for kind in (*KINDS, "commands"):
+                if p.provides.get(kind):
                     print(f"  {kind}: {', '.join(p.provides[kind])}")
         return EXIT_OK
     return run
@@ -59,9 +59,6 @@ def build_parser(manager: PluginManager) -> argparse.ArgumentParser:
     p.add_argument("--json", action="store_true", help="machine-readable list on stdout")
     p.set_defaults(handler=_plugins(manager))
     bench.add(cli)
-    data.add(cli)
-    demos.add(cli)
-    study.add(cli)
     manager.call_commands(cli)
     return parser
 

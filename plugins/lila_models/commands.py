@@ -6,10 +6,13 @@ import logging
 from pathlib import Path
 
 from lila_core import ConfigError
+from lila_core.bank import ExemplarBank, embed_pairs
 from lila_core.cli.common import EXIT_OK, print_json
 from lila_core.datasets import Dataset
+from lila_core.plugins import registry
+from lila_core.setups import build_component
 
-ARCHS = ("lila", "nolang", "imitation")
+BUILTIN = ("lila", "nolang", "imitation")
 
 log = logging.getLogger("lila.train")
 REPORT = ("train_loss", "val_loss", "epochs", "samples_per_epoch", "seconds", "samples_per_s")
@@ -18,27 +21,46 @@ REPORT = ("train_loss", "val_loss", "epochs", "samples_per_epoch", "seconds", "s
 def recipe_from(args: argparse.Namespace):  # type: ignore[no-untyped-def]
     from .train import Recipe
 
-    r = Recipe(arch=args.arch, seed=args.seed)
+    r = Recipe(arch=args.arch, seed=args.seed, latent_dim=0 if args.arch == "imitation" else 2)
     for name in ("latent_dim", "epochs", "lr", "windows", "group_size", "groups_per_batch", "hidden", "schedule"):
         value = getattr(args, name, None)
         if value is not None:
             setattr(r, name, value)
-    if r.epochs < 1 or r.latent_dim < 1 or r.lr <= 0 or r.windows < 1 or r.group_size < 1:
-        raise ConfigError("--epochs, --latent-dim, --windows, --group-size must be ≥ 1 and --lr > 0")
+    if r.epochs < 1 or r.latent_dim < 0 or r.lr <= 0 or r.windows < 1 or r.group_size < 1:
+        raise ConfigError("--epochs, --windows, --group-size must be ≥ 1, --latent-dim ≥ 0 and --lr > 0")
     return r
 
 
-def train(args: argparse.Namespace) -> int:
-    from lila_sbert.bankio import bank_from_dataset
+def trainable_network(arch: str):  # type: ignore[no-untyped-def]
+    """The ``network`` callable an installed plugin registered for ``arch``; a ConfigError naming the choices."""
+    reg = registry()
+    component = reg.find("models", arch)
+    trainable = [n for n in reg.names("models") if "network" in reg.find("models", n).extras]
+    if component is None or "network" not in component.extras:
+        what = "is not installed" if component is None else "registers no network to train"
+        raise ConfigError(f"--arch: {arch!r} {what}; trainable architectures: {', '.join(trainable) or 'none'}")
+    return component.extras["network"]
 
+
+def dataset_bank(dataset: Dataset, grounding: str, embedding_model: str) -> ExemplarBank:
+    """The dataset's utterances embedded by a grounding plugin (composed through the registry)."""
+    g = build_component("groundings", {"type": grounding, "model": embedding_model, "bank": None}, "--grounding")
+    try:
+        return embed_pairs(dataset.utterance_pairs(), g.embed, g.embedding_model or embedding_model)
+    except NotImplementedError as exc:
+        raise ConfigError(f"--grounding: {exc}") from None
+
+
+def train(args: argparse.Namespace) -> int:
     from . import folder
     from .train import Trainer
 
     if args.out is None:
         raise ConfigError("--out: required (the model folder to write)")
+    network = trainable_network(args.arch)
     dataset = Dataset.load(Path(args.data))
-    bank = bank_from_dataset(dataset, args.embedding_model)
-    trainer = Trainer(dataset, bank, recipe_from(args))
+    bank = dataset_bank(dataset, args.grounding, args.embedding_model)
+    trainer = Trainer(dataset, bank, recipe_from(args), network)
     log.info("%d training samples per epoch from %d demonstrations (%d held out), built in %.1f s",
              len(trainer.train), trainer.n_train_demos, trainer.n_val_demos, trainer.build_s)
     trained = trainer.run(progress=True)
@@ -52,8 +74,9 @@ def train(args: argparse.Namespace) -> int:
 
 
 def add_recipe_arguments(p: argparse.ArgumentParser) -> None:
-    p.add_argument("--arch", choices=ARCHS, default="lila", help="lila (FiLM CAE), nolang (CAE), imitation")
-    p.add_argument("--latent-dim", type=int, help="latent (joystick) dimensions (default 2)")
+    p.add_argument("--arch", default="lila", help="an installed architecture: lila (FiLM CAE), nolang (CAE), "
+                                                  "imitation, or one a plugin registers (see `lila plugins`)")
+    p.add_argument("--latent-dim", type=int, help="latent (joystick) dimensions (default 2; 0 for imitation)")
     p.add_argument("--epochs", type=int, help="passes over the augmented set (default 20)")
     p.add_argument("--seed", type=int, default=0, help="seed: same data + seed = same model")
     p.add_argument("--lr", type=float, help="Adam learning rate (default 0.01)")
@@ -62,6 +85,7 @@ def add_recipe_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--group-size", type=int, help="samples per utterance group (default 512)")
     p.add_argument("--groups-per-batch", type=int, help="utterance groups per gradient step (default 16)")
     p.add_argument("--embedding-model", default="default", help="sentence-transformers model (default: embedded)")
+    p.add_argument("--grounding", default="sbert", help="the grounding plugin that embeds the utterances")
     p.add_argument("--schedule", choices=["cosine", "constant"], help="learning-rate schedule (default cosine)")
 
 
@@ -78,7 +102,7 @@ def add(cli) -> None:  # type: ignore[no-untyped-def]
                       description="Trains on the real release (or --data) with the vectorised trainer, then runs "
                                   "the per-sample pipeline on the same data for --reference-seconds.")
     b.add_argument("--data", help="dataset or release folder (default: ../shared/lila-data/lila-demonstrations-mturk)")
-    b.add_argument("--arch", default="lila", choices=ARCHS)
+    b.add_argument("--arch", default="lila", choices=BUILTIN)
     b.add_argument("--epochs", type=int, default=20, help="epochs of the vectorised recipe (default: the full 20)")
     b.add_argument("--reference-seconds", type=float, default=30.0,
                    help="time the per-sample pipeline for this long (0 skips it)")

@@ -53,6 +53,9 @@ class LatentAutoencoder(nn.Module):
     def encode(self, s: torch.Tensor, a: torch.Tensor, film) -> torch.Tensor:
         return self.enc_out(F.gelu(_film(self.enc_in(torch.cat([s, a], -1)), film)))
 
+    def latents(self, s: torch.Tensor, a_in: torch.Tensor, embedding: torch.Tensor | None) -> torch.Tensor:
+        return self.encode(s, a_in, self.films(embedding)[0])
+
     def _dec_tail(self, h: torch.Tensor, film) -> torch.Tensor:
         return self.dec_out(F.gelu(_film(self.dec_mid(F.gelu(h)), film)))
 
@@ -101,3 +104,10 @@ def build(arch: str, state_dim: int, latent_dim: int, hidden: int, embedding_dim
     if arch == "imitation":
         return ImitationPolicy(state_dim, hidden, embedding_dim)
     raise ValueError(f"unknown architecture {arch!r}; expected one of {', '.join(ARCHS)}")
+
+
+def network(arch: str):  # type: ignore[no-untyped-def]
+    """The ``network(spec)`` callable ``register_models`` takes, so ``lila train --arch`` can train ``arch``."""
+    def make(spec) -> nn.Module:  # type: ignore[no-untyped-def]
+        return build(arch, spec.state_dim, spec.latent_dim, spec.hidden, spec.embedding_dim)
+    return make

@@ -1,4 +1,7 @@
-"""Registers the three model architectures and the train / bench train commands (torch loads on first use)."""
+"""Registers the three built-in architectures (trainable by `lila train`) and the train / bench train commands.
+
+torch loads on first use, not when the plugin is listed.
+"""
 from pathlib import Path
 
 from pydantic import BaseModel, ConfigDict, Field
@@ -19,10 +22,18 @@ def _factory(arch: str):  # type: ignore[no-untyped-def]
     return build
 
 
+def _network(arch: str):  # type: ignore[no-untyped-def]
+    def make(spec):  # type: ignore[no-untyped-def]
+        from .nets import network
+
+        return network(arch)(spec)
+    return make
+
+
 @lila_core.hookimpl
 def register_models(register):
     for arch in ("lila", "nolang", "imitation"):
-        register(arch, _factory(arch), config=ModelConfig)
+        register(arch, _factory(arch), config=ModelConfig, network=_network(arch))
 
 
 @lila_core.hookimpl

@@ -1,4 +1,9 @@
-"""A trained model at control time: joint velocities from (q, joystick axes, exemplar embedding)."""
+"""The built-in architectures at control time, behind ``lila_core.LatentActionModel``.
+
+``decode`` takes latents in [-1, 1], scales them to the range the encoder produced in training, decodes Δq over
+the training windows and converts it to rad/s. FiLM parameters depend only on the exemplar, so they are computed
+once per instruction and cached.
+"""
 from __future__ import annotations
 
 from pathlib import Path
@@ -11,21 +16,12 @@ from .folder import LoadedModel
 
 
 class TrainedModel(LatentActionModel):
-    """Decodes Δq over the training windows and converts it to rad/s with the data rate.
-
-    A decoded Δq spans on average (1 + W) / 2 data steps (windows 1..W), so velocity = Δq · data_hz · 2 / (1 + W).
-    FiLM parameters depend only on the exemplar, so they are computed once per instruction and cached.
-    """
-
     def __init__(self, loaded: LoadedModel):
-        self.loaded = loaded
+        self.loaded, self.fields = loaded, loaded.fields
         self.arch = loaded.arch
-        self.state_dim, self.latent_dim = loaded.state_dim, loaded.latent_dim
+        self.state_dim, self.latent_dim = self.fields.state_dim, self.fields.latent_dim
         self.conditioned = loaded.arch in ("lila", "imitation")
-        self.latent_scale = loaded.latent_scale
-        self.to_velocity = loaded.data_hz * 2.0 / (1.0 + loaded.windows)
-        self._mean = torch.from_numpy(loaded.state_mean)
-        self._std = torch.from_numpy(loaded.state_std)
+        self.bank = self.fields.bank
         self._film_key: bytes | None = None
         self._film = None
 
@@ -52,8 +48,7 @@ class TrainedModel(LatentActionModel):
 
     @torch.no_grad()
     def decode(self, state: np.ndarray, z: np.ndarray, embedding: np.ndarray | None) -> np.ndarray:
-        """Δq (B×n) for states (B×n) and latents (B×d); one embedding (E) for all rows, or one per row (B×E)."""
-        s = (torch.as_tensor(np.atleast_2d(state), dtype=torch.float32) - self._mean) / self._std
+        s = torch.from_numpy(self.fields.normalise(state))
         emb = None if embedding is None else np.atleast_2d(embedding)
         films = self._films(emb)
         # FiLM parameters broadcast over the second axis: (1, B, ·) for one embedding, (B, 1, ·) for one per row
@@ -63,20 +58,7 @@ class TrainedModel(LatentActionModel):
         if self.arch == "imitation":
             out = net.act(s3, films[0])
         else:
-            zt = torch.as_tensor(np.atleast_2d(z), dtype=torch.float32)
+            zt = torch.from_numpy(self.fields.latents(z))
             z3 = zt.unsqueeze(1) if grouped else zt.unsqueeze(0)
             out = net.decode(s3, z3, None if films is None else films[1])
-        return out.reshape(s.shape[0], -1).numpy()
-
-    def velocities(self, q: np.ndarray, axes: np.ndarray, embedding: np.ndarray | None) -> np.ndarray:
-        """rad/s (B×n) at one state for B inputs (B×k axes in [-1, 1], scaled to the latent range of training)."""
-        axes = np.atleast_2d(np.asarray(axes, dtype=np.float32))
-        z = np.zeros((axes.shape[0], self.latent_dim), dtype=np.float32)
-        k = min(axes.shape[1], self.latent_dim)
-        z[:, :k] = axes[:, :k] * self.latent_scale[:k]
-        states = np.repeat(np.asarray(q, dtype=np.float32)[None], axes.shape[0], axis=0)
-        return self.decode(states, z, embedding).astype(np.float64) * self.to_velocity
-
-    def velocity(self, q: np.ndarray, axes: np.ndarray, embedding: np.ndarray | None) -> np.ndarray:
-        """rad/s for one state and one input."""
-        return self.velocities(q, np.asarray(axes).reshape(1, -1), embedding)[0]
+        return self.fields.velocity(out.reshape(s.shape[0], -1).numpy())

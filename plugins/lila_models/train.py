@@ -15,11 +15,10 @@ import numpy as np
 import torch
 from tqdm import tqdm
 
-from lila_core import LilaError
+from lila_core import LilaError, NetworkSpec
 from lila_core.bank import ExemplarBank
 from lila_core.datasets import Dataset, Demo
 
-from .nets import build
 from .samples import Samples, build_samples, epoch_groups
 
 log = logging.getLogger("lila.train")
@@ -34,7 +33,7 @@ class Recipe:
     lr: float = 0.01
     windows: int = 10
     noise_std: float = 0.01
-    rounds: int | None = None  # augmentation rounds; None: 1, or 3 for imitation as in the paper
+    rounds: int | None = None  # augmentation rounds; None: 1, or 3 for a policy (imitation) as in the paper
     zaug_weight: float = 10.0
     group_size: int = 512
     groups_per_batch: int = 16
@@ -42,17 +41,22 @@ class Recipe:
     schedule: str = "cosine"  # "cosine": anneal lr to 0 over the run; "constant": the original code's
     seed: int = 0
 
+    #: architectures without a latent input (policies); their recipe has one window and no latent scale
+    def has_latent(self) -> bool:
+        return self.latent_dim > 0 and self.arch != "imitation"
+
     def augmentation_rounds(self) -> int:
-        return self.rounds if self.rounds is not None else (3 if self.arch == "imitation" else 1)
+        return self.rounds if self.rounds is not None else (1 if self.has_latent() else 3)
 
     def effective_windows(self) -> int:
-        return 1 if self.arch == "imitation" else self.windows
+        return self.windows if self.has_latent() else 1
 
 
 @dataclass
 class Trained:
     net: torch.nn.Module
     recipe: Recipe
+    state_dim: int
     state_mean: np.ndarray
     state_std: np.ndarray
     latent_scale: np.ndarray
@@ -70,7 +74,10 @@ def split_by_demo(dataset: Dataset, val_fraction: float) -> tuple[list[Demo], li
 
 
 class Trainer:
-    def __init__(self, dataset: Dataset, bank: ExemplarBank, recipe: Recipe):
+    """Trains any architecture's network (``network(spec)``, a ``lila_core.TrainableNetwork``) on the
+    vectorised samples; the built-ins pass their own builders exactly as a plugin's are passed."""
+
+    def __init__(self, dataset: Dataset, bank: ExemplarBank, recipe: Recipe, network=None):  # type: ignore[no-untyped-def]
         if not all(d.utterances for d in dataset.demos):
             raise LilaError("every demonstration needs at least one utterance to train on")
         self.recipe, self.bank = recipe, bank
@@ -88,7 +95,13 @@ class Trainer:
         sample_actions = self.train.actions(probe, self.train.states(probe))
         self.action_scale = float(1.0 / sample_actions.abs().mean().clamp_min(1e-6))
         self.embeddings = torch.from_numpy(bank.embeddings)
-        self.net = build(recipe.arch, dataset.dof, recipe.latent_dim, recipe.hidden, bank.dim)
+        if network is None:
+            from .nets import network as builtin
+
+            network = builtin(recipe.arch)
+        self.state_dim = dataset.dof
+        self.net = network(NetworkSpec(dataset.dof, recipe.latent_dim if recipe.has_latent() else 0,
+                                       recipe.hidden, bank.dim))
         self.opt = torch.optim.Adam(self.net.parameters(), lr=recipe.lr, foreach=True)
         self.sched: torch.optim.lr_scheduler.LRScheduler | None = None
         smallest = min(hi - lo for lo, hi in self.train.bounds.values())
@@ -145,14 +158,13 @@ class Trainer:
     @torch.no_grad()
     def latent_scale(self) -> np.ndarray:
         """The 95th percentile of |z| over training samples: joystick ±1 maps to ± this."""
-        if self.recipe.arch == "imitation":
+        if not self.recipe.has_latent():
             return np.zeros(0)
         self.net.eval()
         gen = torch.Generator().manual_seed(self.recipe.seed + 11)
         idx = torch.randint(0, len(self.train), (min(len(self.train), 20000),), generator=gen)
         s, a_in, _ = self._inputs(self.train, idx)
-        film = self.net.films(self.embeddings[self.train.utt[idx]])[0]
-        z = self.net.encode(s.unsqueeze(1), a_in.unsqueeze(1), film).squeeze(1)
+        z = self.net.latents(s.unsqueeze(1), a_in.unsqueeze(1), self.embeddings[self.train.utt[idx]]).squeeze(1)
         return np.maximum(torch.quantile(z.abs(), 0.95, dim=0).numpy(), 1e-3)
 
     def run(self, progress: bool = True) -> Trained:
@@ -189,5 +201,5 @@ class Trainer:
                    "samples_per_epoch": per_epoch, "seconds": seconds,
                    "samples_per_s": seen / train_s if train_s > 0 else 0.0, "build_s": self.build_s,
                    "train_demos": self.n_train_demos, "val_demos": self.n_val_demos, "history": history}
-        return Trained(net=self.net, recipe=self.recipe, state_mean=self.mean.numpy(), state_std=self.std.numpy(),
+        return Trained(net=self.net, recipe=self.recipe, state_dim=self.state_dim, state_mean=self.mean.numpy(), state_std=self.std.numpy(),
                        latent_scale=self.latent_scale(), metrics=metrics)

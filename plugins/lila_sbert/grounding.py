@@ -29,18 +29,24 @@ class SbertConfig(BaseModel):
 
 
 class SbertGrounding(Grounding):
+    """Without a bank it still embeds (``lila train`` builds banks with it); grounding then needs one."""
+
     def __init__(self, config: SbertConfig, bank: ExemplarBank | None = None):
         self.config = config
-        if bank is None:
-            if config.bank is None:
-                raise ConfigError("grounding.bank: no exemplar bank; give a model folder (or set controller.model)")
+        if bank is None and config.bank is not None:
             bank = load_bank(config.bank, config.model)
-        model = bank.embedding_model if config.model == "default" else canonical(config.model)
-        if model != bank.embedding_model:
+        model = canonical(config.model)
+        if bank is not None and config.model == "default":
+            model = bank.embedding_model
+        if bank is not None and model != bank.embedding_model:
             raise ConfigError(f"grounding.model: {model!r} differs from the model the bank was embedded with "
                               f"({bank.embedding_model!r})")
         self.bank = bank
         self.embedder = get_embedder(model)
+        self.embedding_model = self.embedder.name
+
+    def embed(self, texts: list[str]) -> np.ndarray:
+        return self.embedder.embed(list(texts))
 
     def _result(self, utterance: str, embedding: np.ndarray) -> Grounded:
         if not utterance.strip() or not np.all(np.isfinite(embedding)):
@@ -54,6 +60,8 @@ class SbertGrounding(Grounding):
                         alternatives=alternatives)
 
     def ground_many(self, utterances: list[str]) -> list[Grounded]:
+        if self.bank is None:
+            raise ConfigError("grounding.bank: no exemplar bank; give a model folder (or set controller.model)")
         embeddings = self.embedder.embed(list(utterances))
         return [self._result(u, e) for u, e in zip(utterances, embeddings)]
 

@@ -7,7 +7,6 @@ from typing import Literal
 from pydantic import BaseModel, ConfigDict, Field
 
 import lila_core
-from lila_can.layout import Signal
 from lila_core import ConfigError, InputDevice, InputFrame
 
 from .decoder import SipPuffDecoder, Thresholds
@@ -21,8 +20,10 @@ class SipPuffConfig(BaseModel):
     interface: str = Field("socketcan", description="can: python-can interface")
     channel: str = Field("can0", description="can: bus channel")
     bitrate: int | None = Field(None, gt=0)
-    signal: Signal = Field(default_factory=lambda: Signal(id=0x200, start=0, size=2, signed=True, scale=0.001),
-                           description="can: where the pressure sits (default: id 0x200, int16 LE, Pa)")
+    signal: dict = Field(default_factory=lambda: {"id": 0x200, "start": 0, "size": 2, "signed": True, "scale": 0.001},
+                         description="can: where the pressure sits, in kPa, as a `can` input signal (default: id "
+                                     "0x200, int16 LE, Pa)")
+    full_kpa: float = Field(10.0, gt=0, description="can: the largest |pressure| read; beyond it, clipped")
     device: str = Field("/dev/input/js0", description="switch: joystick device of the switch box")
     switch_buttons: dict[str, int] = Field(default_factory=lambda: {"puff": 0, "sip": 1},
                                            description="switch: puff/sip/hard_puff/hard_sip -> button")
@@ -59,7 +60,9 @@ class SipPuffInput(InputDevice):
                 raise ConfigError("input.path: required with source: trace")
             self.source = TraceSource(c.path)
         elif c.source == "can":
-            self.source = CanSource(c.interface, c.channel, c.bitrate, c.signal, c.timeout_s)
+            if c.full_kpa <= c.hard_kpa:
+                raise ConfigError("input.full_kpa: must exceed hard_kpa")
+            self.source = CanSource(c.interface, c.channel, c.bitrate, c.signal, c.timeout_s, c.full_kpa)
         else:
             self.source = SwitchSource(c.device, c.switch_buttons, self.thresholds)
 

@@ -1,4 +1,5 @@
-"""Where the pressure comes from: a recorded trace, a CAN signal, or sip/puff switches on a joystick."""
+"""Where the pressure comes from: a recorded trace, a CAN signal (through the ``can`` input), or sip/puff
+switches on a joystick (the Linux event stream, ``lila_core.linux_js``)."""
 from __future__ import annotations
 
 import json
@@ -46,25 +47,35 @@ class TraceSource:
 
 
 class CanSource:
-    """A pressure signal in CAN frames (python-can, read off the loop)."""
+    """A pressure signal in CAN frames, read by the registry's ``can`` input (composed, not imported): the signal
+    becomes that input's one axis, scaled so ±1 is ±``full_kpa``."""
 
-    def __init__(self, interface: str, channel: str, bitrate: int | None, signal, timeout_s: float):  # type: ignore[no-untyped-def]
-        from lila_can.reader import CanReader
-
-        self.reader = CanReader(interface, channel, bitrate, {"pressure": signal})
-        self.timeout_s = timeout_s
+    def __init__(self, interface: str, channel: str, bitrate: int | None, signal: dict, timeout_s: float,  # type: ignore[type-arg]
+                 full_kpa: float):
+        self.full_kpa = full_kpa
+        axis = {**signal, "scale": float(signal.get("scale", 1.0)) / full_kpa,
+                "offset": float(signal.get("offset", 0.0)) / full_kpa}
+        raw = {"type": "can", "interface": interface, "channel": channel, "bitrate": bitrate, "profile": None,
+               "axes": [axis], "buttons": {}, "deadband": 0.0, "frame_timeout_s": timeout_s}
+        try:
+            self.device = lila_core.build_component("inputs", raw, "input.signal")
+        except lila_core.ConfigError as exc:
+            if lila_core.registry().find("inputs", "can") is None:
+                raise lila_core.ConfigError("input.source: 'can' needs the can input plugin, which is not "
+                                            "installed or is disabled") from None
+            raise exc
         self.connected = False
 
     def open(self) -> None:
-        self.reader.open()
+        self.device.open()
 
     def pressure(self) -> float | None:
-        values = self.reader.snapshot(self.timeout_s)
-        self.connected = values is not None
-        return None if values is None else values.get("pressure")
+        frame = self.device.read()
+        self.connected = bool(getattr(self.device, "connected", True)) and frame is not None
+        return None if frame is None else frame.axes[0] * self.full_kpa
 
     def close(self) -> None:
-        self.reader.close()
+        self.device.close()
 
 
 class SwitchSource:
@@ -72,7 +83,7 @@ class SwitchSource:
     beyond its level's threshold (the Linux joystick event stream)."""
 
     def __init__(self, device: str, buttons: dict[str, int], thresholds, reconnect_s: float = 1.0):  # type: ignore[no-untyped-def]
-        from lila_joystick.linux_js import LinuxJs
+        from lila_core.linux_js import LinuxJs
 
         self.js = LinuxJs(device, reconnect_s)
         self.buttons = buttons

@@ -61,7 +61,7 @@ class PandaExpert:
         goals = scene.subgoals(task)
         self.goals = sweeping(goals, rng) if style == "lila" else goals
         self.kin = robot.kin
-        self.dt = 1.0 / robot.config.control_hz
+        self.dt = 1.0 / robot.control_hz
         self.solver = self.kin.solver(self.dt)
         self.frame = self.solver.add_frame_task("panda_grasptarget", np.eye(4))
         self.frame.configure("tool", "soft", 1.0, 1.0)

@@ -12,14 +12,15 @@ import sys
 from contextlib import contextmanager
 
 import numpy as np
-from lila_core import Command, LilaError, RobotBackend, RobotLimits, RobotState
+from lila_core import Command, LilaError, Physics, RobotBackend, RobotDescription, RobotLimits, RobotState
 
 from .config import PandaConfig
 
-from .kinematics import DQ_MAX, HOME, Q_MAX, Q_MIN, PandaKinematics, urdf_path
+from .kinematics import ARM, DQ_MAX, FINGERS, HOME, Q_MAX, Q_MIN, TOOL, PandaKinematics, urdf_path
 
 ARM_JOINTS = list(range(7))
 FINGER_JOINTS = [9, 10]
+HAND_LINK = 8
 FORCES = [87.0] * 4 + [12.0] * 3
 OPEN, CLOSED = 0.04, 0.0
 
@@ -52,6 +53,7 @@ class PandaBullet(RobotBackend):
             gui = not config.headless and bool(os.environ.get("DISPLAY"))
             self.sim = bullet_client.BulletClient(connection_mode=pybullet.GUI if gui else pybullet.DIRECT)
         self.config = config
+        self.control_hz = config.control_hz
         self.p = pybullet
         self.sim.setAdditionalSearchPath(pybullet_data.getDataPath())
         self.sim.setGravity(0, 0, -9.81)
@@ -69,7 +71,7 @@ class PandaBullet(RobotBackend):
         self.gripper_closed = False
         self.t = 0.0
         self.delayed_state: RobotState | None = None
-        self.grasp_hooks: list = []  # scenes watch the gripper (to attach what the fingers hold)
+        self._physics = Physics("pybullet", self.sim, self.body, tuple(FINGER_JOINTS), HAND_LINK)
 
     def _table(self) -> int:
         s = self.sim
@@ -80,7 +82,7 @@ class PandaBullet(RobotBackend):
 
     # -- the RobotBackend contract --------------------------------------------------------------------------
     def limits(self) -> RobotLimits:
-        return RobotLimits(q_min=Q_MIN, q_max=Q_MAX, dq_max=DQ_MAX, jacobian=lambda st: self.kin.jacobian(st.q))
+        return RobotLimits(q_min=Q_MIN, q_max=Q_MAX, dq_max=DQ_MAX, jacobian=lambda st: self.jacobian(st.q))
 
     def reset(self, seed: int | None = None) -> RobotState:
         rng = np.random.default_rng(seed)
@@ -94,7 +96,7 @@ class PandaBullet(RobotBackend):
         self.gripper_closed = False
         self._drive(self.velocity, False)
         self.delayed_state = None
-        for hook in self.grasp_hooks:
+        for hook in self._physics.after_step:
             hook(False)
         return self.state()
 
@@ -127,7 +129,7 @@ class PandaBullet(RobotBackend):
                 self.delayed_state = self._read()
         self.velocity = v
         self.t += dt
-        for hook in self.grasp_hooks:  # a scene attaches what both fingers hold, and lets go on opening
+        for hook in self._physics.after_step:  # a scene attaches what both fingers hold, lets go on opening
             hook(self.gripper_closed)
 
     def _read(self) -> RobotState:
@@ -142,6 +144,15 @@ class PandaBullet(RobotBackend):
 
     def forward(self, q: np.ndarray) -> np.ndarray:
         return self.kin.pose(np.asarray(q, dtype=float))
+
+    def jacobian(self, q: np.ndarray) -> np.ndarray:
+        return self.kin.jacobian(np.asarray(q, dtype=float))
+
+    def description(self) -> RobotDescription:
+        return RobotDescription(urdf_path(), tuple(ARM), TOOL, tuple(FINGERS))
+
+    def physics(self) -> Physics:
+        return self._physics
 
     def close(self) -> None:
         try:

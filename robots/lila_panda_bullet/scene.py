@@ -13,7 +13,7 @@ import math
 
 import numpy as np
 
-from lila_core import LilaError, RobotBackend, RobotState, Scene, Subgoal
+from lila_core import LilaError, RobotBackend, RobotState, Scene, Subgoal, require_physics
 
 from . import objects as obj
 from .config import BreakfastConfig
@@ -23,7 +23,6 @@ TASKS = ("pick-banana", "pick-fruit-basket", "pick-cereal", "pour-cereal", "pour
 #: tool orientation pointing down with the fingers closing along world y; R_X for closing along world x
 R_Y = np.diag([1.0, -1.0, -1.0])
 R_X = np.array([[0.0, 1.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, -1.0]])
-LEFT_FINGER, RIGHT_FINGER, HAND = 9, 10, 8
 TRAY = np.array([0.58, -0.28])
 TRAY_HALF = np.array([0.14, 0.18])
 
@@ -63,11 +62,12 @@ class BreakfastScene(Scene):
 
     # -- building -------------------------------------------------------------------------------------------
     def setup(self, robot: RobotBackend) -> None:
-        if not hasattr(robot, "sim") or robot.dof != 7:
-            raise LilaError("the breakfast scene needs the panda-bullet robot")
+        physics = require_physics(robot, "pybullet", "the breakfast scene")
+        if robot.dof != 7 or len(physics.fingers) != 2:
+            raise LilaError("the breakfast scene needs a 7-joint arm with a two-finger gripper (panda-bullet)")
         self.robot = robot
-        self.sim = robot.sim
-        robot.grasp_hooks.append(self._gripper)
+        self.sim, self.arm, self.fingers, self.hand = physics.client, physics.robot_id, physics.fingers, physics.hand
+        physics.after_step.append(self._gripper)
 
     def _clear(self) -> None:
         self._release()
@@ -125,8 +125,8 @@ class BreakfastScene(Scene):
 
     # -- grasping ----------------------------------------------------------------------------------------------
     def _touching(self, body: int) -> bool:
-        s, panda = self.sim, self.robot.body
-        return bool(s.getContactPoints(panda, body, LEFT_FINGER) and s.getContactPoints(panda, body, RIGHT_FINGER))
+        s, left, right = self.sim, *self.fingers
+        return bool(s.getContactPoints(self.arm, body, left) and s.getContactPoints(self.arm, body, right))
 
     def _gripper(self, closed: bool) -> None:
         """Called by the robot every step with the gripper command: attach what both fingers touch."""
@@ -138,12 +138,12 @@ class BreakfastScene(Scene):
         for name in ("banana", "basket", "bowl", "cup"):
             body = self.bodies.get(name)
             if body is not None and self._touching(body):
-                s, panda = self.sim, self.robot.body
-                hand = s.getLinkState(panda, HAND, computeForwardKinematics=True)
+                s, panda = self.sim, self.arm
+                hand = s.getLinkState(panda, self.hand, computeForwardKinematics=True)
                 ob = s.getBasePositionAndOrientation(body)
                 inv_p, inv_o = s.invertTransform(hand[4], hand[5])
                 rel_p, rel_o = s.multiplyTransforms(inv_p, inv_o, ob[0], ob[1])
-                cid = s.createConstraint(panda, HAND, body, -1, s.JOINT_FIXED, [0, 0, 0], rel_p, [0, 0, 0], rel_o)
+                cid = s.createConstraint(panda, self.hand, body, -1, s.JOINT_FIXED, [0, 0, 0], rel_p, [0, 0, 0], rel_o)
                 s.changeConstraint(cid, maxForce=300)
                 self.held = (body, cid)
                 return

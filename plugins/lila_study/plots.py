@@ -58,8 +58,7 @@ def trajectories(path: Path, episodes, scene) -> Path:  # type: ignore[no-untype
 
 def control_space(path: Path, robot, scene, panels, control_hz: float, seconds: float = 3.0) -> Path:  # type: ignore[no-untyped-def]
     """``panels``: (label, controller, {task: Grounded or None}) per method."""
-    from .inputs import InputFrame
-    from .robot import RobotState
+    from lila_core import InputFrame, RobotState
 
     plt = _plt()
     fig, axes = plt.subplots(1, len(panels), figsize=(4.2 * len(panels), 4.2), squeeze=False)

@@ -6,10 +6,11 @@ import json
 import logging
 from pathlib import Path
 
-from ..assemble import robot_and_scene
-from ..errors import ConfigError
-from ..study import Method, aggregate, prepare, run_study
-from .common import EXIT_OK, load_plugins, print_json
+from lila_core import ConfigError
+from lila_core.assemble import robot_and_scene
+from lila_core.cli.common import EXIT_OK, load_plugins, print_json
+
+from .study import Method, aggregate, prepare, run_study
 
 log = logging.getLogger("lila.study")
 
@@ -34,7 +35,7 @@ def study(args: argparse.Namespace) -> int:
             out.mkdir(parents=True, exist_ok=True)
             (out / "results.json").write_text(json.dumps(result, indent=2) + "\n")
             (out / "episodes.jsonl").write_text("".join(json.dumps(e.as_json()) + "\n" for e in episodes))
-            from .. import plots
+            from . import plots
 
             plots.trajectories(out / "trajectories.png", episodes, scene)
             panels = [(p.method.label, p.controller,

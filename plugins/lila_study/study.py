@@ -14,12 +14,13 @@ from pathlib import Path
 import numpy as np
 from tqdm import tqdm
 
-from .errors import ConfigError
-from .loop import ControlLoop, LoopOptions
+from lila_core import ConfigError
+from lila_core.loop import ControlLoop, LoopOptions
+from lila_core.plugins import Registry
+from lila_core.session import MemoryLog
+from lila_core.setups import build_section
+
 from .metrics import mean_jerk
-from .plugins import Registry
-from .session import MemoryLog
-from .setups import build_section
 
 log = logging.getLogger("lila.study")
 

@@ -8,12 +8,13 @@ from pathlib import Path
 
 from tqdm import tqdm
 
-from .. import annotations as ann
-from ..assemble import robot_and_scene
-from ..datasets import Dataset
-from ..demos import record, replays
-from ..errors import ConfigError
-from .common import EXIT_OK, load_plugins, print_json
+from lila_core import ConfigError
+from lila_core import annotations as ann
+from lila_core.assemble import robot_and_scene
+from lila_core.cli.common import EXIT_OK, load_plugins, print_json
+from lila_core.datasets import Dataset
+
+from .demos import record, replays
 
 log = logging.getLogger("lila.demos")
 

@@ -1,5 +1,8 @@
 """The Linux joystick API's event stream: 8-byte ``struct js_event {u32 time; s16 value; u8 type; u8 number}``.
 
+Public API of the core because several inputs read it (the ``joystick`` input, the ``sip-puff`` input's switch
+box): a stream format and its non-blocking reader, not a device plugin.
+
 Type 0x01 is a button, 0x02 an axis; flag 0x80 marks the initial state the kernel sends on open. The device is
 read non-blocking. An unplugged device (ENODEV) or the end of the stream (a FIFO whose writer closed) makes the
 device disconnected; it is looked for again every ``reconnect_s``.
@@ -11,8 +14,8 @@ import glob
 import os
 import struct
 
-import lila_core
-from lila_core import LilaError
+from .clock import now
+from .errors import LilaError
 
 EVENT = struct.Struct("<IhBB")
 JS_BUTTON, JS_AXIS, JS_INIT = 0x01, 0x02, 0x80
@@ -24,6 +27,8 @@ def pack(time_ms: int, value: int, kind: int, number: int) -> bytes:
 
 
 class LinuxJs:
+    """The newest state of every axis (in [-1, 1]) and button of one event stream, read without blocking."""
+
     def __init__(self, path: str, reconnect_s: float):
         self.path, self.reconnect_s = path, reconnect_s
         self.fd: int | None = None
@@ -55,13 +60,13 @@ class LinuxJs:
             os.close(self.fd)
         self.fd, self.connected = None, False
         self.axes, self.buttons = {}, {}
-        self.next_try = lila_core.now() + self.reconnect_s
+        self.next_try = now() + self.reconnect_s
 
     def poll(self) -> bool:
         """Read whatever is waiting; True once the device's state is known (it has sent events)."""
         if self.fd is None:
-            if lila_core.now() < self.next_try or not self._open():
-                self.next_try = max(self.next_try, lila_core.now() + self.reconnect_s)
+            if now() < self.next_try or not self._open():
+                self.next_try = max(self.next_try, now() + self.reconnect_s)
                 return False
         while True:
             try:

@@ -5,9 +5,9 @@ import argparse
 import logging
 from pathlib import Path
 
-from ..errors import ConfigError
-from ..release import import_release
-from .common import EXIT_OK, print_json
+from lila_core import ConfigError
+from lila_core.cli.common import EXIT_OK, print_json
+from lila_core.release import import_release
 
 log = logging.getLogger("lila.import")
 

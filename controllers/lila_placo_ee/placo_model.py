@@ -1,0 +1,47 @@
+"""The controller's own placo model of the arm, built from the URDF a robot describes.
+
+A QP (placo's KinematicsSolver) over the driven joints, under joint-position and joint-velocity limits, with a
+soft frame task on the tool; the URDF's other joints (fingers) are masked out of the solve.
+"""
+from __future__ import annotations
+
+import numpy as np
+
+from lila_core import LilaError, RobotDescription
+
+
+class PlacoArm:
+    def __init__(self, description: RobotDescription, dt: float):
+        try:
+            import placo
+        except ImportError:
+            raise LilaError("the endeff controller needs placo (pip install placo)") from None
+        self.joints = description.joints
+        self.wrapper = placo.RobotWrapper(description.urdf, placo.Flags.ignore_collisions)
+        self.solver = placo.KinematicsSolver(self.wrapper)
+        self.solver.mask_fbase(True)
+        for name in description.other_joints:
+            self.solver.mask_dof(name)
+        self.solver.enable_joint_limits(True)
+        self.solver.enable_velocity_limits(True)
+        self.solver.dt = dt
+        self.frame = self.solver.add_frame_task(description.tool_frame, np.eye(4))
+        self.frame.configure("tool", "soft", 1.0, 1.0)
+        self.solver.add_regularization_task(1e-4)
+        self.tool_frame = description.tool_frame
+
+    def _set(self, q: np.ndarray) -> None:
+        for name, value in zip(self.joints, q):
+            self.wrapper.set_joint(name, float(value))
+        self.wrapper.update_kinematics()
+
+    def tool(self, q: np.ndarray) -> np.ndarray:
+        """The tool's 4×4 pose in the world at ``q``."""
+        self._set(q)
+        return self.wrapper.get_T_world_frame(self.tool_frame).copy()
+
+    def solve(self, target: np.ndarray) -> np.ndarray:
+        """Joint positions one QP step toward the tool pose ``target``, from the configuration last set."""
+        self.frame.T_world_frame = target
+        self.solver.solve(True)
+        return np.array([self.wrapper.get_joint(n) for n in self.joints])

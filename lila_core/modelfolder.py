@@ -1,0 +1,164 @@
+"""Model folders: ``model.json`` + ``model.safetensors`` (weights only; never a pickle).
+
+The core requires one field, ``arch``: the registered architecture that loads the folder (:func:`load_model`).
+Every other field belongs to that architecture. Folders written by ``lila train`` carry the fields of
+:class:`TrainedFolder`, read here with numpy alone so any architecture's loader can use them.
+"""
+from __future__ import annotations
+
+import json
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from .bank import ExemplarBank
+from .errors import ConfigError, LilaError
+from .jsonfile import read_object
+from .model import LatentActionModel
+
+FORMAT = "lila-model/1"
+TRAINED_FIELDS = ("arch", "state_dim", "latent_dim", "hidden_dim", "embedding_dim", "state_mean", "state_std",
+                  "latent_scale", "data_hz", "windows", "bank")
+
+
+def read_meta(folder: Path) -> dict:
+    """``model.json`` of a folder, with its ``arch`` checked; a LilaError naming the problem otherwise."""
+    folder = Path(folder)
+    meta_path = folder / "model.json"
+    if not meta_path.is_file():
+        raise LilaError(f"{folder}: not a model folder (no model.json); train one with `lila train`")
+    meta = read_object(meta_path)
+    if not isinstance(meta.get("arch"), str) or not meta["arch"]:
+        raise LilaError(f"{meta_path}: missing field 'arch' (the architecture that reads the folder)")
+    return meta
+
+
+def load_model(folder: Path, registry=None, where: str = "controller.model") -> LatentActionModel:  # type: ignore[no-untyped-def]
+    """The model in ``folder``, built by the plugin that registers its ``arch``."""
+    from .plugins import registry as active_registry
+    from .setups import build_section
+
+    folder = Path(folder)
+    meta = read_meta(folder)
+    registry = registry or active_registry()
+    if registry.find("models", meta["arch"]) is None:
+        available = ", ".join(registry.names("models")) or "none installed"
+        raise ConfigError(f"{where}: {folder} holds a {meta['arch']!r} model, and no installed plugin registers "
+                          f"that architecture (available: {available})")
+    section = build_section(registry, where, "models", {"type": meta["arch"], "path": str(folder)})
+    try:
+        model = section.build()
+    except LilaError:
+        raise
+    except Exception as exc:
+        raise LilaError(f"{folder}: the {meta['arch']!r} plugin cannot load it: {type(exc).__name__}: {exc}") from exc
+    missing = [a for a in ("state_dim", "latent_dim", "conditioned", "decode") if not hasattr(model, a)]
+    if missing:
+        raise LilaError(f"{folder}: the {meta['arch']!r} plugin returned no LatentActionModel "
+                        f"(missing {', '.join(missing)})")
+    return model
+
+
+@dataclass
+class TrainedFolder:
+    """A folder written by ``lila train``, read back with its fields checked.
+
+    ``normalise``, ``latents`` and ``velocity`` are the conversions every trained decoder applies: states to the
+    network's normalised input, the input's [-1, 1] to the training latents' range, and the decoded Δq (which
+    spans on average (1 + W) / 2 data steps for windows 1..W) to rad/s.
+    """
+
+    folder: Path
+    meta: dict
+    tensors: dict[str, np.ndarray]
+    arch: str
+    state_dim: int
+    latent_dim: int
+    hidden_dim: int
+    embedding_dim: int
+    state_mean: np.ndarray
+    state_std: np.ndarray
+    latent_scale: np.ndarray
+    data_hz: float
+    windows: int
+    bank: ExemplarBank
+
+    @classmethod
+    def read(cls, folder: Path) -> "TrainedFolder":
+        folder = Path(folder)
+        meta = read_meta(folder)
+        meta_path, weights = folder / "model.json", folder / "model.safetensors"
+        missing = [k for k in TRAINED_FIELDS if k not in meta]
+        if missing:
+            raise LilaError(f"{meta_path}: missing field(s) {', '.join(missing)}")
+        if meta.get("format", FORMAT) != FORMAT:
+            raise LilaError(f"{meta_path}: format {meta['format']!r}, expected {FORMAT!r}")
+        try:
+            dims = {k: int(meta[k]) for k in ("state_dim", "latent_dim", "hidden_dim", "embedding_dim")}
+            mean = np.asarray(meta["state_mean"], dtype=np.float32).reshape(dims["state_dim"])
+            std = np.asarray(meta["state_std"], dtype=np.float32).reshape(dims["state_dim"])
+            scale = np.asarray(meta["latent_scale"], dtype=np.float32).reshape(-1)
+            data_hz, windows = float(meta["data_hz"]), int(meta["windows"])
+        except (TypeError, ValueError) as exc:
+            raise LilaError(f"{meta_path}: malformed field: {exc}") from None
+        if not (np.all(np.isfinite(mean)) and np.all(std > 0) and data_hz > 0 and windows >= 1):
+            raise LilaError(f"{meta_path}: normalisation, data_hz or windows out of range")
+        if scale.shape[0] < dims["latent_dim"] or not np.all(np.isfinite(scale)):
+            raise LilaError(f"{meta_path}: latent_scale needs {dims['latent_dim']} finite values")
+        bank = ExemplarBank.from_json(meta["bank"])
+        if bank.dim != dims["embedding_dim"]:
+            raise LilaError(f"{meta_path}: bank embeddings have {bank.dim} dimensions, the model "
+                            f"{dims['embedding_dim']}")
+        return cls(folder, meta, read_tensors(weights), meta["arch"], dims["state_dim"], dims["latent_dim"],
+                   dims["hidden_dim"], dims["embedding_dim"], mean, std, scale, data_hz, windows, bank)
+
+    def normalise(self, state: np.ndarray) -> np.ndarray:
+        return ((np.atleast_2d(state) - self.state_mean) / self.state_std).astype(np.float32)
+
+    def latents(self, z: np.ndarray) -> np.ndarray:
+        z = np.atleast_2d(np.asarray(z, dtype=np.float32))
+        return (z[:, : self.latent_dim] * self.latent_scale[: self.latent_dim]).astype(np.float32)
+
+    def velocity(self, delta_q: np.ndarray) -> np.ndarray:
+        return np.asarray(delta_q, dtype=np.float64) * (self.data_hz * 2.0 / (1.0 + self.windows))
+
+
+def read_tensors(path: Path) -> dict[str, np.ndarray]:
+    """A safetensors file as numpy arrays, every tensor checked finite."""
+    from safetensors import SafetensorError
+    from safetensors.numpy import load_file
+
+    if not Path(path).is_file():
+        raise LilaError(f"{path}: no weights file")
+    try:
+        tensors = load_file(str(path))
+    except (SafetensorError, OSError, ValueError) as exc:
+        raise LilaError(f"{path}: corrupt weights file ({exc})") from None
+    bad = [k for k, v in tensors.items() if not np.all(np.isfinite(v))]
+    if bad:
+        raise LilaError(f"{path}: non-finite weights ({', '.join(bad[:3])})")
+    return tensors
+
+
+def write(folder: Path, tensors: dict[str, np.ndarray], meta: dict) -> Path:
+    """Write a model folder: the weights as safetensors, ``meta`` (which must name ``arch``) as model.json."""
+    from safetensors.numpy import save_file
+
+    if not isinstance(meta.get("arch"), str):
+        raise LilaError("a model folder's model.json needs an 'arch'")
+    folder = Path(folder)
+    folder.mkdir(parents=True, exist_ok=True)
+    save_file({k: np.ascontiguousarray(v) for k, v in tensors.items()}, str(folder / "model.safetensors"))
+    (folder / "model.json").write_text(json.dumps({"format": FORMAT, **meta}, indent=1) + "\n")
+    return folder
+
+
+def load_bank(source: Path) -> ExemplarBank:
+    """The exemplar bank a model folder carries (``bank`` in model.json)."""
+    source = Path(source)
+    meta_path = source / "model.json" if source.is_dir() else source
+    data = read_object(meta_path)
+    if "bank" not in data:
+        raise LilaError(f"{meta_path}: no exemplar bank ('bank' field)")
+    return ExemplarBank.from_json(data["bank"])

@@ -1,0 +1,1 @@
+"""Datasets for the method: `lila demos` (scripted demonstrations through the control loop) and `lila import-lila`."""

@@ -1,0 +1,1 @@
+"""Simulated-user studies: the `lila study` command, its metrics and pictures."""
