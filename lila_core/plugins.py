@@ -54,60 +54,60 @@ class ModelRegister(Protocol):
 
 
 class HookSpecs:
-    """The hooks a plugin may implement. ``docs/interfaces.md`` has one heading per hook with its signature,
+    """The hooks a plugin may implement. `docs/interfaces.md` has one heading per hook with its signature,
     and a test keeps the two in step."""
 
     @hookspec
     def register_inputs(self, register: Register) -> None:
-        """Register input devices (:class:`lila_core.InputDevice`), chosen by ``input.type``.
+        """Register input devices (`lila_core.InputDevice`), chosen by `input.type`.
 
-        :param register: ``register(name, factory, config=Model)``; ``factory(config)`` returns the device.
+        :param register: `register(name, factory, config=Model)`; `factory(config)` returns the device.
         """
 
     @hookspec
     def register_robots(self, register: RobotRegister) -> None:
-        """Register robot backends (:class:`lila_core.RobotBackend`), chosen by ``robot.type``.
+        """Register robot backends (`lila_core.RobotBackend`), chosen by `robot.type`.
 
-        :param register: ``register(name, factory, config=Model, preset=None)``; ``Model`` subclasses
-            :class:`lila_core.RobotConfig`; ``preset`` is the partial setup ``--robot NAME`` brings.
+        :param register: `register(name, factory, config=Model, preset=None)`; `Model` subclasses
+            `lila_core.RobotConfig`; `preset` is the partial setup `--robot NAME` brings.
         """
 
     @hookspec
     def register_scenes(self, register: Register) -> None:
-        """Register scenes (:class:`lila_core.Scene`), chosen by ``robot.scene``.
+        """Register scenes (`lila_core.Scene`), chosen by `robot.scene`.
 
-        :param register: ``register(name, factory, config=Model)``.
+        :param register: `register(name, factory, config=Model)`.
         """
 
     @hookspec
     def register_groundings(self, register: Register) -> None:
-        """Register language groundings (:class:`lila_core.Grounding`), chosen by ``grounding.type``.
+        """Register language groundings (`lila_core.Grounding`), chosen by `grounding.type`.
 
-        :param register: ``register(name, factory, config=Model)``.
+        :param register: `register(name, factory, config=Model)`.
         """
 
     @hookspec
     def register_models(self, register: ModelRegister) -> None:
-        """Register latent-action model architectures; a model folder's ``model.json`` names its ``arch``.
+        """Register latent-action model architectures; a model folder's `model.json` names its `arch`.
 
-        :param register: ``register(arch, factory, config=Model, network=None)``; ``factory(config)`` with
-            ``config.path`` the folder returns a :class:`lila_core.LatentActionModel`; ``network(spec)`` builds
-            a trainable network for ``lila train --arch``.
+        :param register: `register(arch, factory, config=Model, network=None)`; `factory(config)` with
+            `config.path` the folder returns a `lila_core.LatentActionModel`; `network(spec)` builds
+            a trainable network for `lila train --arch`.
         """
 
     @hookspec
     def register_controllers(self, register: Register) -> None:
-        """Register controllers (:class:`lila_core.Controller`), chosen by ``controller.type``.
+        """Register controllers (`lila_core.Controller`), chosen by `controller.type`.
 
-        :param register: ``register(name, factory, config=Model)``.
+        :param register: `register(name, factory, config=Model)`.
         """
 
     @hookspec
     def register_commands(self, cli: Any) -> None:
-        """Add ``lila`` sub-commands.
+        """Add `lila` sub-commands.
 
-        :param cli: ``cli.add_command(name, help=...)`` and ``cli.add_bench(name, help=...)`` return argparse
-            parsers; ``parser.set_defaults(handler=fn)`` with ``fn(args) -> int``, the exit status.
+        :param cli: `cli.add_command(name, help=...)` and `cli.add_bench(name, help=...)` return argparse
+            parsers; `parser.set_defaults(handler=fn)` with `fn(args) -> int`, the exit status.
         """
 
 

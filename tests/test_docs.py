@@ -1,11 +1,37 @@
-"""The docs describe what exists: every core setup field, every hook, the README's two commands."""
+"""The docs describe what exists: every core setup field, every hook with its signature and summary, every
+public interface method, the README's two commands."""
+import inspect
+
 import pytest
 
+import lila_core
 from lila_core.plugins import HookSpecs
 from lila_core.robot import RobotConfig
 from lila_core.safety import SafetyConfig
 from lila_core.setups import LogConfig, SessionConfig
 from conftest import ROOT
+
+INTERFACES = {"InputDevice": lila_core.InputDevice, "Grounding": lila_core.Grounding,
+              "LatentActionModel": lila_core.LatentActionModel, "Controller": lila_core.Controller,
+              "RobotBackend": lila_core.RobotBackend, "Scene": lila_core.Scene}
+
+
+def sections(text: str, level: str) -> dict[str, str]:
+    """Heading -> body, for headings of one level (``## `` or ``### ``)."""
+    out, name = {}, None
+    for line in text.splitlines():
+        if line.startswith(level):
+            name = line[len(level):].strip()
+            out[name] = ""
+        elif line.startswith("#") and len(line) - len(line.lstrip("#")) <= len(level.strip()):
+            name = None
+        elif name is not None:
+            out[name] += line + "\n"
+    return out
+
+
+def signature(fn) -> str:  # type: ignore[no-untyped-def]
+    return f"{fn.__name__}({', '.join(p for p in inspect.signature(fn).parameters if p != 'self')})"
 
 
 @pytest.mark.parametrize("model", [SafetyConfig, SessionConfig, LogConfig, RobotConfig])
@@ -15,10 +41,36 @@ def test_every_core_field_is_in_the_setups_reference(model):
     assert not missing
 
 
-def test_every_hook_has_a_heading():
+def test_hooks_are_documented_with_their_signature_and_summary():
+    """As datasette does: a heading per hook with its exact signature, here also the spec's summary line."""
+    docs = sections((ROOT / "docs" / "interfaces.md").read_text(), "### ")
+    hooks = {n: f for n, f in vars(HookSpecs).items() if n.startswith("register_")}
+    assert len(hooks) >= 7
+    for name, fn in hooks.items():
+        heading = signature(fn)
+        assert heading in docs, f"no heading '### {heading}' in docs/interfaces.md"
+        summary = inspect.getdoc(fn).splitlines()[0]
+        assert summary in docs[heading], f"{heading}: the docs do not start with the spec's {summary!r}"
+
+
+def test_hookspecs_document_every_argument():
+    for name, fn in vars(HookSpecs).items():
+        if name.startswith("register_"):
+            args = [p for p in inspect.signature(fn).parameters if p != "self"]
+            assert all(f":param {a}:" in inspect.getdoc(fn) for a in args), name
+            assert all(p.annotation is not inspect.Parameter.empty for p in inspect.signature(fn).parameters.values()
+                       if p.name != "self"), f"{name} is not annotated"
+
+
+@pytest.mark.parametrize("name", sorted(INTERFACES))
+def test_every_public_interface_method_is_documented(name):
     text = (ROOT / "docs" / "interfaces.md").read_text()
-    hooks = [h for h in vars(HookSpecs) if h.startswith("register_")]
-    assert len(hooks) == 7 and all(f"### {h}\n" in text for h in hooks)
+    body = "".join(b for heading, b in sections(text, "## ").items() if name in heading)
+    assert body, f"no section for {name} in docs/interfaces.md"
+    cls = INTERFACES[name]
+    methods = [signature(f) for n, f in vars(cls).items() if not n.startswith("_") and inspect.isfunction(f)]
+    missing = [m for m in methods if f"`{m}`" not in body]
+    assert not missing, f"{name}: {missing} not in its section of docs/interfaces.md"
 
 
 def test_readme_starts_with_the_two_commands():

@@ -90,12 +90,12 @@ def load_data(path: str | None) -> Dataset:
 
 
 def bench_train(args: argparse.Namespace) -> int:
-    from lila_sbert.bankio import bank_from_dataset
+    from .commands import dataset_bank
 
     torch.set_num_threads(args.threads)
     t0 = time.perf_counter()
     dataset = load_data(args.data)
-    bank = bank_from_dataset(dataset)
+    bank = dataset_bank(dataset, "sbert", "default")
     recipe = Recipe(arch=args.arch, epochs=args.epochs, seed=0)
     trainer = Trainer(dataset, bank, recipe)
     build_s = time.perf_counter() - t0

@@ -42,9 +42,14 @@ def trainable_network(arch: str):  # type: ignore[no-untyped-def]
     return component.extras["network"]
 
 
-def dataset_bank(dataset: Dataset, grounding: str, embedding_model: str) -> ExemplarBank:
-    """The dataset's utterances embedded by a grounding plugin (composed through the registry)."""
-    g = build_component("groundings", {"type": grounding, "model": embedding_model, "bank": None}, "--grounding")
+def embedding_grounding(grounding: str, embedding_model: str):  # type: ignore[no-untyped-def]
+    """A grounding plugin that embeds utterances (composed through the registry, never imported)."""
+    return build_component("groundings", {"type": grounding, "model": embedding_model}, "--grounding")
+
+
+def dataset_bank(dataset: Dataset, grounding, embedding_model: str = "default") -> ExemplarBank:  # type: ignore[no-untyped-def]
+    """The dataset's utterances embedded by ``grounding`` (a built grounding, or a grounding plugin's name)."""
+    g = embedding_grounding(grounding, embedding_model) if isinstance(grounding, str) else grounding
     try:
         return embed_pairs(dataset.utterance_pairs(), g.embed, g.embedding_model or embedding_model)
     except NotImplementedError as exc:
@@ -58,8 +63,9 @@ def train(args: argparse.Namespace) -> int:
     if args.out is None:
         raise ConfigError("--out: required (the model folder to write)")
     network = trainable_network(args.arch)
+    grounding = embedding_grounding(args.grounding, args.embedding_model)
     dataset = Dataset.load(Path(args.data))
-    bank = dataset_bank(dataset, args.grounding, args.embedding_model)
+    bank = dataset_bank(dataset, grounding, args.embedding_model)
     trainer = Trainer(dataset, bank, recipe_from(args), network)
     log.info("%d training samples per epoch from %d demonstrations (%d held out), built in %.1f s",
              len(trainer.train), trainer.n_train_demos, trainer.n_val_demos, trainer.build_s)
