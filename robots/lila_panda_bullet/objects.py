@@ -1,5 +1,5 @@
-"""The breakfast buffet's objects, built from PyBullet primitives: each a base part plus fixed-joint parts, so
-every part keeps its own colour (the basket's handle is green, its body purple)."""
+"""The breakfast buffet's objects, built from PyBullet primitives: each one rigid body of several coloured parts
+(the basket's handle is green, its body purple)."""
 from __future__ import annotations
 
 import math
@@ -22,31 +22,26 @@ class Part:
 
 
 def build(sim, parts: list[Part], mass: float, position, yaw: float = 0.0, friction: float = 1.0) -> int:  # type: ignore[no-untyped-def]
-    def shapes(part: Part):  # type: ignore[no-untyped-def]
-        if part.radius is not None:
-            col = sim.createCollisionShape(sim.GEOM_SPHERE, radius=part.radius)
-            vis = sim.createVisualShape(sim.GEOM_SPHERE, radius=part.radius, rgbaColor=part.color)
-        else:
-            col = sim.createCollisionShape(sim.GEOM_BOX, halfExtents=part.half)
-            vis = sim.createVisualShape(sim.GEOM_BOX, halfExtents=part.half, rgbaColor=part.color)
-        return col, vis
+    """One rigid body with a compound collision shape (one box or sphere per part, each in its own colour).
 
-    base_col, base_vis = shapes(parts[0])
-    rest = parts[1:]
-    cols, viss = zip(*[shapes(p) for p in rest]) if rest else ((), ())
-    orn = sim.getQuaternionFromEuler([0, 0, yaw])
-    body = sim.createMultiBody(
-        baseMass=mass * 0.5 if rest else mass, baseCollisionShapeIndex=base_col, baseVisualShapeIndex=base_vis,
-        basePosition=list(np.asarray(position) + np.asarray(parts[0].offset)), baseOrientation=orn,
-        linkMasses=[mass * 0.5 / max(1, len(rest))] * len(rest), linkCollisionShapeIndices=list(cols),
-        linkVisualShapeIndices=list(viss),
-        linkPositions=[list(np.asarray(p.offset) - np.asarray(parts[0].offset)) for p in rest],
-        linkOrientations=[sim.getQuaternionFromEuler([0, 0, p.yaw]) for p in rest],
-        linkInertialFramePositions=[[0, 0, 0]] * len(rest),
-        linkInertialFrameOrientations=[[0, 0, 0, 1]] * len(rest), linkParentIndices=[0] * len(rest),
-        linkJointTypes=[sim.JOINT_FIXED] * len(rest), linkJointAxis=[[0, 0, 1]] * len(rest))
-    for link in range(-1, len(rest)):
-        sim.changeDynamics(body, link, lateralFriction=friction)
+    A single body costs the physics a fraction of a multi-link body with fixed joints, and its contacts are the
+    same: every part still collides where it stands. The body's frame is the first part's centre.
+    """
+    origin = np.asarray(parts[0].offset)
+    kinds = [sim.GEOM_SPHERE if p.radius is not None else sim.GEOM_BOX for p in parts]
+    radii = [p.radius or 0.0 for p in parts]
+    halves = [list(p.half) if p.half is not None else [0.0, 0.0, 0.0] for p in parts]
+    frames = [list(np.asarray(p.offset) - origin) for p in parts]
+    turns = [sim.getQuaternionFromEuler([0, 0, p.yaw]) for p in parts]
+    col = sim.createCollisionShapeArray(shapeTypes=kinds, radii=radii, halfExtents=halves,
+                                        collisionFramePositions=frames, collisionFrameOrientations=turns)
+    vis = sim.createVisualShapeArray(shapeTypes=kinds, radii=radii, halfExtents=halves, visualFramePositions=frames,
+                                     visualFrameOrientations=turns, rgbaColors=[p.color for p in parts])
+    body = sim.createMultiBody(baseMass=mass, baseCollisionShapeIndex=col, baseVisualShapeIndex=vis,
+                               basePosition=list(np.asarray(position) + origin),
+                               baseOrientation=sim.getQuaternionFromEuler([0, 0, yaw]))
+    # an object at rest sleeps (costs the solver nothing) until something touches it
+    sim.changeDynamics(body, -1, lateralFriction=friction, activationState=sim.ACTIVATION_STATE_ENABLE_SLEEPING)
     return body
 
 
@@ -110,6 +105,7 @@ def marbles(sim, center, count: int, radius: float = 0.008) -> list[int]:  # typ
         dx, dy = [(-1, -1), (1, -1), (-1, 1), (1, 1)][i]
         pos = [center[0] + dx * 0.011, center[1] + dy * 0.011, center[2] + 0.012 + layer * 2.1 * radius]
         body = sim.createMultiBody(0.004, col, vis, basePosition=pos)
-        sim.changeDynamics(body, -1, lateralFriction=0.3, rollingFriction=0.0001)
+        sim.changeDynamics(body, -1, lateralFriction=0.3, rollingFriction=0.0001,
+                           activationState=sim.ACTIVATION_STATE_ENABLE_SLEEPING)
         out.append(body)
     return out

@@ -87,15 +87,18 @@ class BreakfastScene(Scene):
         cup_xy = np.array([0.46, 0.02]) + j()
         self.bodies["cup"] = obj.cup(s, [*cup_xy, 0.0], 0.03, 0.07, obj.BLUE, handle=True)
         self.bodies["coffee"] = obj.cup(s, [0.49, -0.39, 0.02], 0.045, 0.08, obj.YELLOW, handle=False)
-        self.marble_ids = obj.marbles(s, [*cup_xy, 0.0], self.config.marbles)
         self.task = None
         self._settle()
 
     def arrange(self, task: str) -> None:
-        """Task-specific layout: for pour-cereal the bowl stands on the tray."""
+        """Task-specific layout: for pour-cereal the bowl stands on the tray; the pours fill the blue cup."""
         self.task = task
         if task == "pour-cereal":
             self.sim.resetBasePositionAndOrientation(self.bodies["bowl"], [0.60, -0.21, 0.021], [0, 0, 0, 1])
+        if task.startswith("pour") and not self.marble_ids:
+            # marbles only where they are poured: ten rolling spheres are most of the scene's physics cost
+            self.marble_ids = obj.marbles(self.sim, [*self.position("cup")[:2], 0.0], self.config.marbles)
+        if task == "pour-cereal" or self.marble_ids:
             self._settle()
         self.start = {name: self.position(name) for name in self.bodies}
         self.plan = {t: self._subgoals(t) for t in TASKS}
@@ -230,7 +233,7 @@ class BreakfastScene(Scene):
             radius = 0.065 if target == "bowl" else 0.045
             inside = sum(self._inside(np.asarray(self.sim.getBasePositionAndOrientation(m)[0]), target, radius, 0.09)
                          for m in self.marble_ids)
-            out["complete"] = inside * 2 >= len(self.marble_ids)
+            out["complete"] = bool(self.marble_ids) and inside * 2 >= len(self.marble_ids)
         return out
 
     # -- language and the expert -------------------------------------------------------------------------------
