@@ -17,6 +17,9 @@ class Controller(ABC):
     input_axes: int | None = None
     #: whether it needs a grounded instruction (the session then adds a grounding if the setup has none)
     needs_language: bool = False
+    #: whether the input only gates motion the controller chooses itself (a dead-man's handle, as for the
+    #: imitation policy): a person holds it deflected to let the arm go
+    deadman: bool = False
 
     def setup(self, robot: RobotBackend) -> None:
         """Bind to the robot once, before the first step (read its dof, kinematics, limits)."""

@@ -110,3 +110,49 @@ def _load_demo(folder: Path, entry: dict) -> Demo:
         raise ValueError("utterances must be strings")
     return Demo(task=str(entry["task"]), q=q, dq=dq, gripper=gripper, utterances=list(utterances),
                 style=entry.get("style"))
+
+
+class DatasetWriter:
+    """Writes a dataset one demonstration at a time, so an interrupted recording keeps what it made.
+
+    Each demonstration's ``.npz`` is written first, then ``index.json`` is replaced atomically; ``progress``
+    (free-form, e.g. attempts per task) is kept in the index so a later run can resume where this one stopped.
+    """
+
+    def __init__(self, folder: Path, data_hz: float, resume: bool = False):
+        self.folder = Path(folder)
+        self.data_hz = data_hz
+        self.entries: list[dict] = []
+        self.progress: dict = {}
+        index_path = self.folder / "index.json"
+        if index_path.is_file():
+            if not resume:
+                raise LilaError(f"{self.folder}: already holds a dataset; give --resume to add to it, or "
+                                f"another folder")
+            index = read_object(index_path)
+            if index.get("format") != FORMAT:
+                raise LilaError(f"{index_path}: unknown format {index.get('format')!r}; expected {FORMAT}")
+            if abs(float(index.get("data_hz", 0)) - data_hz) > 1e-9:
+                raise LilaError(f"{index_path}: recorded at {index.get('data_hz')} Hz, this run at {data_hz} Hz")
+            self.entries = list(index.get("demos", []))
+            self.progress = dict(index.get("progress", {}))
+        self.folder.mkdir(parents=True, exist_ok=True)
+
+    def count(self, task: str) -> int:
+        return sum(e["task"] == task for e in self.entries)
+
+    def add(self, demo: Demo, **extra: object) -> None:
+        name = f"{demo.task}-{self.count(demo.task):03d}.npz"
+        arrays = {"q": demo.q, "gripper": np.asarray(demo.gripper, dtype=np.int64)}
+        if demo.dq is not None:
+            arrays["dq"] = demo.dq
+        np.savez_compressed(self.folder / name, **arrays)
+        self.entries.append({"file": name, "task": demo.task, "utterances": demo.utterances, "style": demo.style,
+                             **extra})
+        self.flush()
+
+    def flush(self) -> None:
+        index = {"format": FORMAT, "data_hz": self.data_hz, "demos": self.entries, "progress": self.progress}
+        tmp = self.folder / "index.json.tmp"
+        tmp.write_text(json.dumps(index, indent=1) + "\n")
+        tmp.replace(self.folder / "index.json")

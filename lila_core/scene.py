@@ -45,11 +45,17 @@ class Scene(ABC):
 
     @abstractmethod
     def subgoals(self, task: str) -> list[Subgoal]:
-        """The ordered subgoals of a task, for the scripted expert and the simulated user."""
+        """The ordered subgoals of a task from where the objects are now, for the scripted expert and the
+        simulated user; the list keeps its length and kinds through an episode, so an index into it is a phase."""
 
     @abstractmethod
     def score(self, state: RobotState, task: str) -> dict[str, bool]:
         """Which of ``subtasks`` are achieved now."""
+
+    def held(self, task: str) -> bool | None:
+        """Whether the task's object is in the gripper, as a person at the arm sees it (None: not known).
+        Simulated users use it to notice a grasp that did not take and an object that fell."""
+        return None
 
     def arrange(self, task: str) -> None:
         """Task-specific layout after a reset (e.g. the bowl on the tray for a pouring task); optional."""

@@ -115,3 +115,4 @@ class NoLangController(LearnedController):
 class ImitationController(LearnedController):
     policy = True
     needs_language = True
+    deadman = True

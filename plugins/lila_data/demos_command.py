@@ -1,9 +1,15 @@
-"""``lila demos``: verified scripted demonstrations of a scene's tasks, written as a dataset."""
+"""``lila demos``: verified scripted demonstrations of a scene's tasks, written as they are recorded.
+
+Attempts run in a pool of worker processes (each with its own robot and scene); every kept demonstration is on
+disk the moment it is verified, so an interrupted run keeps its work and ``--resume`` carries on from it.
+"""
 from __future__ import annotations
 
 import argparse
 import logging
+import os
 import sys
+from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
 from pathlib import Path
 
 from tqdm import tqdm
@@ -12,11 +18,12 @@ from lila_core import ConfigError
 from lila_core import annotations as ann
 from lila_core.assemble import robot_and_scene
 from lila_core.cli.common import EXIT_OK, load_plugins, print_json
-from lila_core.datasets import Dataset
+from lila_core.datasets import DatasetWriter
 
 from .demos import record, replays
 
 log = logging.getLogger("lila.demos")
+_worker: dict = {}
 
 
 def _utterances(scene, tasks: list[str], path: str | None) -> dict[str, list[str]]:  # type: ignore[no-untyped-def]
@@ -33,10 +40,26 @@ def _utterances(scene, tasks: list[str], path: str | None) -> dict[str, list[str
     return out
 
 
+def _start_worker(scene: str, robot: str | None) -> None:
+    registry = load_plugins(report=False).registry
+    _worker["robot"], _worker["scene"], _worker["hz"] = robot_and_scene(registry, scene, robot)
+
+
+def _attempt(task: str, style: str, seed: int, utterances: list[str], max_s: float):  # type: ignore[no-untyped-def]
+    """One recorded and replay-verified demonstration, or None (in a worker process)."""
+    robot, scene, hz = _worker["robot"], _worker["scene"], _worker["hz"]
+    rec = record(robot, scene, task, style, seed, hz, utterances, max_s)
+    if rec.completed and replays(robot, scene, rec, seed, hz):
+        return rec.demo
+    return None
+
+
 def demos(args: argparse.Namespace) -> int:
     registry = load_plugins(report=False).registry
     if args.out is None:
         raise ConfigError("--out: required (the dataset folder to write)")
+    if args.per_task < 1 or args.workers is not None and args.workers < 1:
+        raise ConfigError("--per-task and --workers must be ≥ 1")
     robot, scene, hz = robot_and_scene(registry, args.scene, args.robot)
     try:
         tasks = list(scene.tasks) if args.tasks == "all" else [t.strip() for t in args.tasks.split(",")]
@@ -44,37 +67,79 @@ def demos(args: argparse.Namespace) -> int:
         if unknown:
             raise ConfigError(f"--tasks: unknown task(s) {', '.join(unknown)}; available: {', '.join(scene.tasks)}")
         utterances = _utterances(scene, tasks, args.annotations)
-        kept, report = [], {}
-        bar = tqdm(total=args.per_task * len(tasks), desc="demonstrations", unit="demo", file=sys.stderr,
-                   disable=not sys.stderr.isatty())
-        for ti, task in enumerate(tasks):
-            attempted = n = 0
-            while n < args.per_task and attempted < args.per_task * args.max_attempts:
-                seed = args.seed * 100_003 + ti * 10_007 + attempted
-                attempted += 1
-                rec = record(robot, scene, task, args.style, seed, hz, utterances[task], args.max_seconds)
-                if rec.completed and replays(robot, scene, rec, seed, hz):
-                    kept.append(rec.demo)
-                    n += 1
-                    bar.update(1)
-            report[task] = {"kept": n, "attempted": attempted}
-            log.info("%s: kept %d of %d attempts", task, n, attempted)
-        bar.close()
     finally:
         robot.close()
-    if not kept:
+    writer = DatasetWriter(Path(args.out), hz, resume=args.resume)
+    attempted = {t: int(writer.progress.get(t, {}).get("attempted", 0)) for t in tasks}
+    wanted = {t: max(0, args.per_task - writer.count(t)) for t in tasks}
+    limit = {t: attempted[t] + wanted[t] * args.max_attempts for t in tasks}
+    bar = tqdm(total=sum(wanted.values()), desc="demonstrations", unit="demo", file=sys.stderr,
+               disable=not sys.stderr.isatty() or args.quiet, dynamic_ncols=True)
+    kept = {t: 0 for t in tasks}
+    workers = args.workers or max(1, min(os.cpu_count() or 1, len(tasks)))
+    running: dict[Future, tuple[str, int]] = {}
+
+    def next_job() -> tuple[str, int] | None:
+        open_tasks = [t for t in tasks if kept[t] + sum(1 for v in running.values() if v[0] == t) < wanted[t]
+                      and attempted[t] < limit[t]]
+        if not open_tasks:
+            return None
+        task = min(open_tasks, key=lambda t: kept[t] / max(1, wanted[t]))
+        seed = args.seed * 100_003 + scene.tasks.index(task) * 10_007 + attempted[task]
+        attempted[task] += 1
+        return task, seed
+
+    pool = ProcessPoolExecutor(workers, initializer=_start_worker, initargs=(args.scene, args.robot))
+    try:
+        while True:
+            while len(running) < workers and (job := next_job()) is not None:
+                task, seed = job
+                running[pool.submit(_attempt, task, args.style, seed, utterances[task], args.max_seconds)] = job
+            if not running:
+                break
+            done, _ = wait(running, return_when=FIRST_COMPLETED)
+            for future in done:
+                task, seed = running.pop(future)
+                demo = future.result()
+                writer.progress[task] = {"attempted": max(int(writer.progress.get(task, {}).get("attempted", 0)),
+                                                          attempted[task])}
+                if demo is not None and kept[task] < wanted[task]:
+                    kept[task] += 1
+                    writer.add(demo, seed=seed)
+                    bar.update(1)
+                    bar.set_postfix_str(f"{task} {writer.count(task)}/{args.per_task}")
+                    if bar.disable:
+                        log.info("%s: %d/%d (seed %d)", task, writer.count(task), args.per_task, seed)
+                else:
+                    writer.flush()
+                    log.info("%s: seed %d did not complete twice; not kept", task, seed)
+    except KeyboardInterrupt:
+        for future in running:
+            future.cancel()
+        log.warning("interrupted: %d demonstrations kept in %s; continue with --resume", len(writer.entries),
+                    args.out)
+        raise
+    finally:
+        pool.shutdown(wait=False, cancel_futures=True)
+        bar.close()
+    writer.entries.sort(key=lambda e: (e["task"], e.get("seed", 0)))  # the same order whatever the workers did
+    writer.flush()
+    report = {t: {"kept": writer.count(t), "attempted": attempted[t]} for t in tasks}
+    for t, r in report.items():
+        log.info("%s: kept %d of %d attempts", t, r["kept"], r["attempted"])
+    if not writer.entries:
         raise ConfigError("no demonstration completed its task; nothing written")
-    out = Dataset(demos=kept, data_hz=hz).save(Path(args.out))
     if args.json:
-        print_json({"tasks": report, "out": str(out), "style": args.style})
+        print_json({"tasks": report, "out": str(args.out), "style": args.style, "workers": workers})
     return EXIT_OK
 
 
 def add(cli) -> None:  # type: ignore[no-untyped-def]
     p = cli.add_command("demos", help="record verified scripted demonstrations of a scene's tasks",
-                        description="A scene's scripted expert drives the robot at the control rate through the "
-                                    "safety filter; each demonstration is replayed from its seed and kept only if "
-                                    "it completes the task. Writes a dataset folder.")
+                        description="A scene's scripted expert drives the robot through the one control loop (and "
+                                    "its safety filter); each demonstration is replayed from its seed and kept only "
+                                    "if it completes the task. Each kept one is written as it is verified, attempts "
+                                    "run in parallel workers, and --resume continues an interrupted run.")
     p.add_argument("--scene", required=True)
     p.add_argument("--robot", help="robot (default: the scene's own)")
     p.add_argument("--tasks", default="all", help="all, or a comma-separated list")
@@ -85,6 +150,8 @@ def add(cli) -> None:  # type: ignore[no-untyped-def]
     p.add_argument("--annotations", metavar="FILE", help="utterances: JSON lines or the release's text format")
     p.add_argument("--max-attempts", type=int, default=3, help="attempts per wanted demonstration")
     p.add_argument("--max-seconds", type=float, default=60.0, help="longest demonstration")
+    p.add_argument("--workers", type=int, help="parallel recording processes (default: one per core)")
+    p.add_argument("--resume", action="store_true", help="add to the dataset already in --out")
     p.add_argument("--out", metavar="DIR")
     p.add_argument("--json", action="store_true")
     p.set_defaults(handler=demos)

@@ -1,37 +1,76 @@
-"""A simulated person at the joystick.
+"""A simulated person at the input device, the same model of a person for every control method.
 
-Every ``reaction_s`` it looks at the arm as it was ``delay_s`` ago, asks the controller what each candidate
-input would do (``preview``: the way a person learns what a stick direction does), and holds the input that
-brings the end effector closest to its current subgoal over a short look-ahead, with hand noise. It toggles the
-gripper when the scene's next subgoal is a grasp or a release, and, with a mode-switching controller, presses
-``mode`` when an input in the next mode would help more than anything in the current one. It sees what a person sees — the arm, the scene,
-its own intent — never the model's internals.
+What it sees: the arm as it was ``delay_s`` ago (perception delay), the scene's task phases computed from where
+the objects are now (``Scene.subgoals``), and whether the object is in the hand (``Scene.held``): never the
+model's internals, never the scripted expert's trajectory.
+
+How it decides: intermittently, every ``interval_s`` (a random period in a range), it judges each candidate
+input by where it would take the tool over ``horizon_s`` (it knows what its inputs do the way a practised
+person does, from ``Controller.preview``) and holds the best one until its next correction, with
+signal-dependent hand noise. Errors inside ``dead_zone_m`` are not corrected. A ``mode`` press or a gripper
+toggle costs ``choice_s`` of reaction time with the stick released. With a dead-man's-handle controller
+(``Controller.deadman``, the imitation policy) it holds the stick deflected while the arm makes progress and lets
+go when it stalls or the task is done.
+
+Recovery: a grasp that did not take (the object is not in the hand once the lift is under way) → open, back off,
+approach again, up to ``tries`` grasps; a dropped object → open and grasp again. It gives up when its tries are
+spent; the session's time limit ends the rest.
+
+Timing and noise follow the motor-control literature (see docs/studies.md): intermittent control corrects every
+0.2–0.5 s (Gawthrop et al. 2011, Biol. Cybern. 104:31–51), visual feedback arrives ~0.15 s late, hand noise grows
+with the command (Harris & Wolpert 1998, Nature 394:780–784), and a choice reaction costs ~0.4 s (Hick 1952).
 """
 from __future__ import annotations
 
 import math
 from collections import deque
+from typing import Literal
 
 import numpy as np
-from pydantic import BaseModel, ConfigDict, Field
+from pydantic import BaseModel, ConfigDict, Field, model_validator
 
 import lila_core
-from lila_core import InputDevice, InputFrame, LilaError
+from lila_core import InputDevice, InputFrame, LilaError, RobotState, Subgoal
+
+#: the two people the presets model; fields a setup gives override them
+PRESETS: dict[str, dict[str, object]] = {
+    "practised": {"interval_s": (0.2, 0.35), "delay_s": 0.15, "noise": 0.08, "noise_floor": 0.02,
+                  "choice_s": 0.4, "dead_zone_m": 0.004},
+    "novice": {"interval_s": (0.35, 0.6), "delay_s": 0.25, "noise": 0.18, "noise_floor": 0.05,
+               "choice_s": 0.8, "dead_zone_m": 0.008},
+}
 
 
 class SimUserConfig(BaseModel):
     model_config = ConfigDict(extra="forbid")
-    seed: int = Field(0, description="the user's own randomness (noise, hesitation)")
-    reaction_s: float = Field(0.2, gt=0, le=2, description="how often the user revises the input")
+    preset: Literal["practised", "novice"] = Field("practised", description="the person modelled; fields "
+                                                                             "given here override it")
+    seed: int = Field(0, description="the user's own randomness (timing, noise)")
+    interval_s: tuple[float, float] = Field((0.2, 0.35), description="range of the time between corrections")
     delay_s: float = Field(0.15, ge=0, le=2, description="perception delay: decisions use the arm as it was")
-    noise: float = Field(0.05, ge=0, le=1, description="std of hand noise on each axis")
-    lookahead_s: float = Field(0.5, gt=0, le=5, description="how far ahead an input's effect is judged")
+    noise: float = Field(0.08, ge=0, le=1, description="hand noise std per unit of command (signal-dependent)")
+    noise_floor: float = Field(0.02, ge=0, le=1, description="hand noise std of any non-zero command")
+    choice_s: float = Field(0.4, ge=0, le=3, description="reaction time of a mode press or a gripper toggle")
+    dead_zone_m: float = Field(0.004, ge=0, le=0.1, description="tool errors below this are not corrected")
+    horizon_s: float = Field(0.6, gt=0, le=5, description="how far ahead an input's effect is judged")
+    judge: Literal["rollout", "linear"] = Field("rollout", description="rollout: follow the previewed motion "
+                                                "over the horizon; linear: extrapolate this step's velocity")
     axes: int | None = Field(None, ge=1, le=6, description="input axes (default: what the controller reads)")
-    directions: int = Field(8, ge=4, le=64, description="candidate directions for a 2-axis input")
-    min_progress: float = Field(0.002, ge=0, description="below this predicted gain (m) the user holds still")
-    turn_weight: float = Field(0.1, ge=0, description="metres of error one radian of orientation error counts as")
-    patience_s: float = Field(1.0, gt=0, le=30, description="stuck this long near a waypoint: take it as reached")
-    near_factor: float = Field(3.0, ge=1, le=20, description="'near' is within this many times its tolerance")
+    directions: int = Field(16, ge=4, le=64, description="candidate directions for a 2-axis input")
+    turn_weight: float = Field(0.06, ge=0, description="metres of error one radian of orientation error counts as")
+    turn_tolerance: float = Field(0.25, ge=0, le=3, description="orientation errors below this (rad) look aligned")
+    near_factor: float = Field(2.0, ge=1, le=20, description="stuck within this many tolerances: take it as there")
+    patience_s: float = Field(1.5, gt=0, le=30, description="how long to try before taking a near waypoint as there")
+    settle_s: float = Field(0.7, ge=0, le=5, description="how long the gripper is watched closing or opening")
+    tries: int = Field(3, ge=1, le=10, description="grasps before giving up")
+    stall_s: float = Field(1.5, gt=0, le=30, description="dead-man's handle: let go after no progress this long")
+
+    @model_validator(mode="before")
+    @classmethod
+    def _preset(cls, data):  # type: ignore[no-untyped-def]
+        if isinstance(data, dict):
+            return {**PRESETS[str(data.get("preset", "practised"))], **data}
+        return data
 
 
 class SimUser(InputDevice):
@@ -39,119 +78,229 @@ class SimUser(InputDevice):
         self.config = config
         self.rng = np.random.default_rng(config.seed)
         self.context = None
-        self.axes: tuple[float, ...] = ()
-        self.next_decision = 0.0
-        self.subgoal = 0
-        self.history: deque = deque()
-        self.pending: set[str] = set()
-        self.stuck_s = 0.0
 
     def attach(self, context) -> None:  # type: ignore[no-untyped-def]
         self.context = context
 
+    # -- the episode ---------------------------------------------------------------------------------------------
     def open(self) -> None:
         if self.context is None or self.context.scene is None:
             raise LilaError("sim-user: needs a scene with subgoals (robot.scene) to know what to do")
-        n = self.config.axes or self.context.controller.input_axes or 2
-        self.n_axes = int(n)
-        self.axes = (0.0,) * self.n_axes
+        controller = self.context.controller
+        self.n_axes = int(self.config.axes or controller.input_axes or 2)
+        self.deadman = bool(getattr(controller, "deadman", False))
+        self.axes: tuple[float, ...] = (0.0,) * self.n_axes
         self.candidates = self._candidates(self.n_axes)
-        self.subgoal, self.next_decision = 0, lila_core.now()
-        self.history.clear()
+        self.history: deque = deque()
+        self.phase = 0
+        self.busy_until = lila_core.now()  # a reaction under way: stick released until then
+        self.queued: list[tuple[float, str]] = []  # (time, event) to press
+        self.next_decision = lila_core.now()
+        self.tries, self.since_grasp, self.stuck_s, self.stalled_s = 0, None, 0.0, 0.0
+        self.grasp_z: float | None = None
+        self.retreat: Subgoal | None = None
+        self.gave_up = False
 
     def _candidates(self, n: int) -> list[tuple[float, ...]]:
         if n == 1:
-            return [(-1.0,), (-0.5,), (0.5,), (1.0,)]
+            return [(-1.0,), (-0.5,), (-0.2,), (0.2,), (0.5,), (1.0,)]
         out = []
         for k in range(self.config.directions):
             a = 2 * math.pi * k / self.config.directions
-            for r in (0.5, 1.0):
+            for r in (0.25, 0.6, 1.0):
                 v = [0.0] * n
                 v[0], v[1] = r * math.cos(a), r * math.sin(a)
                 out.append(tuple(v))
         return out
 
-    def _target(self) -> tuple[list, int]:
+    def _goals(self) -> list[Subgoal]:
         task = self.context.task
-        goals = self.context.scene.subgoals(task) if task else []
-        return goals, min(self.subgoal, len(goals))
+        return self.context.scene.subgoals(task) if task else []
+
+    def _press(self, event: str, now: float) -> None:
+        """Release the stick, and press after a reaction time."""
+        self.axes = (0.0,) * self.n_axes
+        self.queued.append((now + self.config.choice_s, event))
+        self.busy_until = now + self.config.choice_s + (self.config.settle_s if event == "gripper" else 0.0)
 
     def read(self) -> InputFrame | None:
         now = lila_core.now()
-        robot = self.context.robot
-        state = robot.state()
+        state = self.context.robot.state()
         self.history.append((now, state))
         while len(self.history) > 1 and self.history[1][0] <= now - self.config.delay_s:
             self.history.popleft()
         seen = self.history[0][1]
-        events: set[str] = set()
-        goals, i = self._target()
-        if i < len(goals) and goals[i].kind in ("grasp", "release"):
-            want_closed = goals[i].kind == "grasp"
-            if self.context.gripper_closed != want_closed:
-                events.add("gripper")
-            self.subgoal += 1
-            self.axes = (0.0,) * self.n_axes
-        elif now >= self.next_decision:
-            self.next_decision = now + self.config.reaction_s
-            self.axes = self._decide(seen, goals, i)
-        if self.pending:
-            events |= self.pending
-            self.pending = set()
+        events = {e for t, e in self.queued if t <= now}
+        self.queued = [(t, e) for t, e in self.queued if t > now]
+        if now >= self.busy_until and not self.gave_up:
+            self._act(seen, now)
         return InputFrame(axes=self.axes, events=frozenset(events))
 
-    def _error(self, pose: np.ndarray, goal) -> float:  # type: ignore[no-untyped-def]
-        """Distance to a subgoal as a person judges it: position, plus orientation when the subgoal has one."""
-        err = float(np.linalg.norm(pose[:3] - np.asarray(goal.position[:3])))
-        if goal.orientation is not None and self.config.turn_weight > 0 and len(pose) >= 7:
-            dot = abs(float(np.dot(pose[3:7], np.asarray(goal.orientation))))
-            err += self.config.turn_weight * 2 * math.acos(min(1.0, dot))
-        return err
+    # -- phases ----------------------------------------------------------------------------------------------
+    def _act(self, seen: RobotState, now: float) -> None:
+        goals = self._goals()
+        if self.phase >= len(goals):
+            self.axes = (0.0,) * self.n_axes  # done
+            return
+        if self._recover(goals, seen, now):
+            return
+        goal = goals[self.phase]
+        closed = self.context.gripper_closed
+        if goal.kind in ("grasp", "release"):
+            want = goal.kind == "grasp"
+            self.phase += 1
+            if want:
+                self.tries += 1
+                self.since_grasp = now
+                self.grasp_z = float(self._pose(seen)[2])
+            if closed != want:
+                self._press("gripper", now)
+            return
+        target = self.retreat or goal
+        if target is goal and not self._turn_matters(goals, self.phase):
+            target = Subgoal(goal.kind, goal.position, None, goal.tolerance)
+        if self._reached(seen, target):
+            if self.retreat is not None:
+                self.retreat = None
+            else:
+                self.phase += 1
+            self.stuck_s = 0.0
+            return
+        if now < self.next_decision:
+            return
+        lo, hi = self.config.interval_s
+        self.next_decision = now + float(self.rng.uniform(lo, hi))
+        self.axes = self._deadman(seen, target) if self.deadman else self._decide(seen, target, now)
 
-    def _decide(self, state, goals, i) -> tuple[float, ...]:  # type: ignore[no-untyped-def]
-        robot = self.context.robot
-        while i < len(goals) and goals[i].kind == "move":
-            here = robot.forward(state.q)
-            if here is None:
-                raise LilaError("sim-user: the robot has no forward kinematics to judge inputs by")
-            off = float(np.linalg.norm(here[:3] - np.asarray(goals[i].position[:3])))
-            turned_off = self._error(here, goals[i]) - off  # the orientation part of the error
-            if off > goals[i].tolerance or turned_off > self.config.turn_weight * 0.15:
-                break
-            i = self.subgoal = i + 1
-        if i >= len(goals) or goals[i].kind != "move":
-            return (0.0,) * self.n_axes
+    def _recover(self, goals: list[Subgoal], seen: RobotState, now: float) -> bool:
+        """A grasp that did not take, or a dropped object: open, back off, go back to the approach."""
+        held = self.context.scene.held(self.context.task)
+        grasp_i = next((i for i, g in enumerate(goals) if g.kind == "grasp"), None)
+        release_i = next((i for i, g in enumerate(goals) if g.kind == "release"), len(goals))
+        if held is None or grasp_i is None or not (grasp_i < self.phase <= release_i):
+            return False
+        if held:
+            return False
+        lifted = self.grasp_z is not None and self._pose(seen)[2] > self.grasp_z + 0.03
+        waited = self.since_grasp is not None and now - self.since_grasp > self.config.settle_s + 1.0
+        if self.phase == grasp_i + 1 and not (lifted or waited):
+            return False  # still closing and starting the lift: not yet judged
+        if self.tries >= self.config.tries:
+            self.gave_up = True
+            self.axes = (0.0,) * self.n_axes
+            return True
+        p = self._pose(seen)
+        self.retreat = Subgoal("move", (float(p[0]), float(p[1]), float(p[2] + 0.06)), None, 0.03)
+        self.phase = 0
+        if self.context.gripper_closed:
+            self._press("gripper", now)
+        return True
+
+    @staticmethod
+    def _turn_matters(goals: list[Subgoal], i: int) -> bool:
+        """Orientation counts only where the task needs it: lining up for a grasp (the moves before the first
+        grasp), and where a waypoint turns the tool (a pour's tilt and its return)."""
         goal = goals[i]
-        base = self._error(robot.forward(state.q), goal)
-        # inputs in the current mode, and the same inputs after one press of `mode` (for mode-switching controllers)
+        if goal.orientation is None:
+            return False
+        grasp_i = next((k for k, g in enumerate(goals) if g.kind == "grasp"), len(goals))
+        if i < grasp_i:
+            return True
+        before = next((g for g in reversed(goals[:i]) if g.orientation is not None), None)
+        if before is None:
+            return True
+        dot = abs(float(np.dot(goal.orientation, before.orientation)))
+        return 2 * math.acos(min(1.0, dot)) > 0.3
+
+    # -- judging inputs --------------------------------------------------------------------------------------
+    def _pose(self, state: RobotState) -> np.ndarray:
+        pose = self.context.robot.forward(state.q)
+        if pose is None:
+            raise LilaError("sim-user: the robot has no forward kinematics to judge inputs by")
+        return pose
+
+    def _errors(self, pose: np.ndarray, goal: Subgoal) -> tuple[float, float]:
+        """(position error in m, orientation error in rad beyond what looks aligned)."""
+        off = float(np.linalg.norm(pose[:3] - np.asarray(goal.position[:3])))
+        if goal.orientation is None or len(pose) < 7:
+            return off, 0.0
+        dot = abs(float(np.dot(pose[3:7], np.asarray(goal.orientation))))
+        return off, max(0.0, 2 * math.acos(min(1.0, dot)) - self.config.turn_tolerance)
+
+    def _cost(self, pose: np.ndarray, goal: Subgoal) -> float:
+        off, turn = self._errors(pose, goal)
+        return off + self.config.turn_weight * turn
+
+    def _reached(self, state: RobotState, goal: Subgoal) -> bool:
+        off, turn = self._errors(self._pose(state), goal)
+        return off <= goal.tolerance and turn <= 0.0
+
+    def _predict(self, state: RobotState, frames: list[InputFrame]) -> list[np.ndarray | None]:
+        """Where each input would take the tool over the horizon: the previewed motion followed step by step
+        (rollout), or this step's velocity extrapolated (linear)."""
+        controller, robot, grounded = self.context.controller, self.context.robot, self.context.grounded
+        h = self.config.horizon_s
+        steps = max(1, int(round(h / 0.1))) if self.config.judge == "rollout" else 1
+        dt = h / steps
+        qs = [np.asarray(state.q, dtype=float) for _ in frames]
+        alive = [True] * len(frames)
+        for k in range(steps):
+            if k == 0:
+                commands = controller.preview_many(state, frames, grounded)
+            else:
+                commands = [controller.preview(RobotState(q=q, dq=np.zeros_like(q), ee_pose=robot.forward(q),
+                                                          gripper=state.gripper, t=state.t), f, grounded)
+                            for q, f in zip(qs, frames)]
+            for i, cmd in enumerate(commands):
+                v = cmd.joint_velocity
+                if v is None or not np.all(np.isfinite(v)):
+                    alive[i] = False
+                elif alive[i]:
+                    qs[i] = qs[i] + np.asarray(v, dtype=float) * dt
+        return [robot.forward(q) if ok else None for q, ok in zip(qs, alive)]
+
+    def _decide(self, state: RobotState, goal: Subgoal, now: float) -> tuple[float, ...]:
+        zero = (0.0,) * self.n_axes
+        pose = self._pose(state)
+        base = self._cost(pose, goal)
+        if self._errors(pose, goal)[0] < self.config.dead_zone_m and self._errors(pose, goal)[1] <= 0:
+            return zero
         frames = [InputFrame(axes=c) for c in self.candidates]
         modal = self.context.controller.mode is not None
-        if modal:
+        if modal:  # the same inputs after one press of `mode` (a mode-switching controller)
             frames += [InputFrame(axes=c, events=frozenset({"mode"})) for c in self.candidates]
-        commands = self.context.controller.preview_many(state, frames, self.context.grounded)
-        gains = []
-        for frame, cmd in zip(frames, commands):
-            v = cmd.joint_velocity
-            if v is None or not np.all(np.isfinite(v)):
-                gains.append(-np.inf)
-                continue
-            gains.append(base - self._error(robot.forward(state.q + np.asarray(v) * self.config.lookahead_s), goal))
+        gains = np.array([-np.inf if p is None else base - self._cost(p, goal) for p in self._predict(state, frames)])
         n = len(self.candidates)
-        here_best = int(np.argmax(gains[:n]))
-        next_best = n + int(np.argmax(gains[n:])) if modal else here_best
-        if gains[here_best] >= self.config.min_progress and gains[here_best] >= 0.5 * gains[next_best]:
-            chosen = here_best
-        elif gains[next_best] >= self.config.min_progress and gains[next_best] > gains[here_best]:
-            self.pending.add("mode")  # nothing in this mode helps enough: press mode, as a person would
+        here = int(np.argmax(gains[:n]))
+        there = n + int(np.argmax(gains[n:])) if modal else here
+        least = 0.25 * self.config.dead_zone_m
+        if gains[here] >= least and gains[here] >= 0.5 * gains[there]:
+            self.stuck_s = 0.0
+            return self._noisy(self.candidates[here])
+        if modal and gains[there] >= least and gains[there] > gains[here]:
+            self._press("mode", now)  # nothing in this mode helps enough: press mode, as a person would
+            return zero
+        # nothing helps: close enough, after a while, counts as there (as it would for a person)
+        self.stuck_s += self.config.interval_s[0]
+        if self._errors(pose, goal)[0] <= goal.tolerance * self.config.near_factor and \
+                self.stuck_s >= self.config.patience_s:
+            if self.retreat is not None:
+                self.retreat = None
+            else:
+                self.phase += 1
+            self.stuck_s = 0.0
+        return zero
+
+    def _deadman(self, state: RobotState, goal: Subgoal) -> tuple[float, ...]:
+        """Hold the stick while the arm makes progress toward the phase; let go when it stalls."""
+        speed = float(np.linalg.norm(state.dq))
+        self.stalled_s = self.stalled_s + self.config.interval_s[0] if speed < 0.01 and any(self.axes) else 0.0
+        if self.stalled_s >= self.config.stall_s:
+            self.gave_up = True
             return (0.0,) * self.n_axes
-        else:
-            # no input helps: close enough to this waypoint counts as there, as it would for a person
-            self.stuck_s += self.config.reaction_s
-            near = np.linalg.norm(robot.forward(state.q)[:3] - np.asarray(goal.position[:3])) <= \
-                goal.tolerance * self.config.near_factor
-            if near and self.stuck_s >= self.config.patience_s:
-                self.subgoal, self.stuck_s = i + 1, 0.0
-            return (0.0,) * self.n_axes
-        self.stuck_s = 0.0
-        noisy = np.asarray(self.candidates[chosen]) + self.rng.normal(0.0, self.config.noise, self.n_axes)
-        return tuple(float(x) for x in np.clip(noisy, -1.0, 1.0))
+        return self._noisy((1.0,) + (0.0,) * (self.n_axes - 1))
+
+    def _noisy(self, axes: tuple[float, ...]) -> tuple[float, ...]:
+        a = np.asarray(axes, dtype=float)
+        std = self.config.noise * np.abs(a) + self.config.noise_floor * (a != 0)
+        return tuple(float(x) for x in np.clip(a + self.rng.normal(0.0, 1.0, a.shape) * std, -1.0, 1.0))

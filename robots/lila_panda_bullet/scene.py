@@ -56,9 +56,9 @@ class BreakfastScene(Scene):
         self.robot = None
         self.bodies: dict[str, int] = {}
         self.marble_ids: list[int] = []
-        self.held: tuple[int, int] | None = None  # (object body, constraint id)
+        self.gripped: tuple[int, int] | None = None  # (object body, constraint id)
         self.task: str | None = None
-        self.plan: dict[str, list[Subgoal]] = {}
+        self.grasped: dict[str, tuple[np.ndarray, float]] = {}  # object -> (grasp point, banana yaw) when grasped
 
     # -- building -------------------------------------------------------------------------------------------
     def setup(self, robot: RobotBackend) -> None:
@@ -77,6 +77,7 @@ class BreakfastScene(Scene):
 
     def reset(self, seed: int | None = None) -> None:
         self._clear()
+        self.grasped = {}
         rng = np.random.default_rng(seed)
         j = lambda: rng.normal(0, self.config.randomize, 2)  # noqa: E731
         s = self.sim
@@ -101,7 +102,6 @@ class BreakfastScene(Scene):
         if task == "pour-cereal" or self.marble_ids:
             self._settle()
         self.start = {name: self.position(name) for name in self.bodies}
-        self.plan = {t: self._subgoals(t) for t in TASKS}
 
     def _settle(self, steps: int = 120) -> None:
         for _ in range(steps):
@@ -136,7 +136,7 @@ class BreakfastScene(Scene):
         if not closed:
             self._release()
             return
-        if self.held is not None:
+        if self.gripped is not None:
             return
         for name in ("banana", "basket", "bowl", "cup"):
             body = self.bodies.get(name)
@@ -148,19 +148,20 @@ class BreakfastScene(Scene):
                 rel_p, rel_o = s.multiplyTransforms(inv_p, inv_o, ob[0], ob[1])
                 cid = s.createConstraint(panda, self.hand, body, -1, s.JOINT_FIXED, [0, 0, 0], rel_p, [0, 0, 0], rel_o)
                 s.changeConstraint(cid, maxForce=300)
-                self.held = (body, cid)
+                self.gripped = (body, cid)
+                self.grasped[name] = (self.grasp_point(name), self.yaw(name))
                 return
 
     def _release(self) -> None:
-        if self.held is not None:
+        if self.gripped is not None:
             try:
-                self.sim.removeConstraint(self.held[1])
+                self.sim.removeConstraint(self.gripped[1])
             except Exception:
                 pass
-            self.held = None
+            self.gripped = None
 
     def holding(self, name: str) -> bool:
-        return self.held is not None and self.held[0] == self.bodies.get(name)
+        return self.gripped is not None and self.gripped[0] == self.bodies.get(name)
 
     # -- tasks --------------------------------------------------------------------------------------------------
     @staticmethod
@@ -176,9 +177,12 @@ class BreakfastScene(Scene):
         return self.position("bowl" if task == "pour-cereal" else "coffee")
 
     def _subgoals(self, task: str) -> list[Subgoal]:
+        """The task's waypoints from where the objects are now; while the object is held, from where it was
+        grasped (so the lift is relative to the grasp, and a bumped object is followed before it)."""
         name = self._object(task)
-        g = self.grasp_point(name)
-        r_grasp = R_X if name in ("bowl", "basket") else (rot_z(self.yaw("banana")) @ R_Y if name == "banana" else R_Y)
+        g, yaw = self.grasped[name] if self.holding(name) and name in self.grasped else \
+            (self.grasp_point(name), self.yaw("banana"))
+        r_grasp = R_X if name in ("bowl", "basket") else (rot_z(yaw) @ R_Y if name == "banana" else R_Y)
         o = quat(r_grasp)
         above = lambda p, dz: (float(p[0]), float(p[1]), float(p[2] + dz))  # noqa: E731
         goals = [Subgoal("move", above(g, 0.12), o, 0.02), Subgoal("move", above(g, 0.0), o, 0.012),
@@ -193,17 +197,19 @@ class BreakfastScene(Scene):
         else:
             lift = {"pick-banana": 0.17, "pick-fruit-basket": 0.16, "pick-cereal": 0.09}[task]
             beside_handle = [0, 0, 0]
-            drop = g - self.position(name) + t + beside_handle + [0, 0, 0.02 if task != "pick-banana" else 0.07]
+            offset = self.grasp_point(name) - self.position(name)  # constant: grasp points sit at fixed offsets
+            drop = offset + t + beside_handle + [0, 0, 0.02 if task != "pick-banana" else 0.07]
             od = quat(R_Y) if task == "pick-banana" else o  # turn the banana to lie along the basket
-            goals += [Subgoal("move", above(t + (g - self.position(name)) + beside_handle, lift), od, 0.03),
+            goals += [Subgoal("move", above(t + offset + beside_handle, lift), od, 0.03),
                       Subgoal("move", above(drop, 0.0), od, 0.02), Subgoal("release", above(drop, 0.0), od),
                       Subgoal("move", above(drop, 0.12), od, 0.03)]
         return goals
 
     def subgoals(self, task: str) -> list[Subgoal]:
-        if task not in self.plan:
-            self.arrange(task)
-        return list(self.plan[task])
+        return self._subgoals(task)
+
+    def held(self, task: str) -> bool:
+        return self.holding(self._object(task))
 
     # -- scoring ------------------------------------------------------------------------------------------------
     def _on_tray(self, p: np.ndarray) -> bool:
