@@ -17,6 +17,8 @@ from .folder import LoadedModel
 
 class TrainedModel(LatentActionModel):
     def __init__(self, loaded: LoadedModel):
+        # decoding is a few tiny matrix products: threads only add contention (badly so beside other processes)
+        torch.set_num_threads(1)
         self.loaded, self.fields = loaded, loaded.fields
         self.arch = loaded.arch
         self.state_dim, self.latent_dim = self.fields.state_dim, self.fields.latent_dim

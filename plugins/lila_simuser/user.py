@@ -58,7 +58,10 @@ class SimUserConfig(BaseModel):
     axes: int | None = Field(None, ge=1, le=6, description="input axes (default: what the controller reads)")
     directions: int = Field(16, ge=4, le=64, description="candidate directions for a 2-axis input")
     turn_weight: float = Field(0.06, ge=0, description="metres of error one radian of orientation error counts as")
-    turn_tolerance: float = Field(0.25, ge=0, le=3, description="orientation errors below this (rad) look aligned")
+    align_tolerance: float = Field(0.5, ge=0, le=3, description="lining up for a grasp: orientation errors below "
+                                                                 "this (rad) look aligned")
+    turn_tolerance: float = Field(0.25, ge=0, le=3, description="a waypoint that turns the tool (a pour's tilt): "
+                                                                "orientation errors below this (rad) look done")
     near_factor: float = Field(2.0, ge=1, le=20, description="stuck within this many tolerances: take it as there")
     patience_s: float = Field(1.5, gt=0, le=30, description="how long to try before taking a near waypoint as there")
     settle_s: float = Field(0.7, ge=0, le=5, description="how long the gripper is watched closing or opening")
@@ -98,8 +101,13 @@ class SimUser(InputDevice):
         self.next_decision = lila_core.now()
         self.tries, self.since_grasp, self.stuck_s, self.stalled_s = 0, None, 0.0, 0.0
         self.grasp_z: float | None = None
+        self.last: tuple[int, float, float] | None = None  # (candidate, cost when chosen, predicted gain)
+        self.banned: dict[int, float] = {}  # candidates that did not do what was expected, until when
+        limits = self.context.robot.limits()
+        self.q_lo, self.q_hi = np.asarray(limits.q_min) + 0.1, np.asarray(limits.q_max) - 0.1
         self.retreat: Subgoal | None = None
         self.gave_up = False
+        self.turn_slack = self.config.align_tolerance  # how much misalignment looks fine; set per waypoint
 
     def _candidates(self, n: int) -> list[tuple[float, ...]]:
         if n == 1:
@@ -157,8 +165,10 @@ class SimUser(InputDevice):
                 self._press("gripper", now)
             return
         target = self.retreat or goal
-        if target is goal and not self._turn_matters(goals, self.phase):
+        matters = self._turn_matters(goals, self.phase) if target is goal else None
+        if matters is None or matters == "no":
             target = Subgoal(goal.kind, goal.position, None, goal.tolerance)
+        self.turn_slack = self.config.align_tolerance if matters == "align" else self.config.turn_tolerance
         if self._reached(seen, target):
             if self.retreat is not None:
                 self.retreat = None
@@ -197,20 +207,20 @@ class SimUser(InputDevice):
         return True
 
     @staticmethod
-    def _turn_matters(goals: list[Subgoal], i: int) -> bool:
+    def _turn_matters(goals: list[Subgoal], i: int) -> str:
         """Orientation counts only where the task needs it: lining up for a grasp (the moves before the first
-        grasp), and where a waypoint turns the tool (a pour's tilt and its return)."""
+        grasp: "align"), and where a waypoint turns the tool (a pour's tilt and its return: "turn")."""
         goal = goals[i]
         if goal.orientation is None:
-            return False
+            return "no"
         grasp_i = next((k for k, g in enumerate(goals) if g.kind == "grasp"), len(goals))
         if i < grasp_i:
-            return True
+            return "align"
         before = next((g for g in reversed(goals[:i]) if g.orientation is not None), None)
         if before is None:
-            return True
+            return "turn"
         dot = abs(float(np.dot(goal.orientation, before.orientation)))
-        return 2 * math.acos(min(1.0, dot)) > 0.3
+        return "turn" if 2 * math.acos(min(1.0, dot)) > 0.3 else "no"
 
     # -- judging inputs --------------------------------------------------------------------------------------
     def _pose(self, state: RobotState) -> np.ndarray:
@@ -225,7 +235,7 @@ class SimUser(InputDevice):
         if goal.orientation is None or len(pose) < 7:
             return off, 0.0
         dot = abs(float(np.dot(pose[3:7], np.asarray(goal.orientation))))
-        return off, max(0.0, 2 * math.acos(min(1.0, dot)) - self.config.turn_tolerance)
+        return off, max(0.0, 2 * math.acos(min(1.0, dot)) - self.turn_slack)
 
     def _cost(self, pose: np.ndarray, goal: Subgoal) -> float:
         off, turn = self._errors(pose, goal)
@@ -255,8 +265,8 @@ class SimUser(InputDevice):
                 v = cmd.joint_velocity
                 if v is None or not np.all(np.isfinite(v)):
                     alive[i] = False
-                elif alive[i]:
-                    qs[i] = qs[i] + np.asarray(v, dtype=float) * dt
+                elif alive[i]:  # a joint at its end stop goes no further, as a person sees
+                    qs[i] = np.clip(qs[i] + np.asarray(v, dtype=float) * dt, self.q_lo, self.q_hi)
         return [robot.forward(q) if ok else None for q, ok in zip(qs, alive)]
 
     def _decide(self, state: RobotState, goal: Subgoal, now: float) -> tuple[float, ...]:
@@ -271,11 +281,16 @@ class SimUser(InputDevice):
             frames += [InputFrame(axes=c, events=frozenset({"mode"})) for c in self.candidates]
         gains = np.array([-np.inf if p is None else base - self._cost(p, goal) for p in self._predict(state, frames)])
         n = len(self.candidates)
+        self._learn(base, now)
+        for i, until in self.banned.items():
+            if until > now:
+                gains[i] = -np.inf
         here = int(np.argmax(gains[:n]))
         there = n + int(np.argmax(gains[n:])) if modal else here
         least = 0.25 * self.config.dead_zone_m
         if gains[here] >= least and gains[here] >= 0.5 * gains[there]:
             self.stuck_s = 0.0
+            self.last = (here, base, float(gains[here]))
             return self._noisy(self.candidates[here])
         if modal and gains[there] >= least and gains[there] > gains[here]:
             self._press("mode", now)  # nothing in this mode helps enough: press mode, as a person would
@@ -290,6 +305,16 @@ class SimUser(InputDevice):
                 self.phase += 1
             self.stuck_s = 0.0
         return zero
+
+    def _learn(self, cost_now: float, now: float) -> None:
+        """An input that made things worse than expected is not tried again for a while (a person sees that it
+        did not work here)."""
+        if self.last is None:
+            return
+        chosen, cost_then, predicted = self.last
+        self.last = None
+        if cost_then - cost_now < 0.2 * predicted:
+            self.banned[chosen] = now + 4 * self.config.interval_s[1]
 
     def _deadman(self, state: RobotState, goal: Subgoal) -> tuple[float, ...]:
         """Hold the stick while the arm makes progress toward the phase; let go when it stalls."""

@@ -4,13 +4,15 @@ from __future__ import annotations
 import argparse
 import json
 import logging
+import os
 from pathlib import Path
 
 from lila_core import ConfigError
 from lila_core.assemble import robot_and_scene
 from lila_core.cli.common import EXIT_OK, load_plugins, print_json
+from lila_core.setups import build_section, parse_override
 
-from .study import Method, aggregate, prepare, run_study
+from .study import Method, Plan, aggregate, prepare, run_study
 
 log = logging.getLogger("lila.study")
 
@@ -25,10 +27,24 @@ def study(args: argparse.Namespace) -> int:
         raise ConfigError(f"--method: labels must differ ({', '.join(labels)}); use LABEL:CONTROLLER=MODEL")
     if registry.find("inputs", "sim-user") is None:
         raise ConfigError("the sim-user input plugin is not installed")
+    if args.workers is not None and args.workers < 1:
+        raise ConfigError("--workers: must be ≥ 1")
+    user: dict = {}
+    for kv in args.user:
+        path, value = parse_override(kv)
+        user[".".join(path)] = value
+    build_section(registry, "--user", "inputs", {"type": "sim-user", **user})  # a bad field fails here, once
     robot, scene, hz = robot_and_scene(registry, args.scene, args.robot)
     try:
         prepared = [prepare(registry, m) for m in methods]
-        episodes = run_study(registry, robot, scene, hz, prepared, args.users, args.seed, args.max_seconds)
+        tasks = tuple(scene.tasks) if args.tasks == "all" else tuple(t.strip() for t in args.tasks.split(","))
+        unknown = [t for t in tasks if t not in scene.tasks]
+        if unknown:
+            raise ConfigError(f"--tasks: unknown task(s) {', '.join(unknown)}; available: {', '.join(scene.tasks)}")
+        plan = Plan(args.scene, args.robot, tuple(methods), args.users, args.seed, args.max_seconds,
+                    tuple(sorted(user.items())), tasks)
+        workers = args.workers or min(os.cpu_count() or 1, len(methods) * args.users * len(tasks))
+        episodes = run_study(plan, workers)
         result = aggregate(episodes, scene.subtasks)
         if args.out:
             out = Path(args.out)
@@ -66,8 +82,12 @@ def add(cli) -> None:  # type: ignore[no-untyped-def]
     p.add_argument("--method", action="append", default=[], metavar="[LABEL:]CONTROLLER[=MODEL_DIR]",
                    help="a method to compare (repeatable)")
     p.add_argument("--users", type=int, default=10)
+    p.add_argument("--tasks", default="all", help="all, or a comma-separated list of the scene's tasks")
+    p.add_argument("--user", action="append", default=[], metavar="KEY=VALUE",
+                   help="a field of the simulated user, for every method alike (e.g. preset=novice, judge=linear)")
     p.add_argument("--seed", type=int, default=0)
-    p.add_argument("--max-seconds", type=float, default=20.0, help="longest episode (simulated time)")
+    p.add_argument("--max-seconds", type=float, default=40.0, help="longest episode (simulated time)")
+    p.add_argument("--workers", type=int, help="episodes run in this many processes (default: one per core)")
     p.add_argument("--out", metavar="DIR", help="write results.json, episodes.jsonl and pictures here")
     p.add_argument("--json", action="store_true")
     p.set_defaults(handler=study)

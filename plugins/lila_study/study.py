@@ -98,43 +98,96 @@ def _type_request(grounding, phrasings: list[str], task: str, rng: np.random.Gen
     return request, min(max_tries, len(phrasings))
 
 
-def run_study(registry: Registry, robot, scene, control_hz: float, methods: list[Prepared], users: int,  # type: ignore[no-untyped-def]
-              seed: int, max_s: float, user_config: dict | None = None) -> list[Episode]:
-    episodes: list[Episode] = []
-    total = len(methods) * users * len(scene.tasks)
-    bar = tqdm(total=total, desc="episodes", unit="ep", file=sys.stderr, disable=not sys.stderr.isatty())
-    for prepared in methods:
-        method, controller, grounding = prepared.method, prepared.controller, prepared.grounding
-        for user in range(users):
-            rng = np.random.default_rng([seed, user])
-            for t, task in enumerate(scene.tasks):
-                request, tries = None, 0
-                if grounding is not None:
-                    request, tries = _type_request(grounding, scene.requests(task), task, rng)
-                ep_seed = int(rng.integers(2**31))
-                device = build_section(registry, "input", "inputs",
-                                       {"type": "sim-user", "seed": ep_seed, **(user_config or {})}).build()
-                options = LoopOptions(control_hz=control_hz, fast=True, duration_s=max_s, seed=ep_seed, task=task,
-                                      instruction=request, stop_on_complete=True)
-                memory = MemoryLog()
-                loop = ControlLoop(robot, device, controller, options, scene=scene, grounding=grounding,
-                                   session_log=memory)
-                summary = loop.run()
-                steps = memory.steps
-                axes = np.array([s["axes"] if s["axes"] else [0.0] for s in steps], dtype=float)
-                ee = np.array([s["ee"] for s in steps], dtype=float)
-                period = 1.0 / control_hz
-                accepted = None if loop.grounded is None else bool(loop.grounded.accepted)
-                if loop.grounded is not None and not loop.grounded.accepted:
-                    log.info("%s user %d: %r was refused", method.label, user, request)
-                episodes.append(Episode(method.label, user, task, request, tries,
-                                        {k: bool(summary["subtasks"].get(k)) if summary["subtasks"] else False
-                                         for k in scene.subtasks},
-                                        summary["duration_s"], mean_jerk(axes, period, 2), mean_jerk(ee, period, 3),
-                                        accepted, ee))
+@dataclass(frozen=True)
+class Plan:
+    """What every episode of a study shares; each worker process builds its own robot, scene and methods."""
+
+    scene: str
+    robot: str | None
+    methods: tuple[Method, ...]
+    users: int
+    seed: int
+    max_s: float
+    user_config: tuple[tuple[str, object], ...] = ()
+    tasks: tuple[str, ...] = ()  # empty: all of the scene's
+
+
+_worker: dict = {}
+
+
+def _start(plan: Plan) -> None:
+    from lila_core.assemble import robot_and_scene
+    from lila_core.cli.common import load_plugins
+
+    registry = load_plugins(report=False).registry
+    robot, scene, hz = robot_and_scene(registry, plan.scene, plan.robot)
+    _worker.update(registry=registry, robot=robot, scene=scene, hz=hz, plan=plan,
+                   prepared=[prepare(registry, m) for m in plan.methods])
+
+
+def episode(m: int, user: int, t: int) -> Episode:
+    """One episode of method ``m`` with user ``user`` on task ``t`` (in the worker that ``_start`` prepared).
+
+    The scene's reset noise and the user's own randomness depend on (seed, user, task) only, so every method
+    meets the same layouts and the same person; the request the user types has a generator of its own.
+    """
+    w = _worker
+    plan, robot, scene, hz = w["plan"], w["robot"], w["scene"], w["hz"]
+    prepared = w["prepared"][m]
+    method, controller, grounding = prepared.method, prepared.controller, prepared.grounding
+    task = (plan.tasks or scene.tasks)[t]
+    t = scene.tasks.index(task)  # seeds follow the task, whichever subset runs
+    ep_seed = int(np.random.default_rng([plan.seed, user, t]).integers(2**31))
+    request, tries = None, 0
+    if grounding is not None:
+        request, tries = _type_request(grounding, scene.requests(task), task,
+                                       np.random.default_rng([plan.seed, user, t, 1]))
+    device = build_section(w["registry"], "input", "inputs",
+                           {"type": "sim-user", "seed": ep_seed, **dict(plan.user_config)}).build()
+    options = LoopOptions(control_hz=hz, fast=True, duration_s=plan.max_s, seed=ep_seed, task=task,
+                          instruction=request, stop_on_complete=True)
+    memory = MemoryLog()
+    loop = ControlLoop(robot, device, controller, options, scene=scene, grounding=grounding, session_log=memory)
+    summary = loop.run()
+    steps = memory.steps
+    axes = np.array([s["axes"] if s["axes"] else [0.0] for s in steps], dtype=float)
+    ee = np.array([s["ee"] for s in steps], dtype=float)
+    period = 1.0 / hz
+    accepted = None if loop.grounded is None else bool(loop.grounded.accepted)
+    if loop.grounded is not None and not loop.grounded.accepted:
+        log.info("%s user %d: %r was refused", method.label, user, request)
+    return Episode(method.label, user, task, request, tries,
+                   {k: bool(summary["subtasks"].get(k)) if summary["subtasks"] else False for k in scene.subtasks},
+                   summary["duration_s"], mean_jerk(axes, period, 2), mean_jerk(ee, period, 3), accepted, ee)
+
+
+def run_study(plan: Plan, workers: int = 1) -> list[Episode]:
+    """Every method × user × task, in a pool of ``workers`` processes (1: in this process), with a progress
+    bar; episodes come back in a fixed order whatever the workers did."""
+    if not plan.tasks:
+        raise ValueError("a study plan names its tasks")
+    jobs = [(m, u, t) for m in range(len(plan.methods)) for u in range(plan.users) for t in range(len(plan.tasks))]
+    bar = tqdm(total=len(jobs), desc="episodes", unit="ep", file=sys.stderr, disable=not sys.stderr.isatty())
+    results: dict[tuple[int, int, int], Episode] = {}
+    try:
+        if workers <= 1:
+            _start(plan)
+            for job in jobs:
+                results[job] = episode(*job)
                 bar.update(1)
-    bar.close()
-    return episodes
+        else:
+            from concurrent.futures import ProcessPoolExecutor, as_completed
+
+            with ProcessPoolExecutor(workers, initializer=_start, initargs=(plan,)) as pool:
+                futures = {pool.submit(episode, *job): job for job in jobs}
+                for future in as_completed(futures):
+                    results[futures[future]] = future.result()
+                    bar.update(1)
+    finally:
+        bar.close()
+        if workers <= 1 and "robot" in _worker:
+            _worker.pop("robot").close()
+    return [results[job] for job in jobs]
 
 
 def aggregate(episodes: list[Episode], subtasks: tuple[str, ...]) -> dict:
