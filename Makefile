@@ -5,7 +5,7 @@ PIP := $(PY) -m pip --disable-pip-version-check -q
 # The CPU build of torch available on this machine; an unpinned torch resolves to a multi-GB CUDA build.
 TORCH ?= torch==2.13.0
 
-.PHONY: run test clean
+.PHONY: run test clean models
 
 $(VENV)/.installed: pyproject.toml
 	test -x $(PY) || python3 -m venv $(VENV)
@@ -18,6 +18,23 @@ run: $(VENV)/.installed
 
 test: $(VENV)/.installed
 	HF_HUB_OFFLINE=1 MPLBACKEND=Agg $(VENV)/bin/pytest -q $(PYTEST_ARGS)
+
+# The bundled breakfast models (package data of the Panda plugin), regenerated from scratch and seeded:
+# LILA and no-language from 15 LILA-style demonstrations per task, imitation from 30 pure ones with 3x noise.
+MODELS := robots/lila_panda_bullet/models
+DEMOS := build/models
+models: $(VENV)/.installed
+	@start=$$(date +%s); set -e; \
+	rm -rf $(DEMOS); \
+	$(VENV)/bin/lila demos --scene breakfast --style lila --per-task 15 --seed 0 --out $(DEMOS)/demos-lila; \
+	$(VENV)/bin/lila demos --scene breakfast --style il --per-task 30 --seed 1 --out $(DEMOS)/demos-il; \
+	for m in lila nolang; do \
+	  rm -rf $(MODELS)/$$m; \
+	  $(VENV)/bin/lila train --data $(DEMOS)/demos-lila --arch $$m --latent-dim 2 --seed 0 --out $(MODELS)/$$m; \
+	done; \
+	rm -rf $(MODELS)/imitation; \
+	$(VENV)/bin/lila train --data $(DEMOS)/demos-il --arch imitation --seed 0 --out $(MODELS)/imitation; \
+	echo "make models: $$(( $$(date +%s) - start )) s"
 
 clean:
 	rm -rf $(VENV) build *.egg-info runs

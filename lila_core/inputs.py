@@ -36,3 +36,7 @@ class InputDevice(ABC):
 
     def close(self) -> None:
         """Release the device; called once, also after errors."""
+
+    def controls(self) -> list[str]:
+        """What each key or button does, for the banner a person sees at the start of a session."""
+        return []

@@ -110,8 +110,12 @@ class ControlLoop:
         self._worker: InstructionWorker | None = None
         self.instruction = options.instruction
         self.controller_done = False  # a controller that finished its job (a scripted expert) ends the session
-        #: called with the session time after every step (pictures, displays); failures are theirs to handle
+        self.arranged = False  # whether the scene has been laid out for a task this episode
+        self.last_record: dict | None = None  # the newest step record, for observers
+        #: called with the session time after every step (pictures, displays); failures are theirs to handle.
+        #: Their time is measured and kept out of the control schedule (``observer_p99_ms`` in the summary).
         self.observers: list = []
+        self.observer_s: list[float] = []
 
     # -- helpers -------------------------------------------------------------------------------------------
     def _warn(self, key: str, message: str) -> None:
@@ -146,6 +150,9 @@ class ControlLoop:
             self._safety.note_nonfinite()
         if result.accepted and result.task:
             self.task = result.task
+            if self.scene is not None and not self.arranged and self.task in self.scene.tasks:
+                self.scene.arrange(self.task)  # the first instruction lays out the scene for its task
+                self.arranged = True
 
     def _read(self) -> tuple[InputFrame | None, bool]:
         try:
@@ -215,16 +222,17 @@ class ControlLoop:
         self._score(new_state)
         self._record(now, state, frame, events, command, safe, filtered.events)
         self.steps += 1
-        for observer in self.observers:
-            observer(now)
+        if self.observers:
+            t3 = time.perf_counter()
+            for observer in self.observers:
+                observer(now)
+            self.observer_s.append(time.perf_counter() - t3)
         return new_state
 
     def _record(self, now: float, state: RobotState, frame: InputFrame | None, events: frozenset[str],
                 command: Command | None, safe: Command, safety_events: list[str]) -> None:
-        if self.log is None:
-            return
         g = self.grounded
-        self.log.append({
+        self.last_record = {
             "t": now, "q": state.q, "axes": frame.axes if frame is not None else None,
             "events": events, "mode": self.controller.mode,
             "instruction": self.instruction,
@@ -233,7 +241,9 @@ class ControlLoop:
             "task": self.task, "cmd": None if command is None else command.joint_velocity,
             "cmd_safe": safe.joint_velocity, "gripper": self.gripper_closed, "safety": safety_events,
             "ee": state.ee_pose[:3],
-        })
+        }
+        if self.log is not None:
+            self.log.append(self.last_record)
 
     def _score(self, state: RobotState) -> None:
         if self.scene is None or self.task is None:
@@ -292,6 +302,7 @@ class ControlLoop:
             state = self.robot.reset(self.options.seed)
             if self.scene is not None:
                 self.scene.reset(self.options.seed)
+                self.arranged = self.task is not None
                 if self.task is not None:
                     self.scene.arrange(self.task)
             self.controller.setup(self.robot)
@@ -310,6 +321,8 @@ class ControlLoop:
                 self.device.open()
                 while (reason := self._done() or "") == "":
                     state = self._step(state)
+                    if self.observers and not self.options.fast:
+                        anchor += self.observer_s[-1]  # observers pause the schedule, they do not make it late
                     anchor = self._tick(anchor, self.steps)
                     t = time.perf_counter()
                     self.periods.append(t - last)
@@ -353,6 +366,7 @@ class ControlLoop:
             "controller_p50_ms": percentile_ms(self.controller_s, 50),
             "controller_p99_ms": percentile_ms(self.controller_s, 99),
             "safety_p99_ms": percentile_ms(self.safety_s, 99),
+            "observer_p99_ms": percentile_ms(self.observer_s, 99),
             "safety_events": dict(sorted(self.safety_counts.items())),
             "task": self.task,
             "instruction": self.instruction,

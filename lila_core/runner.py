@@ -10,7 +10,8 @@ import yaml
 from .errors import ConfigError, LilaError
 from .loop import ControlLoop, LoopOptions
 from .pictures import PictureRecorder
-from .session import SessionLog, jsonable, session_dir
+from .session import SessionLog, jsonable, read_steps, session_dir
+from .status import StatusLine
 from .setups import Setup
 
 log = logging.getLogger("lila.run")
@@ -23,6 +24,36 @@ def _build(section, what: str):  # type: ignore[no-untyped-def]
         raise
     except Exception as exc:
         raise LilaError(f"cannot start {what} {section.component.name!r}: {type(exc).__name__}: {exc}") from exc
+
+
+def _at_terminal(fast: bool) -> bool:
+    return not fast and sys.stdin is not None and sys.stdin.isatty() and sys.stderr.isatty()
+
+
+def _controls(device) -> list[str]:  # type: ignore[no-untyped-def]
+    try:
+        return list(device.controls())
+    except Exception:  # a banner is a courtesy
+        return []
+
+
+def ask_instruction(grounding) -> str | None:  # type: ignore[no-untyped-def]
+    """Ask on the terminal until an instruction is accepted (an empty line starts without one)."""
+    while True:
+        try:
+            text = input("What should the arm do? (e.g. 'put the banana in the basket') > ").strip()
+        except EOFError:
+            return None
+        if not text:
+            return None
+        if grounding is None:
+            return text
+        result = grounding.ground(text)
+        if result.accepted:
+            print(f"  -> {result.exemplar!r} ({result.task}, similarity {result.similarity:.2f})", file=sys.stderr)
+            return text
+        options = "; ".join(f"{e!r}" for e, _, _ in result.alternatives[:3])
+        print(f"  not understood (closest: {options}); please rephrase", file=sys.stderr)
 
 
 def run_session(setup: Setup) -> tuple[dict, Path]:
@@ -50,18 +81,35 @@ def run_session(setup: Setup) -> tuple[dict, Path]:
                               duration_s=s.duration_s, seed=s.seed, task=s.task, instruction=s.instruction,
                               stop_on_complete=s.stop_on_complete, console=console, safety=setup.safety)
         log.info("session folder %s", folder)
-        if getattr(controller, "needs_language", False) and not s.instruction and not console:
-            log.warning("controller %r needs an instruction: give --instruction TEXT, or type one with "
-                        "--set session.console=true; the arm stays still until then", setup.controller.component.name)
+        person = getattr(device, "types_instructions", False)  # a simulated person types its own
+        if getattr(controller, "needs_language", False) and not s.instruction and not person:
+            if _at_terminal(s.fast):
+                options.instruction = ask_instruction(grounding)
+            elif not console:
+                log.warning("controller %r needs an instruction: give --instruction TEXT, or type one with "
+                            "--set session.console=true; the arm stays still until then",
+                            setup.controller.component.name)
         loop = ControlLoop(robot, device, controller, options, scene=scene, grounding=grounding,
                            session_log=SessionLog(folder))
+        status = None
+        if not s.fast and log.isEnabledFor(logging.INFO):
+            status = StatusLine(loop)
+            status.banner(_controls(device))
+            loop.observers.append(status)
         pictures = None
         if setup.log.pictures and callable(getattr(robot, "render", None)):
-            pictures = PictureRecorder(robot, folder, setup.log.picture_every_s)
+            pictures = PictureRecorder(robot, folder, setup.log.picture_every_s, loop=loop)
             loop.observers.append(pictures)
-        summary = loop.run()
-        if pictures is not None and (gif := pictures.finish()) is not None:
-            log.info("pictures: %s and %d frames", gif, len(pictures.frames))
+        try:
+            summary = loop.run()
+        finally:
+            if status is not None:
+                status.finish()
+        if pictures is not None:
+            ee = [r["ee"] for r in read_steps(folder) if r.get("ee") is not None]
+            if (gif := pictures.finish(summary["duration_s"], ee)) is not None:
+                log.info("pictures: start.png, end.png, trajectory.png, %s and %d frames", gif.name,
+                         len(pictures.frames))
         return summary, folder
     finally:
         robot.close()

@@ -86,3 +86,17 @@ class MemoryLog:
 
     def close(self) -> None:
         """Nothing to release."""
+
+
+def read_steps(folder: Path) -> list[dict]:
+    """The step records of a session folder (a line cut short by a crash is skipped)."""
+    out = []
+    path = Path(folder) / "steps.jsonl"
+    if not path.is_file():
+        return out
+    for line in path.read_text().splitlines():
+        try:
+            out.append(json.loads(line))
+        except json.JSONDecodeError:
+            continue
+    return out

@@ -25,7 +25,7 @@ class LogConfig(BaseModel):
     model_config = ConfigDict(extra="forbid")
     dir: Path | None = Field(None, description="session folder; default runs/session-<time>")
     pictures: bool = Field(True, description="write pictures of the session when the robot can render")
-    picture_every_s: float = Field(0.5, gt=0, le=60, description="session time between camera frames")
+    picture_every_s: float = Field(1.0, gt=0, le=60, description="session time between camera frames")
 
 
 class SessionConfig(BaseModel):
@@ -273,11 +273,34 @@ def _share_model_folder(grounding: Section, controller: Section) -> None:
             grounding.config.bank = model
 
 
+def with_preset(data: dict, registry: Registry) -> dict:
+    """The setup on top of its robot's preset (DESIGN.md, "Robot presets").
+
+    A preset is a partial setup the robot plugin registers, plus ``models``: a model folder per controller type,
+    filled in when the controller section names none. The setup's own fields win; a section that names another
+    ``type`` replaces the preset's whole (``--controller endeff`` drops the preset's LILA model).
+    """
+    robot = data.get("robot")
+    component = registry.find("robots", robot.get("type")) if isinstance(robot, dict) and \
+        isinstance(robot.get("type"), str) else None
+    preset = component.extras.get("preset") if component is not None else None
+    if not preset:
+        return data
+    base = copy.deepcopy({k: v for k, v in preset.items() if k != "models"})
+    base["robot"] = {**base.get("robot", {}), "type": robot["type"]}
+    merged = deep_merge(base, data)
+    controller = merged.get("controller")
+    models = preset.get("models", {})
+    if isinstance(controller, dict) and "model" not in controller and controller.get("type") in models:
+        controller["model"] = str(models[controller["type"]])
+    return merged
+
+
 def build(data: dict, registry: Registry) -> Setup:
     """Validate a merged setup against the installed components; raises ConfigError with every problem."""
     problems: list[str] = []
     origins = data.get(ORIGINS, {})
-    data = {k: copy.deepcopy(v) for k, v in data.items() if k != ORIGINS}
+    data = with_preset({k: copy.deepcopy(v) for k, v in data.items() if k != ORIGINS}, registry)
     for key in data:
         if key not in TOP_LEVEL:
             problems.append(f"{key}: unknown section; expected one of {', '.join(TOP_LEVEL[1:])}")

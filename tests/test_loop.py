@@ -14,7 +14,7 @@ from lila_core.session import SessionLog
 from lila_cross2d.robot import Cross2D, Cross2DConfig
 from lila_cross2d.scene import CrossConfig, CrossScene
 from lila_direct.controller import DirectConfig, DirectController
-from conftest import BIN, read_steps, write_trace
+from conftest import BIN, ROOT, read_steps, write_trace
 
 STEP_FIELDS = {"t", "q", "axes", "events", "mode", "instruction", "exemplar", "similarity", "cmd", "cmd_safe",
                "gripper", "safety"}
@@ -22,8 +22,11 @@ SUMMARY_FIELDS = {"steps", "duration_s", "loop_hz_mean", "loop_period_p99_ms", "
                   "subtasks"}
 
 
-def test_default_session_reaches_its_goal(cli, tmp_path):
-    res = cli("lila-run", "--json", "--log", str(tmp_path / "s"))
+CROSS = ("--config", "setups/cross-right.yaml")
+
+
+def test_cross_session_reaches_its_goal(cli, tmp_path):
+    res = cli("lila-run", *CROSS, "--json", "--log", str(tmp_path / "s"), cwd=ROOT)
     assert res.returncode == 0, res.stderr
     summary = json.loads(res.stdout)
     assert SUMMARY_FIELDS <= set(summary)
@@ -37,7 +40,7 @@ def test_default_session_reaches_its_goal(cli, tmp_path):
 
 def test_steps_bound_and_existing_folder_is_never_overwritten(cli, tmp_path):
     for _ in range(2):
-        assert cli("lila-run", "--steps", "40", "--log", str(tmp_path / "s")).returncode == 0
+        assert cli("lila-run", *CROSS, "--steps", "40", "--log", str(tmp_path / "s"), cwd=ROOT).returncode == 0
     assert len(read_steps(tmp_path / "s")) == 40
     nested = [p for p in (tmp_path / "s").iterdir() if p.is_dir()]
     assert len(nested) == 1 and len(read_steps(nested[0])) == 40
@@ -45,7 +48,8 @@ def test_steps_bound_and_existing_folder_is_never_overwritten(cli, tmp_path):
 
 def test_real_time_is_paced(cli, tmp_path):
     start = time.monotonic()
-    res = cli("lila-run", "--duration", "0.5", "--set", "session.fast=false", "--json", "--log", str(tmp_path / "s"))
+    res = cli("lila-run", *CROSS, "--duration", "0.5", "--set", "session.fast=false", "--json", "--log",
+              str(tmp_path / "s"), cwd=ROOT)
     assert res.returncode == 0, res.stderr
     assert time.monotonic() - start >= 0.5
     summary = json.loads(res.stdout)
@@ -55,7 +59,8 @@ def test_real_time_is_paced(cli, tmp_path):
 def _real_time_session(tmp_path, seconds: float = 30):
     trace = write_trace(tmp_path / "t.jsonl", [{"t": i * 0.05, "axes": [0.3, 0.2]} for i in range(int(seconds * 20))])
     folder = tmp_path / "s"
-    proc = subprocess.Popen([str(BIN / "lila-run"), "--input", "replay", "--set", f"input.path={trace}",
+    proc = subprocess.Popen([str(BIN / "lila-run"), "--robot", "cross2d", "--controller", "direct",
+                             "--input", "replay", "--set", f"input.path={trace}",
                              "--set", "session.fast=false", "--duration", str(seconds), "--log", str(folder)],
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     deadline = time.monotonic() + 20

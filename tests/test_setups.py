@@ -2,10 +2,12 @@
 from __future__ import annotations
 
 import pytest
+import yaml
 
 from lila_core import ConfigError
 from lila_core.plugins import PluginManager
 from lila_core.setups import apply_overrides, build, load_file, parse_override
+from conftest import ROOT
 
 
 @pytest.fixture(scope="module")
@@ -86,7 +88,8 @@ def _one_error_line(res, fragment: str) -> None:
     (["--config", "/nonexistent/setup.yaml"], "/nonexistent/setup.yaml: no such setup file"),
 ])
 def test_cli_config_errors(cli, tmp_path, args, fragment):
-    res = cli("lila-run", *args, "--log", str(tmp_path / "s"))
+    base = [] if "--config" in args else ["--config", "setups/cross-right.yaml"]
+    res = cli("lila-run", *base, *args, "--log", str(tmp_path / "s"), cwd=ROOT)
     _one_error_line(res, fragment)
 
 
@@ -101,3 +104,33 @@ def test_cli_malformed_yaml(cli, tmp_path):
 def test_cli_usage_error_is_status_2(cli):
     res = cli("lila-run", "--steps", "ten")
     assert res.returncode == 2 and "invalid int value" in res.stderr
+
+
+def test_paths_are_relative_to_the_file_that_states_them(cli, tmp_path):
+    """A setup outside the repository extends the cross replay setup: its trace is found next to that file, a
+    path this file states is resolved next to it, and the session's saved setup records both absolute."""
+    mine = tmp_path / "elsewhere" / "mine.yaml"
+    mine.parent.mkdir()
+    mine.write_text(f"extends: {ROOT / 'setups' / 'cross-replay.yaml'}\nlog: {{dir: runs/mine}}\n")
+    res = cli("lila-run", "--config", str(mine), "--steps", "5", cwd=tmp_path)
+    assert res.returncode == 0, res.stderr
+    folder = mine.parent / "runs" / "mine"
+    saved = yaml.safe_load((folder / "setup.yaml").read_text())
+    assert saved["input"]["path"] == str(ROOT / "setups" / "traces" / "cross-up.jsonl")
+    assert saved["log"]["dir"] == str(folder)
+
+
+def test_robot_preset_brings_scene_controller_and_bundled_models():
+    registry = PluginManager().registry
+    setup = build({"robot": {"type": "panda-bullet"}, "input": {"type": "keyboard"}}, registry)
+    assert setup.scene.component.name == "breakfast" and setup.controller.component.name == "lila"
+    assert setup.controller.config.model.name == "lila" and setup.grounding.component.name == "sbert"
+    endeff = build({"robot": {"type": "panda-bullet"}, "input": {"type": "keyboard"},
+                    "controller": {"type": "endeff"}}, registry)
+    assert endeff.controller.component.name == "endeff" and endeff.grounding is None  # the model went too
+    nolang = build({"robot": {"type": "panda-bullet"}, "input": {"type": "keyboard"},
+                    "controller": {"type": "nolang"}}, registry)
+    assert nolang.controller.config.model.name == "nolang"
+    mine = build({"robot": {"type": "panda-bullet", "scene": None}, "input": {"type": "keyboard"},
+                  "controller": {"type": "direct"}}, registry)
+    assert mine.scene is None  # a setup's own field wins over the preset

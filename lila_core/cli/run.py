@@ -16,8 +16,11 @@ log = logging.getLogger("lila.run")
 def parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(
         prog="lila-run",
-        description="Run a teleoperation session. With no arguments, runs the embedded default setup. "
-                    "Setups are YAML (see docs/setups.md); every field can be overridden with --set.",
+        description="Run a teleoperation session. With no arguments, runs the embedded default: the Panda at the "
+                    "breakfast buffet, a simulated person typing 'put the banana in the basket' and driving the "
+                    "bundled LILA model, headless, in real time. `lila-run --robot panda-bullet --input joystick` "
+                    "is your own session: type an instruction, move the stick. Setups are YAML (see "
+                    "docs/setups.md); every field can be overridden with --set.",
         epilog="Exit status: 0 success, 2 configuration or usage error, 1 runtime failure.")
     p.add_argument("--config", metavar="FILE", help="setup YAML (may 'extends' others)")
     p.add_argument("--set", metavar="KEY=VALUE", action="append", default=[], dest="sets",
@@ -73,7 +76,8 @@ def main(argv: list[str] | None = None) -> int:
         else:
             data = default_setup()
             if args.robot or args.input or args.controller:
-                data.pop("session", None)  # the default's bounds and task belong to the default session only
+                # a person's own session: the default's simulated person, bounds and headless window stay out
+                data = {"robot": {"type": data["robot"]["type"]}}
         data = setups.apply_overrides(data, overrides(args))
         setup = setups.build(data, manager.registry)
         summary, folder = run_session(setup)

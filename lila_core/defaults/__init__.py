@@ -7,7 +7,4 @@ import yaml
 
 
 def default_setup() -> dict:
-    here = resources.files(__name__)
-    data = yaml.safe_load((here / "default.yaml").read_text())
-    data["input"]["path"] = str(here / "cross-right.jsonl")
-    return data
+    return yaml.safe_load((resources.files(__name__) / "default.yaml").read_text())

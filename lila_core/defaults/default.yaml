@@ -1,6 +1,6 @@
-# The embedded default session of `lila-run` with no arguments: the 2-D cross robot driven by a recorded
-# trace toward the "right" goal. It becomes the Panda breakfast scene with a simulated user once those land.
-robot: {type: cross2d, scene: cross, headless: true, control_hz: 20}
-input: {type: replay}
-controller: {type: direct}
-session: {task: right, duration_s: 4.0}
+# The embedded default session of `lila-run` with no arguments: the Panda at the breakfast buffet (the robot's
+# preset brings the scene and the bundled LILA model), a simulated person who types an instruction and does the
+# task with a 2-axis input, in real time, until the task is complete or a minute has passed.
+robot: {type: panda-bullet, headless: true}
+input: {type: sim-user, request: put the banana in the basket}
+session: {duration_s: 60, stop_on_complete: true}

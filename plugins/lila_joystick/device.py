@@ -27,3 +27,9 @@ class JoystickInput(InputDevice):
 
     def close(self) -> None:
         self.backend.close()
+
+    def controls(self) -> list[str]:
+        c = self.config
+        buttons = ", ".join(f"button {b} {event}" for b, event in sorted(c.buttons.items()))
+        held = f"; hold button {c.require_enable} to move" if c.require_enable is not None else ""
+        return [f"joystick {c.device}: axes {c.axes} move; {buttons}{held}"]

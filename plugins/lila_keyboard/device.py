@@ -39,6 +39,10 @@ class KeyboardInput(InputDevice):
     #: the session's console stays off: this device reads the terminal, instructions included
     reads_terminal = True
 
+    def controls(self) -> list[str]:
+        move = "left/right (a/d)" if self.config.axes == 1 else "arrows or w/a/s/d"
+        return [f"keys: {move} move | space gripper | m mode | r reset | Esc STOP | i type an instruction"]
+
     def __init__(self, config: KeyboardConfig):
         self.config = config
         self.context = None

@@ -46,6 +46,8 @@ class SimUserConfig(BaseModel):
     preset: Literal["practised", "novice"] = Field("practised", description="the person modelled; fields "
                                                                              "given here override it")
     seed: int = Field(0, description="the user's own randomness (timing, noise)")
+    request: str | None = Field(None, description="an instruction the user types at the start of the session, "
+                                                   "when none has been given")
     interval_s: tuple[float, float] = Field((0.2, 0.35), description="range of the time between corrections")
     delay_s: float = Field(0.15, ge=0, le=2, description="perception delay: decisions use the arm as it was")
     noise: float = Field(0.08, ge=0, le=1, description="hand noise std per unit of command (signal-dependent)")
@@ -79,6 +81,7 @@ class SimUserConfig(BaseModel):
 class SimUser(InputDevice):
     def __init__(self, config: SimUserConfig):
         self.config = config
+        self.types_instructions = bool(config.request)  # the session need not ask anyone for one
         self.rng = np.random.default_rng(config.seed)
         self.context = None
 
@@ -91,6 +94,8 @@ class SimUser(InputDevice):
             raise LilaError("sim-user: needs a scene with subgoals (robot.scene) to know what to do")
         controller = self.context.controller
         self.n_axes = int(self.config.axes or controller.input_axes or 2)
+        if self.config.request and self.context.grounded is None:
+            self.context.submit_instruction(self.config.request)
         self.deadman = bool(getattr(controller, "deadman", False))
         self.axes: tuple[float, ...] = (0.0,) * self.n_axes
         self.candidates = self._candidates(self.n_axes)

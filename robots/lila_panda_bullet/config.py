@@ -11,8 +11,8 @@ class PandaConfig(RobotConfig):
     reset_noise: float = Field(0.0, ge=0, le=0.3, description="std (rad) of noise on the home pose at reset")
     dispatch_jitter_s: float = Field(0.0, ge=0, le=0.2, description="random delay of commands and state reads")
     seed: int = Field(0, description="seed of the jitter")
-    camera_width: int = Field(320, ge=32, le=1920)
-    camera_height: int = Field(240, ge=32, le=1080)
+    camera_width: int = Field(640, ge=32, le=1920, description="pictures: frame width (px)")
+    camera_height: int = Field(480, ge=32, le=1080, description="pictures: frame height (px)")
 
 
 class BreakfastConfig(BaseModel):

@@ -1,5 +1,14 @@
-"""Registers the panda-bullet robot and the breakfast scene."""
+"""Registers the panda-bullet robot (with its preset: the breakfast scene and the bundled models) and the
+breakfast scene."""
+from pathlib import Path
+
 import lila_core
+
+#: models trained on the breakfast scene by `make models`, shipped as package data
+MODELS = Path(__file__).resolve().parent / "models"
+#: what `--robot panda-bullet` brings: the breakfast scene, driven by LILA with the bundled model
+PRESET = {"robot": {"scene": "breakfast"}, "controller": {"type": "lila"},
+          "models": {name: MODELS / name for name in ("lila", "nolang", "imitation")}}
 
 
 def _robot(config):  # type: ignore[no-untyped-def]
@@ -15,13 +24,14 @@ def _scene(config):  # type: ignore[no-untyped-def]
 
 
 _scene.default_robot = "panda-bullet"
+_scene.models = PRESET["models"]  # the bundled model of each learned controller, for `lila study`
 
 
 @lila_core.hookimpl
 def register_robots(register):
     from .config import PandaConfig
 
-    register("panda-bullet", _robot, config=PandaConfig)
+    register("panda-bullet", _robot, config=PandaConfig, preset=PRESET)
 
 
 @lila_core.hookimpl

@@ -7,6 +7,8 @@ blames for imitation learning's failures on the real robot.
 """
 from __future__ import annotations
 
+import ctypes
+import logging
 import os
 import sys
 from contextlib import contextmanager
@@ -16,6 +18,7 @@ from lila_core import Command, LilaError, Physics, RobotBackend, RobotDescriptio
 
 from .config import PandaConfig
 
+log = logging.getLogger("lila.panda")
 from .kinematics import ARM, DQ_MAX, FINGERS, HOME, Q_MAX, Q_MIN, TOOL, PandaKinematics, urdf_path
 
 ARM_JOINTS = list(range(7))
@@ -26,24 +29,28 @@ OPEN, CLOSED = 0.04, 0.0
 
 
 @contextmanager
-def _stdout_to_stderr():
-    """PyBullet's C code prints to stdout on connect; keep stdout for the command's JSON."""
+def _quiet_stdout():
+    """PyBullet's C code prints its build banner to stdout on import and connect: keep it off stdout (the
+    command's JSON) and out of the person's terminal; LILA_DEBUG=1 shows it on stderr."""
     sys.stdout.flush()
     saved = os.dup(1)
-    os.dup2(2, 1)
+    sink = os.open(os.devnull, os.O_WRONLY) if not os.environ.get("LILA_DEBUG") else os.dup(2)
+    os.dup2(sink, 1)
     try:
         yield
     finally:
         sys.stdout.flush()
+        ctypes.CDLL(None).fflush(None)  # C stdio buffers what it prints: out with it before fd 1 comes back
         os.dup2(saved, 1)
         os.close(saved)
+        os.close(sink)
 
 
 class PandaBullet(RobotBackend):
     dof = 7
 
     def __init__(self, config: PandaConfig):
-        with _stdout_to_stderr():
+        with _quiet_stdout():
             try:
                 import pybullet
                 import pybullet_data
@@ -51,6 +58,8 @@ class PandaBullet(RobotBackend):
             except ImportError:
                 raise LilaError("panda-bullet needs pybullet (pip install pybullet)") from None
             gui = not config.headless and bool(os.environ.get("DISPLAY"))
+            if not config.headless and not gui:
+                log.info("no display: PyBullet runs headless (pictures are still written to the session folder)")
             self.sim = bullet_client.BulletClient(connection_mode=pybullet.GUI if gui else pybullet.DIRECT)
         self.config = config
         self.control_hz = config.control_hz
@@ -161,7 +170,7 @@ class PandaBullet(RobotBackend):
             pass
 
     # -- pictures ----------------------------------------------------------------------------------------------
-    def render(self, target=(0.42, -0.05, 0.2), distance: float = 1.55, yaw: float = 55.0, pitch: float = -32.0):  # type: ignore[no-untyped-def]
+    def render(self, target=(0.45, -0.02, 0.08), distance: float = 1.15, yaw: float = 60.0, pitch: float = -40.0):  # type: ignore[no-untyped-def]
         """An RGB frame (H×W×3 uint8) from the headless renderer."""
         s, c = self.sim, self.config
         view = s.computeViewMatrixFromYawPitchRoll(target, distance, yaw, pitch, 0, 2)
