@@ -118,11 +118,16 @@ class SimUser(InputDevice):
         if n == 1:
             return [(-1.0,), (-0.5,), (-0.2,), (0.2,), (0.5,), (1.0,)]
         out = []
-        for k in range(self.config.directions):
+        for k in range(self.config.directions):  # the first two axes: a stick's directions and deflections
             a = 2 * math.pi * k / self.config.directions
             for r in (0.25, 0.6, 1.0):
                 v = [0.0] * n
                 v[0], v[1] = r * math.cos(a), r * math.sin(a)
+                out.append(tuple(v))
+        for axis in range(2, n):  # any further axis on its own, both ways
+            for r in (-1.0, -0.5, -0.2, 0.2, 0.5, 1.0):
+                v = [0.0] * n
+                v[axis] = r
                 out.append(tuple(v))
         return out
 

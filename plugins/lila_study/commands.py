@@ -36,7 +36,7 @@ def study(args: argparse.Namespace) -> int:
     build_section(registry, "--user", "inputs", {"type": "sim-user", **user})  # a bad field fails here, once
     robot, scene, hz = robot_and_scene(registry, args.scene, args.robot)
     try:
-        prepared = [prepare(registry, m) for m in methods]
+        prepared = [prepare(registry, m, args.scene) for m in methods]
         tasks = tuple(scene.tasks) if args.tasks == "all" else tuple(t.strip() for t in args.tasks.split(","))
         unknown = [t for t in tasks if t not in scene.tasks]
         if unknown:

@@ -70,10 +70,15 @@ class Prepared:
     grounding: object | None
 
 
-def prepare(registry: Registry, method: Method) -> Prepared:
+def prepare(registry: Registry, method: Method, scene: str | None = None) -> Prepared:
+    """Build a method's controller (and grounding); a learned method without a model gets the scene's bundled
+    one (a scene factory's ``models``: controller type -> model folder)."""
     raw = {"type": method.controller}
-    if method.model is not None:
-        raw["model"] = str(method.model)
+    bundled = getattr(registry.get("scenes", scene).factory, "models", {}) if scene else {}
+    model = method.model if method.model is not None else bundled.get(method.controller)
+    if model is not None:
+        method.model = Path(model)
+        raw["model"] = str(model)
     controller = build_section(registry, f"--method {method.label}", "controllers", raw).build()
     grounding = None
     if getattr(controller, "needs_language", False):
@@ -122,7 +127,7 @@ def _start(plan: Plan) -> None:
     registry = load_plugins(report=False).registry
     robot, scene, hz = robot_and_scene(registry, plan.scene, plan.robot)
     _worker.update(registry=registry, robot=robot, scene=scene, hz=hz, plan=plan,
-                   prepared=[prepare(registry, m) for m in plan.methods])
+                   prepared=[prepare(registry, m, plan.scene) for m in plan.methods])
 
 
 def episode(m: int, user: int, t: int) -> Episode:

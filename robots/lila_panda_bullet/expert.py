@@ -11,6 +11,8 @@ import numpy as np
 
 from lila_core import Command, RobotState, Subgoal
 
+from .kinematics import quat_from_matrix
+
 SPEED, TURN = 0.12, 0.6  # m/s, rad/s
 HOLD_S = 0.6  # gripper closing / opening time
 PATIENCE_S = 5.0  # a waypoint not reached by then (blocked by contact) is passed
@@ -47,8 +49,13 @@ def sweeping(goals: list[Subgoal], rng: np.random.Generator) -> list[Subgoal]:
         out.append(g)
         nxt = goals[i + 1] if i + 1 < len(goals) else None
         if g.kind == "move" and nxt is not None and nxt.kind == "move" and i == 0:
+            # back off turned away, and line up again: the demonstrations then cover aligning near the object
             back = (g.position[0] - 0.08, g.position[1], g.position[2] + float(rng.uniform(0.04, 0.1)))
-            out += [Subgoal("move", back, g.orientation, 0.03), Subgoal("move", g.position, g.orientation, 0.02)]
+            turned = g.orientation
+            if g.orientation is not None:
+                twist = _rotate(np.array([0.0, 0.0, 1.0]), float(rng.choice([-1, 1]) * rng.uniform(0.3, 0.7)))
+                turned = tuple(float(x) for x in quat_from_matrix(twist @ _matrix(g.orientation)))
+            out += [Subgoal("move", back, turned, 0.03), Subgoal("move", g.position, g.orientation, 0.02)]
         if i > 0 and goals[i - 1].kind == "grasp" and g.kind == "move":
             low = (g.position[0], g.position[1], g.position[2] - float(rng.uniform(0.05, 0.09)))
             out += [Subgoal("move", low, g.orientation, 0.025), Subgoal("move", g.position, g.orientation, 0.03)]

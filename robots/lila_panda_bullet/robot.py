@@ -30,19 +30,25 @@ OPEN, CLOSED = 0.04, 0.0
 
 @contextmanager
 def _quiet_stdout():
-    """PyBullet's C code prints its build banner to stdout on import and connect: keep it off stdout (the
-    command's JSON) and out of the person's terminal; LILA_DEBUG=1 shows it on stderr."""
+    """PyBullet's C code prints its build banner on import and connect: keep it off stdout (the command's JSON)
+    and out of the person's terminal; LILA_DEBUG=1 lets it through."""
+    if os.environ.get("LILA_DEBUG"):
+        yield
+        return
     sys.stdout.flush()
-    saved = os.dup(1)
-    sink = os.open(os.devnull, os.O_WRONLY) if not os.environ.get("LILA_DEBUG") else os.dup(2)
+    sys.stderr.flush()
+    saved = [os.dup(1), os.dup(2)]
+    sink = os.open(os.devnull, os.O_WRONLY)
     os.dup2(sink, 1)
+    os.dup2(sink, 2)
     try:
         yield
     finally:
         sys.stdout.flush()
-        ctypes.CDLL(None).fflush(None)  # C stdio buffers what it prints: out with it before fd 1 comes back
-        os.dup2(saved, 1)
-        os.close(saved)
+        ctypes.CDLL(None).fflush(None)  # C stdio buffers what it prints: out with it before the fds come back
+        for fd, old in zip((1, 2), saved):
+            os.dup2(old, fd)
+            os.close(old)
         os.close(sink)
 
 
@@ -58,9 +64,9 @@ class PandaBullet(RobotBackend):
             except ImportError:
                 raise LilaError("panda-bullet needs pybullet (pip install pybullet)") from None
             gui = not config.headless and bool(os.environ.get("DISPLAY"))
-            if not config.headless and not gui:
-                log.info("no display: PyBullet runs headless (pictures are still written to the session folder)")
             self.sim = bullet_client.BulletClient(connection_mode=pybullet.GUI if gui else pybullet.DIRECT)
+        if not config.headless and not gui:
+            log.info("no display: PyBullet runs headless (pictures are still written to the session folder)")
         self.config = config
         self.control_hz = config.control_hz
         self.p = pybullet
