@@ -105,6 +105,7 @@ class SimUser(InputDevice):
         self.queued: list[tuple[float, str]] = []  # (time, event) to press
         self.next_decision = lila_core.now()
         self.tries, self.since_grasp, self.stuck_s, self.stalled_s = 0, None, 0.0, 0.0
+        self.backs = 0  # times it went back a waypoint to come again another way
         self.grasp_z: float | None = None
         self.last: tuple[int, float, float] | None = None  # (candidate, cost when chosen, predicted gain)
         self.banned: dict[int, float] = {}  # candidates that did not do what was expected, until when
@@ -255,11 +256,11 @@ class SimUser(InputDevice):
         off, turn = self._errors(self._pose(state), goal)
         return off <= goal.tolerance and turn <= 0.0
 
-    def _predict(self, state: RobotState, frames: list[InputFrame]) -> list[np.ndarray | None]:
+    def _predict(self, state: RobotState, frames: list[InputFrame], horizon_s: float | None = None) -> list[np.ndarray | None]:
         """Where each input would take the tool over the horizon: the previewed motion followed step by step
         (rollout), or this step's velocity extrapolated (linear)."""
         controller, robot, grounded = self.context.controller, self.context.robot, self.context.grounded
-        h = self.config.horizon_s
+        h = horizon_s or self.config.horizon_s
         steps = max(1, int(round(h / 0.1))) if self.config.judge == "rollout" else 1
         dt = h / steps
         qs = [np.asarray(state.q, dtype=float) for _ in frames]
@@ -289,15 +290,14 @@ class SimUser(InputDevice):
         modal = self.context.controller.mode is not None
         if modal:  # the same inputs after one press of `mode` (a mode-switching controller)
             frames += [InputFrame(axes=c, events=frozenset({"mode"})) for c in self.candidates]
-        gains = np.array([-np.inf if p is None else base - self._cost(p, goal) for p in self._predict(state, frames)])
         n = len(self.candidates)
         self._learn(base, now)
-        for i, until in self.banned.items():
-            if until > now:
-                gains[i] = -np.inf
+        least = 0.25 * self.config.dead_zone_m
+        gains = self._gains(state, frames, goal, base, now)
+        if np.max(gains) < least:  # nothing helps soon: look further ahead, where the motion may curve back
+            gains = self._gains(state, frames, goal, base, now, 3 * self.config.horizon_s) / 3
         here = int(np.argmax(gains[:n]))
         there = n + int(np.argmax(gains[n:])) if modal else here
-        least = 0.25 * self.config.dead_zone_m
         if gains[here] >= least and gains[here] >= 0.5 * gains[there]:
             self.stuck_s = 0.0
             self.last = (here, base, float(gains[here]))
@@ -305,16 +305,29 @@ class SimUser(InputDevice):
         if modal and gains[there] >= least and gains[there] > gains[here]:
             self._press("mode", now)  # nothing in this mode helps enough: press mode, as a person would
             return zero
-        # nothing helps: close enough, after a while, counts as there (as it would for a person)
+        # nothing helps: close enough, after a while, counts as there (as it would for a person); far away, go
+        # back to the waypoint before and come again another way
         self.stuck_s += self.config.interval_s[0]
-        if self._errors(pose, goal)[0] <= goal.tolerance * self.config.near_factor and \
-                self.stuck_s >= self.config.patience_s:
+        if self.stuck_s >= self.config.patience_s:
+            self.stuck_s = 0.0
             if self.retreat is not None:
                 self.retreat = None
-            else:
+            elif self._errors(pose, goal)[0] <= goal.tolerance * self.config.near_factor:
                 self.phase += 1
-            self.stuck_s = 0.0
+            elif self.backs < self.config.tries and self.phase > 0 and self._goals()[self.phase - 1].kind == "move":
+                self.backs += 1
+                self.phase -= 1
         return zero
+
+    def _gains(self, state: RobotState, frames: list[InputFrame], goal: Subgoal, base: float, now: float,
+               horizon_s: float | None = None) -> np.ndarray:
+        """How much closer each input would bring the tool, judged over the horizon (banned inputs: -inf)."""
+        gains = np.array([-np.inf if p is None else base - self._cost(p, goal)
+                          for p in self._predict(state, frames, horizon_s)])
+        for i, until in self.banned.items():
+            if until > now:
+                gains[i] = -np.inf
+        return gains
 
     def _learn(self, cost_now: float, now: float) -> None:
         """An input that made things worse than expected is not tried again for a while (a person sees that it
