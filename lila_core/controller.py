@@ -38,3 +38,8 @@ class Controller(ABC):
     def preview_many(self, state: RobotState, frames: list[InputFrame], grounded: Grounded | None) -> list[Command]:
         """``preview`` for several candidate inputs; controllers override this to batch the work."""
         return [self.preview(state, f, grounded) for f in frames]
+
+    def preview_each(self, states: list[RobotState], frames: list[InputFrame],
+                     grounded: Grounded | None) -> list[Command]:
+        """``preview`` of ``frames[i]`` at ``states[i]`` (a simulated user's rollouts); override to batch."""
+        return [self.preview(s, f, grounded) for s, f in zip(states, frames)]

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from lila_core import Command, InputFrame, RobotLimits, RobotState, Subgoal, clock
+from lila_core import Command, Controller, RobotLimits, RobotState, Subgoal, clock
 from lila_simuser.user import PRESETS, SimUser, SimUserConfig
 
 
@@ -27,14 +27,13 @@ class Point:
         return RobotLimits(np.full(3, -5.0), np.full(3, 5.0), np.ones(3))
 
 
-class Direct:
-    mode, input_axes, deadman = None, 3, False
+class Direct(Controller):
+    input_axes = 3
 
     def preview(self, state, frame, grounded):
         return Command(joint_velocity=np.asarray(frame.axes, dtype=float) * 0.2)
 
-    def preview_many(self, state, frames, grounded):
-        return [self.preview(state, f, grounded) for f in frames]
+    act = preview
 
 
 class Table:

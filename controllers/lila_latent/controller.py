@@ -63,12 +63,13 @@ class LearnedController(Controller):
         return grounded.embedding
 
     def _decode(self, q: np.ndarray, axes: np.ndarray, embedding: np.ndarray | None) -> np.ndarray:
-        """rad/s (B×n) at one state for B inputs (B×k axes in [-1, 1])."""
+        """rad/s (B×n) at one state (n) or one state per input (B×n) for B inputs (B×k axes in [-1, 1])."""
         b, d = axes.shape[0], self.model.latent_dim
         z = np.zeros((b, d), dtype=np.float32)
         k = min(axes.shape[1], d)
         z[:, :k] = axes[:, :k]
-        states = np.repeat(np.asarray(q, dtype=np.float32)[None], b, axis=0)
+        q = np.asarray(q, dtype=np.float32)
+        states = q if q.ndim == 2 else np.repeat(q[None], b, axis=0)
         v = np.asarray(self.model.decode(states, z, embedding), dtype=np.float64)
         if v.shape != (b, self.model.state_dim):
             raise LilaError(f"the model returned velocities of shape {v.shape}, expected {(b, self.model.state_dim)}")
@@ -92,14 +93,19 @@ class LearnedController(Controller):
 
     def preview_many(self, state: RobotState, frames: list[InputFrame], grounded: Grounded | None) -> list[Command]:
         """One batched decode for all candidate inputs (the simulated user asks for many each decision)."""
+        return self.preview_each([state] * len(frames), frames, grounded)
+
+    def preview_each(self, states: list[RobotState], frames: list[InputFrame],
+                     grounded: Grounded | None) -> list[Command]:
+        """One batched decode of every (state, input) pair (the simulated user's rollouts)."""
         embedding = self._embedding(grounded)
-        if (self.model.conditioned and embedding is None) or self.policy:
-            return [self.preview(state, f, grounded) for f in frames]
+        if (self.model.conditioned and embedding is None) or self.policy or not frames:
+            return [self.preview(s, f, grounded) for s, f in zip(states, frames)]
         axes = np.zeros((len(frames), max(1, self.model.latent_dim)))
         for i, f in enumerate(frames):
             k = min(len(f.axes), axes.shape[1])
             axes[i, :k] = f.axes[:k]
-        v = self._decode(state.q, axes, embedding) * self.config.speed
+        v = self._decode(np.stack([s.q for s in states]), axes, embedding) * self.config.speed
         v[~np.any(axes, axis=1)] = 0.0
         return [Command(joint_velocity=row) for row in v]
 

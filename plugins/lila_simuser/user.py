@@ -269,9 +269,9 @@ class SimUser(InputDevice):
             if k == 0:
                 commands = controller.preview_many(state, frames, grounded)
             else:
-                commands = [controller.preview(RobotState(q=q, dq=np.zeros_like(q), ee_pose=robot.forward(q),
-                                                          gripper=state.gripper, t=state.t), f, grounded)
-                            for q, f in zip(qs, frames)]
+                states = [RobotState(q=q, dq=np.zeros_like(q), ee_pose=robot.forward(q), gripper=state.gripper,
+                                     t=state.t) for q in qs]
+                commands = controller.preview_each(states, frames, grounded)
             for i, cmd in enumerate(commands):
                 v = cmd.joint_velocity
                 if v is None or not np.all(np.isfinite(v)):
