@@ -64,8 +64,10 @@ class SimUserConfig(BaseModel):
                                                                  "this (rad) look aligned")
     turn_tolerance: float = Field(0.25, ge=0, le=3, description="a waypoint that turns the tool (a pour's tilt): "
                                                                 "orientation errors below this (rad) look done")
-    near_factor: float = Field(2.0, ge=1, le=20, description="stuck within this many tolerances: take it as there")
+    near_factor: float = Field(3.0, ge=1, le=20, description="stuck within this many tolerances: take it as there")
     patience_s: float = Field(1.5, gt=0, le=30, description="how long to try before taking a near waypoint as there")
+    pour_care: float = Field(0.5, gt=0, le=1, description="a pour's waypoints are judged within this fraction "
+                                                           "of their tolerance")
     settle_s: float = Field(0.7, ge=0, le=5, description="how long the gripper is watched closing or opening")
     tries: int = Field(3, ge=1, le=10, description="grasps before giving up")
     stall_s: float = Field(1.5, gt=0, le=30, description="dead-man's handle: let go after no progress this long")
@@ -114,6 +116,7 @@ class SimUser(InputDevice):
         self.retreat: Subgoal | None = None
         self.gave_up = False
         self.turn_slack = self.config.align_tolerance  # how much misalignment looks fine; set per waypoint
+        self.turning = False  # whether the current waypoint turns the tool (a pour)
 
     def _candidates(self, n: int) -> list[tuple[float, ...]]:
         if n == 1:
@@ -179,13 +182,20 @@ class SimUser(InputDevice):
         matters = self._turn_matters(goals, self.phase) if target is goal else None
         if matters is None or matters == "no":
             target = Subgoal(goal.kind, goal.position, None, goal.tolerance)
+        elif matters == "turn":  # pouring: as careful as it can be about where the cup's mouth is
+            target = Subgoal(goal.kind, goal.position, goal.orientation, goal.tolerance * self.config.pour_care)
         self.turn_slack = self.config.align_tolerance if matters == "align" else self.config.turn_tolerance
+        self.turning = matters == "turn"
         if self._reached(seen, target):
+            self.stuck_s = 0.0
             if self.retreat is not None:
                 self.retreat = None
+            elif self.turning:  # a pour takes time: hold the tilt while it runs out, then go on
+                self.axes = (0.0,) * self.n_axes
+                self.busy_until = now + self.config.settle_s
+                self.phase += 1
             else:
                 self.phase += 1
-            self.stuck_s = 0.0
             return
         if now < self.next_decision:
             return
@@ -312,8 +322,8 @@ class SimUser(InputDevice):
             self.stuck_s = 0.0
             if self.retreat is not None:
                 self.retreat = None
-            elif self._errors(pose, goal)[0] <= goal.tolerance * self.config.near_factor:
-                self.phase += 1
+            elif self._errors(pose, goal)[0] <= goal.tolerance * self.config.near_factor and not self.turning:
+                self.phase += 1  # (a tilt is never taken as done half-way: a person sees the pour)
             elif self.backs < self.config.tries and self.phase > 0 and self._goals()[self.phase - 1].kind == "move":
                 self.backs += 1
                 self.phase -= 1

@@ -53,6 +53,8 @@ def study(args: argparse.Namespace) -> int:
             (out / "episodes.jsonl").write_text("".join(json.dumps(e.as_json()) + "\n" for e in episodes))
             from . import plots
 
+            robot.reset(args.seed)
+            scene.reset(args.seed)  # the episodes ran in the workers: lay the table here for the pictures
             plots.trajectories(out / "trajectories.png", episodes, scene)
             panels = [(p.method.label, p.controller,
                        {t: p.grounding.ground(scene.requests(t)[0]) for t in scene.tasks} if p.grounding else {})
@@ -86,7 +88,7 @@ def add(cli) -> None:  # type: ignore[no-untyped-def]
     p.add_argument("--user", action="append", default=[], metavar="KEY=VALUE",
                    help="a field of the simulated user, for every method alike (e.g. preset=novice, judge=linear)")
     p.add_argument("--seed", type=int, default=0)
-    p.add_argument("--max-seconds", type=float, default=40.0, help="longest episode (simulated time)")
+    p.add_argument("--max-seconds", type=float, default=60.0, help="longest episode (simulated time): a minute of a person's patience")
     p.add_argument("--workers", type=int, help="episodes run in this many processes (default: one per core)")
     p.add_argument("--out", metavar="DIR", help="write results.json, episodes.jsonl and pictures here")
     p.add_argument("--json", action="store_true")
