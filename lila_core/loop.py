@@ -116,6 +116,7 @@ class ControlLoop:
         #: Their time is measured and kept out of the control schedule (``observer_p99_ms`` in the summary).
         self.observers: list = []
         self.observer_s: list[float] = []
+        self.ramp_steps = 0  # logged steps of the final ramp to rest
 
     # -- helpers -------------------------------------------------------------------------------------------
     def _warn(self, key: str, message: str) -> None:
@@ -199,7 +200,7 @@ class ControlLoop:
             self._warn(f"ctl:{type(exc).__name__}", f"controller fault: {type(exc).__name__}: {exc}")
             command = None
         t1 = time.perf_counter()
-        if command is not None and not self.options.fast and t1 - t0 > self.period:
+        if command is not None and t1 - t0 > self.period:  # the controller's own time, in real time and fast alike
             self._warn("deadline", f"controller missed its deadline ({(t1 - t0) * 1e3:.1f} ms > "
                                    f"{self.period * 1e3:.1f} ms); commanding zero for that step")
             command = None
@@ -230,7 +231,7 @@ class ControlLoop:
         return new_state
 
     def _record(self, now: float, state: RobotState, frame: InputFrame | None, events: frozenset[str],
-                command: Command | None, safe: Command, safety_events: list[str]) -> None:
+                command: Command | None, safe: Command, safety_events: list[str], ramp: bool = False) -> None:
         g = self.grounded
         self.last_record = {
             "t": now, "q": state.q, "axes": frame.axes if frame is not None else None,
@@ -242,6 +243,8 @@ class ControlLoop:
             "cmd_safe": safe.joint_velocity, "gripper": self.gripper_closed, "safety": safety_events,
             "ee": state.ee_pose[:3],
         }
+        if ramp:
+            self.last_record["ramp"] = True
         if self.log is not None:
             self.log.append(self.last_record)
 
@@ -279,16 +282,26 @@ class ControlLoop:
         return started
 
     def _ramp_down(self, state: RobotState) -> None:
-        """Stop through the safety ramp (a few periods, not logged as session steps), then hold zero."""
+        """Stop through the safety filter's ramp, one logged control period at a time (``"ramp": true``), so
+        the log ends at rest; then hold zero."""
         self._safety.latched = self._safety.latched or "stop"
         zero = Command.zero(self.robot.dof)
-        for _ in range(int(math.ceil(max(self._safety.speed_cap) / self._safety.dv_max)) + 1):
+        for _ in range(int(math.ceil(max(self._safety.speed_cap) / self._safety.dv_max)) + 2):
             if not np.any(self._safety.previous):
                 break
+            now = self.clock.now()
             filtered = self._safety.filter(zero, state)
-            self.robot.apply(replace(filtered.command, gripper=self.gripper_closed))
+            safe = replace(filtered.command, gripper=self.gripper_closed)
+            self.robot.apply(safe)
             self.robot.step(self.period)
+            self._record(now, state, None, frozenset(), zero, safe, filtered.events, ramp=True)
+            self.ramp_steps += 1
+            self.safety_counts.update(filtered.events)
             state = self.robot.state()
+            if self.options.fast:
+                self.clock.t = now + self.period  # type: ignore[attr-defined]
+            else:
+                time.sleep(self.period)
         self.robot.apply(replace(zero, gripper=self.gripper_closed))
         self._safety.previous = np.zeros(self.robot.dof)
         self.final_speed = float(np.max(np.abs(self.robot.state().dq), initial=0.0))
@@ -335,9 +348,12 @@ class ControlLoop:
                 reason = "error"
                 error = str(exc) if isinstance(exc, LilaError) else f"{type(exc).__name__}: {exc}"
                 try:
-                    self.robot.apply(replace(Command.zero(self.robot.dof), gripper=self.gripper_closed))
+                    self._ramp_down(state)  # an error stops the arm like any other end: a ramp
                 except Exception:
-                    pass
+                    try:  # the robot itself is failing: the last resort is to command zero
+                        self.robot.apply(replace(Command.zero(self.robot.dof), gripper=self.gripper_closed))
+                    except Exception:
+                        pass
             finally:
                 wall = time.perf_counter() - wall0
                 try:
@@ -373,6 +389,7 @@ class ControlLoop:
             "subtasks": dict(self.achieved) if self.scene is not None and self.task else None,
             "ended_by": reason,
             "final_speed": self.final_speed,
+            "ramp_steps": self.ramp_steps,
             "warnings": self.warnings,
         }
         if error:

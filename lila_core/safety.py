@@ -85,8 +85,10 @@ class SafetyFilter:
     def filter(self, command: Command | None, state: RobotState) -> Filtered:
         """Make ``command`` safe; ``None`` means the controller faulted this step."""
         events: list[str] = []
-        jac = self._jacobian(state)  # once per step: the speed rule and twist commands share it
+        jac = self._jacobian(state, events)  # once per step: the speed rule and twist commands share it
         target = self._target(command, jac, events)
+        if "kinematics_fault" in events:
+            target = np.zeros(self.dof)  # no trustworthy end-effector speed: the conservative choice is to stop
         if self.latched:
             events.append(self.latched)
             target = np.zeros(self.dof)
@@ -100,6 +102,11 @@ class SafetyFilter:
             target = np.zeros(self.dof)
         q = np.asarray(state.q, dtype=float)
         q_ok = q.shape == (self.dof,) and bool(np.all(np.isfinite(q)))
+        if not q_ok:  # a robot that reports nonsense is stopped like any other non-finite value
+            self.latched = "nonfinite"
+            if "nonfinite" not in events:
+                events.append("nonfinite")
+            target = np.zeros(self.dof)
         if q_ok:
             target = self._brake_before_limits(target, q, events)
         target = self._scale_speed(target, events)
@@ -139,14 +146,17 @@ class SafetyFilter:
         damping = 1e-3
         return jac.T @ np.linalg.solve(jac @ jac.T + damping * np.eye(6), twist)
 
-    def _jacobian(self, state: RobotState) -> np.ndarray | None:
+    def _jacobian(self, state: RobotState, events: list[str]) -> np.ndarray | None:
+        """The robot's Jacobian; one that raises or is not a finite 6×n matrix is a ``kinematics_fault``."""
         if self.limits.jacobian is None:
             return None
         try:
             jac = np.asarray(self.limits.jacobian(state), dtype=float)
         except Exception:
+            events.append("kinematics_fault")
             return None
         if jac.shape != (6, self.dof) or not np.all(np.isfinite(jac)):
+            events.append("kinematics_fault")
             return None
         return jac
 

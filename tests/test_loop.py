@@ -41,9 +41,23 @@ def test_cross_session_reaches_its_goal(cli, tmp_path):
 def test_steps_bound_and_existing_folder_is_never_overwritten(cli, tmp_path):
     for _ in range(2):
         assert cli("lila-run", *CROSS, "--steps", "40", "--log", str(tmp_path / "s"), cwd=ROOT).returncode == 0
-    assert len(read_steps(tmp_path / "s")) == 40
+    steps = read_steps(tmp_path / "s")
+    assert len([s for s in steps if not s.get("ramp")]) == 40
     nested = [p for p in (tmp_path / "s").iterdir() if p.is_dir()]
-    assert len(nested) == 1 and len(read_steps(nested[0])) == 40
+    assert len(nested) == 1 and len(read_steps(nested[0])) == len(steps)
+
+
+def test_a_session_ended_while_moving_logs_its_ramp_and_ends_at_rest(cli, tmp_path):
+    """The step bound stops a moving robot through the acceleration ramp, and the log shows every ramp step."""
+    res = cli("lila-run", *CROSS, "--steps", "30", "--json", "--log", str(tmp_path / "s"), cwd=ROOT)
+    assert res.returncode == 0, res.stderr
+    summary, steps = json.loads(res.stdout), read_steps(tmp_path / "s")
+    ramp = [s for s in steps if s.get("ramp")]
+    assert len(steps) == summary["steps"] + summary["ramp_steps"] and len(ramp) == summary["ramp_steps"] >= 2
+    assert steps[-1]["ramp"] and not any(steps[-1]["cmd_safe"]) and summary["final_speed"] == 0.0
+    speeds = [np.asarray(s["cmd_safe"]) for s in steps]
+    dv_max = 5.0 / 20 + 1e-9  # the default acceleration limit over one period
+    assert all(np.abs(b - a).max() <= dv_max for a, b in zip(speeds, speeds[1:]))
 
 
 def test_real_time_is_paced(cli, tmp_path):
@@ -78,7 +92,9 @@ def test_ctrl_c_ends_cleanly_with_the_robot_stopped(tmp_path):
     assert proc.returncode == 0, err
     summary = json.loads((folder / "summary.json").read_text())
     assert summary["ended_by"] == "interrupted" and summary["final_speed"] == 0.0
-    assert len(read_steps(folder)) == summary["steps"] > 10
+    steps = read_steps(folder)
+    assert len(steps) == summary["steps"] + summary["ramp_steps"] and summary["steps"] > 10
+    assert not any(steps[-1]["cmd_safe"])  # the log ends at rest
 
 
 def test_killed_session_keeps_every_step(tmp_path):

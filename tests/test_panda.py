@@ -60,11 +60,11 @@ def test_a_grasp_needs_both_fingers_on_the_object(breakfast):
     for _ in range(10):  # close the gripper in the air, far from everything
         robot.apply(Command(joint_velocity=np.zeros(7), gripper=True))
         robot.step(1 / hz)
-    assert scene.held is None
+    assert scene.gripped is None and scene.held("pick-banana") is False
     score = scene.score(robot.state(), "pick-banana")
     assert score == {"reach": False, "grasp": False, "bring": False, "complete": False}
     frame = robot.render()
-    assert frame.shape == (240, 320, 3) and frame.std() > 10
+    assert frame.shape == (480, 640, 3) and frame.std() > 10
 
 
 def test_subgoals_are_published_for_every_task(breakfast):

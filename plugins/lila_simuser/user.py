@@ -108,6 +108,8 @@ class SimUser(InputDevice):
         self.next_decision = lila_core.now()
         self.tries, self.since_grasp, self.stuck_s, self.stalled_s = 0, None, 0.0, 0.0
         self.backs = 0  # times it went back a waypoint to come again another way
+        self.pressed_at = -math.inf  # when `mode` was last pressed
+        self.ban_mode = controller.mode
         self.grasp_z: float | None = None
         self.last: tuple[int, float, float] | None = None  # (candidate, cost when chosen, predicted gain)
         self.banned: dict[int, float] = {}  # candidates that did not do what was expected, until when
@@ -143,7 +145,8 @@ class SimUser(InputDevice):
         """Release the stick, and press after a reaction time."""
         self.axes = (0.0,) * self.n_axes
         self.queued.append((now + self.config.choice_s, event))
-        self.busy_until = now + self.config.choice_s + (self.config.settle_s if event == "gripper" else 0.0)
+        # and look again only once the press has taken effect (a step after it lands)
+        self.busy_until = now + self.config.choice_s + (self.config.settle_s if event == "gripper" else 0.1)
 
     def read(self) -> InputFrame | None:
         now = lila_core.now()
@@ -301,6 +304,8 @@ class SimUser(InputDevice):
         if modal:  # the same inputs after one press of `mode` (a mode-switching controller)
             frames += [InputFrame(axes=c, events=frozenset({"mode"})) for c in self.candidates]
         n = len(self.candidates)
+        if self.context.controller.mode != self.ban_mode:  # what did not work in one mode may in another
+            self.banned, self.last, self.ban_mode = {}, None, self.context.controller.mode
         self._learn(base, now)
         least = 0.25 * self.config.dead_zone_m
         gains = self._gains(state, frames, goal, base, now)
@@ -308,11 +313,18 @@ class SimUser(InputDevice):
             gains = self._gains(state, frames, goal, base, now, 3 * self.config.horizon_s) / 3
         here = int(np.argmax(gains[:n]))
         there = n + int(np.argmax(gains[n:])) if modal else here
-        if gains[here] >= least and gains[here] >= 0.5 * gains[there]:
+        # a press costs a reaction time: the next mode must be clearly better, and not right after the last press
+        h = self.config.horizon_s
+        worth = gains[there] * h / (h + self.config.choice_s) > 1.5 * max(gains[here], 0.0) and \
+            now >= self.pressed_at + 2 * self.config.interval_s[1]
+        if gains[here] >= least and not (modal and worth):
             self.stuck_s = 0.0
             self.last = (here, base, float(gains[here]))
             return self._noisy(self.candidates[here])
-        if modal and gains[there] >= least and gains[there] > gains[here]:
+        cooled = now >= self.pressed_at + 2 * self.config.interval_s[1]
+        if modal and (gains[there] >= least and (worth or gains[here] < least) or
+                      gains[here] < least and cooled):  # stuck in this mode: try the next, as a person would
+            self.pressed_at = now + self.config.choice_s  # when the press takes effect
             self._press("mode", now)  # nothing in this mode helps enough: press mode, as a person would
             return zero
         # nothing helps: close enough, after a while, counts as there (as it would for a person); far away, go

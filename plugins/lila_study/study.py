@@ -154,8 +154,10 @@ def episode(m: int, user: int, t: int) -> Episode:
     memory = MemoryLog()
     loop = ControlLoop(robot, device, controller, options, scene=scene, grounding=grounding, session_log=memory)
     summary = loop.run()
-    steps = memory.steps
-    axes = np.array([s["axes"] if s["axes"] else [0.0] for s in steps], dtype=float)
+    steps = [s for s in memory.steps if not s.get("ramp")]  # the episode, not the stop after it
+    width = max((len(s["axes"]) for s in steps if s["axes"]), default=1)
+    axes = np.array([s["axes"] if s["axes"] and len(s["axes"]) == width else [0.0] * width for s in steps],
+                    dtype=float)
     ee = np.array([s["ee"] for s in steps], dtype=float)
     period = 1.0 / hz
     accepted = None if loop.grounded is None else bool(loop.grounded.accepted)

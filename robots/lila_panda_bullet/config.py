@@ -1,7 +1,7 @@
 """Configs of the Panda robot and the breakfast scene (importable without PyBullet)."""
 from __future__ import annotations
 
-from pydantic import BaseModel, ConfigDict, Field
+from pydantic import BaseModel, ConfigDict, Field, model_validator
 
 from lila_core import RobotConfig
 
@@ -11,6 +11,17 @@ class PandaConfig(RobotConfig):
     reset_noise: float = Field(0.0, ge=0, le=0.3, description="std (rad) of noise on the home pose at reset")
     dispatch_jitter_s: float = Field(0.0, ge=0, le=0.2, description="random delay of commands and state reads")
     seed: int = Field(0, description="seed of the jitter")
+    @model_validator(mode="after")
+    def _rates_divide(self) -> "PandaConfig":
+        """Physics steps a whole number of times per control period, or simulated time would drift."""
+        ratio = self.physics_hz / self.control_hz
+        if abs(ratio - round(ratio)) > 1e-6:
+            fits = [f"{self.physics_hz / k:g}" for k in range(1, int(self.physics_hz) + 1)
+                    if self.physics_hz % k == 0 and 10 <= self.physics_hz / k <= 240][::-1]
+            raise ValueError(f"control_hz {self.control_hz:g} does not divide physics_hz {self.physics_hz:g}; "
+                             f"use one of {', '.join(fits)} Hz, or set robot.physics_hz")
+        return self
+
     camera_width: int = Field(640, ge=32, le=1920, description="pictures: frame width (px)")
     camera_height: int = Field(480, ge=32, le=1080, description="pictures: frame height (px)")
 

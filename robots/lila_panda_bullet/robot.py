@@ -130,6 +130,7 @@ class PandaBullet(RobotBackend):
 
     def step(self, dt: float) -> None:
         v, closed = getattr(self, "pending", (self.velocity, self.gripper_closed))
+        self.substeps = max(1, int(round(dt * self.config.physics_hz)))  # simulated time follows dt
         jitter = self.config.dispatch_jitter_s
         late = int(round(self.rng.uniform(0, jitter) * self.config.physics_hz)) if jitter else 0
         read_at = self.substeps - 1 - (int(round(self.rng.uniform(0, jitter) * self.config.physics_hz))
