@@ -46,7 +46,7 @@ def test_input_plugin_from_the_guide(tmp_path):
     res = run("lila-run", "--robot", "cross2d", "--input", "sine", "--controller", "direct", "--steps", "40",
               "--headless", "--log", str(log), "--set", "input.tap_every_s=0.5", env=env)
     assert res.returncode == 0, res.stderr
-    steps = read_steps(log)
+    steps = [s for s in read_steps(log) if not s.get("ramp")]
     assert len(steps) == 40
     assert any(abs(s["axes"][0]) > 0.3 for s in steps) and any("gripper" in s["events"] for s in steps)
     assert max(abs(s["q"][0]) for s in steps) > 0.05  # the device really moved the robot
@@ -90,7 +90,8 @@ def test_decoder_plugin_from_the_guide_trains_and_drives_the_arm(tmp_path):
     steps = drive_panda(tmp_path, tmp_path / "lindec", env)
     assert abs(steps[-1]["q"][0] - steps[0]["q"][0]) > 0.02  # the decoder swept the base joint
     without = run("lila-run", "--robot", "panda-bullet", "--controller", "nolang", "--model",
-                  str(tmp_path / "lindec"), "--steps", "2", "--headless", "--log", str(tmp_path / "x"))
+                  str(tmp_path / "lindec"), "--input", "keyboard", "--steps", "2", "--headless",
+                  "--log", str(tmp_path / "x"))
     assert without.returncode == 2 and "no installed plugin registers that architecture" in without.stderr
 
 

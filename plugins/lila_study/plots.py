@@ -49,7 +49,7 @@ def trajectories(path: Path, episodes, scene) -> Path:  # type: ignore[no-untype
         ax.set_xlabel("x")
         ax.set_ylabel("y")
         ax.legend(fontsize=7, loc="best")
-    fig.suptitle("End-effector trajectories of simulated users (o: complete, x: not)")
+    fig.suptitle("End-effector trajectories of simulated users (o: complete, x: not)", fontsize=9)
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)
