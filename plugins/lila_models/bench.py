@@ -90,7 +90,7 @@ def load_data(path: str | None) -> Dataset:
 
 
 def bench_train(args: argparse.Namespace) -> int:
-    from .commands import dataset_bank
+    from .banks import dataset_bank
 
     torch.set_num_threads(args.threads)
     t0 = time.perf_counter()

@@ -6,11 +6,11 @@ import logging
 from pathlib import Path
 
 from lila_core import ConfigError
-from lila_core.bank import ExemplarBank, embed_pairs
 from lila_core.cli.common import EXIT_OK, print_json
 from lila_core.datasets import Dataset
 from lila_core.plugins import registry
-from lila_core.setups import build_component
+
+from .banks import dataset_bank, embedding_grounding
 
 BUILTIN = ("lila", "nolang", "imitation")
 
@@ -41,20 +41,6 @@ def trainable_network(arch: str):  # type: ignore[no-untyped-def]
         what = "is not installed" if component is None else "registers no network to train"
         raise ConfigError(f"--arch: {arch!r} {what}; trainable architectures: {', '.join(trainable) or 'none'}")
     return component.extras["network"]
-
-
-def embedding_grounding(grounding: str, embedding_model: str):  # type: ignore[no-untyped-def]
-    """A grounding plugin that embeds utterances (composed through the registry, never imported)."""
-    return build_component("groundings", {"type": grounding, "model": embedding_model}, "--grounding")
-
-
-def dataset_bank(dataset: Dataset, grounding, embedding_model: str = "default") -> ExemplarBank:  # type: ignore[no-untyped-def]
-    """The dataset's utterances embedded by ``grounding`` (a built grounding, or a grounding plugin's name)."""
-    g = embedding_grounding(grounding, embedding_model) if isinstance(grounding, str) else grounding
-    try:
-        return embed_pairs(dataset.utterance_pairs(), g.embed, g.embedding_model or embedding_model)
-    except NotImplementedError as exc:
-        raise ConfigError(f"--grounding: {exc}") from None
 
 
 def train(args: argparse.Namespace) -> int:
