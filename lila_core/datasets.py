@@ -127,8 +127,10 @@ class DatasetWriter:
         index_path = self.folder / "index.json"
         if index_path.is_file():
             if not resume:
-                raise LilaError(f"{self.folder}: already holds a dataset; give --resume to add to it, or "
-                                f"another folder")
+                from .errors import ConfigError
+
+                raise ConfigError(f"--out: {self.folder} already holds a dataset; give --resume to add to it, "
+                                  f"or another folder")
             index = read_object(index_path)
             if index.get("format") != FORMAT:
                 raise LilaError(f"{index_path}: unknown format {index.get('format')!r}; expected {FORMAT}")

@@ -7,8 +7,9 @@ import subprocess
 import time
 
 import numpy as np
+import pytest
 
-from lila_core import Command, Controller, InputDevice, InputFrame
+from lila_core import Command, Controller, InputDevice, InputFrame, LilaError
 from lila_core.loop import ControlLoop, LoopOptions
 from lila_core.session import SessionLog
 from lila_cross2d.robot import Cross2D, Cross2DConfig
@@ -180,3 +181,37 @@ def test_task_completion_can_end_the_session():
     summary = lp.run()
     assert summary["ended_by"] == "complete" and summary["subtasks"] == {"complete": True}
     assert summary["steps"] < 100
+
+
+def test_an_error_mid_session_ramps_to_rest_and_keeps_the_log(tmp_path):
+    """An observer (or a scene, or the robot) that raises ends the session, through the ramp, all logged."""
+    lp, robot = loop(Scripted([InputFrame(axes=(1.0, 1.0))]), steps=200, folder=tmp_path)
+
+    def breaks(now):
+        if now >= 1.0:
+            raise RuntimeError("display crashed")
+    lp.observers.append(breaks)
+    with pytest.raises(LilaError, match="display crashed"):
+        lp.run()
+    steps = read_steps(tmp_path)
+    summary = json.loads((tmp_path / "summary.json").read_text())
+    assert summary["ended_by"] == "error" and summary["ramp_steps"] >= 2 and steps[-1]["ramp"]
+    assert not any(steps[-1]["cmd_safe"]) and summary["final_speed"] == 0.0
+    speeds = [np.asarray(s["cmd_safe"]) for s in steps]
+    assert all(np.abs(b - a).max() <= 5.0 / 20 + 1e-9 for a, b in zip(speeds, speeds[1:]))
+
+
+class Slow(Controller):
+    """Takes longer than a control period (50 ms) on every call."""
+
+    def act(self, state, frame, grounded):
+        time.sleep(0.06)
+        return Command(joint_velocity=np.array([0.2, 0.0]))
+
+    preview = act
+
+
+def test_a_slow_controller_is_a_fault_in_fast_mode_too():
+    lp, _ = loop(Scripted([InputFrame(axes=(1.0, 0.0))]), Slow(), steps=4)
+    summary = lp.run()
+    assert summary["safety_events"]["controller_fault"] == 4 and any("deadline" in w for w in summary["warnings"])

@@ -144,3 +144,10 @@ def test_simulated_user_switches_modes_with_the_endeff_controller(cli, tmp_path)
     assert sum("mode" in s["events"] for s in steps) >= 2
     assert len({s["mode"] for s in steps}) >= 2 and summary["subtasks"]["reach"]
     assert (tmp_path / "s" / "episode.gif").exists()
+
+
+def test_control_rates_that_do_not_divide_the_physics_rate_are_refused(cli, tmp_path):
+    res = cli("lila-run", "--robot", "panda-bullet", "--input", "keyboard", "--set", "robot.control_hz=100",
+              "--steps", "2", "--log", str(tmp_path / "s"))
+    assert res.returncode == 2 and "control_hz 100 does not divide physics_hz 240" in res.stderr
+    assert "120" in res.stderr and "Traceback" not in res.stderr

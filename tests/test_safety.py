@@ -256,3 +256,27 @@ def test_integrated_motion_respects_acceleration(commands):
         check_within_limits(f, out, q)
         assert np.all(np.abs(out - prev) <= 5.0 * PERIOD + 1e-9)
         prev, q = out, q + out * PERIOD
+
+
+@pytest.mark.parametrize("jacobian", [lambda s: 1 / 0, lambda s: np.full((6, 7), np.nan), lambda s: np.ones((3, 7))])
+def test_a_broken_jacobian_is_a_kinematics_fault_and_a_ramp_to_zero(jacobian):
+    f, clock = make()
+    settle(f, clock, [0.5] * 7, n=20)  # moving, with the end-effector rule off (no Jacobian yet)
+    f.limits.jacobian = jacobian
+    clock.t += PERIOD
+    fresh(f, clock)
+    out = f.filter(Command(joint_velocity=np.full(7, 0.5)), state())
+    assert "kinematics_fault" in out.events
+    step = 5.0 * PERIOD  # the acceleration rule still holds: a ramp, not a step
+    assert np.allclose(out.command.joint_velocity, 0.5 - step)
+
+
+def test_a_non_finite_joint_state_latches_nonfinite():
+    f, clock = make()
+    clock.t += PERIOD
+    fresh(f, clock)
+    out = f.filter(Command(joint_velocity=np.full(7, 0.1)), state(np.full(7, np.nan)))
+    assert "nonfinite" in out.events and f.latched == "nonfinite" and not np.any(out.command.joint_velocity)
+    clock.t += PERIOD
+    fresh(f, clock)
+    assert "nonfinite" in f.filter(Command(joint_velocity=np.full(7, 0.1)), state()).events  # latched until reset
