@@ -109,12 +109,8 @@ class SafetyFilter:
             target = np.zeros(self.dof)
         if q_ok:
             target = self._brake_before_limits(target, q, events)
-        target = self._scale_speed(target, events)
-        target = self._scale_ee(target, jac, events)
-        out = self._ramp(target, events)
-        if q_ok:
-            out = self._hard_limits(out, q)
-        out = self._scale_ee(self._scale_speed(out, []), jac, [])
+        target = self._feasible(target, q if q_ok else None, jac, events)
+        out = self._ramp(target, self._feasible(self.previous, q if q_ok else None, jac, []), events)
         self.previous = out
         gripper = None if self.latched or command is None else command.gripper
         return Filtered(Command(joint_velocity=out, gripper=gripper), events)
@@ -208,10 +204,32 @@ class SafetyFilter:
             return v / ratio
         return v
 
-    def _ramp(self, v: np.ndarray, events: list[str]) -> np.ndarray:
-        change = v - self.previous
-        ratio = float(np.max(np.abs(change))) / self.dv_max
-        if ratio > 1.0:
+    def _feasible(self, v: np.ndarray, q: np.ndarray | None, jac: np.ndarray | None,
+                  events: list[str]) -> np.ndarray:
+        """``v`` brought into the set of velocities that meet the position margin, the joint-speed and the
+        end-effector-speed rules at this state (zero toward a near limit, then uniform scaling). The set is convex
+        and holds zero, so every blend of two of its points is in it too (what ``_ramp`` relies on)."""
+        if q is not None:
+            v = self._hard_limits(v, q)
+        return self._scale_ee(self._scale_speed(v, events), jac, events)
+
+    def _ramp(self, target: np.ndarray, base: np.ndarray, events: list[str]) -> np.ndarray:
+        """Move from ``base`` (the previous output, made feasible here) toward ``target`` (feasible) as far as
+        the acceleration limit allows from the previous output: the result meets every rule at once.
+
+        Only when the state jumped so far that the previous output is more than one acceleration step outside
+        the rules (a teleport, an inconsistent robot) does the result break the acceleration limit: the other
+        rules keep the arm off its limits and below its speeds, and win.
+        """
+        gap = np.abs(base - self.previous)
+        budget = self.dv_max - gap
+        if np.any(budget < -1e-12):
             events.append("accel_limit")
-            return self.previous + change / ratio
-        return v
+            return base
+        step = target - base
+        moving = np.abs(step) > 1e-15
+        s = float(np.min(np.maximum(budget[moving], 0.0) / np.abs(step[moving]))) if np.any(moving) else 1.0
+        if s < 1.0:
+            events.append("accel_limit")
+            return base + s * step
+        return target

@@ -1,6 +1,9 @@
 """The safety filter, rule by rule with an injectable clock, and property tests over hostile commands."""
 from __future__ import annotations
 
+import json
+import textwrap
+
 import numpy as np
 import pytest
 from hypothesis import given, settings
@@ -8,6 +11,7 @@ from hypothesis import strategies as st
 
 from lila_core import Command, InputFrame, RobotLimits, RobotState
 from lila_core.safety import SafetyConfig, SafetyFilter
+from conftest import make_dist, read_steps, run, write_trace
 
 PANDA_DQ = np.array([2.175] * 4 + [2.61] * 3)
 PANDA_QMIN = np.array([-2.9, -1.76, -2.9, -3.07, -2.9, -0.02, -2.9])
@@ -280,3 +284,95 @@ def test_a_non_finite_joint_state_latches_nonfinite():
     clock.t += PERIOD
     fresh(f, clock)
     assert "nonfinite" in f.filter(Command(joint_velocity=np.full(7, 0.1)), state()).events  # latched until reset
+
+
+def _jacobian_family(kind: int):
+    """Smooth state-dependent Jacobians; kind 1 is near a singularity (two rows almost parallel), kind 2 large."""
+    rng = np.random.default_rng(kind)
+    base = rng.normal(size=(6, 7)) * (0.3 if kind != 2 else 1.5)
+    if kind == 1:
+        base[4] = base[3] + 1e-4 * rng.normal(size=7)
+
+    def jac(st: RobotState) -> np.ndarray:
+        q = np.asarray(st.q, dtype=float)
+        return base + 0.2 * np.outer(np.sin(q[:6]), np.cos(q))
+    return jac
+
+
+@settings(max_examples=200, deadline=None)
+@given(commands=st.lists(st.tuples(vectors, st.booleans(), st.sampled_from(["", "", "", "stop", "reset"])),
+                         min_size=2, max_size=40),
+       start=st.lists(st.floats(-1.0, 1.0), min_size=7, max_size=7), kind=st.integers(0, 2),
+       twist=st.booleans())
+def test_every_output_meets_every_rule_at_once(commands, start, kind, twist):
+    """Random commands (NaN, inf, huge, wrong length, twists) from states near the joint limits, with a
+    state-dependent Jacobian, on a trajectory where q integrates the output: every output meets the joint speed,
+    end-effector speed, acceleration and position-margin rules together, and every stop is a ramp."""
+    jac = _jacobian_family(kind)
+    f, clock = make(jacobian=jac)
+    u = np.asarray(start)
+    q = np.where(u > 0, PANDA_QMAX - 0.1 * u, PANDA_QMIN - 0.1 * u)  # within 0.1 rad of a limit, either side
+    prev = np.zeros(7)
+    for values, fresh_input, event in commands:
+        clock.t += PERIOD
+        if fresh_input or event:
+            fresh(f, clock, events=(event,) if event else ())
+        arr = np.asarray(values, dtype=float)
+        cmd = Command(ee_twist=arr) if twist and arr.shape == (6,) else Command(joint_velocity=arr)
+        out = f.filter(cmd, state(q)).command.joint_velocity
+        check_within_limits(f, out, q, jac(state(q)))
+        assert np.all(np.abs(out - prev) <= 5.0 * PERIOD + 1e-9)  # a ramp, never a step
+        if f.latched:  # a stop: the fastest joint slows by a full acceleration step each period, none speeds up
+            assert np.max(np.abs(out)) <= max(np.max(np.abs(prev)) - 5.0 * PERIOD, 0.0) + 1e-9
+            assert np.all(np.abs(out) <= np.abs(prev) + 1e-9)
+        prev, q = out, q + out * PERIOD
+
+
+MISBEHAVING = textwrap.dedent('''
+    """A third-party controller that does everything wrong, in turns: square waves, raises, overruns, NaN."""
+    import time
+
+    import numpy as np
+
+    import lila_core
+
+
+    class Bad(lila_core.Controller):
+        def __init__(self, config):
+            self.k = 0
+
+        def act(self, state, frame, grounded):
+            self.k += 1
+            if self.k % 7 == 0:
+                raise RuntimeError("diverged")
+            if self.k % 11 == 0:
+                time.sleep(0.06)  # over a 50 ms period
+            if self.k == 90:
+                return lila_core.Command(joint_velocity=np.full(7, np.nan))
+            sign = 1.0 if (self.k // 5) % 2 else -1.0
+            return lila_core.Command(joint_velocity=np.full(7, 10.0 * sign))  # a square wave, 4x the datasheet
+
+        preview = act
+
+
+    @lila_core.hookimpl
+    def register_controllers(register):
+        register("bad", Bad)
+''')
+
+
+@pytest.mark.parametrize("fast", [True, False])
+def test_a_misbehaving_controller_never_gets_past_the_filter(tmp_path, fast):
+    site = make_dist(tmp_path / "site", "lila-bad", "0.1.0", {"bad": "lila_bad"}, {"lila_bad": MISBEHAVING})
+    trace = write_trace(tmp_path / "t.jsonl", [{"t": round(k * 0.05, 2), "axes": [0.5, 0.0]} for k in range(120)])
+    log = tmp_path / "s"
+    res = run("lila-run", "--robot", "panda-bullet", "--set", "robot.scene=null", "--controller", "bad",
+              "--input", "replay", "--set", f"input.path={trace}", "--duration", "5", "--headless",
+              *(["--fast"] if fast else []), "--log", str(log), "--json", env={"PYTHONPATH": str(site)}, timeout=120)
+    assert res.returncode == 0, res.stderr
+    summary, steps = json.loads(res.stdout), read_steps(log)
+    assert summary["safety_events"]["controller_fault"] >= 10 and summary["safety_events"]["nonfinite"] > 0
+    speeds = np.array([s["cmd_safe"] for s in steps])
+    assert np.all(np.abs(speeds) <= 0.5 * PANDA_DQ + 1e-9)
+    assert np.all(np.abs(np.diff(speeds, axis=0)) <= 5.0 * PERIOD + 1e-9)
+    assert not np.any(speeds[-1])  # the log ends at rest
