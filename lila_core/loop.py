@@ -117,6 +117,7 @@ class ControlLoop:
         self.observers: list = []
         self.observer_s: list[float] = []
         self.ramp_steps = 0  # logged steps of the final ramp to rest
+        self.homing: np.ndarray | None = None  # a robot that cannot teleport, going home after a reset
 
     # -- helpers -------------------------------------------------------------------------------------------
     def _warn(self, key: str, message: str) -> None:
@@ -178,7 +179,11 @@ class ControlLoop:
         self._safety.note_input(frame, disconnected)
         events = frame.events if frame is not None else frozenset()
         if "reset" in events:
-            state = self.robot.reset(self.options.seed)
+            home = getattr(self.robot, "home", None)
+            if getattr(self.robot, "can_teleport", True) or home is None:
+                state = self.robot.reset(self.options.seed)
+            else:
+                self.homing = np.asarray(home, dtype=float)  # a real arm goes home as a ramped motion
             self.controller.reset(state)
             self.gripper_closed = False
             if self.grounding is not None and self.steps > 0:
@@ -193,7 +198,8 @@ class ControlLoop:
         t0 = time.perf_counter()
         command: Command | None
         try:
-            command = self.controller.act(state, ctl_frame, self.grounded)
+            command = self._home_command(state) if self.homing is not None else \
+                self.controller.act(state, ctl_frame, self.grounded)
             if not isinstance(command, Command):
                 raise TypeError(f"act() returned {type(command).__name__}, not a Command")
         except Exception as exc:
@@ -229,6 +235,15 @@ class ControlLoop:
                 observer(now)
             self.observer_s.append(time.perf_counter() - t3)
         return new_state
+
+    def _home_command(self, state: RobotState) -> Command:
+        """Toward the home pose at a walking pace (the safety filter ramps and limits it like any command)."""
+        error = self.homing - np.asarray(state.q, dtype=float)
+        if float(np.max(np.abs(error))) < 0.01:
+            self.homing = None
+            log.info("home pose reached")
+            return Command.zero(self.robot.dof)
+        return Command(joint_velocity=np.clip(2.0 * error, -0.5, 0.5))
 
     def _record(self, now: float, state: RobotState, frame: InputFrame | None, events: frozenset[str],
                 command: Command | None, safe: Command, safety_events: list[str], ramp: bool = False) -> None:
@@ -320,7 +335,8 @@ class ControlLoop:
                     self.scene.arrange(self.task)
             self.controller.setup(self.robot)
             self.controller.reset(state)
-            self._safety = SafetyFilter(self.options.safety, self.robot.limits(), self.period, self.clock.now)
+            self._safety = SafetyFilter(self.options.safety, self.robot.limits(), self.period, self.clock.now,
+                                        teleports=getattr(self.robot, "can_teleport", True))
             if self.options.instruction and self.grounding is not None:
                 log.info(describe(self.ground(self.options.instruction)))
             if self.options.console:

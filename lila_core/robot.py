@@ -105,6 +105,10 @@ class RobotBackend(ABC):
     dof: int
     #: the control rate the backend was configured for (its ``robot.control_hz``)
     control_hz: float = 20.0
+    #: whether ``reset`` may put the arm anywhere at once (a simulator). A backend that cannot (a real arm) sets
+    #: this False and gives ``home``: a ``reset`` event then drives it home through the safety filter instead
+    can_teleport: bool = True
+    home: np.ndarray | None = None
 
     @abstractmethod
     def limits(self) -> RobotLimits:

@@ -41,7 +41,7 @@ def _finite(x: np.ndarray | None) -> bool:
 
 class SafetyFilter:
     def __init__(self, config: SafetyConfig, limits: RobotLimits, period: float,
-                 clock: Callable[[], float]):
+                 clock: Callable[[], float], teleports: bool = True):
         self.config = config
         self.limits = limits
         self.period = period
@@ -58,11 +58,14 @@ class SafetyFilter:
         self.latched: str | None = None  # "stop" or "nonfinite", until a reset event
         self.disconnected = False
         self.enabled = not config.require_enable
+        self.teleports = teleports  # a reset puts the robot at rest at once (a simulator), or it does not
 
     def reset(self) -> None:
-        """Clear latches (the ``reset`` event); the robot starts from rest."""
+        """Clear latches (the ``reset`` event); a robot that teleports home starts from rest, one that cannot
+        keeps ramping from where its motion is."""
         self.latched = None
-        self.previous = np.zeros(self.dof)
+        if self.teleports:
+            self.previous = np.zeros(self.dof)
 
     def note_input(self, frame: InputFrame | None, disconnected: bool = False) -> None:
         """Record what the device gave this step: freshness, stop/reset, non-finite axes."""

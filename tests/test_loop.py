@@ -215,3 +215,21 @@ def test_a_slow_controller_is_a_fault_in_fast_mode_too():
     lp, _ = loop(Scripted([InputFrame(axes=(1.0, 0.0))]), Slow(), steps=4)
     summary = lp.run()
     assert summary["safety_events"]["controller_fault"] == 4 and any("deadline" in w for w in summary["warnings"])
+
+
+def test_a_robot_that_cannot_teleport_goes_home_through_the_filter(tmp_path):
+    """A real arm's reset is a motion: ramped, within the limits, logged, ending at the home pose."""
+    frames = [InputFrame(axes=(1.0, 1.0))] * 20 + [InputFrame(axes=(0.0, 0.0), events=frozenset({"reset"}))] + \
+        [InputFrame(axes=(0.0, 0.0))]
+    lp, robot = loop(Scripted(frames), steps=120, folder=tmp_path)
+    robot.can_teleport, robot.home = False, np.zeros(2)
+    teleports = []
+    original = robot.reset
+    robot.reset = lambda seed=None: teleports.append(seed) or original(seed)
+    lp.run()
+    steps = read_steps(tmp_path)
+    assert len(teleports) == 1  # the start of the session only
+    after = steps[21:]
+    assert np.abs(np.asarray(steps[20]["q"])).max() > 0.2 and np.abs(np.asarray(after[-1]["q"])).max() < 0.02
+    speeds = np.array([s["cmd_safe"] for s in steps])
+    assert np.all(np.abs(np.diff(speeds, axis=0)) <= 5.0 / 20 + 1e-9)
