@@ -113,7 +113,8 @@ class ControlLoop:
         self.arranged = False  # whether the scene has been laid out for a task this episode
         self.last_record: dict | None = None  # the newest step record, for observers
         #: called with the session time after every step (pictures, displays); failures are theirs to handle.
-        #: Their time is measured and kept out of the control schedule (``observer_p99_ms`` in the summary).
+        #: They run after the robot has been commanded, in the slack of the period; their time is reported
+        #: (``observer_p99_ms``) and counts in the loop's own period measurement.
         self.observers: list = []
         self.observer_s: list[float] = []
         self.ramp_steps = 0  # logged steps of the final ramp to rest
@@ -341,6 +342,10 @@ class ControlLoop:
                 log.info(describe(self.ground(self.options.instruction)))
             if self.options.console:
                 Console(self.submit_instruction).start()
+            for observer in self.observers:  # before the schedule starts: e.g. the start picture, full size
+                begin = getattr(observer, "begin", None)
+                if callable(begin):
+                    begin()
             wall0 = time.perf_counter()
             anchor, last = wall0, wall0
             try:
@@ -350,8 +355,6 @@ class ControlLoop:
                 self.device.open()
                 while (reason := self._done() or "") == "":
                     state = self._step(state)
-                    if self.observers and not self.options.fast:
-                        anchor += self.observer_s[-1]  # observers pause the schedule, they do not make it late
                     anchor = self._tick(anchor, self.steps)
                     t = time.perf_counter()
                     self.periods.append(t - last)

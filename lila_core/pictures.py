@@ -37,8 +37,9 @@ class PictureRecorder:
     """Captures ``robot.render()`` every ``every_s`` of session time into ``folder/frames``, captioned."""
 
     def __init__(self, robot, folder: Path, every_s: float = 1.0, max_gif_frames: int = 120,  # type: ignore[no-untyped-def]
-                 loop=None):  # type: ignore[no-untyped-def]
+                 loop=None, frame_scale: float = 0.5):  # type: ignore[no-untyped-def]
         self.robot, self.folder, self.every_s, self.max_gif = robot, folder, every_s, max_gif_frames
+        self.frame_scale = frame_scale
         self.loop = loop
         self.frames: list[Path] = []
         self.next_t = 0.0
@@ -52,16 +53,28 @@ class PictureRecorder:
         progress = "  ".join(f"{k} {'yes' if v else '-'}" for k, v in loop.achieved.items())
         return [f"{t:5.1f} s   {said}", progress or (loop.task or "")]
 
-    def capture(self, t: float, name: str | None = None) -> Path | None:
+    def _render(self, scale: float):  # type: ignore[no-untyped-def]
+        try:
+            return self.robot.render(scale=scale)
+        except TypeError:  # a robot whose render takes no scale
+            return self.robot.render()
+
+    def capture(self, t: float, name: str | None = None, scale: float | None = None) -> Path | None:
+        """A captioned frame; the frames of the running session are rendered at ``frame_scale`` so a capture
+        fits in the slack of a control period, start.png and end.png at full size."""
         try:
             (self.folder / "frames").mkdir(exist_ok=True)
             path = self.folder / (name or f"frames/frame-{len(self.frames):05d}.png")
-            caption(self.robot.render(), self._lines(t)).save(path)
+            caption(self._render(self.frame_scale if scale is None else scale), self._lines(t)).save(path)
             return path
         except Exception as exc:  # pictures are a bonus: never stop a session for them
             self.failed = True
             log.warning("no pictures for this session: %s", exc)
             return None
+
+    def begin(self) -> None:
+        """start.png, full size, once the scene is laid out and before the control schedule starts."""
+        self.capture(0.0, "start.png", scale=1.0)
 
     def __call__(self, t: float) -> None:
         if self.failed or t + 1e-9 < self.next_t:
@@ -77,10 +90,11 @@ class PictureRecorder:
             return None
         from PIL import Image
 
-        end = self.capture(t, "end.png")
-        Image.open(self.frames[0]).save(self.folder / "start.png")
+        end = self.capture(t, "end.png", scale=1.0)
         step = max(1, len(self.frames) // self.max_gif)
-        images = [Image.open(p) for p in self.frames[::step]] + ([Image.open(end)] if end else [])
+        images = [Image.open(p) for p in self.frames[::step]]
+        if end is not None:
+            images.append(Image.open(end).resize(images[0].size))
         gif = self.folder / "episode.gif"
         images[0].save(gif, save_all=True, append_images=images[1:], duration=int(self.every_s * 1000 * step),
                        loop=0)

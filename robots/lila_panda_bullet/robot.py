@@ -177,11 +177,12 @@ class PandaBullet(RobotBackend):
             pass
 
     # -- pictures ----------------------------------------------------------------------------------------------
-    def render(self, target=(0.45, -0.02, 0.08), distance: float = 1.15, yaw: float = 60.0, pitch: float = -40.0):  # type: ignore[no-untyped-def]
-        """An RGB frame (H×W×3 uint8) from the headless renderer."""
+    def render(self, target=(0.45, -0.02, 0.08), distance: float = 1.15, yaw: float = 60.0, pitch: float = -40.0,  # type: ignore[no-untyped-def]
+               scale: float = 1.0):
+        """An RGB frame (H×W×3 uint8) from the headless renderer, ``scale`` × the configured camera size."""
         s, c = self.sim, self.config
+        w, h = max(32, int(c.camera_width * scale)), max(32, int(c.camera_height * scale))
         view = s.computeViewMatrixFromYawPitchRoll(target, distance, yaw, pitch, 0, 2)
-        proj = s.computeProjectionMatrixFOV(55, c.camera_width / c.camera_height, 0.05, 5.0)
-        _, _, rgba, _, _ = s.getCameraImage(c.camera_width, c.camera_height, view, proj,
-                                            renderer=s.ER_TINY_RENDERER)
-        return np.asarray(rgba, dtype=np.uint8).reshape(c.camera_height, c.camera_width, 4)[:, :, :3]
+        proj = s.computeProjectionMatrixFOV(55, w / h, 0.05, 5.0)
+        _, _, rgba, _, _ = s.getCameraImage(w, h, view, proj, renderer=s.ER_TINY_RENDERER)
+        return np.asarray(rgba, dtype=np.uint8).reshape(h, w, 4)[:, :, :3]
