@@ -64,6 +64,9 @@ class LoopOptions:
     task: str | None = None
     instruction: str | None = None
     stop_on_complete: bool = False
+    #: score (and tell a simulated person) ``task`` whatever the instruction is grounded to: a study scores an
+    #: episode against the person's intent, so a mis-grounded request is never another task's success
+    fixed_task: bool = False
     console: bool = False  # read instructions from stdin during the session
     safety: SafetyConfig = field(default_factory=SafetyConfig)
 
@@ -151,7 +154,7 @@ class ControlLoop:
         self.instruction = result.utterance
         if result.embedding is not None and not np.all(np.isfinite(result.embedding)):
             self._safety.note_nonfinite()
-        if result.accepted and result.task:
+        if result.accepted and result.task and not (self.options.fixed_task and self.options.task):
             self.task = result.task
             if self.scene is not None and not self.arranged and self.task in self.scene.tasks:
                 self.scene.arrange(self.task)  # the first instruction lays out the scene for its task

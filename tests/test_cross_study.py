@@ -35,5 +35,12 @@ def test_cross_experiment(cli, tmp_path):
     assert methods["lila-1"]["subtasks"]["complete"] >= 0.95
     assert methods["nolang-2"]["subtasks"]["complete"] >= 0.95
     assert all(m["episodes"] == 12 and m["jerk_input"] >= 0 for m in methods.values())
-    for picture in ("trajectories.png", "control-space.png"):
+    for picture in ("trajectories.png", "control-space.png", "subtasks.png", "time-jerk.png"):
         assert (tmp_path / "study" / picture).stat().st_size > 10_000
+    results = json.loads((tmp_path / "study" / "results.json").read_text())
+    tests = {(t["against"], t["measure"]) for t in results["wilcoxon"]}
+    assert ("lila-1", "complete") in tests and all(t["users"] == 3 for t in results["wilcoxon"])
+    report = (tmp_path / "study" / "report.md").read_text()
+    assert "| nolang-1 |" in report and "p (Wilcoxon)" in report
+    page = (tmp_path / "study" / "report.html").read_text()
+    assert page.count("data:image/png;base64,") >= 3  # self-contained

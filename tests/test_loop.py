@@ -9,7 +9,7 @@ import time
 import numpy as np
 import pytest
 
-from lila_core import Command, Controller, InputDevice, InputFrame, LilaError
+from lila_core import Command, Controller, Grounded, Grounding, InputDevice, InputFrame, LilaError
 from lila_core.loop import ControlLoop, LoopOptions
 from lila_core.session import SessionLog
 from lila_cross2d.robot import Cross2D, Cross2DConfig
@@ -233,3 +233,25 @@ def test_a_robot_that_cannot_teleport_goes_home_through_the_filter(tmp_path):
     assert np.abs(np.asarray(steps[20]["q"])).max() > 0.2 and np.abs(np.asarray(after[-1]["q"])).max() < 0.02
     speeds = np.array([s["cmd_safe"] for s in steps])
     assert np.all(np.abs(np.diff(speeds, axis=0)) <= 5.0 / 20 + 1e-9)
+
+
+class Grounds(Grounding):
+    """Grounds every utterance to one task, as a mistaken retrieval would."""
+
+    def __init__(self, task):
+        self.task = task
+
+    def ground(self, utterance):
+        return Grounded(utterance, "go right", np.zeros(4), self.task, 0.9, True)
+
+
+def test_a_mis_grounded_request_is_never_scored_as_another_tasks_success():
+    """The person meant "up"; the request grounded to "right", and the trace drives right: with the task
+    fixed to the intent (as studies do), "right" reached is not a success."""
+    right = [InputFrame(axes=(1.0, 0.0))]
+    for fixed, expected in ((True, False), (False, True)):
+        lp, _ = loop(Scripted(right), steps=60, task="up", instruction="go up", fixed_task=fixed)
+        lp.grounding = Grounds("right")
+        summary = lp.run()
+        assert summary["task"] == ("up" if fixed else "right")
+        assert summary["subtasks"]["complete"] is expected

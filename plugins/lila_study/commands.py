@@ -5,6 +5,7 @@ import argparse
 import json
 import logging
 import os
+import sys
 from pathlib import Path
 
 from lila_core import ConfigError
@@ -60,7 +61,11 @@ def study(args: argparse.Namespace) -> int:
                        {t: p.grounding.ground(scene.requests(t)[0]) for t in scene.tasks} if p.grounding else {})
                       for p in prepared]
             plots.control_space(out / "control-space.png", robot, scene, panels, hz)
-            log.info("results, episodes and pictures in %s", out)
+            from . import report
+
+            md, page = report.write(out, result, episodes, scene.subtasks, "lila " + " ".join(sys.argv[1:]))
+            (out / "results.json").write_text(json.dumps(result, indent=2) + "\n")  # with the Wilcoxon tests
+            log.info("results, episodes, %s, %s and pictures in %s", md.name, page.name, out)
     finally:
         robot.close()
     if args.json:

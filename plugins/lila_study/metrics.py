@@ -1,11 +1,15 @@
-"""Study metrics: smoothness as jerk, as in the paper (the second derivative of velocity, averaged)."""
+"""Study metrics: smoothness as jerk, as in the paper (the second derivative of velocity, averaged over fixed
+windows), and the log dimensionless jerk of the end effector's speed profile, a measure without units."""
 from __future__ import annotations
+
+import math
 
 import numpy as np
 
 
-def mean_jerk(signal: np.ndarray, dt: float, order: int) -> float:
-    """Mean norm of the ``order``-th time derivative of a T×d signal (0 for a signal too short to tell).
+def mean_jerk(signal: np.ndarray, dt: float, order: int, window_s: float = 1.0) -> float:
+    """The ``order``-th time derivative's norm, averaged within windows of ``window_s`` and then over windows
+    (0 for a signal too short to tell).
 
     Input axes are velocity commands, so their jerk is the second derivative (order 2); end-effector
     positions need the third (order 3).
@@ -15,5 +19,21 @@ def mean_jerk(signal: np.ndarray, dt: float, order: int) -> float:
         x = x[:, None]
     if len(x) <= order:
         return 0.0
-    d = np.diff(x, n=order, axis=0) / dt**order
-    return float(np.mean(np.linalg.norm(d, axis=1)))
+    d = np.linalg.norm(np.diff(x, n=order, axis=0) / dt**order, axis=1)
+    n = max(1, int(round(window_s / dt)))
+    return float(np.mean([w.mean() for w in np.array_split(d, max(1, math.ceil(len(d) / n)))]))
+
+
+def log_dimensionless_jerk(positions: np.ndarray, dt: float) -> float:
+    """−ln(T³ / v_peak² · ∫|d²v/dt²|² dt) of a T×3 path (Hogan & Sternad 2009); NaN for a path that never moves."""
+    p = np.asarray(positions, dtype=float)
+    if len(p) < 4:
+        return math.nan
+    v = np.diff(p, axis=0) / dt
+    peak = float(np.max(np.linalg.norm(v, axis=1)))
+    if peak < 1e-6:
+        return math.nan
+    jerk = np.diff(v, n=2, axis=0) / dt**2
+    duration = len(p) * dt
+    integral = float(np.sum(np.linalg.norm(jerk, axis=1) ** 2) * dt)
+    return -math.log(max(duration**3 / peak**2 * integral, 1e-12))

@@ -7,6 +7,7 @@ effector. A language-conditioned method gets the user's typed request, grounded 
 from __future__ import annotations
 
 import logging
+import math
 import sys
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -20,7 +21,7 @@ from lila_core.plugins import Registry
 from lila_core.session import MemoryLog
 from lila_core.setups import build_section
 
-from .metrics import mean_jerk
+from .metrics import log_dimensionless_jerk, mean_jerk
 
 log = logging.getLogger("lila.study")
 
@@ -56,9 +57,13 @@ class Episode:
     jerk_ee: float
     accepted: bool | None
     trajectory: np.ndarray = field(repr=False)
+    #: the request was refused or grounded to another task (after the user's rephrasings): scored on the intent
+    grounding_failure: bool = False
+    ldj_ee: float = math.nan  # log dimensionless jerk of the end effector's path
 
     def as_json(self) -> dict:
-        return {k: v for k, v in vars(self).items() if k != "trajectory"}
+        return {k: (None if isinstance(v, float) and not math.isfinite(v) else v)
+                for k, v in vars(self).items() if k != "trajectory"}
 
 
 @dataclass
@@ -150,7 +155,7 @@ def episode(m: int, user: int, t: int) -> Episode:
     device = build_section(w["registry"], "input", "inputs",
                            {"type": "sim-user", "seed": ep_seed, **dict(plan.user_config)}).build()
     options = LoopOptions(control_hz=hz, fast=True, duration_s=plan.max_s, seed=ep_seed, task=task,
-                          instruction=request, stop_on_complete=True)
+                          instruction=request, stop_on_complete=True, fixed_task=True)
     memory = MemoryLog()
     loop = ControlLoop(robot, device, controller, options, scene=scene, grounding=grounding, session_log=memory)
     summary = loop.run()
@@ -161,11 +166,14 @@ def episode(m: int, user: int, t: int) -> Episode:
     ee = np.array([s["ee"] for s in steps], dtype=float)
     period = 1.0 / hz
     accepted = None if loop.grounded is None else bool(loop.grounded.accepted)
+    grounded_task = None if loop.grounded is None else loop.grounded.task
     if loop.grounded is not None and not loop.grounded.accepted:
         log.info("%s user %d: %r was refused", method.label, user, request)
     return Episode(method.label, user, task, request, tries,
                    {k: bool(summary["subtasks"].get(k)) if summary["subtasks"] else False for k in scene.subtasks},
-                   summary["duration_s"], mean_jerk(axes, period, 2), mean_jerk(ee, period, 3), accepted, ee)
+                   summary["duration_s"], mean_jerk(axes, period, 2), mean_jerk(ee, period, 3), accepted, ee,
+                   grounding_failure=grounding is not None and (not accepted or grounded_task != task),
+                   ldj_ee=log_dimensionless_jerk(ee, period))
 
 
 def run_study(plan: Plan, workers: int = 1) -> list[Episode]:
@@ -209,6 +217,9 @@ def aggregate(episodes: list[Episode], subtasks: tuple[str, ...]) -> dict:
             "jerk_ee": float(np.mean([e.jerk_ee for e in mine])),
             "episodes": len(mine),
             "requests_per_episode": float(np.mean([e.tries for e in mine])),
+            "grounding_failures": int(sum(e.grounding_failure for e in mine)),
+            "ldj_ee": float(np.nanmean([e.ldj_ee for e in mine])) if any(math.isfinite(e.ldj_ee) for e in mine)
+            else None,
             "per_task": {t: float(np.mean([e.subtasks.get("complete", False) for e in mine if e.task == t]))
                          for t in dict.fromkeys(e.task for e in mine)},
         }

@@ -1,0 +1,127 @@
+"""A study's report: ``report.md`` and a self-contained ``report.html`` (pictures inlined) with the table of the
+paper's quantitative figure, subtask success per method, time and smoothness plots, and paired Wilcoxon
+signed-rank tests across users against the first method."""
+from __future__ import annotations
+
+import base64
+import html
+import math
+from pathlib import Path
+
+import numpy as np
+
+from .plots import _plt
+
+WINDOW_S = 1.0  # jerk is averaged over windows of this length (stated in the report)
+
+
+def per_user(episodes, method: str, key) -> np.ndarray:  # type: ignore[no-untyped-def]
+    """One value per user: ``key(episode)`` averaged over the user's tasks."""
+    users = sorted({e.user for e in episodes})
+    return np.array([np.mean([key(e) for e in episodes if e.method == method and e.user == u]) for u in users])
+
+
+def wilcoxon_rows(episodes, methods: list[str]) -> list[dict]:  # type: ignore[no-untyped-def]
+    """Paired signed-rank tests across users, each method against the first, on completion and input jerk."""
+    from scipy.stats import wilcoxon
+
+    rows = []
+    ref = methods[0]
+    for other in methods[1:]:
+        for name, key in (("complete", lambda e: float(e.subtasks.get("complete", False))),
+                          ("jerk_input", lambda e: e.jerk_input)):
+            a, b = per_user(episodes, ref, key), per_user(episodes, other, key)
+            if len(a) < 2 or np.allclose(a, b):
+                p = None
+            else:
+                p = float(wilcoxon(a, b, zero_method="zsplit").pvalue)
+            rows.append({"against": other, "measure": name, "reference_mean": float(np.mean(a)),
+                         "other_mean": float(np.mean(b)), "users": int(len(a)), "p": p})
+    return rows
+
+
+def _bars(path: Path, result: dict, subtasks: tuple[str, ...]) -> Path:
+    plt = _plt()
+    methods = list(result["methods"])
+    fig, ax = plt.subplots(figsize=(1.6 + 1.3 * len(subtasks) * max(1, len(methods)) / 2, 3.6))
+    width = 0.8 / max(1, len(methods))
+    for i, m in enumerate(methods):
+        rates = [result["methods"][m]["subtasks"][s] for s in subtasks]
+        ax.bar(np.arange(len(subtasks)) + i * width, rates, width, label=m)
+    ax.set_xticks(np.arange(len(subtasks)) + width * (len(methods) - 1) / 2, subtasks)
+    ax.set_ylim(0, 1.05)
+    ax.set_ylabel("success rate")
+    ax.legend(fontsize=8)
+    ax.set_title("Subtask success per method", fontsize=10)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
+
+
+def _time_jerk(path: Path, episodes, methods: list[str]) -> Path:  # type: ignore[no-untyped-def]
+    plt = _plt()
+    fig, axes = plt.subplots(1, 3, figsize=(11, 3.4))
+    panels = (("time to complete (s)", lambda e: e.time_s if e.subtasks.get("complete") else None),
+              (f"input jerk (mean over {WINDOW_S:g} s windows)", lambda e: e.jerk_input),
+              ("end-effector log dimensionless jerk", lambda e: e.ldj_ee))
+    for ax, (title, key) in zip(axes, panels):
+        data = [[v for e in episodes if e.method == m and (v := key(e)) is not None and math.isfinite(v)]
+                for m in methods]
+        ax.boxplot([d if d else [np.nan] for d in data], tick_labels=methods)
+        ax.set_title(title, fontsize=9)
+        ax.tick_params(axis="x", labelsize=8)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
+
+
+def _fmt(v, pct: bool = False) -> str:  # type: ignore[no-untyped-def]
+    if v is None or (isinstance(v, float) and not math.isfinite(v)):
+        return "–"
+    return f"{v:.0%}" if pct else f"{v:.2f}"
+
+
+def write(out: Path, result: dict, episodes, subtasks: tuple[str, ...], command: str) -> tuple[Path, Path]:  # type: ignore[no-untyped-def]
+    methods = list(result["methods"])
+    pictures = [_bars(out / "subtasks.png", result, subtasks), _time_jerk(out / "time-jerk.png", episodes, methods)]
+    if (out / "trajectories.png").is_file():
+        pictures.append(out / "trajectories.png")
+    tests = wilcoxon_rows(episodes, methods) if len(methods) > 1 else []
+    result["wilcoxon"] = tests
+    head = ["method", *subtasks, "time (s)", "jerk input", "jerk ee", "LDJ ee", "grounding failures", "episodes"]
+    rows = [[m, *(_fmt(r["subtasks"][s], True) for s in subtasks), _fmt(r["time_s"]), _fmt(r["jerk_input"]),
+             _fmt(r["jerk_ee"]), _fmt(r.get("ldj_ee")), str(r.get("grounding_failures", 0)), str(r["episodes"])]
+            for m, r in result["methods"].items()]
+    trows = [[t["against"], t["measure"], _fmt(t["reference_mean"]), _fmt(t["other_mean"]), str(t["users"]),
+              "–" if t["p"] is None else f"{t['p']:.3f}"] for t in tests]
+    thead = ["against " + methods[0], "measure", methods[0], "other", "users", "p (Wilcoxon)"]
+    notes = (f"Jerk: the input's second derivative (a velocity command) and the end effector's third, averaged "
+             f"over {WINDOW_S:g} s windows; LDJ: log dimensionless jerk of the end effector's speed profile "
+             f"(closer to 0 is smoother). Success is scored against the task the user intended. Wilcoxon "
+             f"signed-rank tests pair users (each user's mean over tasks), two-sided.")
+
+    def table(h, rs):  # type: ignore[no-untyped-def]
+        return "\n".join(["| " + " | ".join(h) + " |", "|" + " --- |" * len(h)] + ["| " + " | ".join(r) + " |" for r in rs])
+
+    md = [f"# Study report\n\n`{command}`\n", table(head, rows), "", notes, ""]
+    if trows:
+        md += ["## Paired tests across users\n", table(thead, trows), ""]
+    md += [f"![{p.stem}]({p.name})\n" for p in pictures]
+    (out / "report.md").write_text("\n".join(md))
+
+    def htable(h, rs):  # type: ignore[no-untyped-def]
+        cells = "".join(f"<th>{html.escape(c)}</th>" for c in h)
+        body = "".join("<tr>" + "".join(f"<td>{html.escape(c)}</td>" for c in r) + "</tr>" for r in rs)
+        return f"<table><tr>{cells}</tr>{body}</table>"
+
+    imgs = "".join(f'<figure><img alt="{p.stem}" src="data:image/png;base64,'
+                   f'{base64.b64encode(p.read_bytes()).decode()}"></figure>' for p in pictures)
+    page = (f"<!doctype html><html lang=en><meta charset=utf-8><title>Study report</title><style>body{{font-family:"
+            f"sans-serif;max-width:60em;margin:2em auto}}table{{border-collapse:collapse}}td,th{{border:1px solid "
+            f"#999;padding:.3em .6em}}img{{max-width:100%}}</style><h1>Study report</h1><p><code>"
+            f"{html.escape(command)}</code></p>{htable(head, rows)}<p>{html.escape(notes)}</p>"
+            + (f"<h2>Paired tests across users</h2>{htable(thead, trows)}" if trows else "") + imgs + "</html>")
+    (out / "report.html").write_text(page)
+    return out / "report.md", out / "report.html"
