@@ -15,6 +15,10 @@ class Clock:
     def now(self) -> float:
         return time.monotonic() - self._start
 
+    def restart(self) -> None:
+        """Count from now: a session's time starts with its first step, not with the set-up before it."""
+        self._start = time.monotonic()
+
 
 class SimClock(Clock):
     """Simulated time, set by the loop to (steps × control period)."""
@@ -24,6 +28,9 @@ class SimClock(Clock):
 
     def now(self) -> float:
         return self.t
+
+    def restart(self) -> None:
+        self.t = 0.0
 
 
 _current: Clock | None = None

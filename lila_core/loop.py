@@ -349,6 +349,7 @@ class ControlLoop:
                 begin = getattr(observer, "begin", None)
                 if callable(begin):
                     begin()
+            self.clock.restart()  # loading models and laying out the scene take no session time
             wall0 = time.perf_counter()
             anchor, last = wall0, wall0
             try:
