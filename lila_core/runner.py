@@ -49,8 +49,7 @@ def ask_instruction(grounding) -> str | None:  # type: ignore[no-untyped-def]
         if grounding is None:
             return text
         result = grounding.ground(text)
-        if result.accepted:
-            print(f"  -> {result.exemplar!r} ({result.task}, similarity {result.similarity:.2f})", file=sys.stderr)
+        if result.accepted:  # the loop grounds it again at the start (embedding cached) and says what it understood
             return text
         options = "; ".join(f"{e!r}" for e, _, _ in result.alternatives[:3])
         print(f"  not understood (closest: {options}); please rephrase", file=sys.stderr)

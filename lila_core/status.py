@@ -1,5 +1,6 @@
 """The person's view of a session in the terminal: a key banner at the start, a live status line, and one line
-for every change that matters (mode, gripper, stop, reset, an instruction's answer, and why safety holds the arm).
+for every change that matters (mode, gripper, stop, reset, and why safety holds the arm; the loop itself says
+what each instruction was understood as).
 
 It watches the loop after each step (an observer), writes to stderr only, and rewrites its status line in place
 when stderr is a terminal; otherwise only the change lines are written.
@@ -46,15 +47,9 @@ class StatusLine:
         return old != value
 
     def __call__(self, now: float) -> None:
-        loop, record = self.loop, self.loop.last_record
+        record = self.loop.last_record
         if record is None:
             return
-        g = loop.grounded
-        if g is not None and self._changed("grounded", (g.utterance, g.accepted)) or \
-                (g is not None and "grounded" not in self.seen):
-            self.seen["grounded"] = (g.utterance, g.accepted)
-            self._say(f"instruction {g.utterance!r} -> {g.exemplar!r} ({g.task}, similarity {g.similarity:.2f}): "
-                      f"{'accepted' if g.accepted else 'refused, please rephrase'}")
         if self._changed("mode", record["mode"]):
             self._say(f"mode: {record['mode']}")
         if self._changed("gripper", record["gripper"]):

@@ -278,13 +278,12 @@ class SimUser(InputDevice):
         dt = h / steps
         qs = [np.asarray(state.q, dtype=float) for _ in frames]
         alive = [True] * len(frames)
+        states = [state] * len(frames)
         for k in range(steps):
-            if k == 0:
-                commands = controller.preview_many(state, frames, grounded)
-            else:
+            if k:
                 states = [RobotState(q=q, dq=np.zeros_like(q), ee_pose=robot.forward(q), gripper=state.gripper,
                                      t=state.t) for q in qs]
-                commands = controller.preview_each(states, frames, grounded)
+            commands = controller.preview_each(states, frames, grounded)
             for i, cmd in enumerate(commands):
                 v = cmd.joint_velocity
                 if v is None or not np.all(np.isfinite(v)):
@@ -297,7 +296,8 @@ class SimUser(InputDevice):
         zero = (0.0,) * self.n_axes
         pose = self._pose(state)
         base = self._cost(pose, goal)
-        if self._errors(pose, goal)[0] < self.config.dead_zone_m and self._errors(pose, goal)[1] <= 0:
+        off, turn = self._errors(pose, goal)
+        if off < self.config.dead_zone_m and turn <= 0:
             return zero
         frames = [InputFrame(axes=c) for c in self.candidates]
         modal = self.context.controller.mode is not None
@@ -315,13 +315,12 @@ class SimUser(InputDevice):
         there = n + int(np.argmax(gains[n:])) if modal else here
         # a press costs a reaction time: the next mode must be clearly better, and not right after the last press
         h = self.config.horizon_s
-        worth = gains[there] * h / (h + self.config.choice_s) > 1.5 * max(gains[here], 0.0) and \
-            now >= self.pressed_at + 2 * self.config.interval_s[1]
+        cooled = now >= self.pressed_at + 2 * self.config.interval_s[1]
+        worth = gains[there] * h / (h + self.config.choice_s) > 1.5 * max(gains[here], 0.0) and cooled
         if gains[here] >= least and not (modal and worth):
             self.stuck_s = 0.0
             self.last = (here, base, float(gains[here]))
             return self._noisy(self.candidates[here])
-        cooled = now >= self.pressed_at + 2 * self.config.interval_s[1]
         if modal and (gains[there] >= least and (worth or gains[here] < least) or
                       gains[here] < least and cooled):  # stuck in this mode: try the next, as a person would
             self.pressed_at = now + self.config.choice_s  # when the press takes effect
@@ -334,7 +333,7 @@ class SimUser(InputDevice):
             self.stuck_s = 0.0
             if self.retreat is not None:
                 self.retreat = None
-            elif self._errors(pose, goal)[0] <= goal.tolerance * self.config.near_factor and not self.turning:
+            elif off <= goal.tolerance * self.config.near_factor and not self.turning:
                 self.phase += 1  # (a tilt is never taken as done half-way: a person sees the pour)
             elif self.backs < self.config.tries and self.phase > 0 and self._goals()[self.phase - 1].kind == "move":
                 self.backs += 1
