@@ -57,3 +57,15 @@ def guarded(prog: str, body: Callable[[], int]) -> int:
         print(f"{prog}: internal error: {type(exc).__name__}: {exc} (set LILA_DEBUG=1 for the traceback)",
               file=sys.stderr)
         return EXIT_RUNTIME
+
+
+def scene_tasks(scene, text: str) -> tuple[str, ...]:  # type: ignore[no-untyped-def]
+    """The tasks a tool's ``--tasks`` names: ``all``, or a comma-separated list of the scene's tasks."""
+    if text == "all":
+        return tuple(scene.tasks)
+    tasks = tuple(t.strip() for t in text.split(",") if t.strip())
+    unknown = [t for t in tasks if t not in scene.tasks]
+    if unknown or not tasks:
+        raise ConfigError(f"--tasks: unknown task(s) {', '.join(unknown) or text!r}; available: "
+                          f"{', '.join(scene.tasks)}")
+    return tasks

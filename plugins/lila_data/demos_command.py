@@ -17,7 +17,7 @@ from tqdm import tqdm
 from lila_core import ConfigError
 from lila_core import annotations as ann
 from lila_core.assemble import robot_and_scene
-from lila_core.cli.common import EXIT_OK, load_plugins, print_json
+from lila_core.cli.common import EXIT_OK, load_plugins, print_json, scene_tasks
 from lila_core.datasets import DatasetWriter
 
 from .demos import record, replays
@@ -62,10 +62,7 @@ def demos(args: argparse.Namespace) -> int:
         raise ConfigError("--per-task and --workers must be ≥ 1")
     robot, scene, hz = robot_and_scene(registry, args.scene, args.robot)
     try:
-        tasks = list(scene.tasks) if args.tasks == "all" else [t.strip() for t in args.tasks.split(",")]
-        unknown = [t for t in tasks if t not in scene.tasks]
-        if unknown:
-            raise ConfigError(f"--tasks: unknown task(s) {', '.join(unknown)}; available: {', '.join(scene.tasks)}")
+        tasks = list(scene_tasks(scene, args.tasks))
         utterances = _utterances(scene, tasks, args.annotations)
     finally:
         robot.close()

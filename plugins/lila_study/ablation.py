@@ -14,7 +14,8 @@ import sys
 from pathlib import Path
 
 from lila_core import ConfigError, LilaError
-from lila_core.cli.common import EXIT_OK, print_json
+from lila_core.assemble import robot_and_scene
+from lila_core.cli.common import EXIT_OK, load_plugins, print_json, scene_tasks
 from lila_core.datasets import Dataset
 
 from .plots import _plt
@@ -57,6 +58,11 @@ def ablation(args: argparse.Namespace) -> int:
         raise ConfigError("--out: required (the folder for datasets, models, results and the plot)")
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
+    robot, scene, _ = robot_and_scene(load_plugins(report=False).registry, args.scene, None)
+    try:
+        tasks = scene_tasks(scene, args.tasks)
+    finally:
+        robot.close()
     sources = {"lila": Path(args.lila_demos), "imitation": Path(args.il_demos)}
     rows = []
     for n in demos:
@@ -66,14 +72,7 @@ def ablation(args: argparse.Namespace) -> int:
                 label = f"{arch}-{n}x{r}"
                 model = _train(data, arch, r, args.epochs, args.seed, out / "models" / label)
                 plan = Plan(args.scene, None, (Method(label, arch, model),), args.users, args.seed,
-                            args.max_seconds, (), tuple(args.tasks.split(",")) if args.tasks != "all" else ())
-                if not plan.tasks:
-                    from lila_core.assemble import robot_and_scene
-                    from lila_core.cli.common import load_plugins
-
-                    robot, scene, _ = robot_and_scene(load_plugins(report=False).registry, args.scene, None)
-                    plan = Plan(**{**vars(plan), "tasks": tuple(scene.tasks)})
-                    robot.close()
+                            args.max_seconds, (), tasks)
                 episodes = run_study(plan, args.workers or os.cpu_count() or 1)
                 rate = aggregate(episodes, ("complete",))["methods"][label]["subtasks"]["complete"]
                 rows.append({"method": arch, "demos": n, "rounds": r, "complete": rate})

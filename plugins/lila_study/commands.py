@@ -10,7 +10,7 @@ from pathlib import Path
 
 from lila_core import ConfigError
 from lila_core.assemble import robot_and_scene
-from lila_core.cli.common import EXIT_OK, load_plugins, print_json
+from lila_core.cli.common import EXIT_OK, load_plugins, print_json, scene_tasks
 from lila_core.setups import build_section, parse_override
 
 from .study import Method, Plan, aggregate, prepare, run_study
@@ -38,10 +38,7 @@ def study(args: argparse.Namespace) -> int:
     robot, scene, hz = robot_and_scene(registry, args.scene, args.robot)
     try:
         prepared = [prepare(registry, m, args.scene) for m in methods]
-        tasks = tuple(scene.tasks) if args.tasks == "all" else tuple(t.strip() for t in args.tasks.split(","))
-        unknown = [t for t in tasks if t not in scene.tasks]
-        if unknown:
-            raise ConfigError(f"--tasks: unknown task(s) {', '.join(unknown)}; available: {', '.join(scene.tasks)}")
+        tasks = scene_tasks(scene, args.tasks)
         plan = Plan(args.scene, args.robot, tuple(methods), args.users, args.seed, args.max_seconds,
                     tuple(sorted(user.items())), tasks)
         workers = args.workers or min(os.cpu_count() or 1, len(methods) * args.users * len(tasks))
