@@ -74,7 +74,6 @@ class PandaBullet(RobotBackend):
         self.sim.setGravity(0, 0, -9.81)
         self.sim.setTimeStep(1.0 / config.physics_hz)
         self.sim.setPhysicsEngineParameter(numSolverIterations=20)
-        self.substeps = max(1, int(round(config.physics_hz / config.control_hz)))
         self.table = self._table()
         self.body = self.sim.loadURDF(urdf_path(), [0, 0, 0], useFixedBase=True,
                                       flags=self.sim.URDF_USE_INERTIA_FROM_FILE)
@@ -130,14 +129,14 @@ class PandaBullet(RobotBackend):
 
     def step(self, dt: float) -> None:
         v, closed = getattr(self, "pending", (self.velocity, self.gripper_closed))
-        self.substeps = max(1, int(round(dt * self.config.physics_hz)))  # simulated time follows dt
+        substeps = max(1, int(round(dt * self.config.physics_hz)))  # simulated time follows dt
         jitter = self.config.dispatch_jitter_s
         late = int(round(self.rng.uniform(0, jitter) * self.config.physics_hz)) if jitter else 0
-        read_at = self.substeps - 1 - (int(round(self.rng.uniform(0, jitter) * self.config.physics_hz))
+        read_at = substeps - 1 - (int(round(self.rng.uniform(0, jitter) * self.config.physics_hz))
                                        if jitter else 0)
         self.delayed_state = None
-        for k in range(self.substeps):
-            if k == min(late, self.substeps - 1):
+        for k in range(substeps):
+            if k == min(late, substeps - 1):
                 self._drive(v, closed)
                 self.gripper_closed = closed
             self.sim.stepSimulation()
