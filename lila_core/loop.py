@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import logging
 import math
+import threading
 import time
 from collections import Counter
 from dataclasses import dataclass, field, replace
@@ -122,6 +123,8 @@ class ControlLoop:
         self.observer_s: list[float] = []
         self.ramp_steps = 0  # logged steps of the final ramp to rest
         self.homing: np.ndarray | None = None  # a robot that cannot teleport, going home after a reset
+        self._posted: set[str] = set()  # core events a display sent, applied at the next step
+        self._posted_lock = threading.Lock()
 
     # -- helpers -------------------------------------------------------------------------------------------
     def _warn(self, key: str, message: str) -> None:
@@ -148,6 +151,17 @@ class ControlLoop:
         if self._worker is None:
             self._worker = InstructionWorker(self.grounding)
         self._worker.submit(text)
+
+    def post_event(self, name: str) -> None:
+        """A core event from outside the input device (a display's STOP button); thread-safe, applied at the
+        next step together with the device's events."""
+        with self._posted_lock:
+            self._posted.add(name)
+
+    def _take_posted(self) -> frozenset[str]:
+        with self._posted_lock:
+            posted, self._posted = frozenset(self._posted), set()
+        return posted
 
     def set_grounded(self, result: Grounded) -> None:
         self.grounded = result
@@ -181,7 +195,9 @@ class ControlLoop:
         if frame is not None and frame.t is None:
             frame = replace(frame, t=now)
         self._safety.note_input(frame, disconnected)
-        events = frame.events if frame is not None else frozenset()
+        posted = self._take_posted()
+        self._safety.note_events(posted)
+        events = (frame.events if frame is not None else frozenset()) | posted
         if "reset" in events:
             home = getattr(self.robot, "home", None)
             if getattr(self.robot, "can_teleport", True) or home is None:
@@ -343,6 +359,9 @@ class ControlLoop:
                                         teleports=getattr(self.robot, "can_teleport", True))
             if self.options.instruction and self.grounding is not None:
                 log.info(describe(self.ground(self.options.instruction)))
+            elif self.grounding is not None and not self.options.fast:  # a person will type one: be ready
+                self._worker = InstructionWorker(self.grounding)
+                self._worker.warm_up()
             if self.options.console:
                 Console(self.submit_instruction).start()
             for observer in self.observers:  # before the schedule starts: e.g. the start picture, full size

@@ -44,6 +44,8 @@ class PictureRecorder:
         self.frames: list[Path] = []
         self.next_t = 0.0
         self.failed = False
+        self.renderer = None  # the robot's off-thread camera (RobotBackend.renderer), when it has one
+        self.requested_t = 0.0
 
     def _lines(self, t: float) -> list[str]:
         loop = self.loop
@@ -59,13 +61,15 @@ class PictureRecorder:
         except TypeError:  # a robot whose render takes no scale
             return self.robot.render()
 
-    def capture(self, t: float, name: str | None = None, scale: float | None = None) -> Path | None:
+    def capture(self, t: float, name: str | None = None, scale: float | None = None, image=None) -> Path | None:  # type: ignore[no-untyped-def]
         """A captioned frame; the frames of the running session are rendered at ``frame_scale`` so a capture
         fits in the slack of a control period, start.png and end.png at full size."""
         try:
             (self.folder / "frames").mkdir(exist_ok=True)
             path = self.folder / (name or f"frames/frame-{len(self.frames):05d}.png")
-            caption(self._render(self.frame_scale if scale is None else scale), self._lines(t)).save(path)
+            if image is None:
+                image = self._render(self.frame_scale if scale is None else scale)
+            caption(image, self._lines(t)).save(path)
             return path
         except Exception as exc:  # pictures are a bonus: never stop a session for them
             self.failed = True
@@ -73,11 +77,26 @@ class PictureRecorder:
             return None
 
     def begin(self) -> None:
-        """start.png, full size, once the scene is laid out and before the control schedule starts."""
+        """start.png, full size, once the scene is laid out and before the control schedule starts; then the
+        robot's off-thread renderer, if it has one, draws the frames while the session runs."""
         self.capture(0.0, "start.png", scale=1.0)
+        if self.loop is not None and not self.loop.options.fast and not self.failed:
+            try:
+                self.renderer = getattr(self.robot, "renderer", lambda: None)()
+            except Exception as exc:
+                log.warning("the robot's renderer failed to start (%s); drawing pictures on the loop's thread", exc)
 
     def __call__(self, t: float) -> None:
-        if self.failed or t + 1e-9 < self.next_t:
+        if self.failed:
+            return
+        if self.renderer is not None:
+            image = self.renderer.take()
+            if image is not None and (path := self.capture(self.requested_t, image=image)) is not None:
+                self.frames.append(path)
+            if t + 1e-9 >= self.next_t and self.renderer.request(self.frame_scale):
+                self.next_t, self.requested_t = t + self.every_s, t
+            return
+        if t + 1e-9 < self.next_t:
             return
         self.next_t = t + self.every_s
         path = self.capture(t)
@@ -86,6 +105,9 @@ class PictureRecorder:
 
     def finish(self, t: float, ee: np.ndarray | None = None) -> Path | None:
         """Write end.png (the arm as the session left it), start.png, the GIF and the trajectory plot."""
+        if self.renderer is not None:
+            self.renderer.close()
+            self.renderer = None
         if self.failed or not self.frames:
             return None
         from PIL import Image

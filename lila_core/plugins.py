@@ -19,11 +19,11 @@ hookspec = pluggy.HookspecMarker(PROJECT)
 hookimpl = pluggy.HookimplMarker(PROJECT)
 
 #: component kinds, in the order ``lila plugins`` lists them; each has a ``register_<kind>`` hook
-KINDS = ("inputs", "robots", "scenes", "groundings", "models", "controllers")
+KINDS = ("inputs", "robots", "scenes", "groundings", "models", "controllers", "displays")
 #: keyword arguments a kind's ``register`` takes beyond ``name, factory, config``
 EXTRAS = {"robots": ("preset",), "models": ("network",)}
 SINGULAR = {"inputs": "input", "robots": "robot", "scenes": "scene", "groundings": "grounding",
-            "models": "model", "controllers": "controller"}
+            "models": "model", "controllers": "controller", "displays": "display"}
 
 
 class Register(Protocol):
@@ -100,6 +100,13 @@ class HookSpecs:
         """Register controllers (`lila_core.Controller`), chosen by `controller.type`.
 
         :param register: `register(name, factory, config=Model)`.
+        """
+
+    @hookspec
+    def register_displays(self, register: Register) -> None:
+        """Register displays (`lila_core.Display`): what watches a session and talks back, chosen by `ui.type`.
+
+        :param register: `register(name, factory, config=Model)`; `factory(config)` returns the display.
         """
 
     @hookspec

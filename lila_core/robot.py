@@ -99,6 +99,23 @@ def require_physics(robot: "RobotBackend", engine: str, who: str) -> Physics:
     return physics
 
 
+class Renderer(ABC):
+    """A camera that draws away from the control thread, for displays that want several frames a second:
+    ``request`` hands a snapshot of the world over (cheap, on the loop's thread); the frame arrives later."""
+
+    @abstractmethod
+    def request(self, scale: float) -> bool:
+        """Start drawing the world as it is now at ``scale`` × the camera size; False (nothing started) while
+        the previous frame is still being drawn."""
+
+    @abstractmethod
+    def take(self) -> np.ndarray | None:
+        """The newest frame (H×W×3 uint8) finished since the last call, or None."""
+
+    def close(self) -> None:
+        """Stop drawing; called once when the session ends."""
+
+
 class RobotBackend(ABC):
     """A simulated or real arm driven by joint velocities at the loop's rate."""
 
@@ -146,6 +163,11 @@ class RobotBackend(ABC):
 
     def physics(self) -> Physics | None:
         """The simulator handle for scenes that build in it (see :class:`Physics`), or None (a real arm)."""
+        return None
+
+    def renderer(self) -> Renderer | None:
+        """A :class:`Renderer` that draws off the control thread, or None: displays then fall back to a
+        ``render(scale=...)`` method in the period's slack, when the backend has one."""
         return None
 
     def close(self) -> None:

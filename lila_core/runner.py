@@ -9,9 +9,10 @@ import yaml
 
 from .errors import ConfigError, LilaError
 from .loop import ControlLoop, LoopOptions
+from .display import Display, DisplayHub
 from .pictures import PictureRecorder
+from .plugins import registry
 from .session import SessionLog, jsonable, read_steps, session_dir
-from .status import StatusLine
 from .setups import Setup
 
 log = logging.getLogger("lila.run")
@@ -55,6 +56,17 @@ def ask_instruction(grounding) -> str | None:  # type: ignore[no-untyped-def]
         print(f"  not understood (closest: {options}); please rephrase", file=sys.stderr)
 
 
+def _displays(setup: Setup) -> dict[str, Display]:
+    """The setup's display; without one, a person's real-time session is shown in the terminal (when the
+    ``terminal`` display is installed and logging is not quieted)."""
+    if setup.ui is not None:
+        return {setup.ui.component.name: _build(setup.ui, "display")}
+    terminal = registry().find("displays", "terminal")
+    if setup.session.fast or not log.isEnabledFor(logging.INFO) or terminal is None:
+        return {}
+    return {"terminal": terminal.build(terminal.config())}
+
+
 def run_session(setup: Setup) -> tuple[dict, Path]:
     """Build robot, scene, input, controller and grounding, run the loop, and return (summary, session folder)."""
     robot = _build(setup.robot, "robot")
@@ -69,41 +81,43 @@ def run_session(setup: Setup) -> tuple[dict, Path]:
         device = _build(setup.input, "input")
         controller = _build(setup.controller, "controller")
         grounding = _build(setup.grounding, "grounding") if setup.grounding else None
+        displays = _displays(setup)
+        at_page = any(d.takes_instructions for d in displays.values())  # the person types them on a display
         folder = session_dir(setup.log.dir)
         (folder / "setup.yaml").write_text(yaml.safe_dump(jsonable(setup.data), sort_keys=False))
         s = setup.session
         console = s.console
         if console is None:  # a person at a terminal, with a device that does not read the terminal itself
             console = (not s.fast and grounding is not None and sys.stdin is not None and sys.stdin.isatty()
-                       and not getattr(device, "reads_terminal", False))
+                       and not getattr(device, "reads_terminal", False) and not at_page)
         options = LoopOptions(control_hz=setup.robot.config.control_hz, fast=s.fast, steps=s.steps,
                               duration_s=s.duration_s, seed=s.seed, task=s.task, instruction=s.instruction,
                               stop_on_complete=s.stop_on_complete, console=console, safety=setup.safety)
         log.info("session folder %s", folder)
-        person = getattr(device, "types_instructions", False)  # a simulated person types its own
-        if getattr(controller, "needs_language", False) and not s.instruction and not person:
-            if _at_terminal(s.fast):
-                options.instruction = ask_instruction(grounding)
-            elif not console:
-                log.warning("controller %r needs an instruction: give --instruction TEXT, or type one with "
-                            "--set session.console=true; the arm stays still until then",
-                            setup.controller.component.name)
         loop = ControlLoop(robot, device, controller, options, scene=scene, grounding=grounding,
                            session_log=SessionLog(folder))
-        status = None
-        if not s.fast and log.isEnabledFor(logging.INFO):
-            status = StatusLine(loop)
-            status.banner(_controls(device))
-            loop.observers.append(status)
         pictures = None
         if setup.log.pictures and callable(getattr(robot, "render", None)):
             pictures = PictureRecorder(robot, folder, setup.log.picture_every_s, loop=loop)
             loop.observers.append(pictures)
+        hub = DisplayHub(loop, displays, _controls(device)) if displays else None
+        summary: dict | None = None
         try:
+            if hub is not None:
+                hub.open()  # a page that cannot serve stops the session here, before anything moves
+                loop.observers.append(hub)
+            person = getattr(device, "types_instructions", False)  # a simulated person types its own
+            if getattr(controller, "needs_language", False) and not s.instruction and not person and not at_page:
+                if _at_terminal(s.fast):
+                    options.instruction = ask_instruction(grounding)
+                elif not console:
+                    log.warning("controller %r needs an instruction: give --instruction TEXT, or type one with "
+                                "--set session.console=true; the arm stays still until then",
+                                setup.controller.component.name)
             summary = loop.run()
         finally:
-            if status is not None:
-                status.finish()
+            if hub is not None:
+                hub.finish(summary or {"ended_by": "error"})
         if pictures is not None:
             ee = [r["ee"] for r in read_steps(folder) if r.get("ee") is not None]
             if (gif := pictures.finish(summary["duration_s"], ee)) is not None:

@@ -81,6 +81,16 @@ class SafetyFilter:
         self.enabled = (not self.config.require_enable) or "enable" in frame.events
         self.last_input_t = self.clock()
 
+    def note_events(self, events: frozenset[str]) -> None:
+        """Events that came without a frame (a display's buttons): ``reset`` and ``stop`` act as from a device,
+        ``enable`` enables this step; they say nothing about the device's freshness."""
+        if "reset" in events:
+            self.reset()
+        if "stop" in events:
+            self.latched = "stop"
+        if "enable" in events:
+            self.enabled = True
+
     def note_nonfinite(self) -> None:
         """Latch on a non-finite value found upstream (an embedding, a model output)."""
         self.latched = "nonfinite"

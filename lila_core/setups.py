@@ -17,7 +17,11 @@ from .plugins import SINGULAR, Component, Registry
 from .safety import SafetyConfig
 
 #: section -> registry kind; ``robot.scene`` names a scene, the rest of ``robot`` configures the robot
-SECTIONS = {"robot": "robots", "input": "inputs", "controller": "controllers", "grounding": "groundings"}
+SECTIONS = {"robot": "robots", "input": "inputs", "controller": "controllers", "grounding": "groundings",
+            "ui": "displays"}
+#: sections a setup may leave out (a grounding is chosen for a controller that needs one, a display for a
+#: device that needs one)
+OPTIONAL = ("grounding", "ui")
 TOP_LEVEL = ("extends", *SECTIONS, "safety", "log", "session")
 
 
@@ -63,6 +67,8 @@ class Setup:
     log: LogConfig
     session: SessionConfig
     data: dict
+    #: the display (``ui:``), or None: the runner shows a person's session in the terminal
+    ui: Section | None = None
 
 
 def _read_yaml(path: Path) -> dict:
@@ -265,6 +271,24 @@ def _default_grounding(registry: Registry, controller: Section, problems: list[s
     return _validate_component(registry, "grounding", "groundings", {"type": name}, problems)
 
 
+def _display_for_input(registry: Registry, data: dict, problems: list[str]) -> None:
+    """A device whose frames come from a display (the web page's pad: its factory's ``needs_display``) brings
+    that display: ``ui.type`` is filled in when the setup leaves it out, and another type is an error."""
+    device = data.get("input")
+    component = registry.find("inputs", device.get("type")) if isinstance(device, dict) and \
+        isinstance(device.get("type"), str) else None
+    needed = getattr(component.factory, "needs_display", None) if component is not None else None
+    if needed is None:
+        return
+    ui = data.get("ui")
+    if ui is None:
+        data["ui"] = {"type": needed}
+    elif isinstance(ui, dict) and "type" not in ui:
+        ui["type"] = needed
+    elif isinstance(ui, dict) and ui["type"] != needed:
+        problems.append(f"ui.type: input {component.name!r} needs ui.type {needed!r}, got {ui['type']!r}")
+
+
 def _share_model_folder(grounding: Section, controller: Section) -> None:
     """``grounding.bank`` defaults to ``controller.model``: the exemplars the model was trained on."""
     if "bank" in type(grounding.config).model_fields and getattr(grounding.config, "bank") is None:
@@ -304,11 +328,12 @@ def build(data: dict, registry: Registry) -> Setup:
     for key in data:
         if key not in TOP_LEVEL:
             problems.append(f"{key}: unknown section; expected one of {', '.join(TOP_LEVEL[1:])}")
+    _display_for_input(registry, data, problems)
     sections: dict[str, Section | None] = {}
     scene: Section | None = None
     for section, kind in SECTIONS.items():
         raw = data.get(section)
-        if raw is None and section == "grounding":
+        if raw is None and section in OPTIONAL:
             sections[section] = None
             continue
         if raw is None:
@@ -338,7 +363,7 @@ def build(data: dict, registry: Registry) -> Setup:
         raise ConfigError(problems)
     return Setup(robot=sections["robot"], scene=scene, input=sections["input"],  # type: ignore[arg-type]
                  controller=sections["controller"], grounding=sections["grounding"],  # type: ignore[arg-type]
-                 safety=safety, log=log, session=session, data=data)
+                 safety=safety, log=log, session=session, data=data, ui=sections["ui"])
 
 
 def build_component(kind: str, raw: dict[str, Any], where: str) -> Any:

@@ -13,7 +13,8 @@ from conftest import ROOT
 
 INTERFACES = {"InputDevice": lila_core.InputDevice, "Grounding": lila_core.Grounding,
               "LatentActionModel": lila_core.LatentActionModel, "Controller": lila_core.Controller,
-              "RobotBackend": lila_core.RobotBackend, "Scene": lila_core.Scene}
+              "RobotBackend": lila_core.RobotBackend, "Scene": lila_core.Scene, "Display": lila_core.Display,
+              "DisplaySession": lila_core.DisplaySession, "Renderer": lila_core.Renderer}
 
 
 def sections(text: str, level: str) -> dict[str, str]:

@@ -82,27 +82,26 @@ def test_joystick_session_on_the_panda_moves_the_arm_and_scores_the_scene(tmp_pa
 
 
 def test_status_lines_report_changes_and_why_safety_holds(tmp_path):
-    """The status a person reads: mode and gripper changes, the instruction's answer, a joint at its limit."""
-    from lila_core.status import StatusLine
+    """The terminal display a person reads: mode and gripper changes, the instruction's answer, a joint at its
+    limit, why safety holds the arm."""
+    from lila_core.display import JointRange
+    from lila_terminal.status import StatusLine
 
-    class Loop:
-        robot = type("R", (), {"limits": lambda self: type("L", (), {"q_min": np.full(2, -1.0),
-                                                                    "q_max": np.full(2, 1.0)})()})()
-        options = type("O", (), {"safety": type("S", (), {"joint_limit_margin": 0.1})()})()
-        grounded = None
-        achieved = {"reach": True, "complete": False}
-        last_record = None
-
-    loop, out = Loop(), io.StringIO()
-    status = StatusLine(loop, stream=out)
-    record = {"mode": "x-y", "gripper": False, "events": [], "safety": [], "q": [0.0, 0.0]}
+    out = io.StringIO()
+    status = StatusLine(stream=out)
+    status.start(type("Session", (), {"joints": JointRange((-1.0, -1.0), (1.0, 1.0), 0.1)})())
+    status.event("started", {"controls": ["keys: arrows move"]})
+    status.event("grounded", {"exemplar": "put the banana in the basket", "similarity": 0.93, "accepted": True})
+    record = {"t": 1.0, "mode": "x-y", "gripper": False, "events": [], "safety": [], "q": [0.0, 0.0],
+              "progress": {"reach": True, "complete": False}}
     for change in ({}, {"mode": "z-roll"}, {"gripper": True}, {"safety": ["joint_limit"], "q": [0.0, 0.95]},
                    {"safety": ["stop"]}, {"events": ["reset"]}):
         record = {**record, **change}
-        loop.last_record = record
-        status(1.0)
+        status.step(record)
     text = out.getvalue()
+    assert text.startswith("keys: arrows move\n")
     assert "mode: z-roll" in text and "gripper: closed" in text and "joint 2 at its limit: move away" in text
     assert "stopped (STOP)" in text and "reset: back to the home pose" in text
     assert "mode: x-y" not in text  # only changes are reported
-    assert "reach ✓" in status.line(1.0, 2.0)
+    line = status.line(record, 2.0)
+    assert "reach ✓" in line and "'put the banana in the basket' 0.93" in line

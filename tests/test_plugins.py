@@ -107,7 +107,8 @@ def test_broken_plugin_is_one_line_and_the_rest_work(tmp_path, cli):
     listing = json.loads(res.stdout)
     good = next(p for p in listing if p["name"] == "acmegood")
     assert good == {"name": "acmegood", "version": "0.4", "provides": {
-        "inputs": ["acme-pad"], "robots": [], "scenes": [], "groundings": [], "models": [], "controllers": []}}
+        "inputs": ["acme-pad"], "robots": [], "scenes": [], "groundings": [], "models": [], "controllers": [],
+        "displays": []}}
     assert "replay" in {p["name"] for p in listing}
 
 

@@ -19,7 +19,8 @@ def parser() -> argparse.ArgumentParser:
         description="Run a teleoperation session. With no arguments, runs the embedded default: the Panda at the "
                     "breakfast buffet, a simulated person typing 'put the banana in the basket' and driving the "
                     "bundled LILA model, headless, in real time. `lila-run --robot panda-bullet --input joystick` "
-                    "is your own session: type an instruction, move the stick. Setups are YAML (see "
+                    "is your own session: type an instruction, move the stick; add --ui web to see the arm and stop it "
+                    "from a browser. Setups are YAML (see "
                     "docs/setups.md); every field can be overridden with --set.",
         epilog="Exit status: 0 success, 2 configuration or usage error, 1 runtime failure.")
     p.add_argument("--config", metavar="FILE", help="setup YAML (may 'extends' others)")
@@ -29,6 +30,8 @@ def parser() -> argparse.ArgumentParser:
     p.add_argument("--input", metavar="I", help="shorthand for --set input.type=I")
     p.add_argument("--controller", metavar="C", help="shorthand for --set controller.type=C")
     p.add_argument("--model", metavar="DIR", help="shorthand for --set controller.model=DIR")
+    p.add_argument("--ui", metavar="D", help="shorthand for --set ui.type=D: how the session is shown, e.g. "
+                                             "'web' (the operator's page in a browser) or 'terminal'")
     p.add_argument("--instruction", metavar="TEXT", help="the first instruction, e.g. 'put the banana in the basket'")
     bound = p.add_mutually_exclusive_group()
     bound.add_argument("--steps", type=int, metavar="N", help="stop after N control steps")
@@ -47,7 +50,7 @@ def overrides(args: argparse.Namespace) -> list[tuple[list[str], object]]:
     """Command-line flags as (path, value) overrides; --set comes last so it wins."""
     out: list[tuple[list[str], object]] = []
     for flag, path in (("robot", "robot.type"), ("input", "input.type"), ("controller", "controller.type"),
-                       ("model", "controller.model"), ("instruction", "session.instruction"),
+                       ("ui", "ui.type"), ("model", "controller.model"), ("instruction", "session.instruction"),
                        ("steps", "session.steps"), ("duration", "session.duration_s"), ("seed", "session.seed"),
                        ("log", "log.dir")):
         value = getattr(args, flag)

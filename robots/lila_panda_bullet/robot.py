@@ -14,7 +14,7 @@ import sys
 from contextlib import contextmanager
 
 import numpy as np
-from lila_core import Command, LilaError, Physics, RobotBackend, RobotDescription, RobotLimits, RobotState
+from lila_core import Command, LilaError, Physics, Renderer, RobotBackend, RobotDescription, RobotLimits, RobotState
 
 from .config import PandaConfig
 
@@ -65,6 +65,7 @@ class PandaBullet(RobotBackend):
                 raise LilaError("panda-bullet needs pybullet (pip install pybullet)") from None
             gui = not config.headless and bool(os.environ.get("DISPLAY"))
             self.sim = bullet_client.BulletClient(connection_mode=pybullet.GUI if gui else pybullet.DIRECT)
+        self.gui = gui
         if not config.headless and not gui:
             log.info("no display: PyBullet runs headless (pictures are still written to the session folder)")
         self.config = config
@@ -176,6 +177,15 @@ class PandaBullet(RobotBackend):
             pass
 
     # -- pictures ----------------------------------------------------------------------------------------------
+    def renderer(self) -> Renderer | None:
+        """Frames from a mirror process (see :mod:`.mirror`); None with the GUI window (its own view is live)
+        or where processes cannot fork."""
+        if self.gui or not hasattr(os, "fork"):
+            return None
+        from .mirror import MirrorRenderer
+
+        return MirrorRenderer(self)
+
     def render(self, target=(0.45, -0.02, 0.08), distance: float = 1.15, yaw: float = 60.0, pitch: float = -40.0,  # type: ignore[no-untyped-def]
                scale: float = 1.0):
         """An RGB frame (H×W×3 uint8) from the headless renderer, ``scale`` × the configured camera size."""

@@ -2,8 +2,8 @@
 for every change that matters (mode, gripper, stop, reset, and why safety holds the arm; the loop itself says
 what each instruction was understood as).
 
-It watches the loop after each step (an observer), writes to stderr only, and rewrites its status line in place
-when stderr is a terminal; otherwise only the change lines are written.
+A display: it gets every step's record on its own thread, writes to stderr only, and rewrites its status line
+in place when stderr is a terminal; otherwise only the change lines are written.
 """
 from __future__ import annotations
 
@@ -12,30 +12,41 @@ import time
 from typing import TextIO
 
 import numpy as np
+from pydantic import BaseModel, ConfigDict, Field
 
-#: what a person is told when safety holds the arm, by safety event
-HOLDS = {"stop": "stopped (STOP): press reset to go on", "nonfinite": "stopped: a non-finite value; press reset",
-         "stale_input": "holding: no fresh input from the device", "input_disconnected": "the input device is "
-         "disconnected: plug it back in", "controller_fault": "holding: the controller failed this step",
-         "not_enabled": "holding: press the enable (dead-man) button to move"}
+from lila_core import Display, DisplaySession
+from lila_core.display import HOLDS
 
 
-class StatusLine:
-    def __init__(self, loop, stream: TextIO | None = None, every_s: float = 0.25):  # type: ignore[no-untyped-def]
-        self.loop = loop
+class TerminalConfig(BaseModel):
+    model_config = ConfigDict(extra="forbid")
+    every_s: float = Field(0.25, gt=0, le=10, description="seconds between redraws of the live status line")
+
+
+class StatusLine(Display):
+    def __init__(self, config: TerminalConfig | None = None, stream: TextIO | None = None):
         self.stream = stream or sys.stderr
         self.live = bool(getattr(self.stream, "isatty", lambda: False)())
-        self.every_s = every_s
+        self.every_s = (config or TerminalConfig()).every_s
         self.last_draw = 0.0
         self.seen: dict[str, object] = {}
         self.holding: set[str] = set()
         self.q_lo = self.q_hi = None
+        self.said = "no instruction yet"
         self.wall = time.perf_counter()
         self.steps = 0
 
-    def banner(self, lines: list[str]) -> None:
-        for line in lines:
-            self._say(line)
+    def start(self, session: DisplaySession) -> None:
+        j = session.joints
+        margin = j.margin + 0.02
+        self.q_lo, self.q_hi = np.asarray(j.q_min) + margin, np.asarray(j.q_max) - margin
+
+    def event(self, name: str, info: dict) -> None:
+        if name == "started":
+            for line in info.get("controls", []):
+                self._say(line)
+        elif name == "grounded":
+            self.said = f"{info['exemplar']!r} {info['similarity']:.2f}" if info["accepted"] else "no instruction yet"
 
     def _say(self, text: str) -> None:
         self.stream.write(("\r\033[K" if self.live else "") + text + "\n")
@@ -46,10 +57,7 @@ class StatusLine:
         self.seen[key] = value
         return old != value
 
-    def __call__(self, now: float) -> None:
-        record = self.loop.last_record
-        if record is None:
-            return
+    def step(self, record: dict) -> None:
         if self._changed("mode", record["mode"]):
             self._say(f"mode: {record['mode']}")
         if self._changed("gripper", record["gripper"]):
@@ -61,7 +69,7 @@ class StatusLine:
         wall = time.perf_counter()
         if self.live and wall - self.last_draw >= self.every_s:
             self.last_draw = wall
-            self.stream.write("\r\033[K" + self.line(now, wall) + "\r")
+            self.stream.write("\r\033[K" + self.line(record, wall) + "\r")
             self.stream.flush()
 
     def _holds(self, record: dict) -> None:
@@ -79,23 +87,18 @@ class StatusLine:
 
     def _at_limit(self, q) -> list[int]:  # type: ignore[no-untyped-def]
         if self.q_lo is None:
-            limits = self.loop.robot.limits()
-            margin = self.loop.options.safety.joint_limit_margin + 0.02
-            self.q_lo, self.q_hi = np.asarray(limits.q_min) + margin, np.asarray(limits.q_max) - margin
+            return []
         q = np.asarray(q, dtype=float)
         return [int(j) for j in np.flatnonzero((q <= self.q_lo) | (q >= self.q_hi))]
 
-    def line(self, now: float, wall: float) -> str:
-        loop, record = self.loop, self.loop.last_record
-        g = loop.grounded
-        said = f"{g.exemplar!r} {g.similarity:.2f}" if g is not None and g.accepted else "no instruction yet"
-        progress = " ".join(f"{k} {'✓' if v else '·'}" for k, v in loop.achieved.items()) or "-"
+    def line(self, record: dict, wall: float) -> str:
+        progress = " ".join(f"{k} {'✓' if v else '·'}" for k, v in record.get("progress", {}).items()) or "-"
         hz = self.steps / max(wall - self.wall, 1e-9)
         mode = f" | mode {record['mode']}" if record["mode"] else ""
-        return (f"{now:6.1f} s | {said}{mode} | gripper {'closed' if record['gripper'] else 'open'} | {progress} | "
-                f"{hz:4.1f} Hz")
+        return (f"{record['t']:6.1f} s | {self.said}{mode} | gripper {'closed' if record['gripper'] else 'open'} | "
+                f"{progress} | {hz:4.1f} Hz")
 
-    def finish(self) -> None:
+    def close(self) -> None:
         if self.live:
             self.stream.write("\r\033[K")
             self.stream.flush()

@@ -1,0 +1,296 @@
+"""Displays: what watches a session and talks back to it (the terminal status line, the operator's web page, a
+third party's own screen).
+
+A display receives every step's record, camera frames at the rate it asks for, and the session's events, each
+on its own thread, so nothing it does runs inside the control step's deadline: the loop only hands records over
+(and renders a frame in the period's slack when one is due). A display acts on the session only through its
+:class:`DisplaySession`: it submits instructions and the core events (``stop``, ``reset``, ``gripper``, ``mode``,
+``enable``), which the loop applies at its next step exactly like a device's.
+"""
+from __future__ import annotations
+
+import logging
+import queue
+import threading
+import time
+from abc import ABC, abstractmethod
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from .grounding import Grounded
+from .inputs import CORE_EVENTS
+from .session import jsonable
+
+log = logging.getLogger("lila.display")
+
+#: what a person is told when safety holds the arm, by safety event (every display says the same)
+HOLDS = {"stop": "stopped (STOP): press reset to go on", "nonfinite": "stopped: a non-finite value; press reset",
+         "stale_input": "holding: no fresh input from the device", "input_disconnected": "the input device is "
+         "disconnected: plug it back in", "controller_fault": "holding: the controller failed this step",
+         "not_enabled": "holding: press the enable (dead-man) button to move",
+         "kinematics_fault": "holding: the arm's kinematics failed this step"}
+
+#: the longest instruction a display may submit
+MAX_INSTRUCTION = 300
+
+
+def holds(safety_events: list[str]) -> list[str]:
+    """Why safety holds the arm this step, in a person's words (empty when nothing holds it)."""
+    return [HOLDS[e] for e in safety_events if e in HOLDS]
+
+
+def grounded_info(result: Grounded) -> dict[str, Any]:
+    """A grounding's answer as the ``grounded`` event carries it: exemplar, task, similarity, accepted, and the
+    top alternatives (exemplar, task, similarity) a display may offer as "did you mean ...?"."""
+    return {"utterance": result.utterance, "exemplar": result.exemplar, "task": result.task,
+            "similarity": float(result.similarity), "accepted": bool(result.accepted),
+            "alternatives": [{"exemplar": e, "task": t, "similarity": float(s)} for e, t, s in result.alternatives[:4]]}
+
+
+@dataclass(frozen=True)
+class JointRange:
+    """Where the safety filter stops a joint short of its limit (what "at its limit" means to a display)."""
+
+    q_min: tuple[float, ...]
+    q_max: tuple[float, ...]
+    margin: float
+
+
+class DisplaySession:
+    """What a display may know of the session, and the only ways it may act on it."""
+
+    def __init__(self, loop, controls: list[str]):  # type: ignore[no-untyped-def]
+        self._loop = loop
+        #: what each key or button of the input device does
+        self.controls = list(controls)
+        scene = loop.scene
+        #: the scene's tasks (empty without a scene)
+        self.tasks: list[str] = list(scene.tasks) if scene is not None else []
+        self.control_hz = float(loop.options.control_hz)
+        self.has_grounding = loop.grounding is not None
+        limits = loop.robot.limits()
+        self.joints = JointRange(tuple(map(float, limits.q_min)), tuple(map(float, limits.q_max)),
+                                 float(loop.options.safety.joint_limit_margin))
+
+    def submit_instruction(self, text: str) -> None:
+        """Ground ``text`` in the background; the answer arrives as a ``grounded`` event. Raises ValueError
+        for anything but a non-empty string of at most :data:`MAX_INSTRUCTION` characters."""
+        if not isinstance(text, str) or not text.strip() or len(text) > MAX_INSTRUCTION:
+            raise ValueError(f"an instruction is a non-empty text of at most {MAX_INSTRUCTION} characters")
+        self._loop.submit_instruction(text.strip())
+
+    def send_event(self, name: str) -> None:
+        """A core event (``stop``, ``reset``, ``gripper``, ``mode``, ``enable``), applied at the next step like
+        a device's; ``stop`` latches until ``reset``. Raises ValueError for any other name."""
+        if name not in CORE_EVENTS:
+            raise ValueError(f"unknown event {name!r}; a display may send {', '.join(sorted(CORE_EVENTS))}")
+        self._loop.post_event(name)
+
+
+class Display(ABC):
+    """Watches a session and may talk back. Every method is called on the display's own thread, in order;
+    an exception is logged and the session goes on."""
+
+    #: camera frames per second this display wants (0: none); frames are rendered only when the robot can
+    frame_hz: float = 0.0
+    #: the frames' size, as a fraction of the robot's camera size
+    frame_scale: float = 0.5
+    #: True when the person types instructions here, so the session does not ask for one on the terminal
+    takes_instructions: bool = False
+
+    def start(self, session: DisplaySession) -> None:
+        """Called once before the first step, on the session's thread: a display that serves something binds
+        here, and raises :class:`lila_core.LilaError` with a clear message when it cannot."""
+
+    @abstractmethod
+    def step(self, record: dict) -> None:
+        """Every step's record (the ``steps.jsonl`` fields, JSON-ready) plus ``progress``: the scene's subtasks
+        achieved so far. A display that falls behind is given the newest records and told how many it missed."""
+
+    def frame(self, image: np.ndarray, t: float) -> None:
+        """A camera frame (H×W×3 uint8) at session time ``t``, about ``frame_hz`` times a second."""
+
+    def event(self, name: str, info: dict) -> None:
+        """A session event: ``started`` (tasks, controls), ``grounded`` (see :func:`grounded_info`),
+        ``warning`` (message), ``ended`` (the summary)."""
+
+    def close(self) -> None:
+        """The session is over; release what ``start`` acquired. Called once, also after errors."""
+
+
+class _Worker:
+    """One display's thread and its bounded queue; the oldest records give way when it falls behind."""
+
+    def __init__(self, name: str, display: Display, size: int = 64):
+        self.name, self.display = name, display
+        self.items: queue.Queue = queue.Queue(maxsize=size)
+        self.dropped = 0
+        self.failures = 0
+        self.thread = threading.Thread(target=self._run, name=f"lila-display-{name}", daemon=True)
+
+    def put(self, kind: str, payload: Any) -> None:
+        while True:
+            try:
+                self.items.put_nowait((kind, payload))
+                return
+            except queue.Full:
+                try:
+                    dropped = self.items.get_nowait()
+                except queue.Empty:
+                    continue
+                if dropped[0] != "step":  # events and frames are worth more than an old record: keep them
+                    self._requeue(dropped)
+                else:
+                    self.dropped += 1
+
+    def _requeue(self, item: tuple) -> None:
+        try:
+            self.items.put_nowait(item)
+        except queue.Full:
+            self.dropped += 1
+
+    def _run(self) -> None:
+        while (item := self.items.get()) is not None:
+            kind, payload = item
+            try:
+                if kind == "step":
+                    record = jsonable(payload)
+                    if self.dropped:
+                        record["missed"], self.dropped = self.dropped, 0
+                    self.display.step(record)
+                elif kind == "frame":
+                    self.display.frame(*payload)
+                else:
+                    self.display.event(kind, jsonable(payload))
+            except Exception as exc:  # a display's failure is its own: log it, keep the session going
+                self.failures += 1
+                if self.failures <= 3:
+                    log.warning("display %r failed on %s: %s: %s", self.name, kind, type(exc).__name__, exc)
+
+    def stop(self, timeout: float) -> None:
+        try:
+            self.items.put(None, timeout=timeout)
+        except queue.Full:
+            pass
+        self.thread.join(timeout)
+
+
+class DisplayHub:
+    """The loop's one observer for every display: hands each one the newest record, events and frames."""
+
+    def __init__(self, loop, displays: dict[str, Display], controls: list[str]):  # type: ignore[no-untyped-def]
+        self.loop = loop
+        self.workers = [_Worker(name, d) for name, d in displays.items()]
+        self.session = DisplaySession(loop, controls)
+        self.frame_hz = max((float(d.frame_hz) for d in displays.values()), default=0.0)
+        self.renderer = None  # the robot's off-thread camera, when it has one (see RobotBackend.renderer)
+        self.render = None  # otherwise its synchronous render, in the period's slack
+        if self.frame_hz > 0:
+            try:
+                self.renderer = getattr(loop.robot, "renderer", lambda: None)()
+            except Exception as exc:
+                log.warning("the robot's renderer failed to start (%s); drawing frames on the loop's thread", exc)
+            render = getattr(loop.robot, "render", None)
+            if self.renderer is None and callable(render):
+                self.render = render
+        self.scale = max((d.frame_scale for d in displays.values() if d.frame_hz > 0), default=0.5)
+        self.next_frame = 0.0
+        self.grounded: Grounded | None = None
+        self.warnings_seen = 0
+        self.render_failed = False
+        self.opened = False
+
+    @property
+    def takes_instructions(self) -> bool:
+        return any(w.display.takes_instructions for w in self.workers)
+
+    def open(self) -> None:
+        """Start every display and tell it ``started``, on this thread and before the loop runs: a page that
+        cannot bind stops the session cleanly, and a banner comes before any prompt."""
+        started: list[_Worker] = []
+        info = {"tasks": self.session.tasks, "controls": self.session.controls, "control_hz": self.session.control_hz}
+        try:
+            for w in self.workers:
+                w.display.start(self.session)
+                started.append(w)
+                w.display.event("started", info)
+        except BaseException:
+            for w in started:
+                self._close(w)
+            raise
+        for w in self.workers:
+            w.thread.start()
+        self.opened = True
+
+    def _broadcast(self, kind: str, payload: Any) -> None:
+        for w in self.workers:
+            w.put(kind, payload)
+
+    def __call__(self, now: float) -> None:
+        loop = self.loop
+        if loop.grounded is not self.grounded:
+            self.grounded = loop.grounded
+            if self.grounded is not None:
+                self._broadcast("grounded", grounded_info(self.grounded))
+        while self.warnings_seen < len(loop.warnings):
+            self._broadcast("warning", {"message": loop.warnings[self.warnings_seen]})
+            self.warnings_seen += 1
+        record = loop.last_record
+        if record is not None:
+            self._broadcast("step", {**record, "progress": dict(loop.achieved)})
+        if self.renderer is not None:
+            image = self.renderer.take()
+            if image is not None:
+                self._frames(image, now)
+            if now + 1e-9 >= self.next_frame and self.renderer.request(self.scale):
+                self.next_frame = now + 1.0 / self.frame_hz
+        elif self.render is not None and not self.render_failed and now + 1e-9 >= self.next_frame:
+            self._render(now)
+
+    def _render(self, now: float) -> None:
+        """A frame drawn here, on the loop's thread: a slow renderer gets fewer frames (at most a tenth of the
+        time goes to drawing), so the loop keeps its rate."""
+        t0 = time.perf_counter()
+        try:
+            try:
+                image = self.render(scale=self.scale)  # type: ignore[misc]
+            except TypeError:  # a robot whose render takes no scale
+                image = self.render()  # type: ignore[misc]
+        except Exception as exc:
+            self.render_failed = True
+            log.warning("no camera frames for the displays: %s", exc)
+            return
+        took = time.perf_counter() - t0
+        self.next_frame = now + max(1.0 / self.frame_hz, 10 * took)
+        self._frames(image, now)
+
+    def _frames(self, image: np.ndarray, now: float) -> None:
+        for w in self.workers:
+            if w.display.frame_hz > 0:
+                w.put("frame", (image, now))
+
+    def finish(self, summary: dict | None, timeout: float = 2.0) -> None:
+        """Tell every display the session ended, let it drain, and close it."""
+        if not self.opened:
+            return
+        self.opened = False
+        if summary is not None:
+            self._broadcast("ended", summary)
+        deadline = time.perf_counter() + timeout
+        for w in self.workers:
+            w.stop(max(0.05, deadline - time.perf_counter()))
+            self._close(w)
+        if self.renderer is not None:
+            try:
+                self.renderer.close()
+            except Exception as exc:
+                log.warning("the robot's renderer failed to close: %s", exc)
+
+    def _close(self, w: _Worker) -> None:
+        try:
+            w.display.close()
+        except Exception as exc:
+            log.warning("display %r failed to close: %s", w.name, exc)
+

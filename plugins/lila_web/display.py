@@ -1,0 +1,113 @@
+"""The web display: serves the operator's page for the session and turns what the page sends into the only
+things a display may do, instructions and the core events (see :class:`lila_core.DisplaySession`)."""
+from __future__ import annotations
+
+import io
+import logging
+import math
+import secrets
+import sys
+import time
+
+import numpy as np
+from pydantic import BaseModel, ConfigDict, Field
+
+from lila_core import CORE_EVENTS, Display, DisplaySession
+from lila_core.display import holds
+
+from .server import OperatorPage, is_loopback
+
+log = logging.getLogger("lila.web")
+
+
+class WebConfig(BaseModel):
+    model_config = ConfigDict(extra="forbid")
+    host: str = Field("127.0.0.1", description="address to serve on; any but loopback requires a token")
+    port: int = Field(8765, ge=0, le=65535, description="port (0 picks a free one)")
+    token: str | None = Field(None, min_length=8, description="required on every request when set; generated "
+                                                              "when the host is not loopback")
+    frame_hz: float = Field(5.0, gt=0, le=20, description="camera frames per second sent to the page")
+    frame_scale: float = Field(0.5, ge=0.1, le=1.0, description="frame size, as a fraction of the camera's")
+    jpeg_quality: int = Field(75, ge=20, le=95)
+
+
+class WebDisplay(Display):
+    takes_instructions = True
+
+    def __init__(self, config: WebConfig):
+        self.config = config
+        self.frame_hz, self.frame_scale = config.frame_hz, config.frame_scale
+        self.page: OperatorPage | None = None
+        self.session: DisplaySession | None = None
+
+    def start(self, session: DisplaySession) -> None:
+        c = self.config
+        token = c.token
+        if token is None and not is_loopback(c.host):
+            token = secrets.token_urlsafe(18)
+        self.session = session
+        self.page = OperatorPage(c.host, c.port, token, self.handle)
+        self.page.start()
+        print(f"operator page: {self.page.url}", file=sys.stderr, flush=True)
+        if token is not None and c.token is None:
+            print("  (a token was generated because the page is served beyond this machine; it is in the link)",
+                  file=sys.stderr, flush=True)
+
+    # -- what the page may do ------------------------------------------------------------------------------
+    def handle(self, message: dict) -> str | None:
+        """Act on one message from the page; return why it is refused, or None."""
+        assert self.session is not None and self.page is not None
+        kind = message.get("type")
+        if kind == "instruction":
+            text = message.get("text")
+            if not self.session.has_grounding:
+                return "this session has no grounding: instructions are not used"
+            self.session.submit_instruction(text)  # a ValueError says what is wrong with it
+            return None
+        if kind == "event":
+            name = message.get("name")
+            if name not in CORE_EVENTS:
+                return f"unknown event {name!r}"
+            self.session.send_event(name)
+            if name == "stop":
+                log.warning("STOP from the operator's page")
+            return None
+        if kind == "pad":
+            axes = message.get("axes")
+            if not (isinstance(axes, list) and len(axes) == 2 and all(
+                    isinstance(a, int | float) and not isinstance(a, bool) and math.isfinite(a) and -1 <= a <= 1
+                    for a in axes)):
+                return "pad axes must be two numbers in [-1, 1]"
+            self.page.set_pad((float(axes[0]), float(axes[1])), time.perf_counter())
+            return None
+        return f"unknown message type {kind!r}"
+
+    # -- what the session tells the page -------------------------------------------------------------------
+    def step(self, record: dict) -> None:
+        safety = list(record.get("safety") or [])
+        reasons = holds(safety)
+        if "joint_limit" in safety:
+            reasons.append("a joint is at its limit: move away")
+        cmd = record.get("cmd_safe") or []
+        self.page.publish_status({  # type: ignore[union-attr]
+            "type": "status", "t": record["t"], "mode": record.get("mode"), "gripper": bool(record["gripper"]),
+            "progress": record.get("progress", {}), "task": record.get("task"), "safety": safety,
+            "holds": reasons, "moving": bool(cmd) and float(np.max(np.abs(cmd))) > 1e-3,
+            "instruction": record.get("instruction"), "axes": record.get("axes"), "ramp": bool(record.get("ramp")),
+        })
+
+    def frame(self, image: np.ndarray, t: float) -> None:
+        from PIL import Image
+
+        buffer = io.BytesIO()
+        Image.fromarray(image).save(buffer, format="JPEG", quality=self.config.jpeg_quality)
+        self.page.publish_frame(buffer.getvalue())  # type: ignore[union-attr]
+
+    def event(self, name: str, info: dict) -> None:
+        if self.page is not None:
+            self.page.publish({**info, "type": name})
+
+    def close(self) -> None:
+        if self.page is not None:
+            time.sleep(0.2)  # let the last status and "ended" reach the open pages
+            self.page.close()

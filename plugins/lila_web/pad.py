@@ -1,0 +1,55 @@
+"""The page's on-screen 2-axis pad (pointer, touch or arrow keys) as an ordinary input device.
+
+The page sends the pad's position about 20 times a second while it is open and visible, also when the pad is
+at rest; a position older than ``fresh_s`` is no data, so a page that stops sending (closed, hidden, its
+connection lost) stops the arm through the loop's stale-input rule like any other device.
+"""
+from __future__ import annotations
+
+import time
+
+from pydantic import BaseModel, ConfigDict, Field
+
+from lila_core import InputDevice, InputFrame, LilaError
+
+from . import server
+
+
+class PadConfig(BaseModel):
+    model_config = ConfigDict(extra="forbid")
+    fresh_s: float = Field(0.15, gt=0, le=2, description="a pad position older than this is no data")
+
+
+class WebPad(InputDevice):
+    #: a session with this input serves the web page by default (``ui.type: web``)
+    needs_display = "web"
+
+    def __init__(self, config: PadConfig):
+        self.config = config
+        self.page: server.OperatorPage | None = None
+
+    def controls(self) -> list[str]:
+        return ["web pad: drag the pad on the page (or focus it and hold the arrow keys) to move; "
+                "the page's buttons: gripper, mode, reset, STOP (Esc)"]
+
+    def open(self) -> None:
+        self.page = server.current()
+        if self.page is None:
+            raise LilaError("input 'web' reads the operator's page: run with --ui web")
+        self.page.enable_pad()
+
+    @property
+    def connected(self) -> bool:  # type: ignore[override]
+        return self.page is not None and bool(self.page.clients)
+
+    def read(self) -> InputFrame | None:
+        if self.page is None:
+            return None
+        axes, t = self.page.pad()
+        if t is None or time.perf_counter() - t > self.config.fresh_s:
+            return None
+        return InputFrame(axes=axes)
+
+    def close(self) -> None:
+        self.page = None
+

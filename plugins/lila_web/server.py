@@ -1,0 +1,266 @@
+"""The operator's page served from the session: one HTML page and one WebSocket, on a Starlette app run by
+uvicorn in a background thread (its own asyncio loop), so the control loop never waits on a browser.
+
+The page's JSON messages go to ``on_message`` (which answers None, or why it refuses); status and events go out
+as JSON text, camera frames as binary JPEG. A slow browser gets the newest status and frame, never a backlog.
+"""
+from __future__ import annotations
+
+import asyncio
+import contextlib
+import hmac
+import ipaddress
+import json
+import logging
+import socket
+import threading
+from collections import deque
+from collections.abc import Callable
+from importlib import resources
+from typing import Any
+from urllib.parse import parse_qs
+
+from lila_core import LilaError
+
+log = logging.getLogger("lila.web")
+
+#: the largest message the page may send (an instruction is at most 300 characters)
+MAX_MESSAGE = 2048
+
+_current: "OperatorPage | None" = None
+
+
+def current() -> "OperatorPage | None":
+    """The page this session serves (the web input's pad reads from it), or None."""
+    return _current
+
+
+def is_loopback(host: str) -> bool:
+    if host == "localhost":
+        return True
+    try:
+        return ipaddress.ip_address(host).is_loopback
+    except ValueError:
+        return False
+
+
+def _no_constants(name: str) -> Any:
+    raise ValueError(f"{name} is not a number a page may send")
+
+
+class _Client:
+    """One open page: what is waiting to be sent to it."""
+
+    def __init__(self) -> None:
+        self.wake = asyncio.Event()
+        self.messages: deque[dict] = deque(maxlen=64)
+        self.status: dict | None = None
+        self.frame: bytes | None = None
+
+
+class TokenGate:
+    """ASGI middleware: with a token set, every request and WebSocket must carry it, as ``?token=`` or an
+    ``Authorization: Bearer`` header; anything else is answered 401 and logged."""
+
+    def __init__(self, app: Any, token: str | None):
+        self.app, self.token = app, token
+
+    def _authorized(self, scope: dict) -> bool:
+        given = parse_qs(scope.get("query_string", b"").decode("latin-1")).get("token", [None])[0]
+        if given is None:
+            auth = dict(scope.get("headers", [])).get(b"authorization", b"").decode("latin-1")
+            if auth.lower().startswith("bearer "):
+                given = auth[7:].strip()
+        return given is not None and hmac.compare_digest(given.encode(), self.token.encode())  # type: ignore[union-attr]
+
+    async def __call__(self, scope: dict, receive: Callable, send: Callable) -> None:
+        if self.token is None or scope["type"] not in ("http", "websocket") or self._authorized(scope):
+            await self.app(scope, receive, send)
+            return
+        client = scope.get("client") or ("?", 0)
+        log.warning("web page: refused a %s request from %s without a valid token", scope["type"], client[0])
+        body = b"401 Unauthorized: open the link printed at the start of the session (it carries ?token=...)\n"
+        headers = [(b"content-type", b"text/plain; charset=utf-8"), (b"www-authenticate", b"Bearer")]
+        if scope["type"] == "http":
+            await send({"type": "http.response.start", "status": 401, "headers": headers})
+            await send({"type": "http.response.body", "body": body})
+            return
+        await receive()  # websocket.connect
+        if "websocket.http.response" in scope.get("extensions", {}):
+            await send({"type": "websocket.http.response.start", "status": 401, "headers": headers})
+            await send({"type": "websocket.http.response.body", "body": body})
+        else:
+            await send({"type": "websocket.close", "code": 1008})
+
+
+class OperatorPage:
+    def __init__(self, host: str, port: int, token: str | None, on_message: Callable[[dict], str | None]):
+        self.host, self.port, self.token, self.on_message = host, port, token, on_message
+        self.clients: set[_Client] = set()
+        self.hello: dict = {"type": "hello", "pad": False}
+        self.last: dict[str, dict] = {}  # the newest status and event of each kind, for a page that joins late
+        self.pad_axes: tuple[float, ...] = (0.0, 0.0)
+        self.pad_t: float | None = None  # perf_counter of the newest pad message
+        self.pad_lock = threading.Lock()
+        self.refusals = 0
+        self._loop: asyncio.AbstractEventLoop | None = None
+        self._ready = threading.Event()
+        self._server: Any = None
+        self._thread: threading.Thread | None = None
+        self.html = resources.files(__package__).joinpath("page.html").read_text(encoding="utf-8")
+
+    @property
+    def url(self) -> str:
+        host = f"[{self.host}]" if ":" in self.host else self.host
+        return f"http://{host}:{self.port}/" + (f"?token={self.token}" if self.token else "")
+
+    # -- the app -----------------------------------------------------------------------------------------
+    def _app(self) -> Any:
+        from starlette.applications import Starlette
+        from starlette.responses import HTMLResponse
+        from starlette.routing import Route, WebSocketRoute
+
+        async def page(request: Any) -> HTMLResponse:
+            return HTMLResponse(self.html, headers={"Cache-Control": "no-store",
+                                                    "Content-Security-Policy": "default-src 'self'; "
+                                                    "img-src 'self' blob:; style-src 'unsafe-inline'; "
+                                                    "script-src 'unsafe-inline'; connect-src 'self'"})
+
+        @contextlib.asynccontextmanager
+        async def lifespan(app: Any):  # type: ignore[no-untyped-def]
+            self._loop = asyncio.get_running_loop()
+            self._ready.set()
+            yield
+
+        app = Starlette(routes=[Route("/", page), WebSocketRoute("/ws", self._socket)], lifespan=lifespan)
+        return TokenGate(app, self.token)
+
+    async def _socket(self, websocket: Any) -> None:
+        await websocket.accept()
+        client = _Client()
+        client.messages.append(self.hello)
+        client.messages.extend(self.last.values())
+        client.wake.set()
+        self.clients.add(client)
+        sender = asyncio.create_task(self._send(websocket, client))
+        try:
+            while True:
+                message = await websocket.receive()
+                if message["type"] == "websocket.disconnect":
+                    break
+                reason = self._handle(message.get("text"))
+                if reason is not None:
+                    self.refusals += 1
+                    if self.refusals <= 5:
+                        log.warning("web page: refused a message: %s", reason)
+                    client.messages.append({"type": "refused", "reason": reason})
+                    client.wake.set()
+        finally:
+            self.clients.discard(client)
+            sender.cancel()
+
+    def _handle(self, text: str | None) -> str | None:
+        if text is None:
+            return "binary messages are not accepted"
+        if len(text) > MAX_MESSAGE:
+            return f"message longer than {MAX_MESSAGE} characters"
+        try:
+            data = json.loads(text, parse_constant=_no_constants)
+        except ValueError:
+            return "not JSON"
+        if not isinstance(data, dict):
+            return "a message is a JSON object"
+        try:
+            return self.on_message(data)
+        except Exception as exc:  # the session's answer to a bad message is a refusal, never a crash
+            return f"{type(exc).__name__}: {exc}"
+
+    @staticmethod
+    async def _send(websocket: Any, client: _Client) -> None:
+        with contextlib.suppress(Exception):  # a page that went away: its receiver ends the connection
+            while True:
+                await client.wake.wait()
+                client.wake.clear()
+                while client.messages:
+                    await websocket.send_text(json.dumps(client.messages.popleft()))
+                if client.status is not None:
+                    status, client.status = client.status, None
+                    await websocket.send_text(json.dumps(status))
+                if client.frame is not None:
+                    frame, client.frame = client.frame, None
+                    await websocket.send_bytes(frame)
+
+    # -- called from the display's thread -------------------------------------------------------------------
+    def _later(self, fn: Callable[..., None], *args: Any) -> None:
+        if self._loop is not None and not self._loop.is_closed():
+            with contextlib.suppress(RuntimeError):  # the server is shutting down
+                self._loop.call_soon_threadsafe(fn, *args)
+
+    def publish(self, message: dict) -> None:
+        """An event for every open page (and for pages that join later)."""
+        self.last[message["type"]] = message
+        self._later(self._deliver, "messages", message)
+
+    def publish_status(self, status: dict) -> None:
+        self.last["status"] = status
+        self._later(self._deliver, "status", status)
+
+    def publish_frame(self, jpeg: bytes) -> None:
+        self._later(self._deliver, "frame", jpeg)
+
+    def _deliver(self, slot: str, value: Any) -> None:
+        for client in self.clients:
+            if slot == "messages":
+                client.messages.append(value)
+            else:
+                setattr(client, slot, value)
+            client.wake.set()
+
+    def enable_pad(self) -> None:
+        """The session's input is this page's pad: pages show it (and send it) from now on."""
+        self.hello = {**self.hello, "pad": True}
+        self._later(self._deliver, "messages", self.hello)
+
+    def set_pad(self, axes: tuple[float, ...], t: float) -> None:
+        with self.pad_lock:
+            self.pad_axes, self.pad_t = axes, t
+
+    def pad(self) -> tuple[tuple[float, ...], float | None]:
+        with self.pad_lock:
+            return self.pad_axes, self.pad_t
+
+    # -- life ----------------------------------------------------------------------------------------------
+    def start(self, timeout: float = 15.0) -> None:
+        """Bind (a port in use is a clear error), serve in a background thread, and wait until it answers."""
+        import uvicorn
+
+        global _current
+        family = socket.AF_INET6 if ":" in self.host else socket.AF_INET
+        sock = socket.socket(family, socket.SOCK_STREAM)
+        sock.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
+        try:
+            sock.bind((self.host, self.port))
+        except OSError as exc:
+            sock.close()
+            raise LilaError(f"ui: cannot serve the page on {self.host}:{self.port}: {exc.strerror or exc}; "
+                            "choose another with --set ui.port=N (0 picks a free one)") from None
+        self.port = sock.getsockname()[1]
+        config = uvicorn.Config(self._app(), log_level="warning", lifespan="on", ws="websockets-sansio",
+                                timeout_graceful_shutdown=1, ws_max_size=MAX_MESSAGE * 4)
+        self._server = uvicorn.Server(config)
+        self._thread = threading.Thread(target=self._server.run, kwargs={"sockets": [sock]}, name="lila-web",
+                                        daemon=True)
+        self._thread.start()
+        if not self._ready.wait(timeout):
+            self._server.should_exit = True
+            raise LilaError(f"ui: the page's server did not start within {timeout:.0f} s")
+        _current = self
+
+    def close(self, timeout: float = 3.0) -> None:
+        global _current
+        if _current is self:
+            _current = None
+        if self._server is not None:
+            self._server.should_exit = True
+        if self._thread is not None:
+            self._thread.join(timeout)
