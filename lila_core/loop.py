@@ -249,12 +249,18 @@ class ControlLoop:
         self._score(new_state)
         self._record(now, state, frame, events, command, safe, filtered.events)
         self.steps += 1
-        if self.observers:
-            t3 = time.perf_counter()
-            for observer in self.observers:
-                observer(now)
-            self.observer_s.append(time.perf_counter() - t3)
+        self._observe(now)
         return new_state
+
+    def _observe(self, now: float) -> None:
+        if self.observers:
+            t0 = time.perf_counter()
+            for observer in self.observers:
+                try:
+                    observer(now)
+                except Exception as exc:  # watching a session never stops it, nor its final ramp
+                    self._warn(f"observer:{type(exc).__name__}", f"a session observer failed: {exc}")
+            self.observer_s.append(time.perf_counter() - t0)
 
     def _home_command(self, state: RobotState) -> Command:
         """Toward the home pose at a walking pace (the safety filter ramps and limits it like any command)."""
@@ -330,6 +336,7 @@ class ControlLoop:
             self.robot.apply(safe)
             self.robot.step(self.period)
             self._record(now, state, None, frozenset(), zero, safe, filtered.events, ramp=True)
+            self._observe(now)
             self.ramp_steps += 1
             self.safety_counts.update(filtered.events)
             state = self.robot.state()

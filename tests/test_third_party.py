@@ -141,3 +141,26 @@ def test_decoder_written_from_the_design_alone(tmp_path):
     steps = drive_panda(tmp_path, model, env)
     moved = np.abs(np.asarray(steps[-1]["q"]) - np.asarray(steps[0]["q"]))
     assert moved[6] > 0.2 and moved[:6].max() < 0.05  # only the wrist joint turned, as the decoder says
+
+
+def test_display_plugin_from_the_guide(tmp_path):
+    """The guide's fence: a third-party display that watches every step, sends STOP through its session when
+    the hand leaves the box, and keeps a journal of the session's events."""
+    env = install_from_guide(tmp_path, "lila-fence")
+    listing = run("lila", "plugins", "--json", env=env)
+    fence = next(p for p in json.loads(listing.stdout) if p["name"] == "fence")
+    assert fence["provides"]["displays"] == ["fence"]
+
+    trace = write_trace(tmp_path / "push.jsonl", [{"t": k * 0.05, "axes": [1.0, 0.0]} for k in range(120)])
+    log, journal = tmp_path / "session", tmp_path / "carer.txt"
+    res = run("lila-run", "--robot", "cross2d", "--input", "replay", "--set", f"input.path={trace}",
+              "--controller", "direct", "--steps", "120", "--headless", "--log", str(log), "--ui", "fence",
+              "--set", "ui.high=[0.1,2,2]", "--set", f"ui.journal={journal}", env=env)
+    assert res.returncode == 0, res.stderr
+    steps = [s for s in read_steps(log) if not s.get("ramp")]
+    stop = next(i for i, s in enumerate(steps) if "stop" in s["events"])
+    assert steps[stop]["ee"][0] > 0.1  # sent after the hand crossed the fence
+    assert all("stop" in s["safety"] for s in steps[stop:])  # and latched: the arm stays stopped
+    assert abs(steps[-1]["q"][0] - steps[stop + 10]["q"][0]) < 1e-3
+    text = journal.read_text()
+    assert "the hand left the fence" in text and "session ended (steps) after 120 steps" in text

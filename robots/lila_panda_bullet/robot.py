@@ -186,7 +186,7 @@ class PandaBullet(RobotBackend):
 
         return MirrorRenderer(self)
 
-    def render(self, target=(0.45, -0.02, 0.08), distance: float = 1.15, yaw: float = 60.0, pitch: float = -40.0,  # type: ignore[no-untyped-def]
+    def render(self, target=(0.38, 0.0, 0.24), distance: float = 1.35, yaw: float = 55.0, pitch: float = -30.0,  # type: ignore[no-untyped-def]
                scale: float = 1.0):
         """An RGB frame (H×W×3 uint8) from the headless renderer, ``scale`` × the configured camera size."""
         s, c = self.sim, self.config

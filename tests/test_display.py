@@ -1,0 +1,109 @@
+"""Displays through the real loop (cross2d, replay input): they see every record and the session's events on
+their own thread, can stop the arm through their session, and can neither slow nor crash the loop."""
+from __future__ import annotations
+
+import threading
+import time
+
+import pytest
+from pydantic import BaseModel
+
+import lila_core
+from lila_core import setups
+from lila_core.plugins import PluginManager
+from lila_core.runner import run_session
+from conftest import read_steps, write_trace
+
+
+class Recorder(lila_core.Display):
+    """Keeps what it is given; optionally slow, failing, or pressing STOP at its n-th record."""
+
+    def __init__(self, config):  # type: ignore[no-untyped-def]
+        self.config = config
+        self.records: list[dict] = []
+        self.events: list[tuple[str, dict]] = []
+        self.threads: set[str] = set()
+        self.session = None
+        self.refused: list[str] = []
+        Recorder.last = self
+
+    def start(self, session):  # type: ignore[no-untyped-def]
+        if self.config.fail_start:
+            raise lila_core.LilaError("the recorder cannot start")
+        self.session = session
+
+    def step(self, record: dict) -> None:
+        self.threads.add(threading.current_thread().name)
+        self.records.append(record)
+        if self.config.sleep_s:
+            time.sleep(self.config.sleep_s)
+        if self.config.fail_step:
+            raise RuntimeError("a display bug")
+        if len(self.records) == self.config.stop_at:
+            self.session.send_event("stop")
+            try:
+                self.session.send_event("launch")
+            except ValueError as exc:
+                self.refused.append(str(exc))
+
+    def event(self, name: str, info: dict) -> None:
+        self.events.append((name, info))
+
+
+class RecorderConfig(BaseModel):
+    sleep_s: float = 0.0
+    fail_step: bool = False
+    fail_start: bool = False
+    stop_at: int = 0
+
+
+class Plugin:
+    @lila_core.hookimpl
+    def register_displays(self, register):  # type: ignore[no-untyped-def]
+        register("recorder", Recorder, config=RecorderConfig)
+
+
+def _session(tmp_path, steps: int = 60, **ui):  # type: ignore[no-untyped-def]
+    manager = PluginManager()
+    manager.add_plugin(Plugin(), "recorder-plugin")
+    trace = write_trace(tmp_path / "push.jsonl", [{"t": k * 0.05, "axes": [0.5, 0.0]} for k in range(steps)])
+    data = {"robot": {"type": "cross2d", "scene": "cross"}, "input": {"type": "replay", "path": str(trace)},
+            "controller": {"type": "direct"}, "ui": {"type": "recorder", **ui},
+            "session": {"steps": steps, "fast": True}, "log": {"dir": str(tmp_path / "session")}}
+    return run_session(setups.build(data, manager.registry))
+
+
+def test_a_display_sees_every_step_and_the_session_events_on_its_own_thread(tmp_path):
+    summary, folder = _session(tmp_path)
+    shown = Recorder.last
+    assert [r["t"] for r in shown.records if not r.get("ramp")] == [r["t"] for r in read_steps(folder)
+                                                                     if not r.get("ramp")]
+    assert shown.events[0][0] == "started" and shown.events[0][1]["tasks"] == ["up", "down", "left", "right"]
+    assert shown.events[-1] == ("ended", summary)
+    assert shown.threads == {"lila-display-recorder"}
+    assert "progress" in shown.records[-1] and shown.records[-1]["q"] == read_steps(folder)[-1]["q"]
+
+
+def test_a_display_can_stop_the_arm_and_nothing_else(tmp_path):
+    _, folder = _session(tmp_path, stop_at=10)
+    steps = read_steps(folder)
+    stop = next(i for i, s in enumerate(steps) if "stop" in s["events"])
+    assert stop >= 10 and all("stop" in s["safety"] for s in steps[stop:])  # logged, and latched
+    assert Recorder.last.refused and "unknown event 'launch'" in Recorder.last.refused[0]
+
+
+def test_a_slow_or_failing_display_neither_slows_nor_stops_the_session(tmp_path, caplog):
+    summary, _ = _session(tmp_path, steps=200, sleep_s=0.02)
+    assert summary["steps"] == 200 and summary["ended_by"] == "steps"
+    assert any(r.get("missed") for r in Recorder.last.records)  # it was given the newest, told what it missed
+    assert len(Recorder.last.records) < 200
+
+    summary, _ = _session(tmp_path, steps=40, fail_step=True)
+    assert summary["steps"] == 40 and summary["ended_by"] == "steps"
+    assert "display 'recorder' failed on step: RuntimeError: a display bug" in caplog.text
+
+
+def test_a_display_that_cannot_start_stops_the_session_before_it_moves(tmp_path):
+    with pytest.raises(lila_core.LilaError, match="the recorder cannot start"):
+        _session(tmp_path, fail_start=True)
+    assert not (tmp_path / "session" / "steps.jsonl").exists() or read_steps(tmp_path / "session") == []

@@ -1,0 +1,157 @@
+"""The operator's page in a real browser: headless Chromium (Debian's chromium + chromium-driver) driven by
+Selenium against a real `lila-run --robot panda-bullet --input web --ui web` session.
+
+The page loads with its token and shows camera frames; the pad held with the arrow keys moves the arm; an
+instruction typed there is grounded and logged in steps.jsonl; STOP latches `stop`; a wrong token is refused.
+Set LILA_SCREENSHOT=path.png to keep a screenshot of the page (docs/operator-page.md's picture).
+"""
+from __future__ import annotations
+
+import json
+import os
+import re
+import shutil
+import signal
+import subprocess
+import threading
+import time
+import urllib.error
+import urllib.request
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from conftest import BIN, read_steps
+
+CHROMIUM = shutil.which("chromium") or "/usr/bin/chromium"
+DRIVER = shutil.which("chromedriver") or "/usr/bin/chromedriver"
+TOKEN = "page-test-token-42"
+
+pytestmark = pytest.mark.slow
+
+
+def _browser(tmp_path: Path):  # type: ignore[no-untyped-def]
+    if not (os.path.exists(CHROMIUM) and os.path.exists(DRIVER)):
+        pytest.skip("headless Chromium is not installed (Debian: apt-get install chromium chromium-driver)")
+    webdriver = pytest.importorskip("selenium.webdriver", reason="selenium is not installed (pip install -e .[dev])")
+    from selenium.webdriver.chrome.service import Service
+
+    options = webdriver.ChromeOptions()
+    options.binary_location = CHROMIUM
+    for flag in ("--headless=new", "--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",
+                 "--disable-background-networking", "--disable-component-update", "--disable-sync",
+                 "--window-size=1280,1000", f"--user-data-dir={tmp_path / 'chromium'}"):
+        options.add_argument(flag)
+    return webdriver.Chrome(service=Service(executable_path=DRIVER), options=options)
+
+
+class Session:
+    """A real session in a subprocess; its stderr is collected as it comes."""
+
+    def __init__(self, log: Path):
+        self.log = log
+        self.proc = subprocess.Popen(
+            [str(BIN / "lila-run"), "--robot", "panda-bullet", "--input", "web", "--set", "ui.port=0",
+             "--set", f"ui.token={TOKEN}", "--duration", "150", "--log", str(log), "--json"],
+            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+        self.err: list[str] = []
+        threading.Thread(target=self._collect, daemon=True).start()
+
+    def _collect(self) -> None:
+        for line in self.proc.stderr:  # type: ignore[union-attr]
+            self.err.append(line)
+
+    def link(self, timeout: float = 60) -> str:
+        deadline = time.time() + timeout
+        while time.time() < deadline:
+            for line in self.err:
+                if m := re.search(r"operator page: (http://\S+)", line):
+                    return m.group(1)
+            if self.proc.poll() is not None:
+                break
+            time.sleep(0.2)
+        raise AssertionError("no link printed:\n" + "".join(self.err))
+
+    def stop(self) -> dict:
+        self.proc.send_signal(signal.SIGINT)  # Ctrl-C: the session ramps down and writes its summary
+        out, _ = self.proc.communicate(timeout=60)
+        assert self.proc.returncode == 0, "".join(self.err)
+        return json.loads(out)
+
+
+def _status(url: str, headers: dict | None = None) -> int:
+    try:
+        with urllib.request.urlopen(urllib.request.Request(url, headers=headers or {}), timeout=10) as r:
+            return r.status
+    except urllib.error.HTTPError as exc:
+        return exc.code
+
+
+def test_the_operator_page_in_a_real_browser(tmp_path):
+    browser = _browser(tmp_path)
+    from selenium.webdriver.common.action_chains import ActionChains
+    from selenium.webdriver.common.by import By
+    from selenium.webdriver.common.keys import Keys
+    from selenium.webdriver.support.ui import WebDriverWait
+
+    session = Session(tmp_path / "session")
+    try:
+        link = session.link()
+        assert link.startswith("http://127.0.0.1:") and f"?token={TOKEN}" in link
+        base = link.split("?")[0]
+        # the token gate: nothing without it, the page with it (query or bearer header)
+        assert _status(base) == 401 and _status(base + "?token=wrong-token-000") == 401
+        assert _status(base, {"Authorization": f"Bearer {TOKEN}"}) == 200
+
+        browser.get(link)
+        wait = WebDriverWait(browser, 60, poll_frequency=0.2)
+        wait.until(lambda b: b.find_element(By.ID, "connection").text == "connected")
+        wait.until(lambda b: int(b.find_element(By.ID, "camera").get_attribute("data-frames") or 0) >= 2)
+        width = browser.execute_script("return document.getElementById('camera').naturalWidth")
+        assert width == 320  # a real frame of the Panda's camera at half size
+        assert browser.find_element(By.ID, "pad-section").is_displayed()  # --input web: the pad is shown
+
+        # say what you want: grounded in the session, answered on the page
+        box = browser.find_element(By.ID, "instruction")
+        box.send_keys("put the banana in the basket", Keys.ENTER)
+        wait.until(lambda b: b.find_element(By.ID, "answer").text.startswith("Understood"))
+        assert "pick-banana" in browser.find_element(By.ID, "answer").text
+
+        # move with the pad from the keyboard alone: focus it, hold the up arrow
+        pad = browser.find_element(By.ID, "pad")
+        ActionChains(browser).move_to_element(pad).click().key_down(Keys.ARROW_UP).pause(1.5).key_up(
+            Keys.ARROW_UP).perform()
+        wait.until(lambda b: "moving" in b.find_element(By.ID, "safety").text
+                   or b.find_element(By.ID, "safety").text == "ok")
+        if path := os.environ.get("LILA_SCREENSHOT"):
+            browser.execute_script("window.scrollTo(0, 0)")
+            time.sleep(0.5)
+            browser.save_screenshot(path)
+
+        # one click on STOP latches stop; reset clears it; Esc from anywhere stops again
+        browser.find_element(By.ID, "stop").click()
+        wait.until(lambda b: "stopped (STOP)" in b.find_element(By.ID, "safety").text)
+        assert browser.find_element(By.ID, "safety").get_attribute("aria-live") == "assertive"
+        browser.find_element(By.ID, "reset").click()
+        wait.until(lambda b: "STOP" not in b.find_element(By.ID, "safety").text)
+        box.send_keys(Keys.ESCAPE)
+        wait.until(lambda b: "stopped (STOP)" in b.find_element(By.ID, "safety").text)
+    finally:
+        browser.quit()
+        summary = session.stop()
+
+    steps = read_steps(tmp_path / "session")
+    grounded = [r for r in steps if r["exemplar"] == "put the banana in the basket" and r["accepted"]]
+    assert grounded and grounded[0]["instruction"] == "put the banana in the basket"
+    pushed = [r for r in steps if r["axes"] and r["axes"][1] == 1.0]
+    assert pushed, "the pad's up arrow never reached the loop"
+    moved = np.abs(np.asarray(pushed[-1]["q"]) - np.asarray(pushed[0]["q"])).max()
+    assert moved > 0.01  # the bundled LILA model moved the arm from the page's pad
+    stops = [i for i, r in enumerate(steps) if "stop" in r["events"]]
+    assert len(stops) == 2 and "stop" in steps[stops[0]]["safety"]
+    reset = next(i for i, r in enumerate(steps) if "reset" in r["events"] and i > stops[0])
+    assert reset - stops[0] > 2 and all("stop" in r["safety"] for r in steps[stops[0]:reset])  # latched until reset
+    assert summary["ended_by"] == "interrupted" and summary["final_speed"] < 1e-2
+    # after the browser closed, the pad's silence held the arm (stale input), it never moved on its own
+    assert "stale_input" in steps[-1]["safety"] or "stop" in steps[-1]["safety"]

@@ -1,0 +1,163 @@
+"""The web display's server without a browser: the token gate on pages and WebSockets, what the page may send
+(and what it is refused), the pad's stale-input rule, and a clear error for a port in use."""
+from __future__ import annotations
+
+import asyncio
+import json
+import socket
+import time
+import urllib.error
+import urllib.request
+
+import pytest
+import websockets
+
+from lila_core import LilaError
+from lila_web.display import WebConfig, WebDisplay
+from lila_web.pad import PadConfig, WebPad
+from lila_web.server import is_loopback
+
+
+class Session:
+    """What a display is given, recording what it is asked to do (the loop is not needed here)."""
+
+    controls: list = []
+    tasks: list = []
+    has_grounding = True
+
+    def __init__(self) -> None:
+        self.instructions: list[str] = []
+        self.events: list[str] = []
+
+    def submit_instruction(self, text: str) -> None:
+        if not text.strip():
+            raise ValueError("an instruction is a non-empty text")
+        self.instructions.append(text)
+
+    def send_event(self, name: str) -> None:
+        self.events.append(name)
+
+
+@pytest.fixture
+def page():
+    display, session = WebDisplay(WebConfig(port=0, token="sesame-street-1")), Session()
+    display.start(session)
+    yield display, session
+    display.close()
+
+
+def _get(url: str, headers: dict | None = None) -> int:
+    try:
+        with urllib.request.urlopen(urllib.request.Request(url, headers=headers or {}), timeout=5) as r:
+            return r.status
+    except urllib.error.HTTPError as exc:
+        return exc.code
+
+
+def _talk(port: int, token: str | None, messages: list, wait_s: float = 0.5) -> list[dict]:
+    """Send raw messages on the page's WebSocket; return the JSON messages received."""
+    async def go() -> list[dict]:
+        query = f"?token={token}" if token else ""
+        async with websockets.connect(f"ws://127.0.0.1:{port}/ws{query}") as ws:
+            for m in messages:
+                await ws.send(m)
+            got, end = [], time.monotonic() + wait_s
+            while time.monotonic() < end:
+                try:
+                    m = await asyncio.wait_for(ws.recv(), end - time.monotonic())
+                except asyncio.TimeoutError:
+                    break
+                if isinstance(m, str):
+                    got.append(json.loads(m))
+            return got
+    return asyncio.run(go())
+
+
+def test_every_request_and_websocket_needs_the_token(page):
+    display, _ = page
+    port = display.page.port
+    base = f"http://127.0.0.1:{port}/"
+    assert _get(base) == 401 and _get(base + "?token=wrong-one-99") == 401
+    assert _get(base, {"Authorization": "Bearer wrong-one-99"}) == 401
+    assert _get(base + "?token=sesame-street-1") == 200
+    assert _get(base, {"Authorization": "Bearer sesame-street-1"}) == 200
+    with pytest.raises(websockets.exceptions.InvalidStatus) as refused:
+        _talk(port, "wrong-one-99", [])
+    assert refused.value.response.status_code == 401
+    assert _talk(port, "sesame-street-1", [])[0] == {"type": "hello", "pad": False}
+
+
+def test_the_page_may_send_instructions_and_core_events_only(page):
+    display, session = page
+    answers = _talk(display.page.port, "sesame-street-1", [
+        json.dumps({"type": "instruction", "text": "put the banana in the basket"}),
+        json.dumps({"type": "event", "name": "stop"}),
+        json.dumps({"type": "event", "name": "self-destruct"}),
+        json.dumps({"type": "instruction", "text": "   "}),
+        json.dumps({"type": "run", "code": "import os"}),
+        '{"type": "pad", "axes": [NaN, 0]}',
+        json.dumps({"type": "pad", "axes": [3, 0]}),
+        json.dumps(["event", "stop"]),
+        "not json at all",
+        json.dumps({"type": "instruction", "text": "x" * 5000}),
+        b"\x00\x01binary",
+    ])
+    assert session.instructions == ["put the banana in the basket"] and session.events == ["stop"]
+    reasons = [m["reason"] for m in answers if m["type"] == "refused"]
+    assert reasons == ["unknown event 'self-destruct'", "ValueError: an instruction is a non-empty text",
+                       "unknown message type 'run'", "not JSON", "pad axes must be two numbers in [-1, 1]",
+                       "a message is a JSON object", "not JSON", "message longer than 2048 characters",
+                       "binary messages are not accepted"]
+
+
+def test_the_pad_is_an_input_whose_silence_stops_the_arm(page):
+    display, _ = page
+    pad = WebPad(PadConfig(fresh_s=0.15))
+    pad.open()
+    assert pad.read() is None  # nothing sent yet: no data, which the loop treats as stale input
+
+    async def hold() -> None:
+        async with websockets.connect(f"ws://127.0.0.1:{display.page.port}/ws?token=sesame-street-1") as ws:
+            assert json.loads(await ws.recv())["pad"] is True  # the page is told to show its pad
+            await ws.send(json.dumps({"type": "pad", "axes": [0.25, -1]}))
+            await asyncio.sleep(0.1)
+            frame = pad.read()
+            assert frame is not None and frame.axes == (0.25, -1.0) and pad.connected
+            assert pad.read() == frame  # a held position is returned on every read while fresh
+            await asyncio.sleep(0.2)
+            assert pad.read() is None  # the page went quiet: no data
+    asyncio.run(hold())
+    time.sleep(0.1)
+    assert not pad.connected  # no page open: the loop logs input_disconnected
+    pad.close()
+
+
+def test_the_pad_needs_the_page():
+    with pytest.raises(LilaError, match="run with --ui web"):
+        WebPad(PadConfig()).open()
+
+
+def test_beyond_loopback_a_token_is_generated_and_required():
+    assert is_loopback("127.0.0.1") and is_loopback("::1") and is_loopback("localhost")
+    assert not is_loopback("0.0.0.0") and not is_loopback("192.168.1.20")
+    display = WebDisplay(WebConfig(host="0.0.0.0", port=0))
+    display.start(Session())
+    try:
+        token = display.page.token
+        assert token and len(token) >= 20 and display.page.url.endswith(f"?token={token}")
+        base = f"http://127.0.0.1:{display.page.port}/"
+        assert _get(base) == 401 and _get(f"{base}?token={token}") == 200
+    finally:
+        display.close()
+
+
+def test_a_port_in_use_is_a_clear_error():
+    taken = socket.socket()
+    taken.bind(("127.0.0.1", 0))
+    taken.listen()
+    try:
+        display = WebDisplay(WebConfig(port=taken.getsockname()[1]))
+        with pytest.raises(LilaError, match=r"cannot serve the page on 127\.0\.0\.1:\d+: .*--set ui\.port"):
+            display.start(Session())
+    finally:
+        taken.close()
