@@ -224,6 +224,17 @@ class DisplayHub:
             w.thread.start()
         self.opened = True
 
+    def notify(self, message: str) -> None:
+        """A ``warning`` event for every display, from the session itself (the loop's own warnings are sent
+        as they happen)."""
+        self._broadcast("warning", {"message": message})
+
+    def begin(self) -> None:
+        """Before the control schedule starts (the loop calls it): the first frame, so a renderer that starts
+        a process does it outside the session's time."""
+        if self.renderer is not None and self.renderer.request(self.scale):
+            self.next_frame = 1.0 / self.frame_hz
+
     def _broadcast(self, kind: str, payload: Any) -> None:
         for w in self.workers:
             w.put(kind, payload)

@@ -25,9 +25,6 @@ def describe(result: Grounded) -> str:
     return f"instruction {result.utterance!r} refused ({nearest}): please rephrase"
 
 
-_WARM_UP = "\0warm-up"
-
-
 class InstructionWorker:
     def __init__(self, grounding: Grounding):
         self.grounding = grounding
@@ -39,9 +36,6 @@ class InstructionWorker:
     def _run(self) -> None:
         while (text := self.requests.get()) is not None:
             try:
-                if text is _WARM_UP:
-                    self.grounding.ground("hello")  # loads the embedding model; the answer is not wanted
-                    continue
                 self.results.put(self.grounding.ground(text))
             except Exception as exc:  # a failing grounding refuses, it never stops the session
                 log.warning("grounding %r failed: %s", text, exc)
@@ -49,11 +43,6 @@ class InstructionWorker:
 
     def submit(self, text: str) -> None:
         self.requests.put(text)
-
-    def warm_up(self) -> None:
-        """Load the grounding's model now, in the background, so a person's first instruction is answered in
-        milliseconds rather than the seconds a cold sentence-embedding model takes."""
-        self.requests.put(_WARM_UP)
 
     def poll(self) -> Grounded | None:
         """The newest finished result, if any (older ones are superseded)."""

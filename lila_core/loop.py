@@ -366,9 +366,6 @@ class ControlLoop:
                                         teleports=getattr(self.robot, "can_teleport", True))
             if self.options.instruction and self.grounding is not None:
                 log.info(describe(self.ground(self.options.instruction)))
-            elif self.grounding is not None and not self.options.fast:  # a person will type one: be ready
-                self._worker = InstructionWorker(self.grounding)
-                self._worker.warm_up()
             if self.options.console:
                 Console(self.submit_instruction).start()
             for observer in self.observers:  # before the schedule starts: e.g. the start picture, full size

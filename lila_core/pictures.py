@@ -83,6 +83,8 @@ class PictureRecorder:
         if self.loop is not None and not self.loop.options.fast and not self.failed:
             try:
                 self.renderer = getattr(self.robot, "renderer", lambda: None)()
+                if self.renderer is not None and self.renderer.request(self.frame_scale):  # starts it now
+                    self.next_t = self.every_s
             except Exception as exc:
                 log.warning("the robot's renderer failed to start (%s); drawing pictures on the loop's thread", exc)
 

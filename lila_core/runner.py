@@ -67,6 +67,20 @@ def _displays(setup: Setup) -> dict[str, Display]:
     return {"terminal": terminal.build(terminal.config())}
 
 
+def _warm_up(grounding, hub: DisplayHub | None) -> None:  # type: ignore[no-untyped-def]
+    """Load the grounding's model before the loop starts, so the first instruction typed on a display is answered
+    in milliseconds; loading it during the session (seconds of a busy interpreter) would make the loop miss
+    its periods."""
+    message = "loading the language model; the session starts in a few seconds"
+    log.info(message)
+    if hub is not None:
+        hub.notify(message)
+    try:
+        grounding.ground("hello")
+    except Exception as exc:  # the session's own grounding reports failures per instruction
+        log.warning("the grounding failed to load: %s", exc)
+
+
 def run_session(setup: Setup) -> tuple[dict, Path]:
     """Build robot, scene, input, controller and grounding, run the loop, and return (summary, session folder)."""
     robot = _build(setup.robot, "robot")
@@ -114,6 +128,8 @@ def run_session(setup: Setup) -> tuple[dict, Path]:
                     log.warning("controller %r needs an instruction: give --instruction TEXT, or type one with "
                                 "--set session.console=true; the arm stays still until then",
                                 setup.controller.component.name)
+            if at_page and grounding is not None and not s.instruction:
+                _warm_up(grounding, hub)
             summary = loop.run()
         finally:
             if hub is not None:

@@ -14,6 +14,7 @@ import json
 import logging
 import socket
 import threading
+import time
 from collections import deque
 from collections.abc import Callable
 from importlib import resources
@@ -251,9 +252,12 @@ class OperatorPage:
         self._thread = threading.Thread(target=self._server.run, kwargs={"sockets": [sock]}, name="lila-web",
                                         daemon=True)
         self._thread.start()
-        if not self._ready.wait(timeout):
-            self._server.should_exit = True
-            raise LilaError(f"ui: the page's server did not start within {timeout:.0f} s")
+        deadline = time.monotonic() + timeout
+        while not (self._ready.is_set() and self._server.started):  # listening, with its event loop known
+            if time.monotonic() > deadline or not self._thread.is_alive():
+                self._server.should_exit = True
+                raise LilaError(f"ui: the page's server did not start within {timeout:.0f} s")
+            time.sleep(0.01)
         _current = self
 
     def close(self, timeout: float = 3.0) -> None:
