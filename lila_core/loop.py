@@ -256,10 +256,7 @@ class ControlLoop:
         if self.observers:
             t0 = time.perf_counter()
             for observer in self.observers:
-                try:
-                    observer(now)
-                except Exception as exc:  # watching a session never stops it, nor its final ramp
-                    self._warn(f"observer:{type(exc).__name__}", f"a session observer failed: {exc}")
+                observer(now)
             self.observer_s.append(time.perf_counter() - t0)
 
     def _home_command(self, state: RobotState) -> Command:
@@ -336,7 +333,10 @@ class ControlLoop:
             self.robot.apply(safe)
             self.robot.step(self.period)
             self._record(now, state, None, frozenset(), zero, safe, filtered.events, ramp=True)
-            self._observe(now)
+            try:
+                self._observe(now)
+            except Exception:  # an observer that failed (it may be why we stop) must not cut the ramp short
+                pass
             self.ramp_steps += 1
             self.safety_counts.update(filtered.events)
             state = self.robot.state()

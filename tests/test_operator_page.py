@@ -104,6 +104,8 @@ def test_the_operator_page_in_a_real_browser(tmp_path):
         assert _status(base) == 401 and _status(base + "?token=wrong-token-000") == 401
         assert _status(base, {"Authorization": f"Bearer {TOKEN}"}) == 200
 
+        browser.get(base + "?token=wrong-token-000")
+        assert "401 Unauthorized" in browser.find_element(By.TAG_NAME, "body").text
         browser.get(link)
         wait = WebDriverWait(browser, 60, poll_frequency=0.2)
         wait.until(lambda b: b.find_element(By.ID, "connection").text == "connected")
@@ -155,3 +157,80 @@ def test_the_operator_page_in_a_real_browser(tmp_path):
     assert summary["ended_by"] == "interrupted" and summary["final_speed"] < 1e-2
     # after the browser closed, the pad's silence held the arm (stale input), it never moved on its own
     assert "stale_input" in steps[-1]["safety"] or "stop" in steps[-1]["safety"]
+
+
+def test_keyboard_in_the_terminal_and_the_page_in_a_browser_window(tmp_path):
+    """The issue's own session: `--input keyboard --ui web`. The keys move the arm from the terminal (a pty
+    here), the instruction comes from the page (the terminal does not ask for one), and STOP from the page
+    latches."""
+    import asyncio
+    import pty
+    import select
+
+    import websockets
+
+    master, slave = pty.openpty()
+    log = tmp_path / "session"
+    proc = subprocess.Popen([str(BIN / "lila-run"), "--robot", "panda-bullet", "--input", "keyboard", "--ui", "web",
+                             "--set", "ui.port=0", "--duration", "120", "--log", str(log)],
+                            stdin=slave, stdout=slave, stderr=slave, close_fds=True)
+    os.close(slave)
+    seen = bytearray()
+
+    def drain(until: str | None = None, timeout: float = 60.0) -> None:
+        end = time.time() + timeout
+        while time.time() < end and (until is None or until.encode() not in seen):
+            if select.select([master], [], [], 0.1)[0]:
+                try:
+                    seen.extend(os.read(master, 65536))
+                except OSError:
+                    return
+            if until is None:
+                return
+
+    async def operate(port: int) -> list[dict]:
+        got: list[dict] = []
+        async with websockets.connect(f"ws://127.0.0.1:{port}/ws") as ws:
+            async def until(check, timeout: float = 60.0) -> dict:  # type: ignore[no-untyped-def]
+                end = time.monotonic() + timeout
+                while time.monotonic() < end:
+                    drain()
+                    try:
+                        m = await asyncio.wait_for(ws.recv(), 0.2)
+                    except asyncio.TimeoutError:
+                        continue
+                    if isinstance(m, str):
+                        got.append(json.loads(m))
+                        if check(got[-1]):
+                            return got[-1]
+                raise AssertionError(f"not seen; last: {got[-3:]}")
+
+            await ws.send(json.dumps({"type": "instruction", "text": "put the banana in the basket"}))
+            answer = await until(lambda m: m["type"] == "grounded")
+            assert answer["accepted"] and answer["task"] == "pick-banana"
+            for _ in range(30):  # a held arrow key, as a terminal's auto-repeat sends it
+                os.write(master, b"\x1b[A")
+                await asyncio.sleep(0.04)
+                drain()
+            await until(lambda m: m["type"] == "status" and m["moving"])
+            await ws.send(json.dumps({"type": "event", "name": "stop"}))
+            await until(lambda m: m["type"] == "status" and "stop" in m["safety"])
+        return got
+
+    try:
+        drain("operator page: http://", timeout=60)
+        port = int(re.search(rb"operator page: http://127\.0\.0\.1:(\d+)/", bytes(seen)).group(1))
+        asyncio.run(operate(port))
+        assert b"What should the arm do?" not in seen  # the page takes the instruction, the terminal does not ask
+    finally:
+        proc.send_signal(signal.SIGINT)
+        end = time.time() + 60
+        while proc.poll() is None and time.time() < end:
+            drain()
+        os.close(master)
+    assert proc.returncode == 0, bytes(seen).decode(errors="replace")[-2000:]
+    steps = read_steps(log)
+    assert any(r["exemplar"] == "put the banana in the basket" for r in steps)
+    assert any(r["axes"] and r["axes"][1] > 0 for r in steps)  # the keys reached the loop
+    stop = next(i for i, r in enumerate(steps) if "stop" in r["events"])
+    assert all("stop" in r["safety"] for r in steps[stop:])
