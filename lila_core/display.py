@@ -10,10 +10,10 @@ on its own thread, so nothing it does runs inside the control step's deadline: t
 from __future__ import annotations
 
 import logging
-import queue
 import threading
 import time
 from abc import ABC, abstractmethod
+from collections import deque
 from dataclasses import dataclass
 from typing import Any
 
@@ -31,6 +31,8 @@ HOLDS = {"stop": "stopped (STOP): press reset to go on", "nonfinite": "stopped: 
          "disconnected: plug it back in", "controller_fault": "holding: the controller failed this step",
          "not_enabled": "holding: press the enable (dead-man) button to move",
          "kinematics_fault": "holding: the arm's kinematics failed this step"}
+
+_STOP = "\0stop"  # the worker's end of queue (not an event name a session can send)
 
 #: the longest instruction a display may submit
 MAX_INSTRUCTION = 300
@@ -121,38 +123,40 @@ class Display(ABC):
 
 
 class _Worker:
-    """One display's thread and its bounded queue; the oldest records give way when it falls behind."""
+    """One display's thread and its bounded, ordered queue: when the display falls behind, its oldest record
+    or frame gives way (events are kept), and the next record says how many records it missed."""
 
     def __init__(self, name: str, display: Display, size: int = 64):
-        self.name, self.display = name, display
-        self.items: queue.Queue = queue.Queue(maxsize=size)
+        self.name, self.display, self.size = name, display, size
+        self.pending: deque[tuple[str, Any]] = deque()
+        self.ready = threading.Condition()
         self.dropped = 0
         self.failures = 0
         self.thread = threading.Thread(target=self._run, name=f"lila-display-{name}", daemon=True)
 
     def put(self, kind: str, payload: Any) -> None:
-        while True:
-            try:
-                self.items.put_nowait((kind, payload))
-                return
-            except queue.Full:
-                try:
-                    dropped = self.items.get_nowait()
-                except queue.Empty:
-                    continue
-                if dropped[0] != "step":  # events and frames are worth more than an old record: keep them
-                    self._requeue(dropped)
-                else:
-                    self.dropped += 1
+        with self.ready:
+            if len(self.pending) >= self.size:
+                self._make_room()
+            self.pending.append((kind, payload))
+            self.ready.notify()
 
-    def _requeue(self, item: tuple) -> None:
-        try:
-            self.items.put_nowait(item)
-        except queue.Full:
-            self.dropped += 1
+    def _make_room(self) -> None:
+        for i, (kind, _) in enumerate(self.pending):
+            if kind in ("step", "frame"):
+                del self.pending[i]
+                self.dropped += kind == "step"
+                return
+        self.pending.popleft()  # nothing but events: the oldest goes
+
+    def _next(self) -> tuple[str, Any]:
+        with self.ready:
+            while not self.pending:
+                self.ready.wait()
+            return self.pending.popleft()
 
     def _run(self) -> None:
-        while (item := self.items.get()) is not None:
+        while (item := self._next())[0] != _STOP:
             kind, payload = item
             try:
                 if kind == "step":
@@ -170,10 +174,9 @@ class _Worker:
                     log.warning("display %r failed on %s: %s: %s", self.name, kind, type(exc).__name__, exc)
 
     def stop(self, timeout: float) -> None:
-        try:
-            self.items.put(None, timeout=timeout)
-        except queue.Full:
-            pass
+        with self.ready:
+            self.pending.append((_STOP, None))
+            self.ready.notify()
         self.thread.join(timeout)
 
 

@@ -30,6 +30,7 @@ class InstructionWorker:
         self.grounding = grounding
         self.requests: queue.Queue[str | None] = queue.Queue()
         self.results: queue.Queue[Grounded] = queue.Queue()
+        self.submitted = self.answered = 0
         self.thread = threading.Thread(target=self._run, name="lila-grounding", daemon=True)
         self.thread.start()
 
@@ -42,14 +43,19 @@ class InstructionWorker:
                 self.results.put(Grounded(text, None, None, None, 0.0, False))
 
     def submit(self, text: str) -> None:
+        self.submitted += 1
         self.requests.put(text)
 
-    def poll(self) -> Grounded | None:
-        """The newest finished result, if any (older ones are superseded)."""
+    def poll(self, wait: bool = False) -> Grounded | None:
+        """The newest finished result, if any (older ones are superseded). With ``wait`` (simulated time, where
+        grounding takes no session time), every instruction submitted so far is answered first, so a fast
+        session gets its answers at the same step on every run."""
         latest = None
         while True:
             try:
-                latest = self.results.get_nowait()
+                latest = self.results.get(timeout=60) if wait and self.answered < self.submitted else \
+                    self.results.get_nowait()
+                self.answered += 1
             except queue.Empty:
                 return latest
 

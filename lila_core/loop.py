@@ -188,7 +188,7 @@ class ControlLoop:
     # -- the step ------------------------------------------------------------------------------------------
     def _step(self, state: RobotState) -> RobotState:
         now = self.clock.now()
-        if self._worker is not None and (result := self._worker.poll()) is not None:
+        if self._worker is not None and (result := self._worker.poll(wait=self.options.fast)) is not None:
             self.set_grounded(result)
             log.info(describe(result))
         frame, disconnected = self._read()

@@ -28,6 +28,18 @@ def run(cmd: str, *args: str, env: dict | None = None, timeout: float = 120, inp
                           env=full_env, input=input, cwd=cwd)
 
 
+def http_status(url: str, headers: dict | None = None) -> int:
+    """The HTTP status a GET of ``url`` gets (errors included)."""
+    import urllib.error
+    import urllib.request
+
+    try:
+        with urllib.request.urlopen(urllib.request.Request(url, headers=headers or {}), timeout=10) as r:
+            return r.status
+    except urllib.error.HTTPError as exc:
+        return exc.code
+
+
 def write_trace(path: Path, lines: list) -> Path:
     """A replay trace; dict items become JSON lines, str items are written verbatim (for malformed lines)."""
     path.write_text("".join((item if isinstance(item, str) else json.dumps(item)) + "\n" for item in lines))

@@ -15,14 +15,12 @@ import signal
 import subprocess
 import threading
 import time
-import urllib.error
-import urllib.request
 from pathlib import Path
 
 import numpy as np
 import pytest
 
-from conftest import BIN, read_steps
+from conftest import BIN, http_status, read_steps
 
 CHROMIUM = shutil.which("chromium") or "/usr/bin/chromium"
 DRIVER = shutil.which("chromedriver") or "/usr/bin/chromedriver"
@@ -80,14 +78,6 @@ class Session:
         return json.loads(out)
 
 
-def _status(url: str, headers: dict | None = None) -> int:
-    try:
-        with urllib.request.urlopen(urllib.request.Request(url, headers=headers or {}), timeout=10) as r:
-            return r.status
-    except urllib.error.HTTPError as exc:
-        return exc.code
-
-
 def test_the_operator_page_in_a_real_browser(tmp_path):
     browser = _browser(tmp_path)
     from selenium.webdriver.common.action_chains import ActionChains
@@ -101,8 +91,8 @@ def test_the_operator_page_in_a_real_browser(tmp_path):
         assert link.startswith("http://127.0.0.1:") and f"?token={TOKEN}" in link
         base = link.split("?")[0]
         # the token gate: nothing without it, the page with it (query or bearer header)
-        assert _status(base) == 401 and _status(base + "?token=wrong-token-000") == 401
-        assert _status(base, {"Authorization": f"Bearer {TOKEN}"}) == 200
+        assert http_status(base) == 401 and http_status(base + "?token=wrong-token-000") == 401
+        assert http_status(base, {"Authorization": f"Bearer {TOKEN}"}) == 200
 
         browser.get(base + "?token=wrong-token-000")
         assert "401 Unauthorized" in browser.find_element(By.TAG_NAME, "body").text

@@ -6,13 +6,12 @@ import asyncio
 import json
 import socket
 import time
-import urllib.error
-import urllib.request
 
 import pytest
 import websockets
 
 from lila_core import LilaError
+from conftest import http_status
 from lila_web.display import WebConfig, WebDisplay
 from lila_web.pad import PadConfig, WebPad
 from lila_web.server import is_loopback
@@ -46,14 +45,6 @@ def page():
     display.close()
 
 
-def _get(url: str, headers: dict | None = None) -> int:
-    try:
-        with urllib.request.urlopen(urllib.request.Request(url, headers=headers or {}), timeout=5) as r:
-            return r.status
-    except urllib.error.HTTPError as exc:
-        return exc.code
-
-
 def _talk(port: int, token: str | None, messages: list, wait_s: float = 0.5) -> list[dict]:
     """Send raw messages on the page's WebSocket; return the JSON messages received."""
     async def go() -> list[dict]:
@@ -77,10 +68,10 @@ def test_every_request_and_websocket_needs_the_token(page):
     display, _ = page
     port = display.page.port
     base = f"http://127.0.0.1:{port}/"
-    assert _get(base) == 401 and _get(base + "?token=wrong-one-99") == 401
-    assert _get(base, {"Authorization": "Bearer wrong-one-99"}) == 401
-    assert _get(base + "?token=sesame-street-1") == 200
-    assert _get(base, {"Authorization": "Bearer sesame-street-1"}) == 200
+    assert http_status(base) == 401 and http_status(base + "?token=wrong-one-99") == 401
+    assert http_status(base, {"Authorization": "Bearer wrong-one-99"}) == 401
+    assert http_status(base + "?token=sesame-street-1") == 200
+    assert http_status(base, {"Authorization": "Bearer sesame-street-1"}) == 200
     with pytest.raises(websockets.exceptions.InvalidStatus) as refused:
         _talk(port, "wrong-one-99", [])
     assert refused.value.response.status_code == 401
@@ -146,7 +137,7 @@ def test_beyond_loopback_a_token_is_generated_and_required():
         token = display.page.token
         assert token and len(token) >= 20 and display.page.url.endswith(f"?token={token}")
         base = f"http://127.0.0.1:{display.page.port}/"
-        assert _get(base) == 401 and _get(f"{base}?token={token}") == 200
+        assert http_status(base) == 401 and http_status(f"{base}?token={token}") == 200
     finally:
         display.close()
 
