@@ -104,10 +104,19 @@ def test_the_operator_page_in_a_real_browser(tmp_path):
         assert width == 320  # a real frame of the Panda's camera at half size
         assert browser.find_element(By.ID, "pad-section").is_displayed()  # --input web: the pad is shown
 
-        # say what you want: grounded in the session, answered on the page
+        # say what you want: refused with "did you mean" buttons, one of which is taken at a click ...
         box = browser.find_element(By.ID, "instruction")
+        box.send_keys("make me a sandwich", Keys.ENTER)
+        wait.until(lambda b: b.find_element(By.ID, "answer").text.startswith("Not sure"))
+        offers = browser.find_elements(By.CSS_SELECTOR, "#alternatives button")
+        assert offers and offers[0].get_attribute("aria-label").startswith("Did you mean: ")
+        offer = offers[0].text.rstrip("?")
+        offers[0].click()
+        wait.until(lambda b: b.find_element(By.ID, "answer").text.startswith(f'Understood "{offer}"'))
+        # ... and then grounded as typed, answered on the page
+        box.clear()
         box.send_keys("put the banana in the basket", Keys.ENTER)
-        wait.until(lambda b: b.find_element(By.ID, "answer").text.startswith("Understood"))
+        wait.until(lambda b: b.find_element(By.ID, "answer").text.startswith('Understood "put the banana'))
         assert "pick-banana" in browser.find_element(By.ID, "answer").text
 
         # move with the pad from the keyboard alone: focus it, hold the up arrow
