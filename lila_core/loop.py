@@ -124,7 +124,7 @@ class ControlLoop:
         self.ramp_steps = 0  # logged steps of the final ramp to rest
         self.homing: np.ndarray | None = None  # a robot that cannot teleport, going home after a reset
         self._posted: set[str] = set()  # core events a display sent, applied at the next step
-        self._posted_lock = threading.Lock()
+        self._posted_lock = threading.Lock()  # guards them, and the start of the grounding worker
 
     # -- helpers -------------------------------------------------------------------------------------------
     def _warn(self, key: str, message: str) -> None:
@@ -143,14 +143,16 @@ class ControlLoop:
         return result
 
     def submit_instruction(self, text: str) -> None:
-        """Ground ``text`` off the loop; the result takes effect at the step it arrives."""
+        """Ground ``text`` off the loop; the result takes effect at the step it arrives. Thread-safe (the console,
+        a simulated person and a display may each submit)."""
         self.instruction = text
         if self.grounding is None:
             log.info("instruction %r (no grounding configured)", text)
             return
-        if self._worker is None:
-            self._worker = InstructionWorker(self.grounding)
-        self._worker.submit(text)
+        with self._posted_lock:
+            if self._worker is None:
+                self._worker = InstructionWorker(self.grounding)
+            self._worker.submit(text)
 
     def post_event(self, name: str) -> None:
         """A core event from outside the input device (a display's STOP button); thread-safe, applied at the

@@ -105,11 +105,15 @@ class PictureRecorder:
         if path is not None:
             self.frames.append(path)
 
-    def finish(self, t: float, ee: np.ndarray | None = None) -> Path | None:
-        """Write end.png (the arm as the session left it), start.png, the GIF and the trajectory plot."""
+    def stop(self) -> None:
+        """Stop the robot's renderer, if one draws the frames (also when the session ended by an error)."""
         if self.renderer is not None:
             self.renderer.close()
             self.renderer = None
+
+    def finish(self, t: float, ee: np.ndarray | None = None) -> Path | None:
+        """Write end.png (the arm as the session left it), start.png, the GIF and the trajectory plot."""
+        self.stop()
         if self.failed or not self.frames:
             return None
         from PIL import Image

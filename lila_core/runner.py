@@ -134,6 +134,8 @@ def run_session(setup: Setup) -> tuple[dict, Path]:
         finally:
             if hub is not None:
                 hub.finish(summary or {"ended_by": "error"})
+            if pictures is not None and summary is None:
+                pictures.stop()
         if pictures is not None:
             ee = [r["ee"] for r in read_steps(folder) if r.get("ee") is not None]
             if (gif := pictures.finish(summary["duration_s"], ee)) is not None:
