@@ -21,6 +21,7 @@ import numpy as np
 
 from .grounding import Grounded
 from .inputs import CORE_EVENTS
+from .pictures import open_renderer, render
 from .session import jsonable
 
 log = logging.getLogger("lila.display")
@@ -189,25 +190,16 @@ class DisplayHub:
         self.session = DisplaySession(loop, controls)
         self.frame_hz = max((float(d.frame_hz) for d in displays.values()), default=0.0)
         self.renderer = None  # the robot's off-thread camera, when it has one (see RobotBackend.renderer)
-        self.render = None  # otherwise its synchronous render, in the period's slack
+        self.draws_here = False  # otherwise its synchronous render, in the period's slack
         if self.frame_hz > 0:
-            try:
-                self.renderer = getattr(loop.robot, "renderer", lambda: None)()
-            except Exception as exc:
-                log.warning("the robot's renderer failed to start (%s); drawing frames on the loop's thread", exc)
-            render = getattr(loop.robot, "render", None)
-            if self.renderer is None and callable(render):
-                self.render = render
+            self.renderer = open_renderer(loop.robot, "frames")
+            self.draws_here = self.renderer is None and callable(getattr(loop.robot, "render", None))
         self.scale = max((d.frame_scale for d in displays.values() if d.frame_hz > 0), default=0.5)
         self.next_frame = 0.0
         self.grounded: Grounded | None = None
         self.warnings_seen = 0
         self.render_failed = False
         self.opened = False
-
-    @property
-    def takes_instructions(self) -> bool:
-        return any(w.display.takes_instructions for w in self.workers)
 
     def open(self) -> None:
         """Start every display and tell it ``started``, on this thread and before the loop runs: a page that
@@ -260,7 +252,7 @@ class DisplayHub:
                 self._frames(image, now)
             if now + 1e-9 >= self.next_frame and self.renderer.request(self.scale):
                 self.next_frame = now + 1.0 / self.frame_hz
-        elif self.render is not None and not self.render_failed and now + 1e-9 >= self.next_frame:
+        elif self.draws_here and not self.render_failed and now + 1e-9 >= self.next_frame:
             self._render(now)
 
     def _render(self, now: float) -> None:
@@ -268,10 +260,7 @@ class DisplayHub:
         time goes to drawing), so the loop keeps its rate."""
         t0 = time.perf_counter()
         try:
-            try:
-                image = self.render(scale=self.scale)  # type: ignore[misc]
-            except TypeError:  # a robot whose render takes no scale
-                image = self.render()  # type: ignore[misc]
+            image = render(self.loop.robot, self.scale)
         except Exception as exc:
             self.render_failed = True
             log.warning("no camera frames for the displays: %s", exc)

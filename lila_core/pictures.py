@@ -33,6 +33,24 @@ def caption(image, lines: list[str]):  # type: ignore[no-untyped-def]
     return img
 
 
+def render(robot, scale: float):  # type: ignore[no-untyped-def]
+    """``robot.render(scale=...)``, or ``robot.render()`` for a robot whose render takes no scale."""
+    try:
+        return robot.render(scale=scale)
+    except TypeError:
+        return robot.render()
+
+
+def open_renderer(robot, what: str):  # type: ignore[no-untyped-def]
+    """The robot's off-thread :class:`lila_core.Renderer`, or None (none, or it failed to start: ``what`` is
+    then drawn on the loop's thread)."""
+    try:
+        return getattr(robot, "renderer", lambda: None)()
+    except Exception as exc:
+        log.warning("the robot's renderer failed to start (%s); drawing %s on the loop's thread", exc, what)
+        return None
+
+
 class PictureRecorder:
     """Captures ``robot.render()`` every ``every_s`` of session time into ``folder/frames``, captioned."""
 
@@ -55,12 +73,6 @@ class PictureRecorder:
         progress = "  ".join(f"{k} {'yes' if v else '-'}" for k, v in loop.achieved.items())
         return [f"{t:5.1f} s   {said}", progress or (loop.task or "")]
 
-    def _render(self, scale: float):  # type: ignore[no-untyped-def]
-        try:
-            return self.robot.render(scale=scale)
-        except TypeError:  # a robot whose render takes no scale
-            return self.robot.render()
-
     def capture(self, t: float, name: str | None = None, scale: float | None = None, image=None) -> Path | None:  # type: ignore[no-untyped-def]
         """A captioned frame; the frames of the running session are rendered at ``frame_scale`` so a capture
         fits in the slack of a control period, start.png and end.png at full size."""
@@ -68,7 +80,7 @@ class PictureRecorder:
             (self.folder / "frames").mkdir(exist_ok=True)
             path = self.folder / (name or f"frames/frame-{len(self.frames):05d}.png")
             if image is None:
-                image = self._render(self.frame_scale if scale is None else scale)
+                image = render(self.robot, self.frame_scale if scale is None else scale)
             caption(image, self._lines(t)).save(path)
             return path
         except Exception as exc:  # pictures are a bonus: never stop a session for them
@@ -81,12 +93,9 @@ class PictureRecorder:
         robot's off-thread renderer, if it has one, draws the frames while the session runs."""
         self.capture(0.0, "start.png", scale=1.0)
         if self.loop is not None and not self.loop.options.fast and not self.failed:
-            try:
-                self.renderer = getattr(self.robot, "renderer", lambda: None)()
-                if self.renderer is not None and self.renderer.request(self.frame_scale):  # starts it now
-                    self.next_t = self.every_s
-            except Exception as exc:
-                log.warning("the robot's renderer failed to start (%s); drawing pictures on the loop's thread", exc)
+            self.renderer = open_renderer(self.robot, "pictures")
+            if self.renderer is not None and self.renderer.request(self.frame_scale):  # starts it now
+                self.next_t = self.every_s
 
     def __call__(self, t: float) -> None:
         if self.failed:
