@@ -75,7 +75,7 @@ class MirrorRenderer(Renderer):
         self.robot = robot
         self.pid: int | None = None
         self.bodies = -1
-        self.requests = self.frames = -1
+        self.requests = -1
         self.busy = False
         self.latest: np.ndarray | None = None
         self.lock = threading.Lock()
@@ -101,7 +101,7 @@ class MirrorRenderer(Renderer):
                 os._exit(code)
         os.close(req_r)
         os.close(img_w)
-        self.pid, self.requests, self.frames, self.busy = pid, req_w, img_r, False
+        self.pid, self.requests = pid, req_w
         self.bodies = self.robot.sim.getNumBodies()
         self.reader = threading.Thread(target=self._read, args=(img_r,), name="lila-panda-mirror", daemon=True)
         self.reader.start()
@@ -131,7 +131,7 @@ class MirrorRenderer(Renderer):
         try:
             if self.pid is None or self.robot.sim.getNumBodies() != self.bodies:
                 self._fork()
-                self.busy = True
+                self.busy = True  # the old mirror's reader cleared it as it ended
             _send(self.requests, pickle.dumps((snapshot(self.robot.sim), float(scale))))
             return True
         except OSError as exc:  # the mirror died: no more frames, the session goes on
