@@ -45,10 +45,11 @@ def holds(safety_events: list[str]) -> list[str]:
 
 
 def grounded_info(result: Grounded) -> dict[str, Any]:
-    """A grounding's answer as the ``grounded`` event carries it: exemplar, task, similarity, accepted, and the
-    top alternatives (exemplar, task, similarity) a display may offer as "did you mean ...?"."""
+    """A grounding's answer as the ``grounded`` event carries it: exemplar, task, similarity, accepted, why it
+    was refused before retrieval (``reason``, ``kind``: a question, a negation, STOP), and the top alternatives (exemplar, task, similarity) a display may offer as "did you mean ...?"."""
     return {"utterance": result.utterance, "exemplar": result.exemplar, "task": result.task,
-            "similarity": float(result.similarity), "accepted": bool(result.accepted),
+            "similarity": float(result.similarity), "accepted": bool(result.accepted), "reason": result.reason,
+            "kind": result.kind,
             "alternatives": [{"exemplar": e, "task": t, "similarity": float(s)} for e, t, s in result.alternatives[:4]]}
 
 
@@ -82,7 +83,8 @@ class DisplaySession:
         for anything but a non-empty string of at most :data:`MAX_INSTRUCTION` characters."""
         if not isinstance(text, str) or not text.strip() or len(text) > MAX_INSTRUCTION:
             raise ValueError(f"an instruction is a non-empty text of at most {MAX_INSTRUCTION} characters")
-        self._loop.submit_instruction(text.strip())
+        if not self._loop.submit_instruction(text.strip()):
+            raise ValueError("too many instructions are waiting to be understood; try again in a moment")
 
     def send_event(self, name: str) -> None:
         """A core event (``stop``, ``reset``, ``gripper``, ``mode``, ``enable``), applied at the next step like

@@ -21,13 +21,19 @@ def describe(result: Grounded) -> str:
     if result.accepted:
         return (f"instruction {result.utterance!r} -> {result.exemplar!r} ({result.task}, similarity "
                 f"{result.similarity:.2f}): accepted")
+    if result.reason:
+        return f"instruction {result.utterance!r} refused: {result.reason}"
     nearest = f"nearest {result.exemplar!r}, {result.similarity:.2f}" if result.exemplar else "empty"
     return f"instruction {result.utterance!r} refused ({nearest}): please rephrase"
 
 
 class InstructionWorker:
-    def __init__(self, grounding: Grounding):
+    """Grounds instructions one at a time in its own thread; at most ``capacity`` wait, so a flood of them is
+    refused rather than queued without end."""
+
+    def __init__(self, grounding: Grounding, capacity: int = 8):
         self.grounding = grounding
+        self.capacity = capacity
         self.requests: queue.Queue[str | None] = queue.Queue()
         self.results: queue.Queue[Grounded] = queue.Queue()
         self.submitted = self.answered = 0
@@ -37,14 +43,18 @@ class InstructionWorker:
     def _run(self) -> None:
         while (text := self.requests.get()) is not None:
             try:
-                self.results.put(self.grounding.ground(text))
+                self.results.put(self.grounding.understand(text))
             except Exception as exc:  # a failing grounding refuses, it never stops the session
                 log.warning("grounding %r failed: %s", text, exc)
                 self.results.put(Grounded(text, None, None, None, 0.0, False))
 
-    def submit(self, text: str) -> None:
+    def submit(self, text: str) -> bool:
+        """Queue ``text``; False (and nothing queued) when ``capacity`` instructions are already waiting."""
+        if self.requests.qsize() >= self.capacity:
+            return False
         self.submitted += 1
         self.requests.put(text)
+        return True
 
     def poll(self, wait: bool = False) -> Grounded | None:
         """The newest finished result, if any (older ones are superseded). With ``wait`` (simulated time, where

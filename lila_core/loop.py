@@ -24,9 +24,13 @@ from .robot import Command, RobotBackend, RobotState
 from .safety import SafetyConfig, SafetyFilter
 from .scene import Scene
 from .session import MemoryLog, SessionLog
+from .speech import screen
 from .stats import percentile_ms
 
 log = logging.getLogger("lila.loop")
+
+#: joint speed (rad/s) below which the arm counts as at rest, for a scene's set-up
+REST_SPEED = 0.02
 
 
 class SessionContext:
@@ -50,9 +54,9 @@ class SessionContext:
     def gripper_closed(self) -> bool:
         return self._loop.gripper_closed
 
-    def submit_instruction(self, text: str) -> None:
-        """A new instruction from the person; grounded in the background."""
-        self._loop.submit_instruction(text)
+    def submit_instruction(self, text: str) -> bool:
+        """A new instruction from the person; grounded in the background (False: refused, too many waiting)."""
+        return self._loop.submit_instruction(text)
 
 
 @dataclass
@@ -114,7 +118,8 @@ class ControlLoop:
         self._worker: InstructionWorker | None = None
         self.instruction = options.instruction
         self.controller_done = False  # a controller that finished its job (a scripted expert) ends the session
-        self.arranged = False  # whether the scene has been laid out for a task this episode
+        self.arranged_for: str | None = None  # the task the scene is laid out for this episode
+        self.setting_up: str | None = None  # a task asked for, to be set up once the arm is at rest
         self.last_record: dict | None = None  # the newest step record, for observers
         #: called with the session time after every step (pictures, displays); failures are theirs to handle.
         #: They run after the robot has been commanded, in the slack of the period; their time is reported
@@ -138,21 +143,31 @@ class ControlLoop:
         if self.grounding is None:
             self.grounded = None
             return None
-        result = self.grounding.ground(utterance)
+        result = self.grounding.understand(utterance)
         self.set_grounded(result)
         return result
 
-    def submit_instruction(self, text: str) -> None:
+    def submit_instruction(self, text: str) -> bool:
         """Ground ``text`` off the loop; the result takes effect at the step it arrives. Thread-safe (the console,
-        a simulated person and a display may each submit)."""
-        self.instruction = text
+        a simulated person and a display may each submit). A typed "stop" is STOP at once, as the key is.
+        False when too many instructions are already waiting to be grounded (nothing is queued then)."""
+        if screen(text).kind == "stop":
+            self.post_event("stop")
+            log.warning("typed %r: STOP", text)
         if self.grounding is None:
+            self.instruction = text
             log.info("instruction %r (no grounding configured)", text)
-            return
+            return True
         with self._posted_lock:
             if self._worker is None:
                 self._worker = InstructionWorker(self.grounding)
-            self._worker.submit(text)
+            queued = self._worker.submit(text)
+        if queued:
+            self.instruction = text
+        else:
+            self._warn("flood", f"instruction {text!r} refused: {self._worker.capacity} instructions are already "
+                                "waiting to be understood")
+        return queued
 
     def post_event(self, name: str) -> None:
         """A core event from outside the input device (a display's STOP button); thread-safe, applied at the
@@ -170,11 +185,31 @@ class ControlLoop:
         self.instruction = result.utterance
         if result.embedding is not None and not np.all(np.isfinite(result.embedding)):
             self._safety.note_nonfinite()
-        if result.accepted and result.task and not (self.options.fixed_task and self.options.task):
+        if not (result.accepted and result.task) or (self.options.fixed_task and self.options.task):
+            return
+        if self.scene is None:
             self.task = result.task
-            if self.scene is not None and not self.arranged and self.task in self.scene.tasks:
-                self.scene.arrange(self.task)  # the first instruction lays out the scene for its task
-                self.arranged = True
+        elif result.task not in self.scene.tasks:
+            self._warn(f"task:{result.task}", f"instruction grounded to task {result.task!r}, which scene "
+                                              f"{type(self.scene).__name__} does not have; nothing is scored")
+        elif result.task != self.arranged_for:
+            self.setting_up = result.task  # set up at the first step the arm is at rest (see _set_up)
+        else:
+            self.task = result.task
+
+    def _set_up(self, state: RobotState) -> bool:
+        """Lay the scene out for the task an instruction asked for, once the arm is at rest: the loop commands
+        zero through the filter (its ramp, logged) until then, and the scene's own physics steps run with the
+        arm's drives holding zero, so nothing moves the arm outside the filter. True once set up."""
+        at_rest = not np.any(self._safety.previous) and float(np.max(np.abs(state.dq), initial=0.0)) < REST_SPEED
+        if not at_rest:
+            return False
+        task, self.setting_up = self.setting_up, None
+        self.scene.arrange(task)  # type: ignore[union-attr, arg-type]
+        self.arranged_for = self.task = task
+        self.achieved = {}  # the new task is scored from here
+        log.info("the scene is set up for %s (the arm held at rest)", task)
+        return True
 
     def _read(self) -> tuple[InputFrame | None, bool]:
         try:
@@ -202,10 +237,13 @@ class ControlLoop:
         events = (frame.events if frame is not None else frozenset()) | posted
         if "reset" in events:
             home = getattr(self.robot, "home", None)
-            if getattr(self.robot, "can_teleport", True) or home is None:
+            if getattr(self.robot, "can_teleport", True):
                 state = self.robot.reset(self.options.seed)
-            else:
-                self.homing = np.asarray(home, dtype=float)  # a real arm goes home as a ramped motion
+            elif home is not None:
+                self.homing = np.asarray(home, dtype=float)  # a real arm goes home through the filter
+            else:  # an arm that is only ever moved through the filter, and has nowhere to go
+                self._warn("nohome", f"reset: {type(self.robot).__name__} cannot teleport and has no home pose; "
+                                     "the arm stays where it is")
             self.controller.reset(state)
             self.gripper_closed = False
             if self.grounding is not None and self.steps > 0:
@@ -219,9 +257,15 @@ class ControlLoop:
 
         t0 = time.perf_counter()
         command: Command | None
+        if self.setting_up is not None and self._set_up(state):
+            state = self.robot.state()  # the scene's physics ran (the arm held): the state it left
         try:
-            command = self._home_command(state) if self.homing is not None else \
-                self.controller.act(state, ctl_frame, self.grounded)
+            if self.setting_up is not None:
+                command = Command.zero(self.robot.dof)
+            elif self.homing is not None:
+                command = self._home_command(state)
+            else:
+                command = self.controller.act(state, ctl_frame, self.grounded)
             if not isinstance(command, Command):
                 raise TypeError(f"act() returned {type(command).__name__}, not a Command")
         except Exception as exc:
@@ -321,9 +365,10 @@ class ControlLoop:
             return now - k * self.period
         return started
 
-    def _ramp_down(self, state: RobotState) -> None:
+    def _ramp_down(self, state: RobotState, anchor: float) -> None:
         """Stop through the safety filter's ramp, one logged control period at a time (``"ramp": true``), so
-        the log ends at rest; then hold zero."""
+        the log ends at rest; then hold zero. In real time each ramp step keeps the loop's schedule (from
+        ``anchor``): a ramp of n steps takes n periods, the time the filter's braking rule assumes."""
         self._safety.latched = self._safety.latched or "stop"
         zero = Command.zero(self.robot.dof)
         for _ in range(int(math.ceil(max(self._safety.speed_cap) / self._safety.dv_max)) + 2):
@@ -342,10 +387,7 @@ class ControlLoop:
             self.ramp_steps += 1
             self.safety_counts.update(filtered.events)
             state = self.robot.state()
-            if self.options.fast:
-                self.clock.t = now + self.period  # type: ignore[attr-defined]
-            else:
-                time.sleep(self.period)
+            anchor = self._tick(anchor, self.steps + self.ramp_steps)
         self.robot.apply(replace(zero, gripper=self.gripper_closed))
         self._safety.previous = np.zeros(self.robot.dof)
         self.final_speed = float(np.max(np.abs(self.robot.state().dq), initial=0.0))
@@ -356,47 +398,52 @@ class ControlLoop:
         reason, error = "ended", None
         self.clock = clock_mod.SimClock() if self.options.fast else clock_mod.Clock()
         with clock_mod.use(self.clock):
-            state = self.robot.reset(self.options.seed)
+            # a simulator starts from its home pose; an arm that cannot teleport is taken as it is
+            teleports = getattr(self.robot, "can_teleport", True)
+            state = self.robot.reset(self.options.seed) if teleports else self.robot.state()
             if self.scene is not None:
                 self.scene.reset(self.options.seed)
-                self.arranged = self.task is not None
                 if self.task is not None:
                     self.scene.arrange(self.task)
+                    self.arranged_for = self.task
             self.controller.setup(self.robot)
             self.controller.reset(state)
             self._safety = SafetyFilter(self.options.safety, self.robot.limits(), self.period, self.clock.now,
-                                        teleports=getattr(self.robot, "can_teleport", True))
+                                        teleports=teleports)
             if self.options.instruction and self.grounding is not None:
                 log.info(describe(self.ground(self.options.instruction)))
+                if self.setting_up is not None and self._set_up(state):  # at rest: set up before the clock starts
+                    state = self.robot.state()
             if self.options.console:
                 Console(self.submit_instruction).start()
             for observer in self.observers:  # before the schedule starts: e.g. the start picture, full size
                 begin = getattr(observer, "begin", None)
                 if callable(begin):
                     begin()
-            self.clock.restart()  # loading models and laying out the scene take no session time
-            wall0 = time.perf_counter()
-            anchor, last = wall0, wall0
+            wall0 = anchor = time.perf_counter()
             try:
                 attach = getattr(self.device, "attach", None)
                 if callable(attach):
                     attach(SessionContext(self))
                 self.device.open()
+                # loading models, laying out the scene and opening the device take no session time
+                self.clock.restart()
+                wall0 = anchor = last = time.perf_counter()
                 while (reason := self._done() or "") == "":
                     state = self._step(state)
                     anchor = self._tick(anchor, self.steps)
                     t = time.perf_counter()
                     self.periods.append(t - last)
                     last = t
-                self._ramp_down(state)
+                self._ramp_down(state, anchor)
             except KeyboardInterrupt:
                 reason = "interrupted"
-                self._ramp_down(state)
+                self._ramp_down(state, anchor)
             except Exception as exc:
                 reason = "error"
                 error = str(exc) if isinstance(exc, LilaError) else f"{type(exc).__name__}: {exc}"
                 try:
-                    self._ramp_down(state)  # an error stops the arm like any other end: a ramp
+                    self._ramp_down(state, anchor)  # an error stops the arm like any other end: a ramp
                 except Exception:
                     try:  # the robot itself is failing: the last resort is to command zero
                         self.robot.apply(replace(Command.zero(self.robot.dof), gripper=self.gripper_closed))

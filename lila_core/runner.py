@@ -49,9 +49,12 @@ def ask_instruction(grounding) -> str | None:  # type: ignore[no-untyped-def]
             return None
         if grounding is None:
             return text
-        result = grounding.ground(text)
+        result = grounding.understand(text)
         if result.accepted:  # the loop grounds it again at the start (embedding cached) and says what it understood
             return text
+        if result.reason:  # a question, a negation, or STOP (nothing moves yet)
+            print(f"  {result.reason}", file=sys.stderr)
+            continue
         options = "; ".join(f"{e!r}" for e, _, _ in result.alternatives[:3])
         print(f"  not understood (closest: {options}); please rephrase", file=sys.stderr)
 
@@ -98,7 +101,7 @@ def run_session(setup: Setup) -> tuple[dict, Path]:
         displays = _displays(setup)
         at_page = any(d.takes_instructions for d in displays.values())  # the person types them on a display
         folder = session_dir(setup.log.dir)
-        (folder / "setup.yaml").write_text(yaml.safe_dump(jsonable(setup.data), sort_keys=False))
+        (folder / "setup.yaml").write_text(yaml.safe_dump(jsonable(setup.recorded()), sort_keys=False))
         s = setup.session
         console = s.console
         if console is None:  # a person at a terminal, with a device that does not read the terminal itself

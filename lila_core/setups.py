@@ -10,7 +10,7 @@ from pathlib import Path
 from typing import Any, get_args
 
 import yaml
-from pydantic import BaseModel, ConfigDict, Field, ValidationError
+from pydantic import BaseModel, ConfigDict, Field, SecretStr, ValidationError
 
 from .errors import ConfigError
 from .plugins import SINGULAR, Component, Registry
@@ -69,6 +69,21 @@ class Setup:
     data: dict
     #: the display (``ui:``), or None: the runner shows a person's session in the terminal
     ui: Section | None = None
+
+    def recorded(self) -> dict:
+        """The setup as the session folder keeps it: every field a component declares secret (pydantic's
+        ``SecretStr``, e.g. the page's ``ui.token``) written as ``<set>``, never its value."""
+        out = copy.deepcopy(self.data)
+        placed = {"robot": self.robot, "input": self.input, "controller": self.controller,
+                  "grounding": self.grounding, "ui": self.ui}
+        for name, section in placed.items():
+            body = out.get(name)
+            if section is None or not isinstance(body, dict):
+                continue
+            for field, info in type(section.config).model_fields.items():
+                if body.get(field) is not None and _is_secret(info.annotation):
+                    body[field] = "<set>"
+        return out
 
 
 def _read_yaml(path: Path) -> dict:
@@ -138,6 +153,10 @@ def load_file(path: str | Path, _chain: tuple[Path, ...] = ()) -> dict:
     for parent in parents:
         merged = deep_merge(merged, load_file(path.parent / parent, (*_chain, resolved)))
     return deep_merge(merged, data)
+
+
+def _is_secret(annotation: Any) -> bool:
+    return annotation is SecretStr or any(_is_secret(a) for a in get_args(annotation))
 
 
 def _is_path(annotation: Any) -> bool:

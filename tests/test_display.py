@@ -63,13 +63,13 @@ class Plugin:
         register("recorder", Recorder, config=RecorderConfig)
 
 
-def _session(tmp_path, steps: int = 60, **ui):  # type: ignore[no-untyped-def]
+def _session(tmp_path, steps: int = 60, fast: bool = True, **ui):  # type: ignore[no-untyped-def]
     manager = PluginManager()
     manager.add_plugin(Plugin(), "recorder-plugin")
     trace = write_trace(tmp_path / "push.jsonl", [{"t": k * 0.05, "axes": [0.5, 0.0]} for k in range(steps)])
     data = {"robot": {"type": "cross2d", "scene": "cross"}, "input": {"type": "replay", "path": str(trace)},
             "controller": {"type": "direct"}, "ui": {"type": "recorder", **ui},
-            "session": {"steps": steps, "fast": True}, "log": {"dir": str(tmp_path / "session")}}
+            "session": {"steps": steps, "fast": fast}, "log": {"dir": str(tmp_path / "session")}}
     return run_session(setups.build(data, manager.registry))
 
 
@@ -85,7 +85,7 @@ def test_a_display_sees_every_step_and_the_session_events_on_its_own_thread(tmp_
 
 
 def test_a_display_can_stop_the_arm_and_nothing_else(tmp_path):
-    _, folder = _session(tmp_path, stop_at=10)
+    _, folder = _session(tmp_path, steps=30, fast=False, stop_at=10)  # real time: the display keeps up
     steps = read_steps(folder)
     stop = next(i for i, s in enumerate(steps) if "stop" in s["events"])
     assert stop >= 10 and all("stop" in s["safety"] for s in steps[stop:])  # logged, and latched
@@ -107,3 +107,43 @@ def test_a_display_that_cannot_start_stops_the_session_before_it_moves(tmp_path)
     with pytest.raises(lila_core.LilaError, match="the recorder cannot start"):
         _session(tmp_path, fail_start=True)
     assert not (tmp_path / "session" / "steps.jsonl").exists() or read_steps(tmp_path / "session") == []
+
+
+class Flooder(Recorder):
+    """At its first record, submits a flood of instructions through its session, as a runaway page could."""
+
+    takes_instructions = True  # so the session loads the language model before its first step, as for a page
+
+    def step(self, record: dict) -> None:
+        super().step(record)
+        if len(self.records) == 1:
+            for i in range(200):
+                try:
+                    self.session.submit_instruction(f"put the banana in the basket, number {i}")
+                except ValueError as exc:
+                    self.refused.append(str(exc))
+
+
+class FlooderPlugin:
+    @lila_core.hookimpl
+    def register_displays(self, register):  # type: ignore[no-untyped-def]
+        register("flooder", Flooder, config=RecorderConfig)
+
+
+def test_a_flood_of_instructions_is_refused_and_the_loop_keeps_its_period(tmp_path, caplog):
+    manager = PluginManager()
+    manager.add_plugin(FlooderPlugin(), "flooder-plugin")
+    steps = 50
+    trace = write_trace(tmp_path / "push.jsonl", [{"t": k * 0.05, "axes": [0.5, 0.0]} for k in range(steps)])
+    bank = lila_core.__path__[0] + "/../robots/lila_panda_bullet/models/lila"
+    data = {"robot": {"type": "cross2d", "scene": "cross"}, "input": {"type": "replay", "path": str(trace)},
+            "controller": {"type": "direct"}, "grounding": {"type": "sbert", "bank": bank},
+            "ui": {"type": "flooder"}, "session": {"steps": steps}, "log": {"dir": str(tmp_path / "session")}}
+    summary, folder = run_session(setups.build(data, manager.registry))
+    refused = Recorder.last.refused
+    assert len(refused) >= 190 and set(refused) == {
+        "too many instructions are waiting to be understood; try again in a moment"}
+    assert "instructions are already waiting to be understood" in caplog.text
+    assert summary["steps"] == steps and summary["loop_period_p99_ms"] < 2 * 50  # real time, 20 Hz
+    grounded = {r["instruction"] for r in read_steps(folder) if r["exemplar"]}
+    assert 1 <= len(grounded) <= 200 - len(refused)  # only what was queued was ever grounded

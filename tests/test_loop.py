@@ -11,6 +11,7 @@ import pytest
 
 from lila_core import Command, Controller, Grounded, Grounding, InputDevice, InputFrame, LilaError
 from lila_core.loop import ControlLoop, LoopOptions
+from lila_core.safety import SafetyConfig
 from lila_core.session import SessionLog
 from lila_cross2d.robot import Cross2D, Cross2DConfig
 from lila_cross2d.scene import CrossConfig, CrossScene
@@ -228,7 +229,7 @@ def test_a_robot_that_cannot_teleport_goes_home_through_the_filter(tmp_path):
     robot.reset = lambda seed=None: teleports.append(seed) or original(seed)
     lp.run()
     steps = read_steps(tmp_path)
-    assert len(teleports) == 1  # the start of the session only
+    assert teleports == []  # never: taken as it is at the start, homed through the filter on reset
     after = steps[21:]
     assert np.abs(np.asarray(steps[20]["q"])).max() > 0.2 and np.abs(np.asarray(after[-1]["q"])).max() < 0.02
     speeds = np.array([s["cmd_safe"] for s in steps])
@@ -255,3 +256,57 @@ def test_a_mis_grounded_request_is_never_scored_as_another_tasks_success():
         summary = lp.run()
         assert summary["task"] == ("up" if fixed else "right")
         assert summary["subtasks"]["complete"] is expected
+
+
+def test_a_robot_that_cannot_teleport_nor_go_home_is_never_reset(tmp_path):
+    """At the start the arm is taken where it is; a reset clears STOP and says why the arm stays put."""
+    frames = [InputFrame(axes=(1.0, 0.0))] * 10 + [InputFrame(axes=(0.0, 0.0), events=frozenset({"stop"}))] + \
+        [InputFrame(axes=(0.0, 0.0))] * 30 + [InputFrame(axes=(0.0, 0.0), events=frozenset({"reset"}))] + \
+        [InputFrame(axes=(0.0, 0.0))]
+    lp, robot = loop(Scripted(frames), steps=60, folder=tmp_path)
+    robot.can_teleport = False
+    robot.q = np.array([0.3, -0.2])
+    robot.reset = lambda seed=None: pytest.fail("reset() moves the arm outside the filter")
+    summary = lp.run()
+    assert any("cannot teleport and has no home pose; the arm stays where it is" in w for w in summary["warnings"])
+    steps = read_steps(tmp_path)
+    assert "stop" in steps[40]["safety"] and "stop" not in steps[42]["safety"]  # the reset cleared STOP
+    assert robot.state().q[0] > 0.3  # it moved only through its commands, from where it was
+
+
+class SlowStep(Cross2D):
+    """A backend whose step takes half a control period, as a real arm's driver waiting for its cycle may."""
+
+    def step(self, dt):
+        time.sleep(dt / 2)
+        super().step(dt)
+
+
+def test_a_real_time_ramp_takes_the_periods_the_filter_assumes():
+    frames = [InputFrame(axes=(1.0, 1.0))]
+    robot = SlowStep(Cross2DConfig())
+    lp = ControlLoop(robot, Scripted(frames), DirectController(DirectConfig()),
+                     LoopOptions(fast=False, steps=10, safety=SafetyConfig(max_joint_accel=1.0)),
+                     scene=CrossScene(CrossConfig()))
+    ramp_started = []
+    original = lp._ramp_down
+    lp._ramp_down = lambda state, anchor: ramp_started.append(time.perf_counter()) or original(state, anchor)
+    lp.run()
+    took = time.perf_counter() - ramp_started[0]
+    expected = lp.ramp_steps * lp.period
+    assert lp.ramp_steps >= 3 and lp.final_speed == 0.0
+    # each ramp step keeps the schedule: about ramp_steps × dt, not (dt + step) per step as a sleep gave
+    assert expected * 0.8 <= took <= expected * 1.25, (took, expected)
+
+
+class SlowToOpen(Scripted):
+    def open(self):
+        time.sleep(0.3)
+
+
+def test_a_slow_device_open_takes_no_session_time():
+    lp = ControlLoop(Cross2D(Cross2DConfig()), SlowToOpen([InputFrame(axes=(0.5, 0.0))]),
+                     DirectController(DirectConfig()), LoopOptions(fast=False, duration_s=0.5),
+                     scene=CrossScene(CrossConfig()))
+    summary = lp.run()
+    assert summary["steps"] >= 9  # 10 periods of 50 ms; before, the open ate 6 of them

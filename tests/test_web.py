@@ -152,3 +152,93 @@ def test_a_port_in_use_is_a_clear_error():
             display.start(Session())
     finally:
         taken.close()
+
+
+def _socket_status(url: str, **kwargs) -> int:  # type: ignore[no-untyped-def]
+    """The HTTP status of a WebSocket handshake (101 when it is accepted)."""
+    async def go() -> int:
+        try:
+            async with websockets.connect(url, **kwargs):
+                return 101
+        except websockets.exceptions.InvalidStatus as exc:
+            return exc.response.status_code
+    return asyncio.run(go())
+
+
+def test_another_web_page_cannot_open_the_socket_even_with_the_token(page):
+    display, _ = page
+    port = display.page.port
+    ws = f"ws://127.0.0.1:{port}/ws?token=sesame-street-1"
+    assert _socket_status(ws, origin=f"http://127.0.0.1:{port}") == 101  # the page's own origin
+    assert _socket_status(ws, origin=f"http://localhost:{port}") == 403  # another origin: the Host asked is 127.0.0.1
+    assert _socket_status(ws, origin="http://evil.example") == 403
+    assert _socket_status(ws, origin=f"http://127.0.0.1:{port + 1}") == 403  # another port is another site
+    assert _socket_status(f"ws://localhost:{port}/ws?token=sesame-street-1", origin=f"http://localhost:{port}") == 101
+
+
+def test_a_rebinding_host_is_refused(page, caplog):
+    display, _ = page
+    port = display.page.port
+    base = f"http://127.0.0.1:{port}/?token=sesame-street-1"
+    assert http_status(base) == 200 and http_status(base, {"Host": f"localhost:{port}"}) == 200
+    assert http_status(base, {"Host": f"attacker.example:{port}"}) == 403
+    assert http_status(base, {"Host": f"10.1.2.3:{port}"}) == 403  # bound to 127.0.0.1: no other address
+    assert _socket_status(f"ws://127.0.0.1:{port}/ws?token=sesame-street-1",
+                          additional_headers={"Host": f"attacker.example:{port}"}) in (400, 403)
+    refusals = [r.getMessage() for r in caplog.records if r.name == "lila.web"]
+    assert any("attacker.example" in m and "DNS rebinding" in m for m in refusals)
+    assert not any("sesame-street-1" in m for m in refusals)  # the token never reaches a log line
+
+
+def test_allowed_hosts_and_origins_are_the_setup_s_to_add():
+    display = WebDisplay(WebConfig(port=0, token="sesame-street-1", allow_hosts=["arm.lab.example"],
+                                   allow_origins=["https://lab.example"]))
+    display.start(Session())
+    try:
+        port = display.page.port
+        assert http_status(f"http://127.0.0.1:{port}/?token=sesame-street-1",
+                           {"Host": f"arm.lab.example:{port}"}) == 200
+        assert _socket_status(f"ws://127.0.0.1:{port}/ws?token=sesame-street-1", origin="https://lab.example") == 101
+    finally:
+        display.close()
+
+
+def test_loopback_needs_a_token_too_unless_it_is_turned_off(caplog):
+    display = WebDisplay(WebConfig(port=0))
+    display.start(Session())
+    try:
+        token = display.page.token
+        assert token and len(token) >= 20 and display.page.url.endswith(f"?token={token}")
+        base = f"http://127.0.0.1:{display.page.port}/"
+        assert http_status(base) == 401 and http_status(f"{base}?token={token}") == 200
+    finally:
+        display.close()
+    caplog.clear()
+    display = WebDisplay(WebConfig(port=0, token="none"))
+    display.start(Session())
+    try:
+        assert display.page.token is None
+        assert http_status(f"http://127.0.0.1:{display.page.port}/") == 200
+        assert "ui.token is 'none'" in caplog.text
+        assert _socket_status(f"ws://127.0.0.1:{display.page.port}/ws", origin="http://evil.example") == 403
+    finally:
+        display.close()
+    with pytest.raises(ValueError, match="allowed on loopback only"):
+        WebConfig(host="0.0.0.0", token="none")
+    with pytest.raises(ValueError, match="at least 8 characters"):
+        WebConfig(token="short")
+
+
+def test_a_flood_of_instructions_is_cut(page):
+    display, session = page
+    answers = _talk(display.page.port, "sesame-street-1",
+                    [json.dumps({"type": "instruction", "text": f"put the banana in the basket {i}"})
+                     for i in range(50)], wait_s=1.0)
+    reasons = [m["reason"] for m in answers if m["type"] == "refused"]
+    assert 2 <= len(session.instructions) <= 4  # the burst, and what refilled while they arrived
+    assert len(reasons) == 50 - len(session.instructions)
+    assert set(reasons) == {"too many instructions: at most 2 a second"}
+    time.sleep(0.6)
+    assert len(_talk(display.page.port, "sesame-street-1", [json.dumps(
+        {"type": "instruction", "text": "put the bowl on the tray"})], wait_s=0.2)) >= 1
+    assert session.instructions[-1] == "put the bowl on the tray"  # a new page, a new allowance

@@ -20,9 +20,9 @@ def ground(args: argparse.Namespace) -> int:
         raise ConfigError("no utterances: give them as arguments or one per line on stdin")
     config = SbertConfig(model=args.embedding_model, bank=Path(args.model), min_similarity=args.min_similarity,
                          top_k=args.top_k)
-    results = SbertGrounding(config).ground_many(utterances)
+    results = SbertGrounding(config).understand_many(utterances)
     rows = [{"utterance": r.utterance, "exemplar": r.exemplar, "task": r.task, "similarity": round(r.similarity, 4),
-             "accepted": r.accepted,
+             "accepted": r.accepted, "kind": r.kind, "reason": r.reason,
              "alternatives": [{"exemplar": e, "task": t, "similarity": round(s, 4)} for e, t, s in r.alternatives]}
             for r in results]
     if args.json:
@@ -31,6 +31,8 @@ def ground(args: argparse.Namespace) -> int:
     for r in rows:
         if r["accepted"]:
             print(f"{r['utterance']!r} -> {r['task']}: {r['exemplar']!r} (similarity {r['similarity']:.2f})")
+        elif r["reason"]:
+            print(f"{r['utterance']!r} -> refused: {r['reason']}")
         else:
             nearest = f"nearest {r['task']}: {r['exemplar']!r}, {r['similarity']:.2f}" if r["exemplar"] else "empty"
             print(f"{r['utterance']!r} -> refused, please rephrase ({nearest})")
@@ -60,7 +62,9 @@ def filter_annotations(args: argparse.Namespace) -> int:
 def add(cli) -> None:  # type: ignore[no-untyped-def]
     p = cli.add_command("ground", help="ground utterances to the nearest training exemplar",
                         description="Embeds each utterance (arguments, or one per line on stdin) and retrieves "
-                                    "the nearest exemplar of a model's bank; below --min-similarity it is refused.")
+                                    "the nearest exemplar of a model's bank; below --min-similarity it is refused. "
+                                    "Questions and negated requests are refused before retrieval, as in a "
+                                    "session (where a typed 'stop' is STOP).")
     p.add_argument("utterances", nargs="*", metavar="UTTERANCE")
     p.add_argument("--model", required=True, metavar="DIR", help="model folder (or a dataset folder)")
     p.add_argument("--min-similarity", type=float, default=0.4, help="refuse below this cosine similarity")

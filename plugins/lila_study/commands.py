@@ -55,7 +55,7 @@ def study(args: argparse.Namespace) -> int:
             scene.reset(args.seed)  # the episodes ran in the workers: lay the table here for the pictures
             plots.trajectories(out / "trajectories.png", episodes, scene)
             panels = [(p.method.label, p.controller,
-                       {t: p.grounding.ground(scene.requests(t)[0]) for t in scene.tasks} if p.grounding else {})
+                       {t: p.grounding.understand(scene.requests(t)[0]) for t in scene.tasks} if p.grounding else {})
                       for p in prepared]
             plots.control_space(out / "control-space.png", robot, scene, panels, hz)
             from . import report

@@ -102,7 +102,7 @@ def _type_request(grounding, phrasings: list[str], task: str, rng: np.random.Gen
     request = phrasings[int(order[0])]
     for tries, i in enumerate(order[:max_tries], 1):
         request = phrasings[int(i)]
-        result = grounding.ground(request)
+        result = grounding.understand(request)
         if result.accepted and result.task == task:
             return request, tries
     return request, min(max_tries, len(phrasings))

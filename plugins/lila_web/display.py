@@ -10,7 +10,7 @@ import sys
 import time
 
 import numpy as np
-from pydantic import BaseModel, ConfigDict, Field
+from pydantic import BaseModel, ConfigDict, Field, SecretStr, field_validator, model_validator
 
 from lila_core import CORE_EVENTS, Display, DisplaySession
 from lila_core.display import holds
@@ -20,15 +20,37 @@ from .server import OperatorPage, is_loopback
 log = logging.getLogger("lila.web")
 
 
+#: ``ui.token: none``: no token, an explicit opt-out allowed on loopback only
+NO_TOKEN = "none"
+
+
 class WebConfig(BaseModel):
     model_config = ConfigDict(extra="forbid")
-    host: str = Field("127.0.0.1", description="address to serve on; any but loopback requires a token")
+    host: str = Field("127.0.0.1", description="address to serve on")
     port: int = Field(8765, ge=0, le=65535, description="port (0 picks a free one)")
-    token: str | None = Field(None, min_length=8, description="required on every request when set; generated "
-                                                              "when the host is not loopback")
+    token: SecretStr | None = Field(None, description="required on every request; generated for each session "
+                                    "when not given; 'none' turns it off (loopback only)")
+    allow_hosts: list[str] = Field(default_factory=list, description="host names the page may be reached by, "
+                                   "besides the bound address and localhost")
+    allow_origins: list[str] = Field(default_factory=list, description="other origins (scheme://host:port) "
+                                     "whose pages may open the session's WebSocket")
     frame_hz: float = Field(5.0, gt=0, le=20, description="camera frames per second sent to the page")
     frame_scale: float = Field(0.5, ge=0.1, le=1.0, description="frame size, as a fraction of the camera's")
     jpeg_quality: int = Field(75, ge=20, le=95)
+
+    @field_validator("token")
+    @classmethod
+    def _token_length(cls, token: SecretStr | None) -> SecretStr | None:
+        if token is not None and token.get_secret_value() != NO_TOKEN and len(token.get_secret_value()) < 8:
+            raise ValueError(f"a token has at least 8 characters (or is {NO_TOKEN!r}, loopback only)")
+        return token
+
+    @model_validator(mode="after")
+    def _no_token_on_loopback_only(self) -> "WebConfig":
+        if self.token is not None and self.token.get_secret_value() == NO_TOKEN and not is_loopback(self.host):
+            raise ValueError(f"token: {NO_TOKEN!r} is allowed on loopback only; {self.host} is reachable from "
+                             "other machines")
+        return self
 
 
 class WebDisplay(Display):
@@ -42,16 +64,15 @@ class WebDisplay(Display):
 
     def start(self, session: DisplaySession) -> None:
         c = self.config
-        token = c.token
-        if token is None and not is_loopback(c.host):
-            token = secrets.token_urlsafe(18)
+        given = c.token.get_secret_value() if c.token is not None else None
+        token = None if given == NO_TOKEN else given or secrets.token_urlsafe(18)
         self.session = session
-        self.page = OperatorPage(c.host, c.port, token, self.handle)
+        self.page = OperatorPage(c.host, c.port, token, self.handle, tuple(c.allow_hosts), tuple(c.allow_origins))
         self.page.start()
-        print(f"operator page: {self.page.url}", file=sys.stderr, flush=True)
-        if token is not None and c.token is None:
-            print("  (a token was generated because the page is served beyond this machine; it is in the link)",
-                  file=sys.stderr, flush=True)
+        print(f"operator page: {self.page.url}", file=sys.stderr, flush=True)  # the one place the token is shown
+        if token is None:
+            log.warning("ui.token is 'none': any program on this machine may drive the arm through the page "
+                        "(other web pages are still refused by the Origin and Host checks)")
 
     # -- what the page may do ------------------------------------------------------------------------------
     def handle(self, message: dict) -> str | None:

@@ -27,6 +27,9 @@ log = logging.getLogger("lila.web")
 
 #: the largest message the page may send (an instruction is at most 300 characters)
 MAX_MESSAGE = 2048
+#: instructions one page may send: this many per second, and this many at once
+INSTRUCTIONS_PER_S = 2.0
+INSTRUCTION_BURST = 2
 
 _current: "OperatorPage | None" = None
 
@@ -50,53 +53,138 @@ def _no_constants(name: str) -> Any:
 
 
 class _Client:
-    """One open page: what is waiting to be sent to it."""
+    """One open page: what is waiting to be sent to it, and its allowance of instructions (a token bucket:
+    ``INSTRUCTION_BURST`` at once, refilled at ``INSTRUCTIONS_PER_S``)."""
 
     def __init__(self) -> None:
         self.wake = asyncio.Event()
         self.messages: deque[dict] = deque(maxlen=64)
         self.status: dict | None = None
         self.frame: bytes | None = None
+        self.allowance, self.checked = float(INSTRUCTION_BURST), time.monotonic()
+
+    def may_instruct(self) -> bool:
+        now = time.monotonic()
+        self.allowance = min(INSTRUCTION_BURST, self.allowance + (now - self.checked) * INSTRUCTIONS_PER_S)
+        self.checked = now
+        if self.allowance < 1.0:
+            return False
+        self.allowance -= 1.0
+        return True
 
 
-class TokenGate:
-    """ASGI middleware: with a token set, every request and WebSocket must carry it, as ``?token=`` or an
-    ``Authorization: Bearer`` header; anything else is answered 401 and logged."""
+def _header(scope: dict, name: bytes) -> str | None:
+    for key, value in scope.get("headers", []):
+        if key == name:
+            return value.decode("latin-1")
+    return None
 
-    def __init__(self, app: Any, token: str | None):
+
+def _hostname(netloc: str) -> str:
+    """``host[:port]`` or ``[v6]:port`` -> the host, lower case, without brackets."""
+    netloc = netloc.strip().lower()
+    if netloc.startswith("["):
+        return netloc[1:].split("]", 1)[0]
+    return netloc.rsplit(":", 1)[0] if netloc.count(":") == 1 else netloc
+
+
+def _is_ip(host: str) -> bool:
+    try:
+        ipaddress.ip_address(host)
+        return True
+    except ValueError:
+        return False
+
+
+class Guard:
+    """ASGI middleware in front of the page and its WebSocket, in the order a request meets them:
+
+    1. ``Host`` must name this server (the bound address, ``localhost``, any IP literal when bound to every
+       interface, or ``allow_hosts``): a DNS-rebinding page reaches us under its own name, and is refused 403;
+    2. a WebSocket, and any request but GET/HEAD, must come from the page's own origin (``http://`` + the
+       ``Host`` it asked for) or one of ``allow_origins``: another page open in the same browser is refused 403,
+       whatever token it has; a client that sends no ``Origin`` is not a browser, and needs the token like any;
+    3. with a token, every request carries it (``?token=`` or ``Authorization: Bearer``), else 401.
+
+    Every refusal is logged with the client's address, the host and the origin, never with the token.
+    """
+
+    def __init__(self, app: Any, token: str | None, bound: str, allow_hosts: tuple[str, ...] = (),
+                 allow_origins: tuple[str, ...] = ()):
         self.app, self.token = app, token
+        self.bound = bound.lower()
+        self.wildcard = _is_ip(bound) and ipaddress.ip_address(bound).is_unspecified
+        self.hosts = {"localhost", self.bound, *(h.lower() for h in allow_hosts)}
+        self.origins = {o.rstrip("/").lower() for o in allow_origins}
+
+    def _host_ok(self, host: str | None) -> bool:
+        if host is None:
+            return False
+        name = _hostname(host)
+        return name in self.hosts or (self.wildcard and _is_ip(name))
+
+    def _origin_ok(self, origin: str | None, host: str) -> bool:
+        if origin is None:
+            return True
+        origin = origin.rstrip("/").lower()
+        return origin in (f"http://{host.lower()}", f"https://{host.lower()}") or origin in self.origins
 
     def _authorized(self, scope: dict) -> bool:
+        if self.token is None:
+            return True
         given = parse_qs(scope.get("query_string", b"").decode("latin-1")).get("token", [None])[0]
         if given is None:
-            auth = dict(scope.get("headers", [])).get(b"authorization", b"").decode("latin-1")
+            auth = _header(scope, b"authorization") or ""
             if auth.lower().startswith("bearer "):
                 given = auth[7:].strip()
-        return given is not None and hmac.compare_digest(given.encode(), self.token.encode())  # type: ignore[union-attr]
+        return given is not None and hmac.compare_digest(given.encode(), self.token.encode())
+
+    def check(self, scope: dict) -> tuple[int, str] | None:
+        """None when the request may pass; otherwise the status and the reason."""
+        host = _header(scope, b"host")
+        if not self._host_ok(host):
+            return 403, f"Host {host!r} is not this server (a page under another name: DNS rebinding?)"
+        origin = _header(scope, b"origin")
+        changes = scope["type"] == "websocket" or scope.get("method", "GET") not in ("GET", "HEAD")
+        if changes and not self._origin_ok(origin, host):  # type: ignore[arg-type]
+            return 403, f"Origin {origin!r} is not this page's own (another web page?)"
+        if not self._authorized(scope):
+            return 401, "no valid token"
+        return None
 
     async def __call__(self, scope: dict, receive: Callable, send: Callable) -> None:
-        if self.token is None or scope["type"] not in ("http", "websocket") or self._authorized(scope):
+        refused = self.check(scope) if scope["type"] in ("http", "websocket") else None
+        if refused is None:
             await self.app(scope, receive, send)
             return
-        client = scope.get("client") or ("?", 0)
-        log.warning("web page: refused a %s request from %s without a valid token", scope["type"], client[0])
-        body = b"401 Unauthorized: open the link printed at the start of the session (it carries ?token=...)\n"
-        headers = [(b"content-type", b"text/plain; charset=utf-8"), (b"www-authenticate", b"Bearer")]
+        status, reason = refused
+        client = (scope.get("client") or ("?", 0))[0]
+        log.warning("web page: refused a %s request from %s (Host %r, Origin %r): %s", scope["type"], client,
+                    _header(scope, b"host"), _header(scope, b"origin"), reason)
+        if status == 401:
+            body = b"401 Unauthorized: open the link printed at the start of the session (it carries ?token=...)\n"
+        else:
+            body = f"403 Forbidden: {reason}\n".encode()
+        headers = [(b"content-type", b"text/plain; charset=utf-8")]
+        if status == 401:
+            headers.append((b"www-authenticate", b"Bearer"))
         if scope["type"] == "http":
-            await send({"type": "http.response.start", "status": 401, "headers": headers})
+            await send({"type": "http.response.start", "status": status, "headers": headers})
             await send({"type": "http.response.body", "body": body})
             return
         await receive()  # websocket.connect
         if "websocket.http.response" in scope.get("extensions", {}):
-            await send({"type": "websocket.http.response.start", "status": 401, "headers": headers})
+            await send({"type": "websocket.http.response.start", "status": status, "headers": headers})
             await send({"type": "websocket.http.response.body", "body": body})
         else:
             await send({"type": "websocket.close", "code": 1008})
 
 
 class OperatorPage:
-    def __init__(self, host: str, port: int, token: str | None, on_message: Callable[[dict], str | None]):
+    def __init__(self, host: str, port: int, token: str | None, on_message: Callable[[dict], str | None],
+                 allow_hosts: tuple[str, ...] = (), allow_origins: tuple[str, ...] = ()):
         self.host, self.port, self.token, self.on_message = host, port, token, on_message
+        self.allow_hosts, self.allow_origins = allow_hosts, allow_origins
         self.clients: set[_Client] = set()
         self.hello: dict = {"type": "hello", "pad": False}
         self.last: dict[str, dict] = {}  # the newest status and event of each kind, for a page that joins late
@@ -134,7 +222,7 @@ class OperatorPage:
             yield
 
         app = Starlette(routes=[Route("/", page), WebSocketRoute("/ws", self._socket)], lifespan=lifespan)
-        return TokenGate(app, self.token)
+        return Guard(app, self.token, self.host, self.allow_hosts, self.allow_origins)
 
     async def _socket(self, websocket: Any) -> None:
         await websocket.accept()
@@ -149,18 +237,18 @@ class OperatorPage:
                 message = await websocket.receive()
                 if message["type"] == "websocket.disconnect":
                     break
-                reason = self._handle(message.get("text"))
+                reason = self._handle(message.get("text"), client)
                 if reason is not None:
                     self.refusals += 1
-                    if self.refusals <= 5:
-                        log.warning("web page: refused a message: %s", reason)
+                    if self.refusals <= 5 or self.refusals % 100 == 0:
+                        log.warning("web page: refused a message (%d so far): %s", self.refusals, reason)
                     client.messages.append({"type": "refused", "reason": reason})
                     client.wake.set()
         finally:
             self.clients.discard(client)
             sender.cancel()
 
-    def _handle(self, text: str | None) -> str | None:
+    def _handle(self, text: str | None, client: _Client) -> str | None:
         if text is None:
             return "binary messages are not accepted"
         if len(text) > MAX_MESSAGE:
@@ -171,6 +259,8 @@ class OperatorPage:
             return "not JSON"
         if not isinstance(data, dict):
             return "a message is a JSON object"
+        if data.get("type") == "instruction" and not client.may_instruct():
+            return f"too many instructions: at most {INSTRUCTIONS_PER_S:g} a second"
         try:
             return self.on_message(data)
         except Exception as exc:  # the session's answer to a bad message is a refusal, never a crash

@@ -83,6 +83,7 @@ class PandaBullet(RobotBackend):
         self.kin = PandaKinematics()
         self.rng = np.random.default_rng(config.seed)
         self.velocity = np.zeros(7)
+        self.pending = (self.velocity, False)
         self.gripper_closed = False
         self.t = 0.0
         self.delayed_state: RobotState | None = None
@@ -109,8 +110,11 @@ class PandaBullet(RobotBackend):
             self.sim.resetJointState(self.body, j, OPEN, 0.0)
         self.velocity = np.zeros(7)
         self.gripper_closed = False
+        self.pending = (self.velocity, False)  # a command from before the reset is never applied after it
         self._drive(self.velocity, False)
         self.delayed_state = None
+        self.t = 0.0  # a new episode: its own time, and its own jitter draws (repeatable with a seed)
+        self.rng = np.random.default_rng(self.config.seed if seed is None else seed)
         for hook in self._physics.after_step:
             hook(False)
         return self.state()
@@ -129,7 +133,7 @@ class PandaBullet(RobotBackend):
         self.pending = (v, bool(command.gripper))
 
     def step(self, dt: float) -> None:
-        v, closed = getattr(self, "pending", (self.velocity, self.gripper_closed))
+        v, closed = self.pending
         substeps = max(1, int(round(dt * self.config.physics_hz)))  # simulated time follows dt
         jitter = self.config.dispatch_jitter_s
         late = int(round(self.rng.uniform(0, jitter) * self.config.physics_hz)) if jitter else 0

@@ -92,9 +92,11 @@ class BreakfastScene(Scene):
         self._settle()
 
     def arrange(self, task: str) -> None:
-        """Task-specific layout: for pour-cereal the bowl stands on the tray; the pours fill the blue cup."""
+        """Task-specific layout, at the start or when a session switches tasks (the loop calls it with the arm
+        at rest): for pour-cereal the bowl stands on the tray (unless it is in the gripper); the first pour
+        fills the blue cup; a later pour uses the marbles where they are."""
         self.task = task
-        if task == "pour-cereal":
+        if task == "pour-cereal" and not self.holding("bowl"):
             self.sim.resetBasePositionAndOrientation(self.bodies["bowl"], [0.60, -0.21, 0.021], [0, 0, 0, 1])
         if task.startswith("pour") and not self.marble_ids:
             # marbles only where they are poured: ten rolling spheres are most of the scene's physics cost
@@ -252,5 +254,4 @@ class BreakfastScene(Scene):
     def expert(self, robot, task: str, style: str, rng):  # type: ignore[no-untyped-def]
         from .expert import PandaExpert
 
-        self.arrange(task)
         return PandaExpert(robot, self, task, style, rng)
