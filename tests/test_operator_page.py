@@ -7,6 +7,8 @@ Set LILA_SCREENSHOT=path.png to keep a screenshot of the page (docs/operator-pag
 """
 from __future__ import annotations
 
+import contextlib
+import http.server
 import json
 import os
 import re
@@ -78,6 +80,33 @@ class Session:
         return json.loads(out)
 
 
+@contextlib.contextmanager
+def _foreign_site(socket_url: str):  # type: ignore[no-untyped-def]
+    """Another web site on this machine (another port is another origin) whose page tries the session's socket
+    and says in its title whether it opened."""
+    page = ("<!doctype html><title>trying</title><script>const s = new WebSocket(%s);"
+            "s.onopen = () => { document.title = 'opened'; };"
+            "s.onerror = s.onclose = () => { if (document.title !== 'opened') document.title = 'refused'; };"
+            "</script>" % json.dumps(socket_url)).encode()
+
+    class Handler(http.server.BaseHTTPRequestHandler):
+        def do_GET(self) -> None:  # noqa: N802
+            self.send_response(200)
+            self.send_header("Content-Type", "text/html")
+            self.end_headers()
+            self.wfile.write(page)
+
+        def log_message(self, *args) -> None:  # type: ignore[no-untyped-def]
+            pass
+
+    server = http.server.ThreadingHTTPServer(("127.0.0.1", 0), Handler)
+    threading.Thread(target=server.serve_forever, daemon=True).start()
+    try:
+        yield f"http://127.0.0.1:{server.server_address[1]}/"
+    finally:
+        server.shutdown()
+
+
 def test_the_operator_page_in_a_real_browser(tmp_path):
     browser = _browser(tmp_path)
     from selenium.webdriver.common.action_chains import ActionChains
@@ -138,10 +167,33 @@ def test_the_operator_page_in_a_real_browser(tmp_path):
         wait.until(lambda b: "STOP" not in b.find_element(By.ID, "safety").text)
         box.send_keys(Keys.ESCAPE)
         wait.until(lambda b: "stopped (STOP)" in b.find_element(By.ID, "safety").text)
+
+        # another web page open in the same browser, with the token even, cannot open the session's socket;
+        # a page reached under another name (DNS rebinding) is refused too
+        # (in another tab, as a page the person has open beside the session's)
+        page_tab = browser.current_window_handle
+        with _foreign_site(link.replace("http://", "ws://").replace("/?", "/ws?")) as foreign:
+            browser.switch_to.new_window("tab")
+            browser.get(foreign)
+            wait.until(lambda b: b.title in ("opened", "refused"))
+            assert browser.title == "refused"
+            browser.close()
+        browser.switch_to.window(page_tab)
+        port = int(base.rsplit(":", 1)[1].rstrip("/"))
+        assert http_status(link, {"Host": f"rebind.attacker.example:{port}"}) == 403
+        browser.refresh()  # the person's own page still works
+        wait.until(lambda b: b.find_element(By.ID, "connection").text == "connected")
     finally:
         browser.quit()
         summary = session.stop()
 
+    refusals = "".join(session.err)
+    assert "Origin 'http://127.0.0.1:" in refusals and "another web page" in refusals
+    assert "rebind.attacker.example" in refusals
+    assert refusals.count(TOKEN) == 1  # the start link only
+    saved = (tmp_path / "session" / "setup.yaml").read_text()
+    assert "token: <set>" in saved
+    assert not any(TOKEN in p.read_text(errors="ignore") for p in (tmp_path / "session").iterdir() if p.is_file())
     steps = read_steps(tmp_path / "session")
     grounded = [r for r in steps if r["exemplar"] == "put the banana in the basket" and r["accepted"]]
     assert grounded and grounded[0]["instruction"] == "put the banana in the basket"
@@ -187,9 +239,9 @@ def test_keyboard_in_the_terminal_and_the_page_in_a_browser_window(tmp_path):
             if until is None:
                 return
 
-    async def operate(port: int) -> list[dict]:
+    async def operate(port: int, token: str) -> list[dict]:
         got: list[dict] = []
-        async with websockets.connect(f"ws://127.0.0.1:{port}/ws") as ws:
+        async with websockets.connect(f"ws://127.0.0.1:{port}/ws?token={token}") as ws:
             async def until(check, timeout: float = 60.0) -> dict:  # type: ignore[no-untyped-def]
                 end = time.monotonic() + timeout
                 while time.monotonic() < end:
@@ -217,9 +269,14 @@ def test_keyboard_in_the_terminal_and_the_page_in_a_browser_window(tmp_path):
         return got
 
     try:
-        drain("operator page: http://", timeout=60)
-        port = int(re.search(rb"operator page: http://127\.0\.0\.1:(\d+)/", bytes(seen)).group(1))
-        asyncio.run(operate(port))
+        link = rb"operator page: http://127\.0\.0\.1:(\d+)/\?token=([\w-]+)\s"
+        end = time.time() + 60
+        while time.time() < end and not re.search(link, bytes(seen)):
+            drain()
+        found = re.search(link, bytes(seen))
+        assert found, bytes(seen).decode(errors="replace")  # a token on loopback too, generated for the session
+        port, token = int(found.group(1)), found.group(2).decode()
+        asyncio.run(operate(port, token))
         assert b"What should the arm do?" not in seen  # the page takes the instruction, the terminal does not ask
     finally:
         proc.send_signal(signal.SIGINT)

@@ -165,7 +165,7 @@ class Guard:
             body = b"401 Unauthorized: open the link printed at the start of the session (it carries ?token=...)\n"
         else:
             body = f"403 Forbidden: {reason}\n".encode()
-        headers = [(b"content-type", b"text/plain; charset=utf-8")]
+        headers = [(b"content-type", b"text/plain; charset=utf-8"), (b"connection", b"close")]
         if status == 401:
             headers.append((b"www-authenticate", b"Bearer"))
         if scope["type"] == "http":
@@ -210,9 +210,11 @@ class OperatorPage:
         from starlette.routing import Route, WebSocketRoute
 
         async def page(request: Any) -> HTMLResponse:
-            return HTMLResponse(self.html, headers={"Cache-Control": "no-store",
+            # Connection: close, as for every answer here: a page load is one request, and Chromium's reload
+            # of the page hung on a connection kept alive after uvicorn had closed it as idle (5 s)
+            return HTMLResponse(self.html, headers={"Cache-Control": "no-store", "Connection": "close",
                                                     "Content-Security-Policy": "default-src 'self'; "
-                                                    "img-src 'self' blob:; style-src 'unsafe-inline'; "
+                                                    "img-src 'self' blob: data:; style-src 'unsafe-inline'; "
                                                     "script-src 'unsafe-inline'; connect-src 'self'"})
 
         @contextlib.asynccontextmanager
