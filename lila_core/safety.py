@@ -1,6 +1,6 @@
 """The one safety filter every command passes, whatever produced it.
 
-Rules (DESIGN.md, safety contract): uniform joint-speed scaling to ``speed_scale`` × datasheet (and
+Rules (docs/safety.md): uniform joint-speed scaling to ``speed_scale`` × datasheet (and
 ``max_joint_speed``), end-effector speed through the Jacobian, an acceleration ramp so every stop is a ramp,
 braking before joint limits, stale input, non-finite values and ``stop`` latched until ``reset``, controller
 faults. The filter reads time from an injectable clock, so each rule is testable without sleeping.

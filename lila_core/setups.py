@@ -317,7 +317,7 @@ def _share_model_folder(grounding: Section, controller: Section) -> None:
 
 
 def with_preset(data: dict, registry: Registry) -> dict:
-    """The setup on top of its robot's preset (DESIGN.md, "Robot presets").
+    """The setup on top of its robot's preset (docs/setups.md, "Robot presets").
 
     A preset is a partial setup the robot plugin registers, plus ``models``: a model folder per controller type,
     filled in when the controller section names none. The setup's own fields win; a section that names another

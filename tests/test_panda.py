@@ -111,6 +111,27 @@ def test_dispatch_jitter_delays_commands_and_reads():
     assert 0 < speeds[0.04] < speeds[0.0]  # late dispatch and an early read: less motion seen after one step
 
 
+def test_a_reset_starts_an_episode_over_time_and_jitter_included():
+    """The same seed gives the same episode: the robot's time restarts and its jitter draws repeat."""
+    from lila_core.assemble import robot_and_scene as build
+
+    robot, _, hz = build(PluginManager().registry, None, "panda-bullet", robot_config={"dispatch_jitter_s": 0.04})
+    try:
+        runs = []
+        for _ in range(2):
+            robot.reset(5)
+            assert robot.state().t == 0.0
+            v = np.full(7, 0.3)
+            for _ in range(6):
+                robot.apply(Command(joint_velocity=v, gripper=False))
+                robot.step(1 / hz)
+            runs.append(robot.state().q.copy())
+        assert robot.t == pytest.approx(6 / hz)
+        np.testing.assert_allclose(runs[0], runs[1], atol=1e-9)
+    finally:
+        robot.close()
+
+
 def test_endeff_halts_before_a_singularity():
     from lila_core import InputFrame, RobotState
     from lila_placo_ee.controller import EndEffConfig, EndEffController

@@ -134,3 +134,14 @@ def test_robot_preset_brings_scene_controller_and_bundled_models():
     mine = build({"robot": {"type": "panda-bullet", "scene": None}, "input": {"type": "keyboard"},
                   "controller": {"type": "direct"}}, registry)
     assert mine.scene is None  # a setup's own field wins over the preset
+
+
+def test_secrets_are_never_written_to_the_session_folder(registry):
+    """A field a component declares secret (the page's token) is kept as ``<set>`` in the saved setup."""
+    data = {"robot": {"type": "cross2d", "scene": "cross"}, "input": {"type": "keyboard"},
+            "controller": {"type": "direct"}, "ui": {"type": "web", "token": "a-very-secret-token"}}
+    setup = build(data, registry)
+    assert setup.ui.config.token.get_secret_value() == "a-very-secret-token"
+    recorded = yaml.safe_dump(setup.recorded())
+    assert "a-very-secret-token" not in recorded and yaml.safe_load(recorded)["ui"]["token"] == "<set>"
+    assert setup.data["ui"]["token"] == "a-very-secret-token"  # the session itself still has it

@@ -1,5 +1,5 @@
 """Third-party packages written only from the docs: the guide's input device and decoder, and a decoder written
-from DESIGN.md's contract alone. Each is built, installed, listed and driven through the real commands."""
+from the documented contract alone (docs/interfaces.md). Each is built, installed, listed and driven through the real commands."""
 from __future__ import annotations
 
 import json
@@ -95,8 +95,8 @@ def test_decoder_plugin_from_the_guide_trains_and_drives_the_arm(tmp_path):
     assert without.returncode == 2 and "no installed plugin registers that architecture" in without.stderr
 
 
-DESIGN_ONLY = textwrap.dedent('''
-    """A decoder written from DESIGN.md alone: model.json names the arch and carries a direction."""
+DOCS_ONLY = textwrap.dedent('''
+    """A decoder written from docs/interfaces.md alone: model.json names the arch and carries a direction."""
     import json
     from pathlib import Path
 
@@ -130,7 +130,7 @@ DESIGN_ONLY = textwrap.dedent('''
 
 def test_decoder_written_from_the_design_alone(tmp_path):
     site = make_dist(tmp_path / "site", "lila-direction", "0.1.0", {"direction": "lila_direction"},
-                     {"lila_direction": DESIGN_ONLY})
+                     {"lila_direction": DOCS_ONLY})
     env = {"PYTHONPATH": str(site)}
     listing = run("lila", "plugins", "--json", env=env)
     plugin = next(p for p in json.loads(listing.stdout) if p["name"] == "direction")
