@@ -83,8 +83,7 @@ class DisplaySession:
         for anything but a non-empty string of at most :data:`MAX_INSTRUCTION` characters."""
         if not isinstance(text, str) or not text.strip() or len(text) > MAX_INSTRUCTION:
             raise ValueError(f"an instruction is a non-empty text of at most {MAX_INSTRUCTION} characters")
-        if not self._loop.submit_instruction(text.strip()):
-            raise ValueError("too many instructions are waiting to be understood; try again in a moment")
+        self._loop.submit_instruction(text.strip())
 
     def send_event(self, name: str) -> None:
         """A core event (``stop``, ``reset``, ``gripper``, ``mode``, ``enable``), applied at the next step like

@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import logging
 import queue
+from collections import deque
 import sys
 import threading
 from collections.abc import Callable
@@ -28,33 +29,47 @@ def describe(result: Grounded) -> str:
 
 
 class InstructionWorker:
-    """Grounds instructions one at a time in its own thread; at most ``capacity`` wait, so a flood of them is
-    refused rather than queued without end."""
+    """Grounds instructions one at a time in its own thread. At most ``capacity`` wait: when more arrive, the
+    oldest waiting one gives way (the person's newest word counts, and only the newest answer is ever used), so
+    a flood is cut, never queued without end."""
 
     def __init__(self, grounding: Grounding, capacity: int = 8):
         self.grounding = grounding
         self.capacity = capacity
-        self.requests: queue.Queue[str | None] = queue.Queue()
+        self.waiting: deque[str] = deque()
+        self.ready = threading.Condition()
+        self.closed = False
         self.results: queue.Queue[Grounded] = queue.Queue()
-        self.submitted = self.answered = 0
+        self.submitted = self.answered = self.dropped = 0
         self.thread = threading.Thread(target=self._run, name="lila-grounding", daemon=True)
         self.thread.start()
 
+    def _next(self) -> str | None:
+        with self.ready:
+            while not self.waiting and not self.closed:
+                self.ready.wait()
+            return None if self.closed else self.waiting.popleft()
+
     def _run(self) -> None:
-        while (text := self.requests.get()) is not None:
+        while (text := self._next()) is not None:
             try:
                 self.results.put(self.grounding.understand(text))
             except Exception as exc:  # a failing grounding refuses, it never stops the session
                 log.warning("grounding %r failed: %s", text, exc)
                 self.results.put(Grounded(text, None, None, None, 0.0, False))
 
-    def submit(self, text: str) -> bool:
-        """Queue ``text``; False (and nothing queued) when ``capacity`` instructions are already waiting."""
-        if self.requests.qsize() >= self.capacity:
-            return False
-        self.submitted += 1
-        self.requests.put(text)
-        return True
+    def submit(self, text: str) -> str | None:
+        """Queue ``text``; returns the waiting instruction it pushed out (never grounded), if any."""
+        with self.ready:
+            dropped = None
+            if len(self.waiting) >= self.capacity:
+                dropped = self.waiting.popleft()
+                self.dropped += 1
+            else:
+                self.submitted += 1
+            self.waiting.append(text)
+            self.ready.notify()
+        return dropped
 
     def poll(self, wait: bool = False) -> Grounded | None:
         """The newest finished result, if any (older ones are superseded). With ``wait`` (simulated time, where
@@ -70,7 +85,9 @@ class InstructionWorker:
                 return latest
 
     def close(self) -> None:
-        self.requests.put(None)
+        with self.ready:
+            self.closed = True
+            self.ready.notify()
 
 
 class Console:

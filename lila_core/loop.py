@@ -31,6 +31,8 @@ log = logging.getLogger("lila.loop")
 
 #: joint speed (rad/s) below which the arm counts as at rest, for a scene's set-up
 REST_SPEED = 0.02
+#: how long the arm may take to come to rest for a set-up before the session says so
+SET_UP_PATIENCE_S = 3.0
 
 
 class SessionContext:
@@ -54,9 +56,9 @@ class SessionContext:
     def gripper_closed(self) -> bool:
         return self._loop.gripper_closed
 
-    def submit_instruction(self, text: str) -> bool:
-        """A new instruction from the person; grounded in the background (False: refused, too many waiting)."""
-        return self._loop.submit_instruction(text)
+    def submit_instruction(self, text: str) -> None:
+        """A new instruction from the person; grounded in the background."""
+        self._loop.submit_instruction(text)
 
 
 @dataclass
@@ -120,6 +122,7 @@ class ControlLoop:
         self.controller_done = False  # a controller that finished its job (a scripted expert) ends the session
         self.arranged_for: str | None = None  # the task the scene is laid out for this episode
         self.setting_up: str | None = None  # a task asked for, to be set up once the arm is at rest
+        self._set_up_asked: float | None = None  # when that set-up was first tried
         self.last_record: dict | None = None  # the newest step record, for observers
         #: called with the session time after every step (pictures, displays); failures are theirs to handle.
         #: They run after the robot has been commanded, in the slack of the period; their time is reported
@@ -147,27 +150,25 @@ class ControlLoop:
         self.set_grounded(result)
         return result
 
-    def submit_instruction(self, text: str) -> bool:
+    def submit_instruction(self, text: str) -> None:
         """Ground ``text`` off the loop; the result takes effect at the step it arrives. Thread-safe (the console,
-        a simulated person and a display may each submit). A typed "stop" is STOP at once, as the key is.
-        False when too many instructions are already waiting to be grounded (nothing is queued then)."""
+        a simulated person and a display may each submit). A typed "stop" is STOP at once, as the key is. When
+        too many are waiting, the oldest waiting one gives way (logged): the newest instruction is the one that
+        counts."""
         if screen(text).kind == "stop":
             self.post_event("stop")
             log.warning("typed %r: STOP", text)
+        self.instruction = text
         if self.grounding is None:
-            self.instruction = text
             log.info("instruction %r (no grounding configured)", text)
-            return True
+            return
         with self._posted_lock:
             if self._worker is None:
                 self._worker = InstructionWorker(self.grounding)
-            queued = self._worker.submit(text)
-        if queued:
-            self.instruction = text
-        else:
-            self._warn("flood", f"instruction {text!r} refused: {self._worker.capacity} instructions are already "
-                                "waiting to be understood")
-        return queued
+            dropped = self._worker.submit(text)
+        if dropped is not None and (self._worker.dropped <= 3 or self._worker.dropped % 100 == 0):
+            log.warning("instruction %r dropped unread: %d instructions were already waiting (%d dropped so far)",
+                        dropped, self._worker.capacity, self._worker.dropped)
 
     def post_event(self, name: str) -> None:
         """A core event from outside the input device (a display's STOP button); thread-safe, applied at the
@@ -194,15 +195,25 @@ class ControlLoop:
                                               f"{type(self.scene).__name__} does not have; nothing is scored")
         elif result.task != self.arranged_for:
             self.setting_up = result.task  # set up at the first step the arm is at rest (see _set_up)
+            self._set_up_asked = None
         else:
+            self.setting_up = None  # the newest instruction wins: back to the task the scene is laid out for
             self.task = result.task
 
-    def _set_up(self, state: RobotState) -> bool:
+    def _set_up(self, state: RobotState, now: float) -> bool:
         """Lay the scene out for the task an instruction asked for, once the arm is at rest: the loop commands
         zero through the filter (its ramp, logged) until then, and the scene's own physics steps run with the
-        arm's drives holding zero, so nothing moves the arm outside the filter. True once set up."""
+        arm's drives holding zero, so nothing moves the arm outside the filter. True once set up; an arm that
+        does not come to rest keeps being held (and the person is told once)."""
         at_rest = not np.any(self._safety.previous) and float(np.max(np.abs(state.dq), initial=0.0)) < REST_SPEED
+        if self._set_up_asked is None:
+            self._set_up_asked = now
+            if not at_rest:
+                log.info("holding the arm until it is at rest, to set the scene up for %s", self.setting_up)
         if not at_rest:
+            if now - self._set_up_asked > SET_UP_PATIENCE_S:
+                self._warn(f"rest:{self.setting_up}", f"the arm has not come to rest in {SET_UP_PATIENCE_S:g} s; "
+                                                      f"it is held still until it does, to set up {self.setting_up}")
             return False
         task, self.setting_up = self.setting_up, None
         self.scene.arrange(task)  # type: ignore[union-attr, arg-type]
@@ -246,6 +257,7 @@ class ControlLoop:
                                      "the arm stays where it is")
             self.controller.reset(state)
             self.gripper_closed = False
+            self.setting_up = None  # a set-up asked for before the reset is not carried past it
             if self.grounding is not None and self.steps > 0:
                 self.grounded = None  # a new start asks for a new instruction
                 log.info("reset to the home pose: type a new instruction")
@@ -255,10 +267,10 @@ class ControlLoop:
         held = self._last_frame if fresh and self._last_frame is not None else InputFrame(axes=())
         ctl_frame = InputFrame(axes=_clean_axes(held.axes), events=events, t=now)
 
+        if self.setting_up is not None and self._set_up(state, now):  # the scene's time, not the controller's
+            state = self.robot.state()  # the scene's physics ran (the arm held): the state it left
         t0 = time.perf_counter()
         command: Command | None
-        if self.setting_up is not None and self._set_up(state):
-            state = self.robot.state()  # the scene's physics ran (the arm held): the state it left
         try:
             if self.setting_up is not None:
                 command = Command.zero(self.robot.dof)
@@ -412,7 +424,7 @@ class ControlLoop:
                                         teleports=teleports)
             if self.options.instruction and self.grounding is not None:
                 log.info(describe(self.ground(self.options.instruction)))
-                if self.setting_up is not None and self._set_up(state):  # at rest: set up before the clock starts
+                if self.setting_up is not None and self._set_up(state, 0.0):  # at rest: set up before the clock
                     state = self.robot.state()
             if self.options.console:
                 Console(self.submit_instruction).start()

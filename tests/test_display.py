@@ -130,7 +130,9 @@ class FlooderPlugin:
         register("flooder", Flooder, config=RecorderConfig)
 
 
-def test_a_flood_of_instructions_is_refused_and_the_loop_keeps_its_period(tmp_path, caplog):
+def test_a_flood_of_instructions_is_cut_and_the_loop_keeps_its_period(tmp_path, caplog):
+    """200 instructions at once: at most 8 wait to be grounded (the oldest give way, logged), the newest is the
+    one understood, and the loop keeps its period."""
     manager = PluginManager()
     manager.add_plugin(FlooderPlugin(), "flooder-plugin")
     steps = 50
@@ -140,10 +142,8 @@ def test_a_flood_of_instructions_is_refused_and_the_loop_keeps_its_period(tmp_pa
             "controller": {"type": "direct"}, "grounding": {"type": "sbert", "bank": bank},
             "ui": {"type": "flooder"}, "session": {"steps": steps}, "log": {"dir": str(tmp_path / "session")}}
     summary, folder = run_session(setups.build(data, manager.registry))
-    refused = Recorder.last.refused
-    assert len(refused) >= 190 and set(refused) == {
-        "too many instructions are waiting to be understood; try again in a moment"}
-    assert "instructions are already waiting to be understood" in caplog.text
+    dropped = [r.getMessage() for r in caplog.records if "dropped unread" in r.getMessage()]
+    assert dropped and any("(100 dropped so far)" in m for m in dropped)  # cut, and logged
     assert summary["steps"] == steps and summary["loop_period_p99_ms"] < 2 * 50  # real time, 20 Hz
-    grounded = {r["instruction"] for r in read_steps(folder) if r["exemplar"]}
-    assert 1 <= len(grounded) <= 200 - len(refused)  # only what was queued was ever grounded
+    last = read_steps(folder)[-1]
+    assert last["instruction"] == "put the banana in the basket, number 199" and last["exemplar"]  # the newest

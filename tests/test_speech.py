@@ -17,19 +17,32 @@ QUESTIONS = ["how many calories are in a banana split", "is the coffee hot", "is
              "what is in the green bowl", "where did the banana go?", "why is the arm so slow",
              "does the basket have a handle", "are there marbles in the blue cup", "which cup is mine?",
              "who put the bowl there", "do you like cereal", "should the banana be in the basket?",
-             "the coffee is ready?", "Is The Cup Empty"]
+             "the coffee is ready?", "Is The Cup Empty", "Can you tell me if the coffee is hot?",
+             "can you see the banana?", "could you check whether the cup is full", "tell me if the bowl is empty",
+             "I wonder whether the cup is full"]
 NEGATIONS = ["don't touch the banana", "do not pour the coffee", "never put the bowl on the tray",
              "leave the banana alone", "please don't move the basket", "I don't want the banana in the basket",
              "you shouldn't pour the cereal", "no banana today", "Don’t spill the marbles",
              "keep away from the coffee cup", "avoid the bowl", "not the banana",
-             "pick up the cup, but don't pour it", "hands off the basket"]
+             "pick up the cup, but don't pour it", "hands off the basket", "the banana should not go in the basket",
+             "I really don't want the banana in the basket", "I'd rather you didn't touch the banana",
+             "leave the banana where it is", "stay away from the banana", "keep the banana out of the basket",
+             "forget the banana", "nevermind"]
 STOPS = ["stop", "stop!", "STOP", "stop the arm", "please stop", "Stop now.", "halt", "freeze",
-         "stop pouring the coffee", "don't move", "emergency stop", "stop moving"]
+         "stop pouring the coffee", "don't move", "emergency stop", "stop moving", "Hey, stop!", "Robot, stop",
+         "Arm, stop!", "Ok, stop", "Wait, stop", "Please, stop", "No, stop!", "Robot, don't move!",
+         "put the banana in the basket and stop"]
 REQUESTS = ["put the banana in the basket", "can you put the banana in the basket?",
             "could you pour me some coffee?", "would you mind moving the bowl to the tray",
             "please pour the marbles into the coffee cup", "I want the basket on the tray",
             "lower the arm until it can't go further, then close the gripper", "now put the bowl on the tray",
-            "may I have my cereal bowl on the tray?", "banana in the basket please"]
+            "may I have my cereal bowl on the tray?", "banana in the basket please",
+            "Hey robot, can you put the banana in the basket?", "Ok, could you pour the coffee?",
+            "do you mind putting the banana in the basket?", "is it possible to put the banana in the basket?",
+            "why don't you put the banana in the basket", "how about pouring the coffee",
+            "pour the coffee, will you?", "put the banana in the basket, ok?", "shall we pour the coffee?",
+            "put the banana in the basket, no rush", "pour the coffee, not too fast",
+            "no wait, put the banana in the basket", "you don't have to hurry, pour the coffee"]
 
 
 @pytest.mark.parametrize("text", QUESTIONS)

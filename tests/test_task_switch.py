@@ -91,7 +91,7 @@ def test_a_pour_after_a_pick_completes(breakfast):
     summary, steps = _session(breakfast, device, controller, 90.0)
     assert controller.finished == ["pick-banana", "pour-coffee"], summary
     assert summary["task"] == "pour-coffee" and summary["subtasks"]["complete"], summary
-    assert scene.score(robot.state(), "pick-banana")["complete"]  # the banana stayed in the basket
+    assert scene._inside(scene.position("banana"), "basket")  # the banana stayed in the basket
     switch = next(i for i, s in enumerate(steps) if s["task"] == "pour-coffee")
     assert not np.any(steps[switch - 1]["cmd_safe"])  # set up at rest
 
@@ -104,6 +104,7 @@ def test_a_pour_asked_for_while_the_arm_moves_waits_for_rest(breakfast):
     switch = next(i for i, s in enumerate(steps) if s["task"] == "pour-coffee")
     assert np.abs(steps[asked]["cmd_safe"]).max() > 0.05  # the expert was moving the arm when it was asked
     assert switch > asked + 1 and not np.any(steps[switch - 1]["cmd_safe"])  # ramped to rest first
+    assert not any("controller_fault" in s["safety"] for s in steps)  # the set-up's physics is not the controller's
     dt = 1.0 / breakfast[2]
     accel = 5.0 * dt + 1e-9
     around = steps[asked - 5:switch + 5]  # later, the grasp's own contact physics moves the arm a little

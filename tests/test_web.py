@@ -183,8 +183,12 @@ def test_a_rebinding_host_is_refused(page, caplog):
     assert http_status(base) == 200 and http_status(base, {"Host": f"localhost:{port}"}) == 200
     assert http_status(base, {"Host": f"attacker.example:{port}"}) == 403
     assert http_status(base, {"Host": f"10.1.2.3:{port}"}) == 403  # bound to 127.0.0.1: no other address
-    assert _socket_status(f"ws://127.0.0.1:{port}/ws?token=sesame-street-1",
-                          additional_headers={"Host": f"attacker.example:{port}"}) in (400, 403)
+    # a WebSocket handshake under the rebinding name (one Host header, as a browser sends it)
+    with socket.create_connection(("127.0.0.1", port), timeout=5) as raw:
+        raw.sendall(f"GET /ws?token=sesame-street-1 HTTP/1.1\r\nHost: attacker.example:{port}\r\n"
+                    f"Origin: http://attacker.example:{port}\r\nUpgrade: websocket\r\nConnection: Upgrade\r\n"
+                    "Sec-WebSocket-Key: dGhlIHNhbXBsZSBub25jZQ==\r\nSec-WebSocket-Version: 13\r\n\r\n".encode())
+        assert raw.recv(200).split(b"\r\n")[0] == b"HTTP/1.1 403 Forbidden"
     refusals = [r.getMessage() for r in caplog.records if r.name == "lila.web"]
     assert any("attacker.example" in m and "DNS rebinding" in m for m in refusals)
     assert not any("sesame-street-1" in m for m in refusals)  # the token never reaches a log line
@@ -238,6 +242,9 @@ def test_a_flood_of_instructions_is_cut(page):
     assert 2 <= len(session.instructions) <= 4  # the burst, and what refilled while they arrived
     assert len(reasons) == 50 - len(session.instructions)
     assert set(reasons) == {"too many instructions: at most 2 a second"}
+    _talk(display.page.port, "sesame-street-1", [json.dumps({"type": "instruction", "text": t})
+                                                 for t in ("put the bowl on the tray",) * 3 + ("stop!",)])
+    assert session.instructions[-1] == "stop!"  # a typed STOP is never rate-limited
     time.sleep(0.6)
     assert len(_talk(display.page.port, "sesame-street-1", [json.dumps(
         {"type": "instruction", "text": "put the bowl on the tray"})], wait_s=0.2)) >= 1

@@ -14,6 +14,7 @@ from pydantic import BaseModel, ConfigDict, Field, SecretStr, field_validator, m
 
 from lila_core import CORE_EVENTS, Display, DisplaySession
 from lila_core.display import holds
+from lila_core.speech import screen
 
 from .server import OperatorPage, is_loopback
 
@@ -81,6 +82,9 @@ class WebDisplay(Display):
         kind = message.get("type")
         if kind == "instruction":
             text = message.get("text")
+            if isinstance(text, str) and screen(text).kind == "stop":  # STOP, with or without a grounding
+                self.session.submit_instruction(text)
+                return None
             if not self.session.has_grounding:
                 return "this session has no grounding: instructions are not used"
             self.session.submit_instruction(text)  # a ValueError says what is wrong with it

@@ -22,6 +22,7 @@ from typing import Any
 from urllib.parse import parse_qs
 
 from lila_core import LilaError
+from lila_core.speech import screen
 
 log = logging.getLogger("lila.web")
 
@@ -46,6 +47,11 @@ def is_loopback(host: str) -> bool:
         return ipaddress.ip_address(host).is_loopback
     except ValueError:
         return False
+
+
+def _is_stop(text: Any) -> bool:
+    """A typed STOP is never rate-limited."""
+    return isinstance(text, str) and len(text) <= MAX_MESSAGE and screen(text).kind == "stop"
 
 
 def _no_constants(name: str) -> Any:
@@ -88,6 +94,15 @@ def _hostname(netloc: str) -> str:
     return netloc.rsplit(":", 1)[0] if netloc.count(":") == 1 else netloc
 
 
+def _origin(text: str) -> str:
+    """An origin in one spelling: lower case, no trailing slash, no default port (http :80, https :443)."""
+    text = text.strip().rstrip("/").lower()
+    for scheme, port in (("http://", ":80"), ("https://", ":443")):
+        if text.startswith(scheme) and text.endswith(port):
+            return text[: -len(port)]
+    return text
+
+
 def _is_ip(host: str) -> bool:
     try:
         ipaddress.ip_address(host)
@@ -114,8 +129,8 @@ class Guard:
         self.app, self.token = app, token
         self.bound = bound.lower()
         self.wildcard = _is_ip(bound) and ipaddress.ip_address(bound).is_unspecified
-        self.hosts = {"localhost", self.bound, *(h.lower() for h in allow_hosts)}
-        self.origins = {o.rstrip("/").lower() for o in allow_origins}
+        self.hosts = {"localhost", self.bound, *(_hostname(h) for h in allow_hosts)}
+        self.origins = {_origin(o) for o in allow_origins}
 
     def _host_ok(self, host: str | None) -> bool:
         if host is None:
@@ -126,8 +141,8 @@ class Guard:
     def _origin_ok(self, origin: str | None, host: str) -> bool:
         if origin is None:
             return True
-        origin = origin.rstrip("/").lower()
-        return origin in (f"http://{host.lower()}", f"https://{host.lower()}") or origin in self.origins
+        origin = _origin(origin)
+        return origin in (_origin(f"http://{host}"), _origin(f"https://{host}")) or origin in self.origins
 
     def _authorized(self, scope: dict) -> bool:
         if self.token is None:
@@ -261,7 +276,7 @@ class OperatorPage:
             return "not JSON"
         if not isinstance(data, dict):
             return "a message is a JSON object"
-        if data.get("type") == "instruction" and not client.may_instruct():
+        if data.get("type") == "instruction" and not _is_stop(data.get("text")) and not client.may_instruct():
             return f"too many instructions: at most {INSTRUCTIONS_PER_S:g} a second"
         try:
             return self.on_message(data)
@@ -338,7 +353,8 @@ class OperatorPage:
             raise LilaError(f"ui: cannot serve the page on {self.host}:{self.port}: {exc.strerror or exc}; "
                             "choose another with --set ui.port=N (0 picks a free one)") from None
         self.port = sock.getsockname()[1]
-        config = uvicorn.Config(self._app(), log_level="warning", lifespan="on", ws="websockets-sansio",
+        config = uvicorn.Config(self._app(), log_level="warning", access_log=False, lifespan="on",
+                                ws="websockets-sansio",
                                 timeout_graceful_shutdown=1, ws_max_size=MAX_MESSAGE * 4)
         self._server = uvicorn.Server(config)
         self._thread = threading.Thread(target=self._server.run, kwargs={"sockets": [sock]}, name="lila-web",

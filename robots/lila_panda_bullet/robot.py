@@ -114,7 +114,8 @@ class PandaBullet(RobotBackend):
         self._drive(self.velocity, False)
         self.delayed_state = None
         self.t = 0.0  # a new episode: its own time, and its own jitter draws (repeatable with a seed)
-        self.rng = np.random.default_rng(self.config.seed if seed is None else seed)
+        # the episode's seed and the robot's own, drawn apart from the reset noise's
+        self.rng = np.random.default_rng(self.config.seed if seed is None else [seed, self.config.seed, 1])
         for hook in self._physics.after_step:
             hook(False)
         return self.state()
