@@ -7,6 +7,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+import lila_core
 from lila_core import Command, Controller, Grounded, InputDevice, InputFrame, RobotBackend, RobotState, Scene
 from lila_core.datasets import Demo
 from lila_core.loop import ControlLoop, LoopOptions
@@ -20,22 +21,34 @@ class NoPerson(InputDevice):
         return InputFrame(axes=())
 
 
+#: how long the arm is held still after the expert's last move, for what it placed or poured to come to rest
+#: (the scene scores a success only once it has rested); the session ends earlier when the task scores complete
+LINGER_S = 2.0
+
+
 class ExpertController(Controller):
-    """The scene's scripted expert as a controller; ``done`` once it has nothing left to do."""
+    """The scene's scripted expert as a controller; ``done`` once it has nothing left to do and the arm has been
+    held still for ``LINGER_S``."""
 
     def __init__(self, scene: Scene, task: str, style: str, seed: int):
         self.scene, self.task, self.style, self.seed = scene, task, style, seed
         self.expert = None
+        self.finished_at: float | None = None
 
     def setup(self, robot: RobotBackend) -> None:
         self.robot = robot
 
     def reset(self, state: RobotState) -> None:
         self.expert = self.scene.expert(self.robot, self.task, self.style, np.random.default_rng(self.seed))
+        self.finished_at = None
 
     def act(self, state: RobotState, frame: InputFrame, grounded: Grounded | None) -> Command:
-        command = self.expert.act(state)
-        return Command(joint_velocity=np.zeros(self.robot.dof), info={"done": True}) if command is None else command
+        command = self.expert.act(state) if self.finished_at is None else None
+        if command is not None:
+            return command
+        now = lila_core.now()
+        self.finished_at = now if self.finished_at is None else self.finished_at
+        return Command(joint_velocity=np.zeros(self.robot.dof), info={"done": now - self.finished_at >= LINGER_S})
 
     def preview(self, state: RobotState, frame: InputFrame, grounded: Grounded | None) -> Command:
         return Command(joint_velocity=np.zeros(self.robot.dof))
@@ -72,9 +85,10 @@ class Recording:
 def _run(robot: RobotBackend, scene: Scene, controller: Controller, task: str, seed: int, control_hz: float,
          max_s: float) -> tuple[list[dict], bool]:
     memory = MemoryLog()
-    options = LoopOptions(control_hz=control_hz, fast=True, duration_s=max_s, seed=seed, task=task)
-    ControlLoop(robot, NoPerson(), controller, options, scene=scene, session_log=memory).run()
-    return memory.steps, bool(scene.score(robot.state(), task).get("complete"))
+    options = LoopOptions(control_hz=control_hz, fast=True, duration_s=max_s, seed=seed, task=task,
+                          stop_on_complete=True)
+    summary = ControlLoop(robot, NoPerson(), controller, options, scene=scene, session_log=memory).run()
+    return memory.steps, bool((summary["subtasks"] or {}).get("complete"))
 
 
 def record(robot: RobotBackend, scene: Scene, task: str, style: str, seed: int, control_hz: float,

@@ -70,7 +70,7 @@ def study(args: argparse.Namespace) -> int:
     else:
         for label, r in result["methods"].items():
             rates = ", ".join(f"{k} {v:.0%}" for k, v in r["subtasks"].items())
-            time_s = "-" if r["time_s"] is None else f"{r['time_s']:.1f} s"
+            time_s = f"{r['time_s']:.1f} s (failures at the limit)"
             print(f"{label}: {rates}; time {time_s}; jerk input {r['jerk_input']:.2f}, ee {r['jerk_ee']:.2f} "
                   f"({r['episodes']} episodes)")
     return EXIT_OK

@@ -37,3 +37,37 @@ def log_dimensionless_jerk(positions: np.ndarray, dt: float) -> float:
     duration = len(p) * dt
     integral = float(np.sum(np.linalg.norm(jerk, axis=1) ** 2) * dt)
     return -math.log(max(duration**3 / peak**2 * integral, 1e-12))
+
+
+def wilson_interval(successes: int, n: int, z: float = 1.96) -> tuple[float, float]:
+    """The 95 % Wilson score interval of a success rate (sound at 0 and n successes, unlike the normal one)."""
+    if n == 0:
+        return (0.0, 1.0)
+    p = successes / n
+    centre = (p + z * z / (2 * n)) / (1 + z * z / n)
+    half = z * math.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / (1 + z * z / n)
+    return (max(0.0, centre - half), min(1.0, centre + half))
+
+
+def holm(pvalues: list[float | None]) -> list[float | None]:
+    """Holm's step-down correction of a family of p-values (None stays None: no test was possible)."""
+    given = sorted((p, i) for i, p in enumerate(pvalues) if p is not None)
+    out: list[float | None] = [None] * len(pvalues)
+    running = 0.0
+    for rank, (p, i) in enumerate(given):
+        running = max(running, min(1.0, (len(given) - rank) * p))
+        out[i] = running
+    return out
+
+
+def rank_biserial(a: np.ndarray, b: np.ndarray) -> float:
+    """The matched-pairs rank-biserial correlation of a − b (Kerby 2014): the effect size of a signed-rank
+    test, from −1 (b always larger) to 1 (a always larger); 0 when nothing differs."""
+    d = np.asarray(a, dtype=float) - np.asarray(b, dtype=float)
+    d = d[d != 0]
+    if len(d) == 0:
+        return 0.0
+    from scipy.stats import rankdata
+
+    ranks = rankdata(np.abs(d))
+    return float((ranks[d > 0].sum() - ranks[d < 0].sum()) / ranks.sum())

@@ -10,6 +10,8 @@ from pathlib import Path
 
 import numpy as np
 
+from .metrics import holm, rank_biserial
+
 from .plots import _plt
 
 WINDOW_S = 1.0  # jerk is averaged over windows of this length (stated in the report)
@@ -22,7 +24,8 @@ def per_user(episodes, method: str, key) -> np.ndarray:  # type: ignore[no-untyp
 
 
 def wilcoxon_rows(episodes, methods: list[str]) -> list[dict]:  # type: ignore[no-untyped-def]
-    """Paired signed-rank tests across users, each method against the first, on completion and input jerk."""
+    """Paired signed-rank tests across users, each method against the first, on completion and input jerk, with
+    Holm's correction across all of them (``p_holm``) and the rank-biserial effect size (``effect``)."""
     from scipy.stats import wilcoxon
 
     rows = []
@@ -36,7 +39,11 @@ def wilcoxon_rows(episodes, methods: list[str]) -> list[dict]:  # type: ignore[n
             else:
                 p = float(wilcoxon(a, b, zero_method="zsplit").pvalue)
             rows.append({"against": other, "measure": name, "reference_mean": float(np.mean(a)),
-                         "other_mean": float(np.mean(b)), "users": int(len(a)), "p": p})
+                         "other_mean": float(np.mean(b)), "users": int(len(a)), "p": p,
+                         "effect": rank_biserial(a, b)})
+    for row, corrected in zip(rows, holm([r["p"] for r in rows])):
+        row["p_holm"] = corrected
+        row["verdict"] = "no difference shown" if corrected is None or corrected >= 0.05 else "differs (p < 0.05)"
     return rows
 
 
@@ -62,7 +69,7 @@ def _bars(path: Path, result: dict, subtasks: tuple[str, ...]) -> Path:
 def _time_jerk(path: Path, episodes, methods: list[str]) -> Path:  # type: ignore[no-untyped-def]
     plt = _plt()
     fig, axes = plt.subplots(1, 3, figsize=(11, 3.4))
-    panels = (("time to complete (s)", lambda e: e.time_s if e.subtasks.get("complete") else None),
+    panels = (("time to complete (s; failures at the limit)", lambda e: e.time_s),
               (f"input jerk (mean over {WINDOW_S:g} s windows)", lambda e: e.jerk_input),
               ("end-effector log dimensionless jerk", lambda e: e.ldj_ee))
     for ax, (title, key) in zip(axes, panels):
@@ -90,17 +97,26 @@ def write(out: Path, result: dict, episodes, subtasks: tuple[str, ...], command:
         pictures.append(out / "trajectories.png")
     tests = wilcoxon_rows(episodes, methods) if len(methods) > 1 else []
     result["wilcoxon"] = tests
-    head = ["method", *subtasks, "time (s)", "jerk input", "jerk ee", "LDJ ee", "grounding failures", "episodes"]
-    rows = [[m, *(_fmt(r["subtasks"][s], True) for s in subtasks), _fmt(r["time_s"]), _fmt(r["jerk_input"]),
+    head = ["method", *subtasks, "time (s)*", "jerk input", "jerk ee", "LDJ ee", "grounding failures", "episodes"]
+    def rate(r: dict, s: str) -> str:  # completion with its 95 % interval
+        ci = f" [{_fmt(r['complete_ci95'][0], True)}, {_fmt(r['complete_ci95'][1], True)}]" if s == "complete" else ""
+        return _fmt(r["subtasks"][s], True) + ci
+
+    rows = [[m, *(rate(r, s) for s in subtasks), _fmt(r["time_s"]), _fmt(r["jerk_input"]),
              _fmt(r["jerk_ee"]), _fmt(r.get("ldj_ee")), str(r.get("grounding_failures", 0)), str(r["episodes"])]
             for m, r in result["methods"].items()]
     trows = [[t["against"], t["measure"], _fmt(t["reference_mean"]), _fmt(t["other_mean"]), str(t["users"]),
-              "–" if t["p"] is None else f"{t['p']:.3f}"] for t in tests]
-    thead = ["against " + methods[0], "measure", methods[0], "other", "users", "p (Wilcoxon)"]
-    notes = (f"Jerk: the input's second derivative (a velocity command) and the end effector's third, averaged "
+              "–" if t["p"] is None else f"{t['p']:.3f}", "–" if t["p_holm"] is None else f"{t['p_holm']:.3f}",
+              f"{t['effect']:+.2f}", t["verdict"]] for t in tests]
+    thead = ["against " + methods[0], "measure", methods[0], "other", "users", "p (Wilcoxon)", "p (Holm)",
+             "effect (rank-biserial)", "verdict"]
+    notes = (f"*Time to complete over every episode, a failure counted at the time limit. "
+             f"Jerk: the input's second derivative (a velocity command) and the end effector's third, averaged "
              f"over {WINDOW_S:g} s windows; LDJ: log dimensionless jerk of the end effector's speed profile "
-             f"(closer to 0 is smoother). Success is scored against the task the user intended. Wilcoxon "
-             f"signed-rank tests pair users (each user's mean over tasks), two-sided.")
+             f"(closer to 0 is smoother). Success is scored against the task the user intended; completion with "
+             f"its 95 % Wilson interval. Wilcoxon signed-rank tests pair users (each user's mean over tasks), "
+             f"two-sided, Holm-corrected across every comparison; the effect is the matched-pairs rank-biserial "
+             f"correlation (positive: {methods[0]} higher). 'No difference shown' is not 'the same'.")
 
     def table(h, rs):  # type: ignore[no-untyped-def]
         return "\n".join(["| " + " | ".join(h) + " |", "|" + " --- |" * len(h)] + ["| " + " | ".join(r) + " |" for r in rs])

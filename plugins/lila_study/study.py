@@ -21,7 +21,7 @@ from lila_core.plugins import Registry
 from lila_core.session import MemoryLog
 from lila_core.setups import build_section
 
-from .metrics import log_dimensionless_jerk, mean_jerk
+from .metrics import log_dimensionless_jerk, mean_jerk, wilson_interval
 
 log = logging.getLogger("lila.study")
 
@@ -212,7 +212,12 @@ def aggregate(episodes: list[Episode], subtasks: tuple[str, ...]) -> dict:
         done = [e.time_s for e in mine if e.subtasks.get("complete")]
         out[label] = {
             "subtasks": {s: float(np.mean([e.subtasks[s] for e in mine])) for s in subtasks},
-            "time_s": float(np.mean(done)) if done else None,
+            # every episode counts: a failure at the time limit (it ran to it), so methods are compared on the
+            # same episodes; the mean over a method's own successes alone is kept apart, labelled as such
+            "time_s": float(np.mean([e.time_s for e in mine])),
+            "time_s_median_per_task": {t: float(np.median([e.time_s for e in mine if e.task == t]))
+                                       for t in dict.fromkeys(e.task for e in mine)},
+            "time_s_completed_only": float(np.mean(done)) if done else None,
             "jerk_input": float(np.mean([e.jerk_input for e in mine])),
             "jerk_ee": float(np.mean([e.jerk_ee for e in mine])),
             "episodes": len(mine),
@@ -222,5 +227,9 @@ def aggregate(episodes: list[Episode], subtasks: tuple[str, ...]) -> dict:
             else None,
             "per_task": {t: float(np.mean([e.subtasks.get("complete", False) for e in mine if e.task == t]))
                          for t in dict.fromkeys(e.task for e in mine)},
+            "complete_ci95": wilson_interval(sum(bool(e.subtasks.get("complete")) for e in mine), len(mine)),
+            "per_task_ci95": {t: wilson_interval(sum(bool(e.subtasks.get("complete")) for e in mine if e.task == t),
+                                                 sum(e.task == t for e in mine))
+                              for t in dict.fromkeys(e.task for e in mine)},
         }
     return {"methods": out}

@@ -6,6 +6,9 @@ from the blue cup into the bowl standing on the tray), ``pour-coffee`` (the marb
 Subtasks: ``reach`` (the tool at the object's grasp region), ``grasp`` (lifted and held between the fingers),
 ``bring`` (the object at its target), ``complete``. A grasp needs both fingers touching the object when the
 gripper closes; a fixed constraint then holds it until the gripper opens — never an object at a distance.
+``complete`` is scored only once it has held for a second: the object resting inside the target's real volume
+(within its walls, between floor and rim; on the tray) with the gripper open, or at least half the marbles
+resting inside the cup or bowl — never a banana still falling, never marbles in flight.
 """
 from __future__ import annotations
 
@@ -13,6 +16,7 @@ import math
 
 import numpy as np
 
+import lila_core
 from lila_core import LilaError, RobotBackend, RobotState, Scene, Subgoal, require_physics
 
 from . import objects as obj
@@ -25,6 +29,13 @@ R_Y = np.diag([1.0, -1.0, -1.0])
 R_X = np.array([[0.0, 1.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, -1.0]])
 TRAY = np.array([0.58, -0.28])
 TRAY_HALF = np.array([0.14, 0.18])
+#: containers' inner volumes, from their body frame (the floor's centre): half-widths (x, y) or the radius inside
+#: the walls, and the height to the rim (see objects.py)
+INNER = {"basket": np.array([0.08 - 0.003, 0.1 - 0.003, 0.06]), "bowl": np.array([0.065 - 0.004, 0.0, 0.045]),
+         "coffee": np.array([0.045 - 0.0025, 0.0, 0.08])}
+REST_S = 1.0  # how long a placed object (or poured marbles) must rest inside to count
+MARBLE_REST_SPEED = 0.1  # m/s: a marble slower than this, inside the cup, has landed (one in flight is faster)
+GRIPPER_OPEN = 0.03  # finger opening (m) that counts as let go (fully open: 0.08)
 
 
 def quat(r: np.ndarray) -> tuple[float, float, float, float]:
@@ -59,6 +70,7 @@ class BreakfastScene(Scene):
         self.gripped: tuple[int, int] | None = None  # (object body, constraint id)
         self.task: str | None = None
         self.grasped: dict[str, tuple[np.ndarray, float]] = {}  # object -> (grasp point, banana yaw) when grasped
+        self.since: dict[str, float] = {}  # task -> session time since which its success has held
 
     # -- building -------------------------------------------------------------------------------------------
     def setup(self, robot: RobotBackend) -> None:
@@ -77,7 +89,7 @@ class BreakfastScene(Scene):
 
     def reset(self, seed: int | None = None) -> None:
         self._clear()
-        self.grasped = {}
+        self.grasped, self.since = {}, {}
         rng = np.random.default_rng(seed)
         j = lambda: rng.normal(0, self.config.randomize, 2)  # noqa: E731
         s = self.sim
@@ -92,18 +104,28 @@ class BreakfastScene(Scene):
         self._settle()
 
     def arrange(self, task: str) -> None:
-        """Task-specific layout, at the start or when a session switches tasks (the loop calls it with the arm
-        at rest): for pour-cereal the bowl stands on the tray (unless it is in the gripper); the first pour
-        fills the blue cup; a later pour uses the marbles where they are."""
-        self.task = task
-        if task == "pour-cereal" and not self.holding("bowl"):
+        """Task-specific layout, after a reset or when a session switches tasks (the loop calls it with the
+        arm at rest). After a reset, for pour-cereal the bowl stands on the tray. Mid-session nothing is moved
+        (the bowl is poured into where it stands). A pour fills the blue cup with marbles when it holds fewer
+        than half of them (the first pour, or one after another pour: the marbles poured before are cleared
+        away, as a person refilling the cup would)."""
+        fresh, self.task = self.task is None, task
+        if task == "pour-cereal" and fresh:
             self.sim.resetBasePositionAndOrientation(self.bodies["bowl"], [0.60, -0.21, 0.021], [0, 0, 0, 1])
-        if task.startswith("pour") and not self.marble_ids:
+        if task.startswith("pour") and self._in_cup() * 2 < max(1, len(self.marble_ids)):
+            for m in self.marble_ids:
+                self.sim.removeBody(m)
             # marbles only where they are poured: ten rolling spheres are most of the scene's physics cost
             self.marble_ids = obj.marbles(self.sim, [*self.position("cup")[:2], 0.0], self.config.marbles)
         if task == "pour-cereal" or self.marble_ids:
             self._settle()
         self.start = {name: self.position(name) for name in self.bodies}
+
+    def _in_cup(self) -> int:
+        """How many marbles are in the blue cup (within its body's reach, however it is held)."""
+        cup = self.position("cup")
+        return sum(np.linalg.norm(np.asarray(self.sim.getBasePositionAndOrientation(m)[0]) - cup) < 0.06
+                   for m in self.marble_ids)
 
     def _settle(self, steps: int = 120) -> None:
         for _ in range(steps):
@@ -217,9 +239,31 @@ class BreakfastScene(Scene):
     def _on_tray(self, p: np.ndarray) -> bool:
         return bool(np.all(np.abs(p[:2] - TRAY) < TRAY_HALF) and p[2] < 0.06)
 
-    def _inside(self, p: np.ndarray, container: str, radius: float, height: float) -> bool:
+    def _inside(self, p: np.ndarray, container: str) -> bool:
+        """Whether point ``p`` is within ``container``'s real inner volume: inside its walls, between its floor
+        and its rim (never a cylinder above it)."""
         c = self.position(container)
-        return bool(np.linalg.norm(p[:2] - c[:2]) < radius and c[2] - 0.01 < p[2] < c[2] + height)
+        floor, rim = c[2], c[2] + INNER[container][2]
+        if container == "basket":  # a box, never turned
+            inside = np.all(np.abs(p[:2] - c[:2]) < INNER["basket"][:2])
+        else:
+            inside = np.linalg.norm(p[:2] - c[:2]) < INNER[container][0]
+        return bool(inside and floor < p[2] < rim)
+
+    def _at_rest(self, body: int, speed: float = 0.02) -> bool:
+        """Slower than ``speed`` (m/s); a placed object also barely turning. (A marble rolling slowly round a
+        cup's floor spins fast, so only its speed is asked.)"""
+        linear, angular = self.sim.getBaseVelocity(body)
+        return bool(np.linalg.norm(linear) < speed and (body in self.marble_ids or np.linalg.norm(angular) < 0.5))
+
+    def _rested(self, key: str, now_inside: bool) -> bool:
+        """True once ``now_inside`` has held for ``REST_S`` of session time without a break."""
+        now = lila_core.now()
+        if not now_inside:
+            self.since.pop(key, None)
+            return False
+        start = self.since.setdefault(key, now)
+        return now - start >= REST_S - 1e-9
 
     def score(self, state: RobotState, task: str) -> dict[str, bool]:
         name = self._object(task)
@@ -229,19 +273,23 @@ class BreakfastScene(Scene):
         out = {"reach": bool(np.linalg.norm(tool - self.grasp_point(name)) < 0.05)}
         out["grasp"] = self.holding(name) and p[2] > start[2] + 0.03
         t = self._target(task)
+        # placed: resting in the target's real volume (or on the tray) for REST_S with the gripper open; poured:
+        # at least half the marbles resting inside the target's real volume for REST_S
         if task == "pick-banana":
             out["bring"] = bool(np.linalg.norm(p[:2] - t[:2]) < 0.12)
-            out["complete"] = not self.holding(name) and self._inside(p, "basket", 0.1, 0.08)
+            placed = self._inside(p, "basket")
         elif task in ("pick-fruit-basket", "pick-cereal"):
             out["bring"] = bool(np.all(np.abs(p[:2] - TRAY) < TRAY_HALF))
-            out["complete"] = not self.holding(name) and self._on_tray(p)
+            placed = self._on_tray(p)
         else:
             target = "bowl" if task == "pour-cereal" else "coffee"
             out["bring"] = bool(np.linalg.norm(p[:2] - t[:2]) < 0.12 and p[2] > t[2] + 0.03)
-            radius = 0.065 if target == "bowl" else 0.045
-            inside = sum(self._inside(np.asarray(self.sim.getBasePositionAndOrientation(m)[0]), target, radius, 0.09)
-                         for m in self.marble_ids)
-            out["complete"] = bool(self.marble_ids) and inside * 2 >= len(self.marble_ids)
+            resting = sum(self._inside(np.asarray(self.sim.getBasePositionAndOrientation(m)[0]), target)
+                          and self._at_rest(m, MARBLE_REST_SPEED) for m in self.marble_ids)
+            out["complete"] = self._rested(task, bool(self.marble_ids) and resting * 2 >= len(self.marble_ids))
+            return out
+        opened = not self.holding(name) and state.gripper > GRIPPER_OPEN
+        out["complete"] = self._rested(task, placed and opened and self._at_rest(self.bodies[name]))
         return out
 
     # -- language and the expert -------------------------------------------------------------------------------
