@@ -130,6 +130,7 @@ class ControlLoop:
         self.observers: list = []
         self.observer_s: list[float] = []
         self.ramp_steps = 0  # logged steps of the final ramp to rest
+        self.overruns = 0  # steps whose controller took longer than a period (a fault only in real time)
         self.homing: np.ndarray | None = None  # a robot that cannot teleport, going home after a reset
         self._posted: set[str] = set()  # core events a display sent, applied at the next step
         self._posted_lock = threading.Lock()  # guards them, and the start of the grounding worker
@@ -284,10 +285,16 @@ class ControlLoop:
             self._warn(f"ctl:{type(exc).__name__}", f"controller fault: {type(exc).__name__}: {exc}")
             command = None
         t1 = time.perf_counter()
-        if command is not None and t1 - t0 > self.period:  # the controller's own time, in real time and fast alike
-            self._warn("deadline", f"controller missed its deadline ({(t1 - t0) * 1e3:.1f} ms > "
-                                   f"{self.period * 1e3:.1f} ms); commanding zero for that step")
-            command = None
+        if command is not None and t1 - t0 > self.period:  # the controller's own compute time
+            self.overruns += 1
+            if self.options.fast:  # simulated time: counted and reported, so a study repeats bit for bit
+                self._warn("overrun", f"controller took {(t1 - t0) * 1e3:.1f} ms, more than a period "
+                                      f"({self.period * 1e3:.1f} ms); in simulated time this is counted "
+                                      "(summary: overruns), the command is kept")
+            else:  # real time: the arm cannot wait, the step is a fault
+                self._warn("deadline", f"controller missed its deadline ({(t1 - t0) * 1e3:.1f} ms > "
+                                       f"{self.period * 1e3:.1f} ms); commanding zero for that step")
+                command = None
         if command is not None and command.info.get("done"):
             self.controller_done = True
         filtered = self._safety.filter(command, state)
@@ -497,6 +504,7 @@ class ControlLoop:
             "ended_by": reason,
             "final_speed": self.final_speed,
             "ramp_steps": self.ramp_steps,
+            "overruns": self.overruns,
             "warnings": self.warnings,
         }
         if error:

@@ -141,11 +141,11 @@ class Flaky(Controller):
     preview = act
 
 
-def loop(device, controller=None, steps=30, folder=None, **opts):
+def loop(device, controller=None, steps=30, folder=None, fast=True, **opts):
     robot = Cross2D(Cross2DConfig())
     controller = controller or DirectController(DirectConfig())
     log = SessionLog(folder) if folder else None
-    return ControlLoop(robot, device, controller, LoopOptions(fast=True, steps=steps, **opts),
+    return ControlLoop(robot, device, controller, LoopOptions(fast=fast, steps=steps, **opts),
                        scene=CrossScene(CrossConfig()), session_log=log), robot
 
 
@@ -212,10 +212,17 @@ class Slow(Controller):
     preview = act
 
 
-def test_a_slow_controller_is_a_fault_in_fast_mode_too():
+def test_a_slow_controller_is_counted_in_fast_mode_and_a_fault_in_real_time():
+    """Simulated time: the overrun is reported and the command kept (a study repeats whatever the machine's
+    load); real time: the arm cannot wait, so the step commands zero."""
     lp, _ = loop(Scripted([InputFrame(axes=(1.0, 0.0))]), Slow(), steps=4)
     summary = lp.run()
-    assert summary["safety_events"]["controller_fault"] == 4 and any("deadline" in w for w in summary["warnings"])
+    assert summary["overruns"] == 4 and "controller_fault" not in summary["safety_events"]
+    assert any("counted" in w for w in summary["warnings"])
+    lp, _ = loop(Scripted([InputFrame(axes=(1.0, 0.0))]), Slow(), steps=4, fast=False)
+    summary = lp.run()
+    assert summary["overruns"] == 4 and summary["safety_events"]["controller_fault"] == 4
+    assert any("deadline" in w for w in summary["warnings"])
 
 
 def test_a_robot_that_cannot_teleport_goes_home_through_the_filter(tmp_path):

@@ -6,6 +6,8 @@ effector. A language-conditioned method gets the user's typed request, grounded 
 """
 from __future__ import annotations
 
+import hashlib
+import json
 import logging
 import math
 import sys
@@ -18,7 +20,7 @@ from tqdm import tqdm
 from lila_core import ConfigError
 from lila_core.loop import ControlLoop, LoopOptions
 from lila_core.plugins import Registry
-from lila_core.session import MemoryLog
+from lila_core.session import MemoryLog, jsonable
 from lila_core.setups import build_section
 
 from .metrics import log_dimensionless_jerk, mean_jerk, wilson_interval
@@ -60,6 +62,10 @@ class Episode:
     #: the request was refused or grounded to another task (after the user's rephrasings): scored on the intent
     grounding_failure: bool = False
     ldj_ee: float = math.nan  # log dimensionless jerk of the end effector's path
+    #: steps whose controller took longer than a period (simulated time: counted, the command kept)
+    overruns: int = 0
+    #: SHA-256 of the episode's step log: equal for equal episodes, whatever ran before them
+    log_hash: str = ""
 
     def as_json(self) -> dict:
         return {k: (None if isinstance(v, float) and not math.isfinite(v) else v)
@@ -126,24 +132,34 @@ _worker: dict = {}
 
 
 def _start(plan: Plan) -> None:
-    from lila_core.assemble import robot_and_scene
     from lila_core.cli.common import load_plugins
 
-    registry = load_plugins(report=False).registry
-    robot, scene, hz = robot_and_scene(registry, plan.scene, plan.robot)
-    _worker.update(registry=registry, robot=robot, scene=scene, hz=hz, plan=plan,
-                   prepared=[prepare(registry, m, plan.scene) for m in plan.methods])
+    _worker.update(registry=load_plugins(report=False).registry, plan=plan)
 
 
 def episode(m: int, user: int, t: int) -> Episode:
-    """One episode of method ``m`` with user ``user`` on task ``t`` (in the worker that ``_start`` prepared).
+    """One episode of method ``m`` with user ``user`` on task ``t`` (in a worker that ``_start`` prepared).
 
-    The scene's reset noise and the user's own randomness depend on (seed, user, task) only, so every method
-    meets the same layouts and the same person; the request the user types has a generator of its own.
+    A pure function of (method, model, user, task, seed): every episode gets a world and a controller of its
+    own, built fresh (half a second on the Panda), so nothing an earlier episode did in this process reaches it
+    and a study repeats bit for bit whichever worker runs what. The scene's reset noise and the user's own
+    randomness depend on (seed, user, task) only, so every method meets the same layouts and the same person;
+    the request the user types has a generator of its own.
     """
+    from lila_core.assemble import robot_and_scene
+
     w = _worker
-    plan, robot, scene, hz = w["plan"], w["robot"], w["scene"], w["hz"]
-    prepared = w["prepared"][m]
+    plan = w["plan"]
+    robot, scene, hz = robot_and_scene(w["registry"], plan.scene, plan.robot)
+    try:
+        return _episode(w["registry"], plan, prepare(w["registry"], plan.methods[m], plan.scene), robot, scene, hz,
+                        user, t)
+    finally:
+        robot.close()
+
+
+def _episode(registry: Registry, plan: Plan, prepared: Prepared, robot, scene, hz: float, user: int,  # type: ignore[no-untyped-def]
+             t: int) -> Episode:
     method, controller, grounding = prepared.method, prepared.controller, prepared.grounding
     task = (plan.tasks or scene.tasks)[t]
     t = scene.tasks.index(task)  # seeds follow the task, whichever subset runs
@@ -152,7 +168,7 @@ def episode(m: int, user: int, t: int) -> Episode:
     if grounding is not None:
         request, tries = _type_request(grounding, scene.requests(task), task,
                                        np.random.default_rng([plan.seed, user, t, 1]))
-    device = build_section(w["registry"], "input", "inputs",
+    device = build_section(registry, "input", "inputs",
                            {"type": "sim-user", "seed": ep_seed, **dict(plan.user_config)}).build()
     options = LoopOptions(control_hz=hz, fast=True, duration_s=plan.max_s, seed=ep_seed, task=task,
                           instruction=request, stop_on_complete=True, fixed_task=True)
@@ -169,11 +185,15 @@ def episode(m: int, user: int, t: int) -> Episode:
     grounded_task = None if loop.grounded is None else loop.grounded.task
     if loop.grounded is not None and not loop.grounded.accepted:
         log.info("%s user %d: %r was refused", method.label, user, request)
+    digest = hashlib.sha256()
+    for s in memory.steps:
+        digest.update(json.dumps(jsonable(s), sort_keys=True).encode())
     return Episode(method.label, user, task, request, tries,
                    {k: bool(summary["subtasks"].get(k)) if summary["subtasks"] else False for k in scene.subtasks},
                    summary["duration_s"], mean_jerk(axes, period, 2), mean_jerk(ee, period, 3), accepted, ee,
                    grounding_failure=grounding is not None and (not accepted or grounded_task != task),
-                   ldj_ee=log_dimensionless_jerk(ee, period))
+                   ldj_ee=log_dimensionless_jerk(ee, period), overruns=int(summary.get("overruns", 0)),
+                   log_hash=digest.hexdigest())
 
 
 def run_study(plan: Plan, workers: int = 1) -> list[Episode]:
@@ -200,8 +220,6 @@ def run_study(plan: Plan, workers: int = 1) -> list[Episode]:
                     bar.update(1)
     finally:
         bar.close()
-        if workers <= 1 and "robot" in _worker:
-            _worker.pop("robot").close()
     return [results[job] for job in jobs]
 
 
@@ -223,6 +241,8 @@ def aggregate(episodes: list[Episode], subtasks: tuple[str, ...]) -> dict:
             "episodes": len(mine),
             "requests_per_episode": float(np.mean([e.tries for e in mine])),
             "grounding_failures": int(sum(e.grounding_failure for e in mine)),
+            # steps whose controller took longer than a period, counted (never a changed command)
+            "overruns": int(sum(e.overruns for e in mine)),
             "ldj_ee": float(np.nanmean([e.ldj_ee for e in mine])) if any(math.isfinite(e.ldj_ee) for e in mine)
             else None,
             "per_task": {t: float(np.mean([e.subtasks.get("complete", False) for e in mine if e.task == t]))

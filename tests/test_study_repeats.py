@@ -1,0 +1,36 @@
+"""Studies repeat bit for bit: an episode is a pure function of (method, model, user, task, seed), with a world
+and a controller of its own, so the same study twice, in one process or a pool, and one episode run after
+different earlier ones, give identical step logs."""
+from __future__ import annotations
+
+import pytest
+
+from lila_study.study import Method, Plan, _start, episode, run_study
+
+pytestmark = pytest.mark.slow
+
+
+def _plan(tasks: tuple[str, ...]) -> Plan:
+    return Plan(scene="breakfast", robot=None, methods=(Method.parse("lila"), Method.parse("endeff")), users=1,
+                seed=3, max_s=4.0, tasks=tasks)
+
+
+def test_an_episode_does_not_depend_on_what_ran_before_it():
+    plan = _plan(("pick-banana", "pour-coffee"))
+    _start(plan)
+    alone = episode(0, 0, 1)  # LILA, pour-coffee, in a fresh process state
+    episode(1, 0, 0)  # an end-effector pick, then a LILA pick ...
+    episode(0, 0, 0)
+    after = episode(0, 0, 1)  # ... and the same pour again
+    assert alone.log_hash and after.log_hash == alone.log_hash
+    assert after.trajectory.tobytes() == alone.trajectory.tobytes()
+
+
+def test_the_same_study_twice_and_in_a_pool_gives_the_same_episodes():
+    plan = _plan(("pick-banana", "pick-cereal"))
+    here = run_study(plan, workers=1)
+    pool = run_study(plan, workers=2)
+    assert [e.log_hash for e in here] == [e.log_hash for e in pool]
+    assert [(e.method, e.task) for e in here] == [("lila", "pick-banana"), ("lila", "pick-cereal"),
+                                                  ("endeff", "pick-banana"), ("endeff", "pick-cereal")]
+    assert [e.as_json() for e in here] == [e.as_json() for e in pool]
