@@ -21,6 +21,7 @@ test: $(VENV)/.installed
 
 # The bundled breakfast models (package data of the Panda plugin), regenerated from scratch and seeded:
 # LILA and no-language from 15 LILA-style demonstrations per task, imitation from 30 pure ones with 3x noise.
+# provenance.json fingerprints one demonstration of each dataset (tests/test_bundled_models.py re-records it).
 MODELS := robots/lila_panda_bullet/models
 DEMOS := build/models
 models: $(VENV)/.installed
@@ -34,6 +35,7 @@ models: $(VENV)/.installed
 	done; \
 	rm -rf $(MODELS)/imitation; \
 	$(VENV)/bin/lila train --data $(DEMOS)/demos-il --arch imitation --seed 0 --out $(MODELS)/imitation; \
+	$(PY) -m lila_data.provenance $(MODELS)/provenance.json $(DEMOS)/demos-lila $(DEMOS)/demos-il; \
 	echo "make models: $$(( $$(date +%s) - start )) s"
 
 clean:

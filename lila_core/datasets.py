@@ -154,6 +154,8 @@ class DatasetWriter:
         self.flush()
 
     def flush(self) -> None:
+        # in a fixed order (task, then seed when recorded), whichever demonstration finished first
+        self.entries.sort(key=lambda e: (e["task"], e.get("seed", -1), e["file"]))
         index = {"format": FORMAT, "data_hz": self.data_hz, "demos": self.entries, "progress": self.progress}
         tmp = self.folder / "index.json.tmp"
         tmp.write_text(json.dumps(index, indent=1) + "\n")

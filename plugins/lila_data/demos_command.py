@@ -41,17 +41,21 @@ def _utterances(scene, tasks: list[str], path: str | None) -> dict[str, list[str
 
 
 def _start_worker(scene: str, robot: str | None) -> None:
-    registry = load_plugins(report=False).registry
-    _worker["robot"], _worker["scene"], _worker["hz"] = robot_and_scene(registry, scene, robot)
+    _worker.update(registry=load_plugins(report=False).registry, scene=scene, robot=robot)
 
 
 def _attempt(task: str, style: str, seed: int, utterances: list[str], max_s: float):  # type: ignore[no-untyped-def]
-    """One recorded and replay-verified demonstration, or None (in a worker process)."""
-    robot, scene, hz = _worker["robot"], _worker["scene"], _worker["hz"]
-    rec = record(robot, scene, task, style, seed, hz, utterances, max_s)
-    if rec.completed and replays(robot, scene, rec, seed, hz):
-        return rec.demo
-    return None
+    """One recorded and replay-verified demonstration, or None (in a worker process). A pure function of
+    (task, style, seed): each attempt builds its world afresh, so what a worker recorded before cannot change
+    it and ``make models`` repeats."""
+    robot, scene, hz = robot_and_scene(_worker["registry"], _worker["scene"], _worker["robot"])
+    try:
+        rec = record(robot, scene, task, style, seed, hz, utterances, max_s)
+        if rec.completed and replays(robot, scene, rec, seed, hz):
+            return rec.demo
+        return None
+    finally:
+        robot.close()
 
 
 def demos(args: argparse.Namespace) -> int:

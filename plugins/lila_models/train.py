@@ -41,7 +41,7 @@ class Recipe:
     schedule: str = "cosine"  # "cosine": anneal lr to 0 over the run; "constant": the original code's
     seed: int = 0
 
-    #: architectures without a latent input (policies); their recipe has one window and no latent scale
+    #: architectures without a latent input (policies) have no latent scale
     def has_latent(self) -> bool:
         return self.latent_dim > 0 and self.arch != "imitation"
 
@@ -49,7 +49,10 @@ class Recipe:
         return self.rounds if self.rounds is not None else (1 if self.has_latent() else 3)
 
     def effective_windows(self) -> int:
-        return self.windows if self.has_latent() else 1
+        """Windows w = 1..W for every architecture, policies included, as the original imitation dataset builds
+        them: with one window the target q[t+1] − (q[t] + ε) is mostly the σ = 0.01 rad noise (a step moves
+        about 0.005 rad), and the policy learns the noise floor, not the motion."""
+        return self.windows
 
 
 @dataclass

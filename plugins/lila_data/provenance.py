@@ -1,0 +1,46 @@
+"""Where the bundled models come from, checkably: the fingerprint of one demonstration per dataset.
+
+``make models`` writes ``provenance.json`` beside the bundled models: for each dataset it trained on, the task,
+style and seed of its first demonstration and a fingerprint of its joint path. A test records that one
+demonstration again with today's scene, expert, loop and safety filter, and compares fingerprints: when they
+differ, the bundled models were made by a pipeline that no longer exists, and ``make models`` is due.
+
+    python -m lila_data.provenance OUT.json DATASET...
+"""
+from __future__ import annotations
+
+import hashlib
+import json
+import sys
+from pathlib import Path
+
+import numpy as np
+
+from lila_core.datasets import Dataset
+from lila_core.jsonfile import read_object
+
+
+def fingerprint(q: np.ndarray) -> str:
+    """SHA-256 of a joint path rounded to 10 µrad (bit-exact replays agree; any change of recipe does not)."""
+    return hashlib.sha256(np.round(np.asarray(q, dtype=np.float64), 5).tobytes()).hexdigest()
+
+
+def first_demo(folder: Path) -> dict:
+    index = read_object(folder / "index.json")
+    entry = index["demos"][0]
+    demo = next(d for d in Dataset.load(folder).demos if d.task == entry["task"])
+    return {"task": entry["task"], "style": entry["style"], "seed": int(entry["seed"]), "steps": len(demo.q),
+            "q_sha256": fingerprint(demo.q)}
+
+
+def main(argv: list[str]) -> int:
+    if len(argv) < 2:
+        print(__doc__, file=sys.stderr)
+        return 2
+    out = {Path(d).name: first_demo(Path(d)) for d in argv[1:]}
+    Path(argv[0]).write_text(json.dumps(out, indent=1) + "\n")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main(sys.argv[1:]))
