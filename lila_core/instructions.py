@@ -29,11 +29,11 @@ def describe(result: Grounded) -> str:
 
 
 class InstructionWorker:
-    """Grounds instructions one at a time in its own thread. At most ``capacity`` wait: when more arrive, the
-    oldest waiting one gives way (the person's newest word counts, and only the newest answer is ever used), so
-    a flood is cut, never queued without end."""
+    """Grounds instructions one at a time in its own thread. At most ``capacity`` (one) wait behind the one
+    being grounded: a newer instruction replaces the oldest waiting one, which is never grounded (the person's
+    newest word is the one that counts), so a flood is cut, never queued without end."""
 
-    def __init__(self, grounding: Grounding, capacity: int = 8):
+    def __init__(self, grounding: Grounding, capacity: int = 1):
         self.grounding = grounding
         self.capacity = capacity
         self.waiting: deque[str] = deque()

@@ -183,6 +183,8 @@ class ControlLoop:
         return posted
 
     def set_grounded(self, result: Grounded) -> None:
+        if self.setting_up is not None and not (result.accepted and result.task == self.setting_up):
+            self.setting_up = None  # the person said something newer: that set-up is not wanted any more
         self.grounded = result
         self.instruction = result.utterance
         if result.embedding is not None and not np.all(np.isfinite(result.embedding)):
@@ -247,6 +249,8 @@ class ControlLoop:
         posted = self._take_posted()
         self._safety.note_events(posted)
         events = (frame.events if frame is not None else frozenset()) | posted
+        if "stop" in events:
+            self.setting_up = None  # STOP is not the moment to lay out the scene
         if "reset" in events:
             home = getattr(self.robot, "home", None)
             if getattr(self.robot, "can_teleport", True):

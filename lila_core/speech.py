@@ -31,6 +31,9 @@ _STOP_FILLER = rf"(?:(?:{_WORDS}|no|wait|hold on)[\s,!.]+)*"
 #: a clause that asks the arm to stop or stay still
 _STOP = re.compile(rf"^{_STOP_FILLER}(?:(?:stop|halt|freeze|abort|emergency stop)\b|"
                    r"(?:stay still|hold still|(?:do not|don't|dont) move)(?: (?:please|now|anymore))?$)")
+#: "stop" inside a clause ("can you stop?", "I said stop", "you need to stop"), unless it is negated
+_STOP_WORD = re.compile(r"\b(?:stop|halt|freeze)\b")
+_NOT_STOP = re.compile(r"\b(?:don't|dont|do not|never|not|no need to|won't|will not)\s+(?:\w+\s+)?(?:stop|halt|freeze)\b")
 #: a clause that opens with a negation: "don't ...", "never ...", "no ...", "i don't want ...", "you shouldn't ..."
 _NEG_CLAUSE = re.compile(
     rf"^{_FILLER}(?:(?:i|you|we|it|robot)\s+)?(?:really\s+)?(?:don't|dont|do not|doesn't|does not|didn't|did not|"
@@ -78,8 +81,8 @@ def screen(text: str) -> Screened:
     """Classify one typed instruction (see the module's docstring for why)."""
     t = _normal(text)
     clauses = [c.strip() for c in _CLAUSES.split(t) if c.strip()]
-    if any(_STOP.match(c) for c in [t, *clauses]):  # STOP wins: "no, stop!", "robot, don't move"
-        return Screened("stop", REASONS["stop"])
+    if any(_STOP.match(c) or (_STOP_WORD.search(c) and not _NOT_STOP.search(c)) for c in [t, *clauses]):
+        return Screened("stop", REASONS["stop"])  # STOP wins: "no, stop!", "robot, don't move", "can you stop?"
     negating = [c for c in clauses if _NEG_CLAUSE.match(c) and not _MANNER.match(c)]
     if negating or _NEG_ANYWHERE.search(t):
         return Screened("negated", REASONS["negated"])

@@ -131,8 +131,9 @@ class FlooderPlugin:
 
 
 def test_a_flood_of_instructions_is_cut_and_the_loop_keeps_its_period(tmp_path, caplog):
-    """200 instructions at once: at most 8 wait to be grounded (the oldest give way, logged), the newest is the
-    one understood, and the loop keeps its period."""
+    """200 instructions at once: at most one waits to be grounded (a newer one replaces it, logged), the newest
+    is the one understood, and the loop keeps its period."""
+    caplog.set_level("INFO", logger="lila.loop")
     manager = PluginManager()
     manager.add_plugin(FlooderPlugin(), "flooder-plugin")
     steps = 50
@@ -145,5 +146,6 @@ def test_a_flood_of_instructions_is_cut_and_the_loop_keeps_its_period(tmp_path, 
     dropped = [r.getMessage() for r in caplog.records if "dropped unread" in r.getMessage()]
     assert dropped and any("(100 dropped so far)" in m for m in dropped)  # cut, and logged
     assert summary["steps"] == steps and summary["loop_period_p99_ms"] < 2 * 50  # real time, 20 Hz
-    last = read_steps(folder)[-1]
-    assert last["instruction"] == "put the banana in the basket, number 199" and last["exemplar"]  # the newest
+    answered = [r.getMessage() for r in caplog.records if r.getMessage().startswith("instruction '")]
+    assert "instruction 'put the banana in the basket, number 199' -> " in answered[-1]  # the newest, grounded
+    assert len(answered) <= 3  # the first, perhaps the one waiting, the newest: never the flood

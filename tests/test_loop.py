@@ -317,3 +317,16 @@ def test_a_slow_device_open_takes_no_session_time():
                      scene=CrossScene(CrossConfig()))
     summary = lp.run()
     assert summary["steps"] >= 9  # 10 periods of 50 ms; before, the open ate 6 of them
+
+
+def test_a_newer_instruction_a_refusal_or_a_stop_cancels_a_waiting_set_up():
+    lp, _ = loop(Scripted([InputFrame(axes=(1.0, 0.0))]), steps=5, task="up")
+    lp.arranged_for = "up"
+    asked = Grounded("go right", "go right", None, "right", 0.9, True)
+    lp.set_grounded(asked)
+    assert lp.setting_up == "right"
+    lp.set_grounded(Grounded("no, don't", None, None, None, 0.0, False, reason="negated", kind="negated"))
+    assert lp.setting_up is None  # the person said something newer
+    lp.set_grounded(asked)
+    lp.set_grounded(Grounded("go up", "go up", None, "up", 0.9, True))
+    assert lp.setting_up is None and lp.task == "up"  # back to the task the scene is laid out for

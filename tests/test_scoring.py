@@ -6,7 +6,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from lila_core import Command, clock
+from lila_core import Command
 from lila_core.assemble import robot_and_scene
 from lila_core.plugins import PluginManager
 
@@ -20,17 +20,18 @@ def breakfast():
     robot.close()
 
 
-def _watch(breakfast, task: str, seconds: float) -> list[bool]:  # type: ignore[no-untyped-def]
-    """Step the world with the arm still and the gripper open; the task's ``complete`` at every step."""
+def _watch(breakfast, task: str, seconds: float, landed=None) -> list[bool]:  # type: ignore[no-untyped-def]
+    """Step the world with the arm still and the gripper open; the task's ``complete`` at every step (and, with
+    ``landed``, that check's answer at every step in ``landed_at``)."""
     robot, scene, hz = breakfast
-    sim_clock = clock.SimClock()
     scores = []
-    with clock.use(sim_clock):
-        for k in range(int(seconds * hz)):
-            sim_clock.t = k / hz
-            robot.apply(Command(joint_velocity=np.zeros(7), gripper=False))
-            robot.step(1 / hz)
-            scores.append(scene.score(robot.state(), task)["complete"])
+    _watch.landed_at = []
+    for _ in range(int(seconds * hz)):
+        robot.apply(Command(joint_velocity=np.zeros(7), gripper=False))
+        robot.step(1 / hz)
+        scores.append(scene.score(robot.state(), task)["complete"])
+        if landed is not None:
+            _watch.landed_at.append(bool(landed()))
     return scores
 
 
@@ -52,9 +53,11 @@ def test_a_banana_counts_once_it_has_rested_in_the_basket_for_a_second(breakfast
     scene = _fresh(breakfast, "pick-banana")
     basket = scene.position("basket")
     _drop(scene, "banana", basket + [0.0, 0.0, 0.12])  # released 12 cm above the basket's floor, inside its walls
-    scores = _watch(breakfast, "pick-banana", 3.0)
-    first = scores.index(True)
-    assert first * (1 / breakfast[2]) >= 1.0  # not while falling, not at the instant it lands: after resting 1 s
+    banana = scene.bodies["banana"]
+    scores = _watch(breakfast, "pick-banana", 3.0, lambda: scene._inside(scene.position("banana"), "basket")
+                    and np.linalg.norm(scene.sim.getBaseVelocity(banana)[0]) < 0.02)
+    landed, first = _watch.landed_at.index(True), scores.index(True)
+    assert landed > 0 and first - landed >= breakfast[2] * 1.0 - 1  # a second after it landed, not before
     assert all(scores[first:])
 
 
@@ -74,11 +77,26 @@ def test_marbles_in_flight_do_not_count_and_resting_ones_do(breakfast):
         offset = [0.012 * ((k % 3) - 1), 0.012 * ((k // 3 % 3) - 1), 0.11 + 0.02 * (k // 9)]
         scene.sim.resetBasePositionAndOrientation(m, list(coffee + offset), [0, 0, 0, 1])
         scene.sim.resetBaseVelocity(m, [0, 0, 0], [0, 0, 0])
-    scores = _watch(breakfast, "pour-coffee", 3.0)
-    assert not scores[0] and scores.index(True) / breakfast[2] >= 1.0  # in flight: no; resting inside 1 s: yes
+    marbles = scene.marble_ids
+    scores = _watch(breakfast, "pour-coffee", 3.0, lambda: sum(
+        scene._inside(np.asarray(scene.sim.getBasePositionAndOrientation(m)[0]), "coffee")
+        and np.linalg.norm(scene.sim.getBaseVelocity(m)[0]) < 0.1 for m in marbles) * 2 >= len(marbles))
+    landed, first = _watch.landed_at.index(True), scores.index(True)
+    assert landed > 0 and first - landed >= breakfast[2] * 1.0 - 1  # in flight: no; a second after landing: yes
     inside = sum(scene._inside(np.asarray(scene.sim.getBasePositionAndOrientation(m)[0]), "coffee")
                  for m in scene.marble_ids)
     assert inside * 2 >= len(scene.marble_ids)
+
+
+def test_the_full_cup_set_down_in_the_bowl_is_not_a_pour(breakfast):
+    scene = _fresh(breakfast, "pour-cereal")
+    shift = scene.position("bowl") + [0.0, 0.0, 0.01] - scene.position("cup")
+    for body in [scene.bodies["cup"], *scene.marble_ids]:  # the cup and the marbles in it, moved together
+        p, o = scene.sim.getBasePositionAndOrientation(body)
+        scene.sim.resetBasePositionAndOrientation(body, list(np.asarray(p) + shift), o)
+    assert not any(_watch(breakfast, "pour-cereal", 2.5))
+    assert sum(scene._inside(np.asarray(scene.sim.getBasePositionAndOrientation(m)[0]), "bowl")
+               for m in scene.marble_ids) * 2 >= len(scene.marble_ids)  # inside the bowl's volume, in the cup
 
 
 def test_the_cup_s_volume_is_its_own_not_a_cylinder_above_it(breakfast):

@@ -27,11 +27,12 @@ NEGATIONS = ["don't touch the banana", "do not pour the coffee", "never put the 
              "pick up the cup, but don't pour it", "hands off the basket", "the banana should not go in the basket",
              "I really don't want the banana in the basket", "I'd rather you didn't touch the banana",
              "leave the banana where it is", "stay away from the banana", "keep the banana out of the basket",
-             "forget the banana", "nevermind"]
+             "forget the banana", "nevermind", "don't stop pouring"]
 STOPS = ["stop", "stop!", "STOP", "stop the arm", "please stop", "Stop now.", "halt", "freeze",
          "stop pouring the coffee", "don't move", "emergency stop", "stop moving", "Hey, stop!", "Robot, stop",
          "Arm, stop!", "Ok, stop", "Wait, stop", "Please, stop", "No, stop!", "Robot, don't move!",
-         "put the banana in the basket and stop"]
+         "put the banana in the basket and stop", "can you stop?", "could you please stop", "I said stop",
+         "you need to stop"]
 REQUESTS = ["put the banana in the basket", "can you put the banana in the basket?",
             "could you pour me some coffee?", "would you mind moving the bowl to the tray",
             "please pour the marbles into the coffee cup", "I want the basket on the tray",

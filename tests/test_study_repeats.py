@@ -33,4 +33,5 @@ def test_the_same_study_twice_and_in_a_pool_gives_the_same_episodes():
     assert [e.log_hash for e in here] == [e.log_hash for e in pool]
     assert [(e.method, e.task) for e in here] == [("lila", "pick-banana"), ("lila", "pick-cereal"),
                                                   ("endeff", "pick-banana"), ("endeff", "pick-cereal")]
-    assert [e.as_json() for e in here] == [e.as_json() for e in pool]
+    same = lambda e: {k: v for k, v in e.as_json().items() if k != "overruns"}  # noqa: E731 (load-dependent)
+    assert [same(e) for e in here] == [same(e) for e in pool]

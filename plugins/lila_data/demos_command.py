@@ -123,8 +123,7 @@ def demos(args: argparse.Namespace) -> int:
     finally:
         pool.shutdown(wait=False, cancel_futures=True)
         bar.close()
-    writer.entries.sort(key=lambda e: (e["task"], e.get("seed", 0)))  # the same order whatever the workers did
-    writer.flush()
+    writer.flush()  # in (task, seed) order, whatever the workers did
     report = {t: {"kept": writer.count(t), "attempted": attempted[t]} for t in tasks}
     for t, r in report.items():
         log.info("%s: kept %d of %d attempts", t, r["kept"], r["attempted"])

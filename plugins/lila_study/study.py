@@ -74,7 +74,7 @@ class Episode:
 
 @dataclass
 class Prepared:
-    """A method's controller and (for language-conditioned ones) grounding, built once for a whole study."""
+    """A method's controller and (for language-conditioned ones) grounding, built afresh for each episode."""
 
     method: Method
     controller: object

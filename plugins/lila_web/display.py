@@ -13,7 +13,7 @@ import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, SecretStr, field_validator, model_validator
 
 from lila_core import CORE_EVENTS, Display, DisplaySession
-from lila_core.display import holds
+from lila_core.display import MAX_INSTRUCTION, holds
 from lila_core.speech import screen
 
 from .server import OperatorPage, is_loopback
@@ -83,7 +83,9 @@ class WebDisplay(Display):
         if kind == "instruction":
             text = message.get("text")
             if isinstance(text, str) and screen(text).kind == "stop":  # STOP, with or without a grounding
-                self.session.submit_instruction(text)
+                self.session.send_event("stop")
+                if len(text) <= MAX_INSTRUCTION:  # the answer ("STOP: ...") on the page, when it can be given
+                    self.session.submit_instruction(text)
                 return None
             if not self.session.has_grounding:
                 return "this session has no grounding: instructions are not used"

@@ -16,7 +16,6 @@ import math
 
 import numpy as np
 
-import lila_core
 from lila_core import LilaError, RobotBackend, RobotState, Scene, Subgoal, require_physics
 
 from . import objects as obj
@@ -35,7 +34,7 @@ INNER = {"basket": np.array([0.08 - 0.003, 0.1 - 0.003, 0.06]), "bowl": np.array
          "coffee": np.array([0.045 - 0.0025, 0.0, 0.08])}
 REST_S = 1.0  # how long a placed object (or poured marbles) must rest inside to count
 MARBLE_REST_SPEED = 0.1  # m/s: a marble slower than this, inside the cup, has landed (one in flight is faster)
-GRIPPER_OPEN = 0.03  # finger opening (m) that counts as let go (fully open: 0.08)
+GRIPPER_OPEN = 0.06  # finger opening (m) that counts as let go: wider than any object here (fully open: 0.08)
 
 
 def quat(r: np.ndarray) -> tuple[float, float, float, float]:
@@ -110,22 +109,32 @@ class BreakfastScene(Scene):
         than half of them (the first pour, or one after another pour: the marbles poured before are cleared
         away, as a person refilling the cup would)."""
         fresh, self.task = self.task is None, task
+        self.since = {}  # a task's success is timed from its own set-up
         if task == "pour-cereal" and fresh:
             self.sim.resetBasePositionAndOrientation(self.bodies["bowl"], [0.60, -0.21, 0.021], [0, 0, 0, 1])
-        if task.startswith("pour") and self._in_cup() * 2 < max(1, len(self.marble_ids)):
+        cup = self.position("cup")
+        upright = self._upright("cup") and not self.holding("cup")
+        if task.startswith("pour") and upright and self._in_cup() * 2 < max(1, len(self.marble_ids)):
             for m in self.marble_ids:
                 self.sim.removeBody(m)
-            # marbles only where they are poured: ten rolling spheres are most of the scene's physics cost
-            self.marble_ids = obj.marbles(self.sim, [*self.position("cup")[:2], 0.0], self.config.marbles)
+            # marbles only where they are poured: ten rolling spheres are most of the scene's physics cost;
+            # placed in the cup where it stands (its frame is its floor's centre)
+            self.marble_ids = obj.marbles(self.sim, [*cup[:2], cup[2] - 0.0025], self.config.marbles)
         if task == "pour-cereal" or self.marble_ids:
             self._settle()
         self.start = {name: self.position(name) for name in self.bodies}
 
+    def _near_cup(self, marble: int) -> bool:
+        """Whether a marble is in the blue cup (within its body's reach, however it is held)."""
+        return bool(np.linalg.norm(np.asarray(self.sim.getBasePositionAndOrientation(marble)[0])
+                                   - self.position("cup")) < 0.06)
+
     def _in_cup(self) -> int:
-        """How many marbles are in the blue cup (within its body's reach, however it is held)."""
-        cup = self.position("cup")
-        return sum(np.linalg.norm(np.asarray(self.sim.getBasePositionAndOrientation(m)[0]) - cup) < 0.06
-                   for m in self.marble_ids)
+        return sum(self._near_cup(m) for m in self.marble_ids)
+
+    def _upright(self, name: str) -> bool:
+        quat = self.sim.getBasePositionAndOrientation(self.bodies[name])[1]
+        return float(self.sim.getMatrixFromQuaternion(quat)[8]) > 0.9  # its z axis within ~25° of vertical
 
     def _settle(self, steps: int = 120) -> None:
         for _ in range(steps):
@@ -256,9 +265,8 @@ class BreakfastScene(Scene):
         linear, angular = self.sim.getBaseVelocity(body)
         return bool(np.linalg.norm(linear) < speed and (body in self.marble_ids or np.linalg.norm(angular) < 0.5))
 
-    def _rested(self, key: str, now_inside: bool) -> bool:
-        """True once ``now_inside`` has held for ``REST_S`` of session time without a break."""
-        now = lila_core.now()
+    def _rested(self, key: str, now_inside: bool, now: float) -> bool:
+        """True once ``now_inside`` has held for ``REST_S`` of the robot's time (``state.t``) without a break."""
         if not now_inside:
             self.since.pop(key, None)
             return False
@@ -284,12 +292,14 @@ class BreakfastScene(Scene):
         else:
             target = "bowl" if task == "pour-cereal" else "coffee"
             out["bring"] = bool(np.linalg.norm(p[:2] - t[:2]) < 0.12 and p[2] > t[2] + 0.03)
+            # poured: out of the blue cup (the full cup set down in the bowl is not a pour), in the target, landed
             resting = sum(self._inside(np.asarray(self.sim.getBasePositionAndOrientation(m)[0]), target)
-                          and self._at_rest(m, MARBLE_REST_SPEED) for m in self.marble_ids)
-            out["complete"] = self._rested(task, bool(self.marble_ids) and resting * 2 >= len(self.marble_ids))
+                          and not self._near_cup(m) and self._at_rest(m, MARBLE_REST_SPEED) for m in self.marble_ids)
+            out["complete"] = self._rested(task, bool(self.marble_ids) and resting * 2 >= len(self.marble_ids),
+                                           state.t)
             return out
         opened = not self.holding(name) and state.gripper > GRIPPER_OPEN
-        out["complete"] = self._rested(task, placed and opened and self._at_rest(self.bodies[name]))
+        out["complete"] = self._rested(task, placed and opened and self._at_rest(self.bodies[name]), state.t)
         return out
 
     # -- language and the expert -------------------------------------------------------------------------------
