@@ -146,6 +146,6 @@ def test_a_flood_of_instructions_is_cut_and_the_loop_keeps_its_period(tmp_path, 
     dropped = [r.getMessage() for r in caplog.records if "dropped unread" in r.getMessage()]
     assert dropped and any("(100 dropped so far)" in m for m in dropped)  # cut, and logged
     assert summary["steps"] == steps and summary["loop_period_p99_ms"] < 2 * 50  # real time, 20 Hz
-    answered = [r.getMessage() for r in caplog.records if r.getMessage().startswith("instruction '")]
+    answered = [m for r in caplog.records if (m := r.getMessage()).startswith("instruction '") and "' -> " in m]
     assert "instruction 'put the banana in the basket, number 199' -> " in answered[-1]  # the newest, grounded
     assert len(answered) <= 3  # the first, perhaps the one waiting, the newest: never the flood
