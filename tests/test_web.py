@@ -131,7 +131,11 @@ def test_the_pad_needs_the_page():
 def test_beyond_loopback_a_token_is_generated_and_required():
     assert is_loopback("127.0.0.1") and is_loopback("::1") and is_loopback("localhost")
     assert not is_loopback("0.0.0.0") and not is_loopback("192.168.1.20")
-    display = WebDisplay(WebConfig(host="0.0.0.0", port=0))
+    _a_token_is_generated_and_required(WebConfig(host="0.0.0.0", port=0))
+
+
+def _a_token_is_generated_and_required(config: WebConfig) -> None:
+    display = WebDisplay(config)
     display.start(Session())
     try:
         token = display.page.token
@@ -208,15 +212,7 @@ def test_allowed_hosts_and_origins_are_the_setup_s_to_add():
 
 
 def test_loopback_needs_a_token_too_unless_it_is_turned_off(caplog):
-    display = WebDisplay(WebConfig(port=0))
-    display.start(Session())
-    try:
-        token = display.page.token
-        assert token and len(token) >= 20 and display.page.url.endswith(f"?token={token}")
-        base = f"http://127.0.0.1:{display.page.port}/"
-        assert http_status(base) == 401 and http_status(f"{base}?token={token}") == 200
-    finally:
-        display.close()
+    _a_token_is_generated_and_required(WebConfig(port=0))
     caplog.clear()
     display = WebDisplay(WebConfig(port=0, token="none"))
     display.start(Session())
