@@ -153,8 +153,8 @@ class ControlLoop:
 
     def submit_instruction(self, text: str) -> None:
         """Ground ``text`` off the loop; the result takes effect at the step it arrives. Thread-safe (the console,
-        a simulated person and a display may each submit). A typed "stop" is STOP at once, as the key is. When
-        too many are waiting, the oldest waiting one gives way (logged): the newest instruction is the one that
+        a simulated person and a display may each submit). A typed "stop" is STOP at once, as the key is. An
+        instruction still waiting to be grounded is replaced by a newer one (logged): the newest is the one that
         counts."""
         if screen(text).kind == "stop":
             self.post_event("stop")
@@ -168,8 +168,8 @@ class ControlLoop:
                 self._worker = InstructionWorker(self.grounding)
             dropped = self._worker.submit(text)
         if dropped is not None and (self._worker.dropped <= 3 or self._worker.dropped % 100 == 0):
-            log.warning("instruction %r dropped unread: %d instructions were already waiting (%d dropped so far)",
-                        dropped, self._worker.capacity, self._worker.dropped)
+            log.warning("instruction %r dropped unread: a newer one replaced it before it was grounded "
+                        "(%d dropped so far)", dropped, self._worker.dropped)
 
     def post_event(self, name: str) -> None:
         """A core event from outside the input device (a display's STOP button); thread-safe, applied at the
