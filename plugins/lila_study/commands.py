@@ -81,15 +81,16 @@ def add(cli) -> None:  # type: ignore[no-untyped-def]
                         description="Runs every method with N simulated users on every task of the scene "
                                     "(the real loop, in simulated time) and reports subtask success rates, time "
                                     "and jerk. With --out also writes episodes, trajectories and control spaces.")
-    p.add_argument("--scene", required=True)
+    p.add_argument("--scene", required=True, help="the scene whose tasks are studied (e.g. breakfast, cross)")
     p.add_argument("--robot", help="robot (default: the scene's own)")
     p.add_argument("--method", action="append", default=[], metavar="[LABEL:]CONTROLLER[=MODEL_DIR]",
                    help="a method to compare (repeatable)")
-    p.add_argument("--users", type=int, default=10)
+    p.add_argument("--users", type=int, default=10, help="simulated users per method (default 10, as the paper's "
+                                                        "participants)")
     p.add_argument("--tasks", default="all", help="all, or a comma-separated list of the scene's tasks")
     p.add_argument("--user", action="append", default=[], metavar="KEY=VALUE",
                    help="a field of the simulated user, for every method alike (e.g. preset=novice, judge=linear)")
-    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--seed", type=int, default=0, help="the study's seed: layouts and users follow it")
     p.add_argument("--max-seconds", type=float, default=60.0, help="longest episode (simulated time): a minute of a person's patience")
     p.add_argument("--workers", type=int, help="episodes run in this many processes (default: one per core)")
     p.add_argument("--out", metavar="DIR", help="write results.json, episodes.jsonl and pictures here")
