@@ -11,10 +11,11 @@ from .plugins import ModelRegister, Register, RobotRegister, hookimpl, hookspec,
 from .robot import Command, Physics, Renderer, RobotBackend, RobotDescription, RobotConfig, RobotLimits, RobotState, require_physics
 from .scene import Scene, Subgoal
 from .setups import build_component
+from .view import Look, Opening, Part, PersonView, Seen, TaskSheet
 
 __all__ = [
     "CORE_EVENTS", "Command", "ConfigError", "Controller", "Display", "DisplaySession", "Grounded", "Grounding", "InputDevice", "InputFrame",
-    "LatentActionModel", "LilaError", "ModelRegister", "NetworkSpec", "Physics", "Register", "Renderer", "RobotBackend",
+    "LatentActionModel", "LilaError", "Look", "Opening", "Part", "PersonView", "Seen", "TaskSheet", "ModelRegister", "NetworkSpec", "Physics", "Register", "Renderer", "RobotBackend",
     "RobotConfig", "RobotDescription", "RobotLimits", "RobotRegister", "RobotState", "Scene", "Subgoal", "TrainableNetwork",
     "build_component", "hookimpl", "hookspec", "load_model", "now", "registry", "require_physics",
 ]

@@ -26,6 +26,7 @@ from .scene import Scene
 from .session import MemoryLog, SessionLog
 from .speech import screen
 from .stats import percentile_ms
+from .view import PersonView
 
 log = logging.getLogger("lila.loop")
 
@@ -36,8 +37,9 @@ SET_UP_PATIENCE_S = 3.0
 
 
 class SessionContext:
-    """What a device that plays a person (the simulated user) may see: the robot, the scene, the current task
-    and instruction, and the controller's ``preview``. Given to ``device.attach(context)`` before ``open``."""
+    """The whole session (robot, scene, controller and its previews), for a device that declares itself
+    ``privileged`` (the oracle operator, a labelled ceiling). Every other device's ``attach`` gets a
+    ``PersonView``: what a person at the robot could see."""
 
     def __init__(self, loop: "ControlLoop"):
         self._loop = loop
@@ -446,8 +448,8 @@ class ControlLoop:
             wall0 = anchor = time.perf_counter()
             try:
                 attach = getattr(self.device, "attach", None)
-                if callable(attach):
-                    attach(SessionContext(self))
+                if callable(attach):  # a person's view; the whole session only for a labelled oracle
+                    attach(SessionContext(self) if getattr(self.device, "privileged", False) else PersonView(self))
                 self.device.open()
                 # loading models, laying out the scene and opening the device take no session time
                 self.clock.restart()

@@ -3,9 +3,12 @@ from __future__ import annotations
 
 from abc import ABC, abstractmethod
 from dataclasses import dataclass
-from typing import Literal, Protocol
+from typing import TYPE_CHECKING, Literal, Protocol
 
 from .robot import Command, RobotBackend, RobotState
+
+if TYPE_CHECKING:
+    from .view import Seen, TaskSheet
 
 
 @dataclass(frozen=True)
@@ -46,15 +49,24 @@ class Scene(ABC):
     @abstractmethod
     def subgoals(self, task: str) -> list[Subgoal]:
         """The ordered subgoals of a task from where the objects are now, for the scripted expert and the
-        simulated user; the list keeps its length and kinds through an episode, so an index into it is a phase."""
+        oracle operator (never a simulated person: it plans from ``sheet``); the list keeps its length and kinds through an episode, so an index into it is a phase."""
 
     @abstractmethod
     def score(self, state: RobotState, task: str) -> dict[str, bool]:
         """Which of ``subtasks`` are achieved now."""
 
     def held(self, task: str) -> bool | None:
-        """Whether the task's object is in the gripper, as a person at the arm sees it (None: not known).
-        Simulated users use it to notice a grasp that did not take and an object that fell."""
+        """Whether the task's object is in the gripper now, from the physics (None: not known). Only the oracle
+        operator (a labelled ceiling) reads it; a simulated person sees whether the object follows the hand."""
+        return None
+
+    def visible(self) -> dict[str, "Seen"]:
+        """Every object a person could see, by name, with its pose now (``lila_core.view``); optional."""
+        return {}
+
+    def sheet(self, task: str) -> "TaskSheet | None":
+        """The task in visible terms, as a study's participant reads it (``lila_core.view.TaskSheet``); a simulated
+        person plans from it and from what it sees. None: the scene does not describe its tasks."""
         return None
 
     def arrange(self, task: str) -> None:

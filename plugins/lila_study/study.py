@@ -66,6 +66,8 @@ class Episode:
     overruns: int = 0
     #: SHA-256 of the episode's step log: equal for equal episodes, whatever ran before them
     log_hash: str = ""
+    #: the simulated person's time on mode presses (reaction times with the stick released)
+    mode_switch_s: float = 0.0
 
     def as_json(self) -> dict:
         return {k: (None if isinstance(v, float) and not math.isfinite(v) else v)
@@ -137,7 +139,40 @@ def _start(plan: Plan) -> None:
     _worker.update(registry=load_plugins(report=False).registry, plan=plan)
 
 
-def episode(m: int, user: int, t: int) -> Episode:
+def _world(registry: Registry, plan: Plan, method: Method):  # type: ignore[no-untyped-def]
+    from lila_core.assemble import robot_and_scene
+    from lila_core.practice import World
+
+    robot, scene, _ = robot_and_scene(registry, plan.scene, plan.robot)
+    return World(robot, scene, prepare(registry, method, plan.scene).controller)
+
+
+def _person(registry: Registry, plan: Plan, seed: int):  # type: ignore[no-untyped-def]
+    return build_section(registry, "input", "inputs",
+                         {"type": "sim-user", "seed": seed, **dict(plan.user_config)}).build()
+
+
+def practice(m: int, user: int) -> dict | None:
+    """What user ``user`` learned practising method ``m`` (None: a user that does not practise). The same
+    person (one seed per user) practises every method; a pure function of (method, model, user, seed)."""
+    from lila_core.assemble import robot_and_scene
+    from lila_core.practice import practise
+
+    w = _worker
+    plan, registry = w["plan"], w["registry"]
+    seed = int(np.random.default_rng([plan.seed, user, 5]).integers(2**31))
+    device = _person(registry, plan, seed)
+    if not getattr(device, "practice_s", 0):
+        return None
+    method = plan.methods[m]
+    robot, _, hz = robot_and_scene(registry, plan.scene, plan.robot)
+    robot.close()
+    practise(device, lambda: _world(registry, plan, method), prepare(registry, method, plan.scene).grounding, hz,
+             seed, plan.tasks or None)
+    return device.experience()
+
+
+def episode(m: int, user: int, t: int, experience: dict | None = None) -> Episode:
     """One episode of method ``m`` with user ``user`` on task ``t`` (in a worker that ``_start`` prepared).
 
     A pure function of (method, model, user, task, seed): every episode gets a world and a controller of its
@@ -153,13 +188,13 @@ def episode(m: int, user: int, t: int) -> Episode:
     robot, scene, hz = robot_and_scene(w["registry"], plan.scene, plan.robot)
     try:
         return _episode(w["registry"], plan, prepare(w["registry"], plan.methods[m], plan.scene), robot, scene, hz,
-                        user, t)
+                        user, t, experience)
     finally:
         robot.close()
 
 
 def _episode(registry: Registry, plan: Plan, prepared: Prepared, robot, scene, hz: float, user: int,  # type: ignore[no-untyped-def]
-             t: int) -> Episode:
+             t: int, experience: dict | None = None) -> Episode:
     method, controller, grounding = prepared.method, prepared.controller, prepared.grounding
     task = (plan.tasks or scene.tasks)[t]
     t = scene.tasks.index(task)  # seeds follow the task, whichever subset runs
@@ -168,8 +203,9 @@ def _episode(registry: Registry, plan: Plan, prepared: Prepared, robot, scene, h
     if grounding is not None:
         request, tries = _type_request(grounding, scene.requests(task), task,
                                        np.random.default_rng([plan.seed, user, t, 1]))
-    device = build_section(registry, "input", "inputs",
-                           {"type": "sim-user", "seed": ep_seed, **dict(plan.user_config)}).build()
+    device = _person(registry, plan, ep_seed)
+    if experience is not None:
+        device.recall(experience)
     options = LoopOptions(control_hz=hz, fast=True, duration_s=plan.max_s, seed=ep_seed, task=task,
                           instruction=request, stop_on_complete=True, fixed_task=True)
     memory = MemoryLog()
@@ -193,34 +229,52 @@ def _episode(registry: Registry, plan: Plan, prepared: Prepared, robot, scene, h
                    summary["duration_s"], mean_jerk(axes, period, 2), mean_jerk(ee, period, 3), accepted, ee,
                    grounding_failure=grounding is not None and (not accepted or grounded_task != task),
                    ldj_ee=log_dimensionless_jerk(ee, period), overruns=int(summary.get("overruns", 0)),
-                   log_hash=digest.hexdigest())
+                   log_hash=digest.hexdigest(),
+                   mode_switch_s=float(getattr(device, "stats", dict)().get("mode_switch_s", 0.0)))
+
+
+def _map(fn, jobs: list[tuple], pool, desc: str, unit: str) -> list:  # type: ignore[no-untyped-def]
+    """``fn(*job)`` for every job, in ``pool`` (an executor; None: in this process), with a progress bar;
+    results come back in the jobs' order whatever the workers did."""
+    bar = tqdm(total=len(jobs), desc=desc, unit=unit, file=sys.stderr, disable=not sys.stderr.isatty())
+    results: dict[int, object] = {}
+    try:
+        if pool is None:
+            for i, job in enumerate(jobs):
+                results[i] = fn(*job)
+                bar.update(1)
+        else:
+            from concurrent.futures import as_completed
+
+            futures = {pool.submit(fn, *job): i for i, job in enumerate(jobs)}
+            for future in as_completed(futures):
+                results[futures[future]] = future.result()
+                bar.update(1)
+    finally:
+        bar.close()
+    return [results[i] for i in range(len(jobs))]
 
 
 def run_study(plan: Plan, workers: int = 1) -> list[Episode]:
-    """Every method × user × task, in a pool of ``workers`` processes (1: in this process), with a progress
-    bar; episodes come back in a fixed order whatever the workers did."""
+    """Each user practises each method (once, whatever the tasks), then every method × user × task is an
+    episode, in a pool of ``workers`` processes; episodes come back in a fixed order whatever the workers did."""
     if not plan.tasks:
         raise ValueError("a study plan names its tasks")
-    jobs = [(m, u, t) for m in range(len(plan.methods)) for u in range(plan.users) for t in range(len(plan.tasks))]
-    bar = tqdm(total=len(jobs), desc="episodes", unit="ep", file=sys.stderr, disable=not sys.stderr.isatty())
-    results: dict[tuple[int, int, int], Episode] = {}
-    try:
-        if workers <= 1:
-            _start(plan)
-            for job in jobs:
-                results[job] = episode(*job)
-                bar.update(1)
-        else:
-            from concurrent.futures import ProcessPoolExecutor, as_completed
+    pairs = [(m, u) for m in range(len(plan.methods)) for u in range(plan.users)]
+    jobs = [(m, u, t) for m, u in pairs for t in range(len(plan.tasks))]
+    pool = None
+    if workers > 1:
+        from concurrent.futures import ProcessPoolExecutor
 
-            with ProcessPoolExecutor(workers, initializer=_start, initargs=(plan,)) as pool:
-                futures = {pool.submit(episode, *job): job for job in jobs}
-                for future in as_completed(futures):
-                    results[futures[future]] = future.result()
-                    bar.update(1)
+        pool = ProcessPoolExecutor(workers, initializer=_start, initargs=(plan,))
+    else:
+        _start(plan)
+    try:
+        learned = dict(zip(pairs, _map(practice, pairs, pool, "practice", "user")))
+        return _map(episode, [(m, u, t, learned[(m, u)]) for m, u, t in jobs], pool, "episodes", "ep")
     finally:
-        bar.close()
-    return [results[job] for job in jobs]
+        if pool is not None:
+            pool.shutdown()
 
 
 def aggregate(episodes: list[Episode], subtasks: tuple[str, ...]) -> dict:
@@ -243,6 +297,8 @@ def aggregate(episodes: list[Episode], subtasks: tuple[str, ...]) -> dict:
             "grounding_failures": int(sum(e.grounding_failure for e in mine)),
             # steps whose controller took longer than a period, counted (never a changed command)
             "overruns": int(sum(e.overruns for e in mine)),
+            # beside the published figure for a 2-axis joystick on an assistive arm: ~17 % (Herlant et al. 2016)
+            "mode_switch_share": float(sum(e.mode_switch_s for e in mine) / max(1e-9, sum(e.time_s for e in mine))),
             "ldj_ee": float(np.nanmean([e.ldj_ee for e in mine])) if any(math.isfinite(e.ldj_ee) for e in mine)
             else None,
             "per_task": {t: float(np.mean([e.subtasks.get("complete", False) for e in mine if e.task == t]))

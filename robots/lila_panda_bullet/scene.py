@@ -17,6 +17,7 @@ import math
 import numpy as np
 
 from lila_core import LilaError, RobotBackend, RobotState, Scene, Subgoal, require_physics
+from lila_core.view import Opening, Part, Seen, TaskSheet
 
 from . import objects as obj
 from .config import BreakfastConfig
@@ -35,6 +36,26 @@ INNER = {"basket": np.array([0.08 - 0.003, 0.1 - 0.003, 0.06]), "bowl": np.array
 REST_S = 1.0  # how long a placed object (or poured marbles) must rest inside to count
 MARBLE_REST_SPEED = 0.1  # m/s: a marble slower than this, inside the cup, has landed (one in flight is faster)
 GRIPPER_OPEN = 0.06  # finger opening (m) that counts as let go: wider than any object here (fully open: 0.08)
+
+
+#: where each object is held, in its own frame (see objects.py: the banana's middle, the basket's handle bar, the
+#: bowl's rim on the arm's side, the cup's handle) and the direction the fingers close across it
+HOLD = {"banana": Part("middle", (0.0, 0.0, 0.005), (0.0, 1.0, 0.0)),
+        "basket": Part("handle", (-0.092, 0.0, 0.08), (1.0, 0.0, 0.0)),
+        "bowl": Part("rim", (-0.065, 0.0, 0.035), (1.0, 0.0, 0.0)),
+        "cup": Part("handle", (0.0, 0.042, 0.05), (0.0, 1.0, 0.0))}
+#: (height above, depth below) each object's frame
+SHAPE = {"banana": (0.016, 0.016), "basket": (0.1, 0.003), "bowl": (0.041, 0.004), "cup": (0.0675, 0.0025)}
+OPENINGS = {"basket": Opening((0.0, 0.0, 0.003), (0.0, 0.0, 0.06), tuple(INNER["basket"][:2])),
+            "bowl": Opening((0.0, 0.0, 0.004), (0.0, 0.0, 0.045), (float(INNER["bowl"][0]),)),
+            "coffee": Opening((0.0, 0.0, 0.0025), (0.0, 0.0, 0.08), (float(INNER["coffee"][0]),)),
+            "tray": Opening((0.0, 0.0, 0.01), (0.0, 0.0, 0.01), tuple(TRAY_HALF - 0.03))}
+SHEET_WORDS = {
+    "pick-banana": "Pick up the banana by its middle and put it in the basket: done when it lies in the basket.",
+    "pick-fruit-basket": "Pick up the fruit basket by its green handle and set it on the black tray.",
+    "pick-cereal": "Pick up the green bowl by its rim and set it on the black tray.",
+    "pour-cereal": "Pick up the blue cup by its handle and pour its marbles into the green bowl.",
+    "pour-coffee": "Pick up the blue cup by its handle and pour its marbles into the yellow coffee cup."}
 
 
 def quat(r: np.ndarray) -> tuple[float, float, float, float]:
@@ -240,6 +261,27 @@ class BreakfastScene(Scene):
 
     def subgoals(self, task: str) -> list[Subgoal]:
         return self._subgoals(task)
+
+    # -- what a person sees ------------------------------------------------------------------------------------
+    def visible(self) -> dict[str, Seen]:
+        out = {}
+        for name, body in [*self.bodies.items(), *((f"marble-{k}", m) for k, m in enumerate(self.marble_ids))]:
+            p, o = self.sim.getBasePositionAndOrientation(body)
+            out[name] = Seen(tuple(float(x) for x in p), tuple(float(x) for x in o))
+        return out
+
+    def sheet(self, task: str) -> TaskSheet:
+        """The task as the paper's participants had it, in visible terms: the marks on each object where it is
+        held are the parts a person would take (the banana's middle, the basket's handle bar, the bowl's rim
+        nearest the arm, the cup's handle), the openings are the containers' walls and floors (objects.py)."""
+        name = self._object(task)
+        target = {"pick-banana": "basket", "pick-fruit-basket": "tray", "pick-cereal": "tray",
+                  "pour-cereal": "bowl", "pour-coffee": "coffee"}[task]
+        return TaskSheet(task=task, kind="pour" if task.startswith("pour") else "place", object=name,
+                         hold=HOLD[name], target=target, opening=OPENINGS[target], words=SHEET_WORDS[task],
+                         height=SHAPE[name][0], bottom=SHAPE[name][1],
+                         mouth=(0.0, 0.0, 0.0675) if name == "cup" else None,
+                         contents="marble-" if task.startswith("pour") else None)
 
     def held(self, task: str) -> bool:
         return self.holding(self._object(task))

@@ -1,12 +1,10 @@
-"""A simulated person at the input device, the same model of a person for every control method.
-
-What it sees: the arm as it was ``delay_s`` ago (perception delay), the scene's task phases computed from where
-the objects are now (``Scene.subgoals``), and whether the object is in the hand (``Scene.held``): never the
-model's internals, never the scripted expert's trajectory.
+"""The oracle operator (``sim-user`` with ``preset: oracle``): a ceiling on what a control space allows, never a
+person. It is given the whole session (``privileged``): the scene's expert waypoints (``Scene.subgoals``), whether
+the object is in the hand from the physics (``Scene.held``), and the controller's exact previews of every input.
+Reports show its results apart from the simulated person's, labelled as a ceiling.
 
 How it decides: intermittently, every ``interval_s`` (a random period in a range), it judges each candidate
-input by where it would take the tool over ``horizon_s`` (it knows what its inputs do the way a practised
-person does, from ``Controller.preview``) and holds the best one until its next correction, with
+input by where it would take the tool over ``horizon_s`` (exactly, from ``Controller.preview_each``) and holds the best one until its next correction, with
 signal-dependent hand noise. Errors inside ``dead_zone_m`` are not corrected. A ``mode`` press or a gripper
 toggle costs ``choice_s`` of reaction time with the stick released. With a dead-man's-handle controller
 (``Controller.deadman``, the imitation policy) it holds the stick deflected while the arm makes progress and lets
@@ -24,64 +22,21 @@ from __future__ import annotations
 
 import math
 from collections import deque
-from typing import Literal
 
 import numpy as np
-from pydantic import BaseModel, ConfigDict, Field, model_validator
 
 import lila_core
 from lila_core import InputDevice, InputFrame, LilaError, RobotState, Subgoal
 
-#: the two people the presets model; fields a setup gives override them
-PRESETS: dict[str, dict[str, object]] = {
-    "practised": {"interval_s": (0.2, 0.35), "delay_s": 0.15, "noise": 0.08, "noise_floor": 0.02,
-                  "choice_s": 0.4, "dead_zone_m": 0.004},
-    "novice": {"interval_s": (0.35, 0.6), "delay_s": 0.25, "noise": 0.18, "noise_floor": 0.05,
-               "choice_s": 0.8, "dead_zone_m": 0.008},
-}
+from .config import SimUserConfig
 
+class OracleUser(InputDevice):
+    """The oracle operator: a labelled ceiling, never a person (``preset: oracle``)."""
 
-class SimUserConfig(BaseModel):
-    model_config = ConfigDict(extra="forbid")
-    preset: Literal["practised", "novice"] = Field("practised", description="the person modelled; fields "
-                                                                             "given here override it")
-    seed: int = Field(0, description="the user's own randomness (timing, noise)")
-    request: str | None = Field(None, description="an instruction the user types at the start of the session, "
-                                                   "when none has been given")
-    interval_s: tuple[float, float] = Field((0.2, 0.35), description="range of the time between corrections")
-    delay_s: float = Field(0.15, ge=0, le=2, description="perception delay: decisions use the arm as it was")
-    noise: float = Field(0.08, ge=0, le=1, description="hand noise std per unit of command (signal-dependent)")
-    noise_floor: float = Field(0.02, ge=0, le=1, description="hand noise std of any non-zero command")
-    choice_s: float = Field(0.4, ge=0, le=3, description="reaction time of a mode press or a gripper toggle")
-    dead_zone_m: float = Field(0.004, ge=0, le=0.1, description="tool errors below this are not corrected")
-    horizon_s: float = Field(0.6, gt=0, le=5, description="how far ahead an input's effect is judged")
-    judge: Literal["rollout", "linear"] = Field("rollout", description="rollout: follow the previewed motion "
-                                                "over the horizon; linear: extrapolate this step's velocity")
-    axes: int | None = Field(None, ge=1, le=6, description="input axes (default: what the controller reads)")
-    directions: int = Field(16, ge=4, le=64, description="candidate directions for a 2-axis input")
-    turn_weight: float = Field(0.06, ge=0, description="metres of error one radian of orientation error counts as")
-    align_tolerance: float = Field(0.5, ge=0, le=3, description="lining up for a grasp: orientation errors below "
-                                                                 "this (rad) look aligned")
-    turn_tolerance: float = Field(0.25, ge=0, le=3, description="a waypoint that turns the tool (a pour's tilt): "
-                                                                "orientation errors below this (rad) look done")
-    near_factor: float = Field(3.0, ge=1, le=20, description="stuck within this many tolerances: take it as there")
-    patience_s: float = Field(1.5, gt=0, le=30, description="how long to try before taking a near waypoint as there")
-    pour_care: float = Field(0.5, gt=0, le=1, description="a pour's waypoints are judged within this fraction "
-                                                           "of their tolerance")
-    settle_s: float = Field(0.7, ge=0, le=5, description="how long the gripper is watched closing or opening")
-    tries: int = Field(3, ge=1, le=10, description="grasps before giving up")
-    stall_s: float = Field(1.5, gt=0, le=30, description="dead-man's handle: let go after no progress this long")
+    privileged = True  # it is given the whole session, not a person's view
 
-    @model_validator(mode="before")
-    @classmethod
-    def _preset(cls, data):  # type: ignore[no-untyped-def]
-        if isinstance(data, dict):
-            return {**PRESETS[str(data.get("preset", "practised"))], **data}
-        return data
-
-
-class SimUser(InputDevice):
     def __init__(self, config: SimUserConfig):
+        self.practice_s = 0.0  # it needs no practice: it reads the controller's previews
         self.config = config
         self.types_instructions = bool(config.request)  # the session need not ask anyone for one
         self.rng = np.random.default_rng(config.seed)

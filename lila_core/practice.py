@@ -1,0 +1,71 @@
+"""Practice before a session: a simulated person tries the method on the same scene, in worlds of its own.
+
+A device that has a ``practice_s`` (simulated seconds) and a ``practising`` flag is run through the scene's
+tasks in turn, each attempt a fresh world (robot, scene, controller) in simulated time, until the time is used.
+What it learns stays in the device; the session's own world is never touched. A study runs practice once per
+person and method and hands what was learned to each episode (``experience`` / ``recall``).
+"""
+from __future__ import annotations
+
+import logging
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import numpy as np
+
+from .controller import Controller
+from .grounding import Grounding
+from .inputs import InputDevice
+from .loop import ControlLoop, LoopOptions
+from .robot import RobotBackend
+from .scene import Scene
+from .session import MemoryLog
+
+log = logging.getLogger("lila.practice")
+
+#: the longest one practice attempt runs before the next task is tried
+ATTEMPT_S = 45.0
+
+
+@dataclass
+class World:
+    robot: RobotBackend
+    scene: Scene
+    controller: Controller
+
+
+def practise(device: InputDevice, make_world: Callable[[], World], grounding: Grounding | None, hz: float,
+             seed: int, tasks: tuple[str, ...] | None = None) -> float:
+    """Run ``device`` through practice attempts for its ``practice_s``; returns the simulated seconds used."""
+    budget = float(getattr(device, "practice_s", 0.0) or 0.0)
+    if budget <= 0:
+        return 0.0
+    rng = np.random.default_rng([seed, 17])
+    used, attempt, order = 0.0, 0, []
+    device.practising = True  # type: ignore[attr-defined]
+    try:
+        while used < budget - 1e-6:
+            world = make_world()
+            try:
+                names = tasks or world.scene.tasks
+                if not order:  # every task once, in a random order, then again
+                    order = [names[int(i)] for i in rng.permutation(len(names))]
+                task = order.pop(0)
+                request = None
+                if getattr(world.controller, "needs_language", False) and grounding is not None:
+                    phrasings = world.scene.requests(task)
+                    request = phrasings[int(rng.integers(len(phrasings)))]
+                options = LoopOptions(control_hz=hz, fast=True, duration_s=min(ATTEMPT_S, budget - used),
+                                      seed=int(rng.integers(2**31)), task=task, instruction=request,
+                                      stop_on_complete=True, fixed_task=True)
+                summary = ControlLoop(world.robot, device, world.controller, options, scene=world.scene,
+                                      grounding=grounding, session_log=MemoryLog()).run()
+                used += max(float(summary["duration_s"]), 1.0)
+                log.debug("practice %d: %s, %.1f s, complete=%s", attempt, task, summary["duration_s"],
+                          (summary.get("subtasks") or {}).get("complete"))
+            finally:
+                world.robot.close()
+            attempt += 1
+    finally:
+        device.practising = False  # type: ignore[attr-defined]
+    return used

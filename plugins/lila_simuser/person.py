@@ -1,0 +1,322 @@
+"""The simulated person: one model of a person at the input device, the same for every control method.
+
+What it sees is a ``lila_core.PersonView`` and nothing else: the arm and the tool, the objects, the gripper and
+the console, as a person at the robot sees them, ``delay_s`` late and with perceptual noise (``see_noise_m``,
+``see_noise_rad``); and the task's sheet. Its plan is its own (plan.py).
+
+What it knows of its inputs it has learned by trying them (forward.py): before the session it practises the
+method on the same scene (``practice_s``), and it goes on learning during the task. Every input is judged by that
+learned model alone: a stick deflection by the tool motion it predicts over ``horizon_s``, a ``mode`` press by
+what the inputs would do in the mode it has seen that press bring, at the cost of a reaction time (``choice_s``).
+While practising it also tries other inputs now and then (``explore``); in the task it tries something new when
+nothing it knows helps.
+
+Timing and noise follow the motor-control literature (see docs/studies.md): intermittent control corrects every
+0.2–0.35 s (Gawthrop et al. 2011, Biol. Cybern. 104:31–51), visual feedback arrives ~0.15 s late, hand noise grows
+with the command (Harris & Wolpert 1998, Nature 394:780–784), a choice reaction costs ~0.4 s (Hick 1952).
+"""
+from __future__ import annotations
+
+import math
+from collections import deque
+from dataclasses import replace
+
+import numpy as np
+from scipy.spatial.transform import Rotation
+
+import lila_core
+from lila_core import InputDevice, InputFrame, LilaError
+from lila_core.view import Look, PersonView, Seen
+
+from .config import SimUserConfig
+from .forward import ForwardModel
+from .plan import Goal, TaskPlan, rotation, turn_error
+
+
+class SimPerson(InputDevice):
+    privileged = False
+
+    def __init__(self, config: SimUserConfig):
+        self.config = config
+        self.types_instructions = bool(config.request)  # the session need not ask anyone for one
+        self.practice_s = config.practice_s
+        self.practising = False
+        self.rng = np.random.default_rng(config.seed)
+        self.model = ForwardModel()
+        self.view: PersonView | None = None
+        self.switching_s = 0.0  # this session's time spent on mode presses (the stick released, choosing)
+        self.tried: set[str | None] = set()  # the modes in which it has tried pressing `mode`
+
+    def attach(self, view: PersonView) -> None:
+        self.view = view
+
+    # -- what practice leaves, for a study that runs practice once per person and method -------------------------
+    def experience(self) -> dict:
+        return self.model.state()
+
+    def recall(self, experience: dict) -> None:
+        self.model.load(experience)
+
+    # -- the episode ---------------------------------------------------------------------------------------------
+    def open(self) -> None:
+        if self.view is None or self.view.sheet() is None:
+            raise LilaError("sim-user: needs a scene that describes its tasks (Scene.sheet) to know what to do")
+        look = self.view.look()
+        if self.config.request and not look.console:
+            self.view.submit_instruction(self.config.request)
+        self.n_axes = int(self.config.axes or self.view.axes)
+        self.candidates = self._candidates(self.n_axes)
+        self.looks: deque[Look] = deque()
+        self.plan: TaskPlan | None = None
+        self.axes: tuple[float, ...] = (0.0,) * self.n_axes
+        self.intent = np.zeros(self.n_axes)  # the input it means (the hand adds noise)
+        self.segment: tuple[float, np.ndarray] | None = None  # (since when, the input held)
+        self.pending: list[tuple[float, float, np.ndarray]] = []  # held inputs whose effect is not yet seen
+        self.busy_until = lila_core.now()
+        self.queued: list[tuple[float, str]] = []
+        self.next_decision = lila_core.now()
+        self.stuck_s = 0.0
+        self.backs = 0
+        self.pressed_at = -math.inf
+        self.press_from: tuple[str | None] | None = None
+        self.switching_s = 0.0
+
+    def _candidates(self, n: int) -> np.ndarray:
+        if n == 1:
+            return np.array([[-1.0], [-0.5], [-0.2], [0.2], [0.5], [1.0]])
+        out = []
+        for k in range(self.config.directions):  # the first two axes: a stick's directions and deflections
+            a = 2 * math.pi * k / self.config.directions
+            for r in (0.25, 0.6, 1.0):
+                v = [0.0] * n
+                v[0], v[1] = r * math.cos(a), r * math.sin(a)
+                out.append(v)
+        for axis in range(2, n):  # any further axis on its own, both ways
+            for r in (-1.0, -0.5, -0.2, 0.2, 0.5, 1.0):
+                v = [0.0] * n
+                v[axis] = r
+                out.append(v)
+        return np.array(out)
+
+    # -- perception ----------------------------------------------------------------------------------------------
+    def _perceive(self, look: Look) -> Look:
+        """The look with the person's perceptual noise (each look is perceived once)."""
+        c, rng = self.config, self.rng
+
+        def pose(p, o):  # type: ignore[no-untyped-def]
+            p = np.asarray(p, float) + rng.normal(0, c.see_noise_m, 3)
+            r = Rotation.from_rotvec(rng.normal(0, c.see_noise_rad, 3)) * Rotation.from_quat(o)
+            return tuple(float(x) for x in p), tuple(float(x) for x in r.as_quat())
+
+        objects = {}
+        for name, s in look.objects.items():
+            p, o = pose(s.position, s.orientation)
+            objects[name] = Seen(p, o)
+        tp, to = pose(look.tool[:3], look.tool[3:7])
+        q = tuple(float(x) for x in np.asarray(look.q) + rng.normal(0, c.see_noise_rad, len(look.q)))
+        return replace(look, q=q, tool=tp + to, objects=objects,
+                       gripper=float(look.gripper + rng.normal(0, c.see_noise_m)))
+
+    def _seen(self, now: float) -> Look:
+        """What it sees now: the world as it was ``delay_s`` ago."""
+        seen = self.looks[0]
+        for look in self.looks:
+            if look.t > now - self.config.delay_s + 1e-9:
+                break
+            seen = look
+        return seen
+
+    def _at(self, t: float) -> Look | None:
+        for look in self.looks:
+            if look.t >= t - 1e-9:
+                return look
+        return None
+
+    # -- reading the device --------------------------------------------------------------------------------------
+    def read(self) -> InputFrame | None:
+        now = lila_core.now()
+        self.looks.append(self._perceive(self.view.look()))
+        self._learn(now)
+        seen = self._seen(now)
+        events = {e for t, e in self.queued if t <= now}
+        self.queued = [(t, e) for t, e in self.queued if t > now]
+        if now >= self.busy_until:
+            if self.press_from is not None:  # what the press of `mode` was seen to do
+                self.model.presses[self.press_from[0]] = seen.mode
+                self.press_from = None
+            self._act(seen, now)
+        return InputFrame(axes=self.axes, events=frozenset(events))
+
+    def _hold(self, intent: np.ndarray, now: float) -> None:
+        """Hold an input until the next correction; the input held before is remembered for learning."""
+        if self.segment is not None and np.any(self.segment[1]):
+            self.pending.append((self.segment[0], now, self.segment[1]))
+        self.segment = (now, intent)
+        self.intent = intent
+        self.axes = self._noisy(intent) if np.any(intent) else (0.0,) * self.n_axes
+
+    def _press(self, event: str, now: float) -> None:
+        """Release the stick, and press after a reaction time."""
+        self._hold(np.zeros(self.n_axes), now)
+        self.queued.append((now + self.config.choice_s, event))
+        wait = self.config.settle_s if event == "gripper" else self.config.delay_s + 0.1
+        self.busy_until = now + self.config.choice_s + wait
+        if event == "mode":
+            self.switching_s += self.config.choice_s
+            self.press_from = (self.looks[-1].mode,)
+            self.pressed_at = now + self.config.choice_s
+
+    def _learn(self, now: float) -> None:
+        """Pair each input it held with the motion it saw while it was held, once that motion has been seen."""
+        seen_until = now - self.config.delay_s
+        keep = []
+        for t0, t1, u in self.pending:
+            if t1 > seen_until:
+                keep.append((t0, t1, u))
+                continue
+            a, b = self._at(t0), self._at(t1)
+            if a is None or b is None or b.t - a.t < 0.1 or a.mode != b.mode or a.understood != b.understood:
+                continue
+            dt = b.t - a.t
+            v = (np.asarray(b.tool[:3]) - np.asarray(a.tool[:3])) / dt
+            w = Rotation.from_matrix(rotation(b.tool[3:7]) @ rotation(a.tool[3:7]).T).as_rotvec() / dt
+            self.model.observe((a.mode, a.understood), np.asarray(a.q), u, np.concatenate([v, w]))
+        self.pending = keep
+        remembered = now - self.config.delay_s - 3.0  # what it still remembers seeing
+        while len(self.looks) > 2 and self.looks[1].t < remembered:
+            self.looks.popleft()
+
+    # -- acting --------------------------------------------------------------------------------------------------
+    def _act(self, seen: Look, now: float) -> None:
+        task = self.view.task
+        if self.plan is None or self.plan.sheet.task != task:
+            sheet = self.view.sheet()
+            if sheet is None or sheet.object not in seen.objects or sheet.target not in seen.objects:
+                return
+            self.plan = TaskPlan(sheet, self.config)
+        plan = self.plan
+        if plan.finished():
+            self._hold(np.zeros(self.n_axes), now)
+            return
+        if plan.watch(seen, now) == "recover":
+            if plan.recover(seen, now) and seen.gripper_closed:
+                self._press("gripper", now)
+            else:
+                self._hold(np.zeros(self.n_axes), now)
+            return
+        goal = plan.goal(seen, now)
+        if goal == "gripper":
+            self._press("gripper", now)
+            return
+        if goal is None:
+            self._hold(np.zeros(self.n_axes), now)
+            return
+        assert isinstance(goal, Goal)
+        off, turn = self._errors(seen, goal)
+        if off <= goal.tolerance and turn <= 0.0:
+            self.stuck_s = 0.0
+            plan.reached(seen, now)
+            self._hold(np.zeros(self.n_axes), now)
+            if goal.turning:  # a tip takes time: hold it still a moment
+                self.busy_until = now + self.config.settle_s
+            return
+        if now < self.next_decision:
+            return
+        lo, hi = self.config.interval_s
+        self.next_decision = now + float(self.rng.uniform(lo, hi))
+        self._decide(seen, goal, now, off, turn)
+
+    def _errors(self, seen: Look, goal: Goal) -> tuple[float, float]:
+        off = float(np.linalg.norm(self.plan.point(seen, goal.point) - goal.position))
+        if goal.orientation is None:
+            return off, 0.0
+        return off, max(0.0, turn_error(rotation(seen.tool[3:7]), goal.orientation) - goal.slack)
+
+    def _predicted_costs(self, seen: Look, goal: Goal, key, inputs: np.ndarray) -> tuple[np.ndarray, np.ndarray]:  # type: ignore[no-untyped-def]
+        """Each input's cost after ``horizon_s`` by the learned model (inf where it knows nothing), and its
+        support."""
+        h = self.config.horizon_s
+        motion, support = self.model.predict(key, np.asarray(seen.q), inputs)
+        tool = np.asarray(seen.tool[:3])
+        point = self.plan.point(seen, goal.point)
+        arm = point - tool
+        r0 = rotation(seen.tool[3:7])
+        costs = np.full(len(inputs), np.inf)
+        for i, (m, s) in enumerate(zip(motion, support)):
+            if s <= 0:
+                continue
+            w = m[3:] * h
+            moved = point + (m[:3] + np.cross(m[3:], arm)) * h
+            cost = float(np.linalg.norm(moved - goal.position))
+            if goal.orientation is not None:
+                r = Rotation.from_rotvec(w).as_matrix() @ r0
+                cost += self.config.turn_weight * max(0.0, turn_error(r, goal.orientation) - goal.slack)
+            costs[i] = cost
+        return costs, support
+
+    def _decide(self, seen: Look, goal: Goal, now: float, off: float, turn: float) -> None:
+        c = self.config
+        zero = np.zeros(self.n_axes)
+        if off < c.dead_zone_m and turn <= 0:
+            self._hold(zero, now)
+            return
+        base = off + c.turn_weight * turn
+        key = (seen.mode, seen.understood)
+        costs, support = self._predicted_costs(seen, goal, key, self.candidates)
+        gains = base - costs
+        here = int(np.argmax(gains)) if np.isfinite(gains).any() else -1
+        best = float(gains[here]) if here >= 0 else -np.inf
+        # a press of `mode`: worth it when what the next mode (as seen before) would do beats this one, after the
+        # press's reaction time
+        after = self.model.presses.get(seen.mode, seen.mode)
+        h = c.horizon_s
+        cooled = now >= self.pressed_at + 2 * c.interval_s[1]
+        mode_gain = -np.inf
+        if after != seen.mode and cooled:
+            other, _ = self._predicted_costs(seen, goal, (after, seen.understood), self.candidates)
+            if np.isfinite(other).any():
+                mode_gain = float(np.max(base - other)) * h / (h + c.choice_s)
+        least = 0.25 * c.dead_zone_m
+        if self.practising and self.rng.random() < c.explore:  # practice: see what something else does
+            if seen.mode not in self.tried or self.rng.random() < 0.1:
+                self.tried.add(seen.mode)
+                self._press("mode", now)
+            else:
+                self._hold(self.candidates[int(self.rng.integers(len(self.candidates)))], now)
+            return
+        if mode_gain > max(1.5 * best, least):
+            self._press("mode", now)
+            return
+        if best >= least:
+            self.stuck_s = 0.0
+            self._hold(self.candidates[here], now)
+            return
+        self._stuck(seen, goal, now, off, support, after, cooled)
+
+    def _stuck(self, seen: Look, goal: Goal, now: float, off: float, support: np.ndarray,  # type: ignore[no-untyped-def]
+               after, cooled: bool) -> None:
+        """Nothing it knows helps: try what it knows least here, or another mode; after a while, near enough
+        counts as there (never a tip half done); far away, go back a move and come again another way."""
+        c = self.config
+        self.stuck_s += c.interval_s[0]
+        if self.stuck_s >= c.patience_s:
+            self.stuck_s = 0.0
+            if off <= goal.tolerance * c.near_factor and not (goal.turning or goal.exact):
+                self.plan.reached(seen, now)
+            elif self.backs < c.tries and self.plan.back(now):
+                self.backs += 1
+            self._hold(np.zeros(self.n_axes), now)
+            return
+        if cooled and (after != seen.mode or seen.mode not in self.tried):
+            self.tried.add(seen.mode)
+            self._press("mode", now)
+            return
+        self._hold(self.candidates[int(np.argmin(support + self.rng.random(len(support)) * 1e-3))], now)
+
+    def _noisy(self, axes: np.ndarray) -> tuple[float, ...]:
+        a = np.asarray(axes, dtype=float)
+        std = self.config.noise * np.abs(a) + self.config.noise_floor * (a != 0)
+        return tuple(float(x) for x in np.clip(a + self.rng.normal(0.0, 1.0, a.shape) * std, -1.0, 1.0))
+
+    def stats(self) -> dict:
+        return {"mode_switch_s": self.switching_s}

@@ -1,0 +1,295 @@
+"""The simulated person's own plan for a task, from the task's sheet and what it sees (never the expert's).
+
+A place: bring the hand above the part to hold, lined up across it, down to it, close, lift, carry the object
+over the target's opening, lower it to just above the floor (a tray: the clearest spot on it), open, take the
+hand away, and watch the object come to rest. A pour: the same to the carry; then bring the cup's lip over the
+target's opening and tip the cup away from its handle, hold it while the marbles run out, watching where they
+land (aim again if they miss, tip further if they stay in), and set it upright.
+
+A grasp that did not take (the object does not follow the hand as it lifts) or an object that fell is seen, as a
+person sees it: open, back off, and come again, up to ``tries`` grasps.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.spatial.transform import Rotation
+
+from lila_core.view import Look, TaskSheet
+
+DOWN = np.array([0.0, 0.0, -1.0])
+PLACE = ("above", "down", "close", "lift", "carry", "lower", "open", "away", "watch", "done")
+POUR = ("above", "down", "close", "lift", "carry", "tilt", "pour", "untilt", "done")
+MOVES = {"above", "down", "lift", "carry", "lower", "away", "tilt", "untilt", "back"}
+TIP = 2.2  # rad: how far a cup is tipped to empty it (about 125°)
+
+
+@dataclass
+class Goal:
+    """Bring ``point`` ('tool', 'object' or 'lip': the cup's lip) to ``position`` (within ``tolerance`` m) and,
+    when ``orientation`` is given, turn the tool to it (errors below ``slack`` rad look right)."""
+
+    point: str
+    position: np.ndarray
+    orientation: np.ndarray | None = None
+    tolerance: float = 0.02
+    slack: float = 0.5
+    turning: bool = False  # a turn the task is about (a pour's tip): never taken as done half-way
+    exact: bool = False  # never taken as reached when only near (the hand round the part before closing)
+
+
+def rotation(quat) -> np.ndarray:  # type: ignore[no-untyped-def]
+    return Rotation.from_quat(np.asarray(quat, dtype=float)).as_matrix()
+
+
+def turn_error(r: np.ndarray, want: np.ndarray) -> float:
+    """The angle (rad) between two orientations; a two-finger grip turned half a turn about the tool's axis is
+    the same grip."""
+    flip = np.diag([-1.0, -1.0, 1.0])
+    return min(float(np.linalg.norm(Rotation.from_matrix(want @ f @ r.T).as_rotvec())) for f in (np.eye(3), flip))
+
+
+class TaskPlan:
+    def __init__(self, sheet: TaskSheet, config):  # type: ignore[no-untyped-def]
+        self.sheet, self.config = sheet, config
+        self.phases = POUR if sheet.kind == "pour" else PLACE
+        self.phase = "above"
+        self.tries = 0
+        self.gave_up = False
+        self.grip: np.ndarray | None = None  # the tool's orientation lined up for the grasp
+        #: (object minus tool once the fingers have closed, tool, time) of the last grasp
+        self.closed_at: tuple[np.ndarray | None, np.ndarray, float] | None = None
+        self.carried: np.ndarray | None = None  # the tool's orientation when lifted (a cup held upright)
+        self.spot: np.ndarray | None = None  # where on the target it goes
+        self.aim = np.zeros(2)  # a pour's correction, from where the marbles landed
+        self.tip = TIP
+        self.since = 0.0  # when the current phase began
+        self.still_since: float | None = None
+        self.last_seen: dict[str, np.ndarray] = {}
+        self.retreat: Goal | None = None
+
+    # -- what it sees ------------------------------------------------------------------------------------------
+    def _object(self, look: Look) -> tuple[np.ndarray, np.ndarray]:
+        seen = look.objects[self.sheet.object]
+        return np.asarray(seen.position), rotation(seen.orientation)
+
+    def _target(self, look: Look) -> tuple[np.ndarray, np.ndarray]:
+        seen = look.objects[self.sheet.target]
+        return np.asarray(seen.position), rotation(seen.orientation)
+
+    def part(self, look: Look) -> tuple[np.ndarray, np.ndarray]:
+        """The part to hold, in the world, and the horizontal direction across it."""
+        p, r = self._object(look)
+        across = r @ np.asarray(self.sheet.hold.across)
+        across[2] = 0.0
+        return p + r @ np.asarray(self.sheet.hold.offset), across / max(1e-9, float(np.linalg.norm(across)))
+
+    def lip(self, look: Look) -> np.ndarray:
+        p, r = self._object(look)
+        return p + r @ np.asarray(self.sheet.mouth)
+
+    def point(self, look: Look, name: str) -> np.ndarray:
+        tool = np.asarray(look.tool[:3])
+        if name == "object":
+            return self._object(look)[0]
+        if name == "lip":
+            return self.lip(look)
+        return tool
+
+    def follows(self, look: Look) -> bool:
+        """Whether the object moves with the hand (it is held), as seen."""
+        if self.closed_at is None:
+            return False
+        rel = self._object(look)[0] - np.asarray(look.tool[:3])
+        if self.closed_at[0] is None:  # the first look with the fingers closed: how it sits in the hand
+            self.closed_at = (rel, *self.closed_at[1:])
+        return bool(np.linalg.norm(rel - self.closed_at[0]) < 0.03)
+
+    def inside(self, look: Look, p: np.ndarray, margin: float = 0.0) -> bool:
+        """Whether a point is within the target's opening (walls, floor to rim), as seen."""
+        c, r = self._target(look)
+        o = self.sheet.opening
+        floor, rim = c + r @ np.asarray(o.floor), c + r @ np.asarray(o.rim)
+        d = p[:2] - floor[:2]
+        within = (np.linalg.norm(d) < o.inside[0] - margin if len(o.inside) == 1
+                  else bool(np.all(np.abs(d) < np.asarray(o.inside) - margin)))
+        return bool(within and floor[2] - 0.01 < p[2] < rim[2] + 0.03)
+
+    # -- the plan ----------------------------------------------------------------------------------------------
+    def _go(self, phase: str, now: float) -> None:
+        self.phase, self.since, self.still_since = phase, now, None
+
+    def advance(self, now: float) -> None:
+        self._go(self.phases[min(self.phases.index(self.phase) + 1, len(self.phases) - 1)], now)
+
+    def back(self, now: float) -> bool:
+        """Go back one move to come again another way (False: nothing to go back to)."""
+        i = self.phases.index(self.phase)
+        if i == 0 or self.phases[i - 1] not in MOVES:
+            return False
+        self._go(self.phases[i - 1], now)
+        return True
+
+    def grip_orientation(self, look: Look) -> np.ndarray:
+        """Pointing down, the fingers closing across the part; of the two ways round, the nearer."""
+        _, across = self.part(look)
+        tool_r = rotation(look.tool[3:7])
+        if float(np.dot(tool_r[:, 1], across)) < 0:
+            across = -across
+        x = np.cross(across, DOWN)
+        return np.column_stack([x, across, DOWN])
+
+    def _spot(self, look: Look) -> np.ndarray:
+        """The target's centre; on a tray (a surface wider than what is put on it), the spot furthest from what
+        already stands there."""
+        c, r = self._target(look)
+        o = self.sheet.opening
+        floor = c + r @ np.asarray(o.floor)
+        if len(o.inside) == 1:
+            return floor
+        others = [np.asarray(s.position)[:2] for n, s in look.objects.items()
+                  if n not in (self.sheet.object, self.sheet.target) and self.inside(look, np.asarray(s.position))]
+        if not others:
+            return floor
+        hx, hy = o.inside
+        grid = [floor + [x, y, 0.0] for x in np.linspace(-hx, hx, 7) for y in np.linspace(-hy, hy, 7)]
+        return max(grid, key=lambda p: min(float(np.linalg.norm(p[:2] - q)) for q in others))
+
+    def goal(self, look: Look, now: float) -> Goal | str | None:
+        """The goal now, 'gripper' (press it), or None (nothing to do: done, given up, or watching)."""
+        if self.gave_up or self.phase == "done":
+            return None
+        if self.retreat is not None:
+            return self.retreat
+        ph, c = self.phase, self.config
+        part, _ = self.part(look)
+        if ph in ("above", "down"):
+            self.grip = self.grip_orientation(look)
+            lift = 0.12 if ph == "above" else 0.0
+            return Goal("tool", part + [0, 0, lift], self.grip, 0.02 if ph == "above" else 0.012, c.align_tolerance,
+                        exact=ph == "down")
+        if ph == "close":
+            if look.gripper_closed:
+                self.advance(now)
+                return None
+            tool = np.asarray(look.tool[:3])
+            self.tries += 1
+            self.closed_at = (None, tool, now)
+            self.advance(now)
+            return "gripper"
+        if ph == "open":
+            self.advance(now)
+            return "gripper" if look.gripper_closed else None
+        if ph == "lift":
+            assert self.closed_at is not None
+            return Goal("tool", self.closed_at[1] + [0, 0, 0.15], None, 0.03)
+        o = self.sheet.opening
+        c_t, r_t = self._target(look)
+        rim = c_t + r_t @ np.asarray(o.rim)
+        if ph == "carry" and self.sheet.kind == "place":
+            self.spot = self._spot(look) if self.spot is None else self.spot
+            return Goal("object", np.array([*self.spot[:2], rim[2] + self.sheet.bottom + 0.05]), None, 0.03)
+        if ph == "lower":
+            return Goal("object", self.spot + [0, 0, self.sheet.bottom + 0.025], None, 0.02)
+        if ph == "away":
+            return Goal("tool", np.asarray(look.tool[:3]) * [1, 1, 0] + [0, 0, rim[2] + 0.15], None, 0.04)
+        over = np.array([*(rim[:2] + self.aim), rim[2]])
+        if ph == "carry":  # a pour: the lip over the opening, the cup upright as it was lifted
+            return Goal("lip", over + [0, 0, 0.07], self.carried, 0.025, c.turn_tolerance)
+        if ph == "tilt":
+            return Goal("lip", over + [0, 0, 0.035], self._tipped(look), 0.03, c.turn_tolerance, turning=True)
+        if ph == "untilt":
+            return Goal("tool", np.asarray(look.tool[:3]) + [0, 0, 0.0], self.carried, 0.05, c.turn_tolerance,
+                        turning=True)
+        return None  # pour, watch: holding still and watching
+
+    def _tipped(self, look: Look) -> np.ndarray:
+        """The cup as it was carried, tipped by ``tip`` about the horizontal axis that brings its top away from
+        the handle (toward the lip)."""
+        p, r = self._object(look)
+        away = r @ np.asarray(self.sheet.mouth)
+        away[2] = 0.0
+        away /= max(1e-9, float(np.linalg.norm(away)))
+        axis = np.cross([0.0, 0.0, 1.0], away)
+        return Rotation.from_rotvec(axis * self.tip).as_matrix() @ self.carried
+
+    # -- watching ----------------------------------------------------------------------------------------------
+    def reached(self, look: Look, now: float) -> None:
+        """The current move's goal is reached: on to the next phase."""
+        if self.retreat is not None:
+            self.retreat = None
+            return
+        if self.phase == "lift":
+            self.carried = rotation(look.tool[3:7])
+        self.advance(now)
+
+    def moving(self, look: Look, names: list[str], now: float, still_s: float = 1.0) -> bool:
+        """Whether any of the named objects moved more than 5 mm lately (after ``still_s`` of stillness: no)."""
+        moved = any(np.linalg.norm(np.asarray(look.objects[n].position) - self.last_seen.get(n, np.full(3, 9.0)))
+                    > 0.005 for n in names)
+        if moved:
+            self.last_seen.update({n: np.asarray(look.objects[n].position) for n in names})
+            self.still_since = now
+        if self.still_since is None:
+            self.still_since = now
+        return now - self.still_since < still_s
+
+    def watch(self, look: Look, now: float) -> str | None:
+        """Judge what it sees: 'recover' (the grasp did not take, or the object fell), or None."""
+        ph = self.phase
+        holding = ph in ("lift", "carry", "lower", "tilt", "pour", "untilt")
+        if holding and not (ph == "lift" and self._judging(look, now)) and not self.follows(look):
+            return "recover"
+        if ph == "pour":
+            contents = [n for n in look.objects if self.sheet.contents and n.startswith(self.sheet.contents)]
+            if now - self.since > 1.0 and not self.moving(look, contents, now):
+                left = sum(np.linalg.norm(np.asarray(look.objects[n].position) - self._object(look)[0]) < 0.06
+                           for n in contents)
+                out = [np.asarray(look.objects[n].position) for n in contents
+                       if np.linalg.norm(np.asarray(look.objects[n].position) - self._object(look)[0]) >= 0.06]
+                missed = [p for p in out if not self.inside(look, p)]
+                if missed and len(missed) * 2 >= len(out):  # they land beside it: aim the other way
+                    c_t, _ = self._target(look)
+                    self.aim -= np.clip(np.mean(missed, axis=0)[:2] - c_t[:2], -0.03, 0.03)
+                if left * 2 >= max(1, len(contents)) and self.tip < TIP + 0.5:
+                    self.tip += 0.25  # still mostly in the cup: tip it further
+                    self._go("tilt", now)
+                else:
+                    self.advance(now)
+        if ph == "watch" and not self.moving(look, [self.sheet.object], now):
+            p = self._object(look)[0]
+            if self.inside(look, p, margin=0.0) or self.sheet.target == "tray" and self.inside(look, p):
+                self._go("done", now)
+            else:
+                return "recover"
+        return None
+
+    def _judging(self, look: Look, now: float) -> bool:
+        """A grasp is judged once the lift is under way (3 cm) or after a second and a settle."""
+        assert self.closed_at is not None
+        lifted = look.tool[2] > self.closed_at[1][2] + 0.03
+        return not lifted and now - self.closed_at[2] < self.config.settle_s + 1.0
+
+    def recover(self, look: Look, now: float) -> bool:
+        """Open, back off 6 cm and start again from the approach (False: its tries are spent)."""
+        if self.tries >= self.config.tries:
+            self.gave_up = True
+            return False
+        p = np.asarray(look.tool[:3])
+        self.retreat = Goal("tool", p + [0, 0, 0.06], None, 0.03)
+        self.closed_at, self.spot, self.aim = None, None, np.zeros(2)
+        self._go("above", now)
+        return True
+
+    @property
+    def holding_phase(self) -> bool:
+        return self.phase in ("lift", "carry", "lower", "tilt", "pour", "untilt")
+
+    def finished(self) -> bool:
+        return self.phase == "done" or self.gave_up
+
+
+def angle_between(a: np.ndarray, b: np.ndarray) -> float:
+    return math.acos(max(-1.0, min(1.0, float(np.dot(a, b)))))
