@@ -3,6 +3,7 @@ from __future__ import annotations
 
 import logging
 import sys
+import time
 from pathlib import Path
 
 import yaml
@@ -84,6 +85,31 @@ def _warm_up(grounding, hub: DisplayHub | None) -> None:  # type: ignore[no-unty
         log.warning("the grounding failed to load: %s", exc)
 
 
+def _practise(setup: Setup, device, grounding) -> None:  # type: ignore[no-untyped-def]
+    """A simulated person practises the method on the same scene first, in worlds of its own built from the
+    setup (simulated time, before the session's first step); a real arm is never practised on."""
+    if not getattr(device, "practice_s", 0) or setup.scene is None:
+        return
+    from .practice import World, practise
+
+    def world() -> World:
+        robot = _build(setup.robot, "robot")
+        scene = _build(setup.scene, "scene")
+        scene.setup(robot)
+        return World(robot, scene, _build(setup.controller, "controller"))
+
+    probe = world()
+    teleports = getattr(probe.robot, "can_teleport", True)
+    probe.robot.close()
+    if not teleports:
+        log.warning("the simulated person does not practise on a robot that cannot be reset (a real arm)")
+        return
+    started = time.perf_counter()
+    used = practise(device, world, grounding, setup.robot.config.control_hz, setup.session.seed or 0)
+    log.info("the simulated person practised for %.0f s of simulated time (%.1f s)", used,
+             time.perf_counter() - started)
+
+
 def run_session(setup: Setup) -> tuple[dict, Path]:
     """Build robot, scene, input, controller and grounding, run the loop, and return (summary, session folder)."""
     robot = _build(setup.robot, "robot")
@@ -98,6 +124,7 @@ def run_session(setup: Setup) -> tuple[dict, Path]:
         device = _build(setup.input, "input")
         controller = _build(setup.controller, "controller")
         grounding = _build(setup.grounding, "grounding") if setup.grounding else None
+        _practise(setup, device, grounding)
         displays = _displays(setup)
         at_page = any(d.takes_instructions for d in displays.values())  # the person types them on a display
         folder = session_dir(setup.log.dir)

@@ -22,15 +22,19 @@ from collections import deque
 from dataclasses import replace
 
 import numpy as np
-from scipy.spatial.transform import Rotation
-
 import lila_core
 from lila_core import InputDevice, InputFrame, LilaError
 from lila_core.view import Look, PersonView, Seen
 
 from .config import SimUserConfig
 from .forward import ForwardModel
+from .geometry import from_rotvec, perturb, rotvec
 from .plan import Goal, TaskPlan, rotation, turn_error
+
+
+#: the motion an input is credited with starts and ends this much after the input (the arm's response lags the
+#: stick by a control period or two; a person sees the motion follow the hand)
+LAG_S = 0.1
 
 
 class SimPerson(InputDevice):
@@ -59,7 +63,7 @@ class SimPerson(InputDevice):
 
     # -- the episode ---------------------------------------------------------------------------------------------
     def open(self) -> None:
-        if self.view is None or self.view.sheet() is None:
+        if self.view is None or (self.view.task is not None and self.view.sheet() is None):
             raise LilaError("sim-user: needs a scene that describes its tasks (Scene.sheet) to know what to do")
         look = self.view.look()
         if self.config.request and not look.console:
@@ -102,19 +106,14 @@ class SimPerson(InputDevice):
     def _perceive(self, look: Look) -> Look:
         """The look with the person's perceptual noise (each look is perceived once)."""
         c, rng = self.config, self.rng
-
-        def pose(p, o):  # type: ignore[no-untyped-def]
-            p = np.asarray(p, float) + rng.normal(0, c.see_noise_m, 3)
-            r = Rotation.from_rotvec(rng.normal(0, c.see_noise_rad, 3)) * Rotation.from_quat(o)
-            return tuple(float(x) for x in p), tuple(float(x) for x in r.as_quat())
-
-        objects = {}
-        for name, s in look.objects.items():
-            p, o = pose(s.position, s.orientation)
-            objects[name] = Seen(p, o)
-        tp, to = pose(look.tool[:3], look.tool[3:7])
-        q = tuple(float(x) for x in np.asarray(look.q) + rng.normal(0, c.see_noise_rad, len(look.q)))
-        return replace(look, q=q, tool=tp + to, objects=objects,
+        names = list(look.objects)
+        p = np.array([look.tool[:3], *(look.objects[n].position for n in names)], dtype=float)
+        o = np.array([look.tool[3:7], *(look.objects[n].orientation for n in names)], dtype=float)
+        p = p + rng.normal(0, c.see_noise_m, p.shape)
+        o = perturb(o, rng.normal(0, c.see_noise_rad, (len(o), 3)))
+        objects = {n: Seen(tuple(p[i + 1].tolist()), tuple(o[i + 1].tolist())) for i, n in enumerate(names)}
+        q = tuple((np.asarray(look.q) + rng.normal(0, c.see_noise_rad, len(look.q))).tolist())
+        return replace(look, q=q, tool=tuple(p[0].tolist()) + tuple(o[0].tolist()), objects=objects,
                        gripper=float(look.gripper + rng.normal(0, c.see_noise_m)))
 
     def _seen(self, now: float) -> Look:
@@ -171,15 +170,15 @@ class SimPerson(InputDevice):
         seen_until = now - self.config.delay_s
         keep = []
         for t0, t1, u in self.pending:
-            if t1 > seen_until:
+            if t1 + LAG_S > seen_until:
                 keep.append((t0, t1, u))
                 continue
-            a, b = self._at(t0), self._at(t1)
+            a, b = self._at(t0 + LAG_S), self._at(t1 + LAG_S)
             if a is None or b is None or b.t - a.t < 0.1 or a.mode != b.mode or a.understood != b.understood:
                 continue
             dt = b.t - a.t
             v = (np.asarray(b.tool[:3]) - np.asarray(a.tool[:3])) / dt
-            w = Rotation.from_matrix(rotation(b.tool[3:7]) @ rotation(a.tool[3:7]).T).as_rotvec() / dt
+            w = rotvec(rotation(b.tool[3:7]) @ rotation(a.tool[3:7]).T) / dt
             self.model.observe((a.mode, a.understood), np.asarray(a.q), u, np.concatenate([v, w]))
         self.pending = keep
         remembered = now - self.config.delay_s - 3.0  # what it still remembers seeing
@@ -227,10 +226,10 @@ class SimPerson(InputDevice):
         self._decide(seen, goal, now, off, turn)
 
     def _errors(self, seen: Look, goal: Goal) -> tuple[float, float]:
-        off = float(np.linalg.norm(self.plan.point(seen, goal.point) - goal.position))
+        off = float(goal.off(self.plan.point(seen, goal.point)))
         if goal.orientation is None:
             return off, 0.0
-        return off, max(0.0, turn_error(rotation(seen.tool[3:7]), goal.orientation) - goal.slack)
+        return off, max(0.0, float(turn_error(rotation(seen.tool[3:7]), goal.orientation)) - goal.slack)
 
     def _predicted_costs(self, seen: Look, goal: Goal, key, inputs: np.ndarray) -> tuple[np.ndarray, np.ndarray]:  # type: ignore[no-untyped-def]
         """Each input's cost after ``horizon_s`` by the learned model (inf where it knows nothing), and its
@@ -241,18 +240,13 @@ class SimPerson(InputDevice):
         point = self.plan.point(seen, goal.point)
         arm = point - tool
         r0 = rotation(seen.tool[3:7])
-        costs = np.full(len(inputs), np.inf)
-        for i, (m, s) in enumerate(zip(motion, support)):
-            if s <= 0:
-                continue
-            w = m[3:] * h
-            moved = point + (m[:3] + np.cross(m[3:], arm)) * h
-            cost = float(np.linalg.norm(moved - goal.position))
-            if goal.orientation is not None:
-                r = Rotation.from_rotvec(w).as_matrix() @ r0
-                cost += self.config.turn_weight * max(0.0, turn_error(r, goal.orientation) - goal.slack)
-            costs[i] = cost
-        return costs, support
+        moved = point + (motion[:, :3] + np.cross(motion[:, 3:], arm)) * h
+        costs = goal.off(moved)
+        if goal.orientation is not None:
+            turned = from_rotvec(motion[:, 3:] * h) @ r0
+            costs = costs + self.config.turn_weight * np.maximum(0.0, turn_error(turned, goal.orientation)
+                                                                 - goal.slack)
+        return np.where(support > 0, costs, np.inf), support
 
     def _decide(self, seen: Look, goal: Goal, now: float, off: float, turn: float) -> None:
         c = self.config

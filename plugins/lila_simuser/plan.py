@@ -11,13 +11,12 @@ person sees it: open, back off, and come again, up to ``tries`` grasps.
 """
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.spatial.transform import Rotation
-
 from lila_core.view import Look, TaskSheet
+
+from .geometry import angle_between, from_rotvec, matrix
 
 DOWN = np.array([0.0, 0.0, -1.0])
 PLACE = ("above", "down", "close", "lift", "carry", "lower", "open", "away", "watch", "done")
@@ -38,17 +37,22 @@ class Goal:
     slack: float = 0.5
     turning: bool = False  # a turn the task is about (a pour's tip): never taken as done half-way
     exact: bool = False  # never taken as reached when only near (the hand round the part before closing)
+    #: how much an error along world x, y, z counts (a lift is about height: where it drifts sideways matters less)
+    weights: tuple[float, float, float] = (1.0, 1.0, 1.0)
+
+    def off(self, p: np.ndarray) -> np.ndarray:
+        """The weighted distance of point(s) ``p`` (…×3) from the goal's position."""
+        return np.linalg.norm((np.asarray(p) - self.position) * self.weights, axis=-1)
 
 
-def rotation(quat) -> np.ndarray:  # type: ignore[no-untyped-def]
-    return Rotation.from_quat(np.asarray(quat, dtype=float)).as_matrix()
+rotation = matrix
+FLIP = np.diag([-1.0, -1.0, 1.0])
 
 
-def turn_error(r: np.ndarray, want: np.ndarray) -> float:
-    """The angle (rad) between two orientations; a two-finger grip turned half a turn about the tool's axis is
-    the same grip."""
-    flip = np.diag([-1.0, -1.0, 1.0])
-    return min(float(np.linalg.norm(Rotation.from_matrix(want @ f @ r.T).as_rotvec())) for f in (np.eye(3), flip))
+def turn_error(r: np.ndarray, want: np.ndarray) -> np.ndarray:
+    """The angle (rad) between orientations ``r`` (3×3 or …×3×3) and ``want``; a two-finger grip turned half a
+    turn about the tool's axis is the same grip."""
+    return np.minimum(angle_between(want, r), angle_between(want @ FLIP, r))
 
 
 class TaskPlan:
@@ -62,7 +66,7 @@ class TaskPlan:
         #: (object minus tool once the fingers have closed, tool, time) of the last grasp
         self.closed_at: tuple[np.ndarray | None, np.ndarray, float] | None = None
         self.carried: np.ndarray | None = None  # the tool's orientation when lifted (a cup held upright)
-        self.spot: np.ndarray | None = None  # where on the target it goes
+        self.spot: np.ndarray | None = None  # where on the target it goes, from the target's position
         self.aim = np.zeros(2)  # a pour's correction, from where the marbles landed
         self.tip = TIP
         self.since = 0.0  # when the current phase began
@@ -184,15 +188,17 @@ class TaskPlan:
             return "gripper" if look.gripper_closed else None
         if ph == "lift":
             assert self.closed_at is not None
-            return Goal("tool", self.closed_at[1] + [0, 0, 0.15], None, 0.03)
+            return Goal("tool", self.closed_at[1] + [0, 0, 0.15], None, 0.03, weights=(0.3, 0.3, 1.0))
         o = self.sheet.opening
         c_t, r_t = self._target(look)
         rim = c_t + r_t @ np.asarray(o.rim)
-        if ph == "carry" and self.sheet.kind == "place":
-            self.spot = self._spot(look) if self.spot is None else self.spot
-            return Goal("object", np.array([*self.spot[:2], rim[2] + self.sheet.bottom + 0.05]), None, 0.03)
-        if ph == "lower":
-            return Goal("object", self.spot + [0, 0, self.sheet.bottom + 0.025], None, 0.02)
+        if self.sheet.kind == "place" and ph in ("carry", "lower"):
+            if self.spot is None:  # chosen once, kept on the target as it moves (a bumped basket)
+                self.spot = self._spot(look) - c_t
+            spot = c_t + self.spot
+            if ph == "carry":
+                return Goal("object", np.array([*spot[:2], rim[2] + self.sheet.bottom + 0.05]), None, 0.03)
+            return Goal("object", spot + [0, 0, self.sheet.bottom + 0.025], None, 0.02)
         if ph == "away":
             return Goal("tool", np.asarray(look.tool[:3]) * [1, 1, 0] + [0, 0, rim[2] + 0.15], None, 0.04)
         over = np.array([*(rim[:2] + self.aim), rim[2]])
@@ -213,7 +219,7 @@ class TaskPlan:
         away[2] = 0.0
         away /= max(1e-9, float(np.linalg.norm(away)))
         axis = np.cross([0.0, 0.0, 1.0], away)
-        return Rotation.from_rotvec(axis * self.tip).as_matrix() @ self.carried
+        return from_rotvec(axis * self.tip) @ self.carried
 
     # -- watching ----------------------------------------------------------------------------------------------
     def reached(self, look: Look, now: float) -> None:
@@ -289,7 +295,3 @@ class TaskPlan:
 
     def finished(self) -> bool:
         return self.phase == "done" or self.gave_up
-
-
-def angle_between(a: np.ndarray, b: np.ndarray) -> float:
-    return math.acos(max(-1.0, min(1.0, float(np.dot(a, b)))))

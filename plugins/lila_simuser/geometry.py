@@ -1,0 +1,53 @@
+"""Rotations in plain numpy, batched where the person judges many inputs at once (quaternions are xyzw)."""
+from __future__ import annotations
+
+import numpy as np
+
+
+def matrix(quat) -> np.ndarray:  # type: ignore[no-untyped-def]
+    """3×3 rotation of a unit quaternion (or N×3×3 of N×4)."""
+    q = np.asarray(quat, dtype=float)
+    x, y, z, w = np.moveaxis(q / np.linalg.norm(q, axis=-1, keepdims=True), -1, 0)
+    return np.stack([np.stack([1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)], -1),
+                     np.stack([2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)], -1),
+                     np.stack([2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)], -1)], -2)
+
+
+def from_rotvec(w: np.ndarray) -> np.ndarray:
+    """Rotation matrices (…×3×3) of rotation vectors (…×3), by Rodrigues' formula."""
+    w = np.asarray(w, dtype=float)
+    angle = np.linalg.norm(w, axis=-1)[..., None, None]
+    k = np.zeros(w.shape[:-1] + (3, 3))
+    k[..., 0, 1], k[..., 0, 2], k[..., 1, 2] = -w[..., 2], w[..., 1], -w[..., 0]
+    k = k - np.swapaxes(k, -1, -2)
+    safe = np.where(angle > 1e-12, angle, 1.0)
+    return (np.eye(3) + np.sin(angle) / safe * k + (1 - np.cos(angle)) / safe ** 2 * (k @ k))
+
+
+def rotvec(r: np.ndarray) -> np.ndarray:
+    """The rotation vector of a rotation matrix."""
+    c = np.clip((np.trace(r) - 1) / 2, -1.0, 1.0)
+    angle = float(np.arccos(c))
+    v = np.array([r[2, 1] - r[1, 2], r[0, 2] - r[2, 0], r[1, 0] - r[0, 1]])
+    if angle < 1e-9:
+        return v / 2
+    if np.pi - angle < 1e-4:  # half a turn: the axis from the symmetric part
+        axis = np.sqrt(np.maximum(np.diag(r) + 1, 0) / 2)
+        return axis * angle
+    return v * angle / (2 * np.sin(angle))
+
+
+def angle_between(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """The angle of a @ bᵀ: how far orientation ``b`` (…×3×3) is turned from ``a`` (3×3)."""
+    return np.arccos(np.clip((np.sum(a * b, axis=(-2, -1)) - 1) / 2, -1.0, 1.0))
+
+
+def perturb(quats: np.ndarray, noise: np.ndarray) -> np.ndarray:
+    """Quaternions (N×4) turned by small rotation vectors (N×3)."""
+    angle = np.linalg.norm(noise, axis=1, keepdims=True)
+    axis = noise / np.where(angle > 0, angle, 1.0)
+    px, py, pz = (axis * np.sin(angle / 2)).T
+    pw = np.cos(angle[:, 0] / 2)
+    x, y, z, w = np.asarray(quats, dtype=float).T
+    return np.stack([pw * x + px * w + py * z - pz * y, pw * y - px * z + py * w + pz * x,
+                     pw * z + px * y - py * x + pz * w, pw * w - px * x - py * y - pz * z], axis=1)
