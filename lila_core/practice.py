@@ -35,9 +35,10 @@ class World:
     controller: Controller
 
 
-def practise(device: InputDevice, make_world: Callable[[], World], grounding: Grounding | None, hz: float,
-             seed: int, tasks: tuple[str, ...] | None = None) -> float:
-    """Run ``device`` through practice attempts for its ``practice_s``; returns the simulated seconds used."""
+def practise(device: InputDevice, make_world: Callable[[], World], grounding: Grounding | None, seed: int,
+             tasks: tuple[str, ...] | None = None) -> float:
+    """Run ``device`` through practice attempts for its ``practice_s`` at the robot's own control rate;
+    returns the simulated seconds used."""
     budget = float(getattr(device, "practice_s", 0.0) or 0.0)
     if budget <= 0:
         return 0.0
@@ -58,7 +59,7 @@ def practise(device: InputDevice, make_world: Callable[[], World], grounding: Gr
             if getattr(world.controller, "needs_language", False) and grounding is not None:
                 phrasings = world.scene.requests(task)
                 request = phrasings[int(rng.integers(len(phrasings)))]
-            options = LoopOptions(control_hz=hz, fast=True, duration_s=min(ATTEMPT_S, budget - used),
+            options = LoopOptions(control_hz=world.robot.control_hz, fast=True, duration_s=min(ATTEMPT_S, budget - used),
                                   seed=int(rng.integers(2**31)), task=task, instruction=request,
                                   stop_on_complete=True, fixed_task=True)
             summary = ControlLoop(world.robot, device, world.controller, options, scene=world.scene,

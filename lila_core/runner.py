@@ -105,7 +105,7 @@ def _practise(setup: Setup, device, grounding) -> None:  # type: ignore[no-untyp
         log.warning("the simulated person does not practise on a robot that cannot be reset (a real arm)")
         return
     started = time.perf_counter()
-    used = practise(device, world, grounding, setup.robot.config.control_hz, setup.session.seed or 0)
+    used = practise(device, world, grounding, setup.session.seed or 0)
     log.info("the simulated person practised for %.0f s of simulated time (%.1f s)", used,
              time.perf_counter() - started)
 

@@ -155,10 +155,10 @@ def test_endeff_halts_before_a_singularity():
 
 def test_simulated_user_switches_modes_with_the_endeff_controller(cli, tmp_path):
     """A person on the mode-switching baseline presses `mode` when the current two axes cannot help; the
-    simulated user does too, and reaches the banana."""
+    simulated user, practised for a minute, does too, and reaches the banana."""
     res = cli("lila-run", "--robot", "panda-bullet", "--set", "robot.scene=breakfast", "--set",
               "session.task=pick-banana", "--input", "sim-user", "--set", "input.seed=0", "--controller", "endeff",
-              "--duration", "15", "--fast", "--seed", "0", "--log", str(tmp_path / "s"), "--json")
+              "--set", "input.practice_s=60", "--duration", "30", "--fast", "--seed", "0", "--log", str(tmp_path / "s"), "--json")
     assert res.returncode == 0, res.stderr
     summary = json.loads(res.stdout)
     steps = read_steps(tmp_path / "s")

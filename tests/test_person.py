@@ -1,107 +1,209 @@
-"""The product's main job: the embedded default session, a person's joystick session on the Panda with the
-bundled LILA model, the status a person reads, and the bundled models themselves."""
+"""The simulated person: it sees a person's view only, learns what its inputs do by practice, and plans from the
+task's sheet. A point world whose physics is a few lines holds the behaviour; a Panda session holds the contract
+(nothing privileged is read, on the real loop)."""
 from __future__ import annotations
 
-import io
+import ast
 import json
-import os
-import subprocess
+import math
 import sys
+from pathlib import Path
 
 import numpy as np
 import pytest
-from PIL import Image
 
-from lila_core import load_model
-from lila_core.plugins import PluginManager
-from conftest import BIN, read_steps
+import lila_simuser
+from lila_core import clock
+from lila_core.view import Look, Opening, Part, Seen, TaskSheet
+from lila_simuser.config import SimUserConfig
+from lila_simuser.forward import ForwardModel
+from lila_simuser.person import SimPerson
 
-MODELS = ("lila", "nolang", "imitation")
-
-FEEDER = r'''
-import os, sys, time
-from lila_core.linux_js import pack
-fd = os.open(sys.argv[1], os.O_WRONLY)   # blocks until lila-run opens the FIFO
-t0 = time.monotonic()
-ms = lambda: int((time.monotonic() - t0) * 1000)
-os.write(fd, pack(ms(), 0, 0x82, 0) + pack(ms(), 0, 0x82, 1))
-for i in range(50):                      # 2.5 s of the stick held forward and a little right
-    os.write(fd, pack(ms(), -30000, 0x02, 1) + pack(ms(), 8000, 0x02, 0))
-    time.sleep(0.05)
-os.close(fd)
-'''
+TURN = np.array([[math.cos(1.0), -math.sin(1.0), 0.0], [math.sin(1.0), math.cos(1.0), 0.0], [0.0, 0.0, 1.0]])
 
 
-@pytest.mark.parametrize("name", MODELS)
-def test_bundled_models_load_through_the_registry(name):
-    PluginManager()
-    from lila_panda_bullet.plugin import MODELS as FOLDER
+def test_the_forward_model_learns_a_map_it_was_never_told():
+    rng = np.random.default_rng(0)
+    model = ForwardModel()
+    for _ in range(300):
+        x, u = rng.normal(0, 0.5, 7), rng.uniform(-1, 1, 2)
+        model.observe(("x-y", None), x, u, np.r_[TURN[:, :2] @ u * 0.1, 0, 0, 0] + rng.normal(0, 0.005, 6))
+    asked = np.array([[1.0, 0.0], [0.0, -0.6]])
+    motion, support = model.predict(("x-y", None), np.zeros(7), asked)
+    want = (TURN[:, :2] @ asked.T).T * 0.1
+    assert np.all(np.linalg.norm(motion[:, :3] - want, axis=1) < 0.15 * np.linalg.norm(want, axis=1))
+    assert np.all(support > 0)
+    _, none = model.predict(("z-roll", None), np.zeros(7), asked)  # another mode: never seen
+    assert np.all(none == 0)
 
-    model = load_model(FOLDER / name)
-    assert model.state_dim == 7 and model.latent_dim == (0 if name == "imitation" else 2)
-    assert model.conditioned == (name != "nolang") and len(model.bank.utterances) >= 50
-    z = np.zeros((2, model.latent_dim)) + 0.8
-    emb = model.bank.embeddings[0] if model.conditioned else None
-    v = model.decode(np.tile([0.0, -0.785, 0.0, -2.356, 0.0, 1.571, 0.785], (2, 1)), z, emb)
-    assert v.shape == (2, 7) and np.all(np.isfinite(v)) and np.abs(v).max() > 1e-3
-    sizes = sum(p.stat().st_size for p in (FOLDER / name).iterdir())
-    assert sizes < 2_000_000  # small enough to ship
+
+def test_a_dead_mans_handle_is_learned_as_one():
+    """Any deflection drives the same way (the imitation policy): a model linear in the input alone could not say
+    so; the person's can."""
+    rng = np.random.default_rng(1)
+    model = ForwardModel()
+    way = np.array([0.05, -0.02, 0.0])
+    for _ in range(200):
+        u = rng.uniform(-1, 1, 1)
+        model.observe((None, "t"), rng.normal(0, 0.3, 7), u, np.r_[way * abs(u[0]), 0, 0, 0])
+    motion, _ = model.predict((None, "t"), np.zeros(7), np.array([[-1.0], [1.0]]))
+    assert np.allclose(motion[:, :3], way, atol=0.01)
+
+
+class PointWorld:
+    """A person's view of a point tool at a table: the stick moves it at 0.2 m/s through a turn the person is not
+    told; a box is held when the gripper closes within 1.5 cm of it (``takes`` says which grasps hold) and goes
+    where the tool goes; a released box drops to the table."""
+
+    def __init__(self, takes=(True,)):
+        self.tool, self.box, self.bin = np.array([0.0, 0.0, 0.2]), np.array([0.3, 0.0, 0.0]), np.array([0.3, 0.3, 0.0])
+        self.closed, self.held, self.takes, self.grasps, self.t, self.typed = False, False, list(takes), 0, 0.0, []
+        self.task = "box-in-bin"
+
+    def sheet(self):
+        return TaskSheet(task="box-in-bin", kind="place", object="box", hold=Part("middle", (0.0, 0.0, 0.0)),
+                         target="bin", opening=Opening((0.0, 0.0, 0.0), (0.0, 0.0, 0.05), (0.06, 0.06)),
+                         words="Put the box in the bin.", height=0.02, bottom=0.0)
+
+    axes = 3
+
+    def look(self):
+        return Look(t=self.t, q=tuple(self.tool), tool=(*self.tool, 1.0, 0.0, 0.0, 0.0), gripper=0.0 if self.closed
+                    else 0.08, gripper_closed=self.closed, objects={"box": Seen(tuple(self.box)),
+                                                                   "bin": Seen(tuple(self.bin))})
+
+    def submit_instruction(self, text):
+        self.typed.append(text)
+
+    def step(self, frame, dt=0.05):
+        if "gripper" in frame.events:
+            self.closed = not self.closed
+            if self.closed:
+                self.grasps += 1
+                near = np.linalg.norm(self.box - self.tool) < 0.015
+                self.held = near and self.takes[min(self.grasps - 1, len(self.takes) - 1)]
+            else:
+                self.held = False
+        self.tool = self.tool + TURN @ np.asarray(frame.axes, dtype=float) * 0.2 * dt
+        self.tool[2] = max(0.0, self.tool[2])
+        if self.held:
+            self.box = self.tool.copy()
+        else:
+            self.box[2] = 0.0
+        self.t += dt
+
+
+def drive(person, world, seconds, sim):
+    for _ in range(int(seconds * 20)):
+        sim.t = world.t
+        world.step(person.read())
+
+
+def practised(seed=2, takes=(True,), practice_s=60.0):
+    person = SimPerson(SimUserConfig(seed=seed, axes=3, tries=3))
+    sim = clock.SimClock()
+    with clock.use(sim):
+        person.practising = True
+        for k in range(int(practice_s // 20)):  # attempts in fresh worlds, as practice runs them
+            world = PointWorld()
+            world.t = sim.t = 100.0 * (k + 1)
+            person.attach(world)
+            person.open()
+            drive(person, world, 20, sim)
+        person.practising = False
+        world = PointWorld(takes)
+        world.t = sim.t = 1000.0
+        person.attach(world)
+        person.open()
+        start = world.t
+        while world.t - start < 60 and not (person.plan and person.plan.finished()):
+            drive(person, world, 1, sim)
+    return person, world
+
+
+def test_a_practised_person_puts_the_box_in_the_bin():
+    person, world = practised()
+    assert np.linalg.norm(world.box[:2] - world.bin[:2]) < 0.06 and world.box[2] == 0.0 and not world.held
+    assert world.grasps == 1
+    motion, _ = person.model.predict((None, None), world.tool, np.array([[1.0, 0.0, 0.0]]))
+    assert np.linalg.norm(motion[0, :3] - TURN[:, 0] * 0.2) < 0.06  # it learned the turn it was never told
+
+
+def test_a_grasp_that_does_not_take_is_seen_and_tried_again():
+    person, world = practised(takes=(False, True))
+    assert world.grasps == 2  # it saw the box stay behind as the hand rose, opened and came again
+    assert np.linalg.norm(world.box[:2] - world.bin[:2]) < 0.06
+
+
+#: what a person at the robot cannot see: the expert's waypoints, the physics' grasp, the controller's previews,
+#: and the session's parts themselves
+PRIVILEGED = {"subgoals", "held", "holding", "gripped", "grasped", "grasp_point", "preview", "preview_each",
+              "preview_many", "robot", "scene", "controller", "createConstraint", "SessionContext", "_loop"}
+
+
+@pytest.mark.parametrize("module", ["person.py", "plan.py", "forward.py", "geometry.py"])
+def test_the_person_never_names_anything_privileged(module):
+    tree = ast.parse((Path(lila_simuser.__file__).parent / module).read_text())
+    names = {n.attr for n in ast.walk(tree) if isinstance(n, ast.Attribute)}
+    names |= {n.id for n in ast.walk(tree) if isinstance(n, ast.Name)}
+    names |= {a.name for n in ast.walk(tree) if isinstance(n, ast.ImportFrom) for a in n.names}
+    assert not names & PRIVILEGED
+
+
+def _forbid(monkeypatch, calls):
+    """Make the expert's waypoints, the physics' grasp (its constraint, ``held``, ``holding``), the grasp points
+    and every controller preview raise when code of the simulated-user plugin reads them (the scene and the
+    loop still use them for scoring)."""
+    from lila_panda_bullet.scene import BreakfastScene
+    from lila_latent.controller import LearnedController
+
+    def from_the_person() -> bool:
+        frame = sys._getframe(2)
+        return "lila_simuser" in frame.f_code.co_filename
+
+    def refuse(name, original):
+        def call(*args, **kwargs):
+            if from_the_person():
+                calls.append(name)
+                raise AssertionError(f"{name} read by the simulated-user plugin")
+            return original(*args, **kwargs)
+        return call
+
+    for name in ("subgoals", "held", "grasp_point", "holding"):
+        monkeypatch.setattr(BreakfastScene, name, refuse(name, getattr(BreakfastScene, name)))
+    for name in ("preview", "preview_each", "preview_many"):
+        monkeypatch.setattr(LearnedController, name, refuse(name, getattr(LearnedController, name)))
+
+    def get(self):
+        if sys._getframe(1).f_code.co_filename.find("lila_simuser") >= 0:
+            calls.append("gripped")
+            raise AssertionError("the grasp's constraint read by the simulated-user plugin")
+        return self.__dict__.get("_gripped")
+
+    def put(self, value):
+        self.__dict__["_gripped"] = value
+
+    monkeypatch.setattr(BreakfastScene, "gripped", property(get, put), raising=False)
 
 
 @pytest.mark.slow
-def test_default_session_completes_pick_banana_and_leaves_its_pictures(cli, tmp_path):
-    res = cli("lila-run", "--json", "--log", str(tmp_path / "s"), timeout=180)
-    assert res.returncode == 0, res.stderr
-    summary = json.loads(res.stdout)
-    assert summary["task"] == "pick-banana" and summary["subtasks"]["complete"], summary
-    assert summary["ended_by"] == "complete" and summary["instruction"] == "put the banana in the basket"
-    for picture in ("start.png", "end.png", "trajectory.png", "episode.gif"):
-        assert (tmp_path / "s" / picture).stat().st_size > 5_000, picture
-    assert Image.open(tmp_path / "s" / "end.png").size == (640, 480)
-    assert "pybullet build time" not in res.stdout + res.stderr
+def test_on_the_panda_the_person_reads_no_subgoal_constraint_or_preview(tmp_path, monkeypatch, capsys):
+    """The real loop and scene, with the expert's waypoints, the physics' grasp (``held``, ``holding``) and
+    every preview made to fail if called: the practised person still practises, types its request and acts;
+    the oracle, given the same session, trips the check (so the check can fail)."""
+    from lila_core.cli.run import main
 
-
-def test_joystick_session_on_the_panda_moves_the_arm_and_scores_the_scene(tmp_path):
-    fifo = tmp_path / "js0"
-    os.mkfifo(fifo)
-    feeder = subprocess.Popen([sys.executable, "-c", FEEDER, str(fifo)])
-    log = tmp_path / "session"
-    res = subprocess.run([str(BIN / "lila-run"), "--robot", "panda-bullet", "--input", "joystick",
-                          "--set", f"input.device={fifo}", "--instruction", "put the banana in the basket",
-                          "--duration", "3", "--headless", "--json", "--log", str(log)],
-                         capture_output=True, text=True, timeout=120)
-    feeder.wait(timeout=10)
-    assert res.returncode == 0, res.stderr
-    summary = json.loads(res.stdout)
-    assert summary["task"] == "pick-banana" and set(summary["subtasks"]) == {"reach", "grasp", "bring", "complete"}
-    steps = read_steps(log)
-    assert steps[0]["exemplar"] and steps[0]["accepted"]
-    moved = np.abs(np.asarray(steps[-1]["q"]) - np.asarray(steps[0]["q"])).max()
-    assert moved > 0.05  # the bundled LILA model moved the arm
-    assert "joystick" in res.stderr and "button 0 gripper" in res.stderr  # the banner told the person
-
-
-def test_status_lines_report_changes_and_why_safety_holds(tmp_path):
-    """The terminal display a person reads: mode and gripper changes, the instruction's answer, a joint at its
-    limit, why safety holds the arm."""
-    from lila_core.display import JointRange
-    from lila_terminal.status import StatusLine
-
-    out = io.StringIO()
-    status = StatusLine(stream=out)
-    status.start(type("Session", (), {"joints": JointRange((-1.0, -1.0), (1.0, 1.0), 0.1)})())
-    status.event("started", {"controls": ["keys: arrows move"]})
-    status.event("grounded", {"exemplar": "put the banana in the basket", "similarity": 0.93, "accepted": True})
-    record = {"t": 1.0, "mode": "x-y", "gripper": False, "events": [], "safety": [], "q": [0.0, 0.0],
-              "progress": {"reach": True, "complete": False}}
-    for change in ({}, {"mode": "z-roll"}, {"gripper": True}, {"safety": ["joint_limit"], "q": [0.0, 0.95]},
-                   {"safety": ["stop"]}, {"events": ["reset"]}):
-        record = {**record, **change}
-        status.step(record)
-    text = out.getvalue()
-    assert text.startswith("keys: arrows move\n")
-    assert "mode: z-roll" in text and "gripper: closed" in text and "joint 2 at its limit: move away" in text
-    assert "stopped (STOP)" in text and "reset: back to the home pose" in text
-    assert "mode: x-y" not in text  # only changes are reported
-    line = status.line(record, 2.0)
-    assert "reach ✓" in line and "'put the banana in the basket' 0.93" in line
+    calls: list[str] = []
+    _forbid(monkeypatch, calls)
+    folder = tmp_path / "s"
+    code = main(["--robot", "panda-bullet", "--input", "sim-user", "--set", "input.practice_s=20", "--set",
+                 "input.request=put the banana in the basket", "--duration", "8", "--fast", "--seed", "1",
+                 "--set", "log.pictures=false", "--log", str(folder), "--json"])
+    summary = json.loads(capsys.readouterr().out)
+    assert code == 0 and summary["ended_by"] == "duration" and calls == []
+    steps = [json.loads(line) for line in (folder / "steps.jsonl").read_text().splitlines()]
+    assert sum(any(s["axes"] or ()) for s in steps) > 20
+    main(["--robot", "panda-bullet", "--input", "sim-user", "--set", "input.preset=oracle", "--set",
+          "input.request=put the banana in the basket", "--duration", "2", "--fast", "--set", "log.pictures=false",
+          "--log", str(tmp_path / "o"), "--json"])
+    assert calls  # the oracle reads them

@@ -1,12 +1,13 @@
-"""The simulated person on a point robot whose physics is a few lines: it follows the task's phases, recovers
-from grasps that do not take, and its presets differ as documented."""
+"""The oracle operator (``preset: oracle``, the labelled ceiling) on a point robot whose physics is a few lines:
+it follows the task's phases, recovers from grasps that do not take, and the presets differ as documented."""
 from __future__ import annotations
 
 import numpy as np
 import pytest
 
 from lila_core import Command, Controller, RobotLimits, RobotState, Subgoal, clock
-from lila_simuser.user import PRESETS, SimUser, SimUserConfig
+from lila_simuser.config import PRESETS, SimUserConfig
+from lila_simuser.oracle import OracleUser as SimUser
 
 
 class Point:
@@ -64,7 +65,7 @@ class Context:
 def run(takes, seconds=30.0, **config):
     scene = Table(takes)
     ctx = Context(scene)
-    user = SimUser(SimUserConfig(seed=1, axes=3, **config))
+    user = SimUser(SimUserConfig(preset="oracle", seed=1, axes=3, **config))
     user.attach(ctx)
     sim = clock.SimClock()
     presses = []
@@ -115,7 +116,7 @@ def test_presets_differ_and_fields_override_them():
 
 def test_the_user_types_its_request_when_none_was_given():
     ctx = Context(Table([True]))
-    user = SimUser(SimUserConfig(request="lift it up", axes=3))
+    user = SimUser(SimUserConfig(preset="oracle", request="lift it up", axes=3))
     user.attach(ctx)
     with clock.use(clock.SimClock()):
         user.open()

@@ -5,23 +5,29 @@ from __future__ import annotations
 
 import pytest
 
-from lila_study.study import Method, Plan, _start, episode, run_study
+import numpy as np
+
+from lila_study.study import Method, Plan, _start, episode, practice, run_study
 
 pytestmark = pytest.mark.slow
 
 
 def _plan(tasks: tuple[str, ...]) -> Plan:
     return Plan(scene="breakfast", robot=None, methods=(Method.parse("lila"), Method.parse("endeff")), users=1,
-                seed=3, max_s=4.0, tasks=tasks)
+                seed=3, max_s=4.0, user_config=(("practice_s", 6.0),), tasks=tasks)
 
 
 def test_an_episode_does_not_depend_on_what_ran_before_it():
     plan = _plan(("pick-banana", "pour-coffee"))
     _start(plan)
-    alone = episode(0, 0, 1)  # LILA, pour-coffee, in a fresh process state
-    episode(1, 0, 0)  # an end-effector pick, then a LILA pick ...
-    episode(0, 0, 0)
-    after = episode(0, 0, 1)  # ... and the same pour again
+    learned = practice(0, 0)  # what the user learned practising LILA: the same whatever ran before
+    alone = episode(0, 0, 1, learned)  # LILA, pour-coffee, in a fresh process state
+    episode(1, 0, 0, practice(1, 0))  # an end-effector pick, then a LILA pick ...
+    episode(0, 0, 0, learned)
+    again = practice(0, 0)
+    assert all(np.array_equal(a, b) for key in learned["memory"]
+               for a, b in zip(learned["memory"][key], again["memory"][key]))
+    after = episode(0, 0, 1, again)  # ... and the same pour again
     assert alone.log_hash and after.log_hash == alone.log_hash
     assert after.trajectory.tobytes() == alone.trajectory.tobytes()
 

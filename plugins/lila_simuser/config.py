@@ -13,7 +13,7 @@ PRESETS: dict[str, dict[str, object]] = {
     "novice": {"interval_s": (0.35, 0.6), "delay_s": 0.25, "noise": 0.18, "noise_floor": 0.05,
                "choice_s": 0.8, "dead_zone_m": 0.008, "practice_s": 60.0},
     "oracle": {"interval_s": (0.2, 0.35), "delay_s": 0.15, "noise": 0.08, "noise_floor": 0.02,
-               "choice_s": 0.4, "dead_zone_m": 0.004, "practice_s": 0.0},
+               "choice_s": 0.4, "dead_zone_m": 0.004, "practice_s": 0.0, "horizon_s": 0.6},
 }
 
 
@@ -35,7 +35,8 @@ class SimUserConfig(BaseModel):
     noise_floor: float = Field(0.02, ge=0, le=1, description="hand noise std of any non-zero command")
     choice_s: float = Field(0.4, ge=0, le=3, description="reaction time of a mode press or a gripper toggle")
     dead_zone_m: float = Field(0.004, ge=0, le=0.1, description="tool errors below this are not corrected")
-    horizon_s: float = Field(0.6, gt=0, le=5, description="how far ahead an input's effect is judged")
+    horizon_s: float = Field(0.35, gt=0, le=5, description="how far ahead an input's effect is judged (the "
+                             "person: until its next correction; the oracle: 0.6 s of exact rollout)")
     explore: float = Field(0.3, ge=0, le=1, description="while practising: the share of corrections that try "
                                                         "another input to see what it does")
     axes: int | None = Field(None, ge=1, le=6, description="input axes (default: what the controller reads)")

@@ -35,6 +35,8 @@ from .plan import Goal, TaskPlan, rotation, turn_error
 #: the motion an input is credited with starts and ends this much after the input (the arm's response lags the
 #: stick by a control period or two; a person sees the motion follow the hand)
 LAG_S = 0.1
+#: the motion seen over this long, from each moment of a hold, is one observation
+WINDOW_S = 0.15
 
 
 class SimPerson(InputDevice):
@@ -80,6 +82,7 @@ class SimPerson(InputDevice):
         self.queued: list[tuple[float, str]] = []
         self.next_decision = lila_core.now()
         self.stuck_s = 0.0
+        self.progress: tuple[str, float, float] | None = None  # (phase, best cost seen, since when)
         self.backs = 0
         self.pressed_at = -math.inf
         self.press_from: tuple[str | None] | None = None
@@ -173,13 +176,16 @@ class SimPerson(InputDevice):
             if t1 + LAG_S > seen_until:
                 keep.append((t0, t1, u))
                 continue
-            a, b = self._at(t0 + LAG_S), self._at(t1 + LAG_S)
-            if a is None or b is None or b.t - a.t < 0.1 or a.mode != b.mode or a.understood != b.understood:
-                continue
-            dt = b.t - a.t
-            v = (np.asarray(b.tool[:3]) - np.asarray(a.tool[:3])) / dt
-            w = rotvec(rotation(b.tool[3:7]) @ rotation(a.tool[3:7]).T) / dt
-            self.model.observe((a.mode, a.understood), np.asarray(a.q), u, np.concatenate([v, w]))
+            start, end = t0 + LAG_S, t1 + LAG_S
+            begins = [start] + [look.t for look in self.looks if start < look.t <= end - WINDOW_S]
+            for begin in begins:  # what it saw at each moment of the hold, over a short window
+                a, b = self._at(begin), self._at(min(end, begin + WINDOW_S))
+                if a is None or b is None or b.t - a.t < 0.09 or a.mode != b.mode or a.understood != b.understood:
+                    continue
+                dt = b.t - a.t
+                v = (np.asarray(b.tool[:3]) - np.asarray(a.tool[:3])) / dt
+                w = rotvec(rotation(b.tool[3:7]) @ rotation(a.tool[3:7]).T) / dt
+                self.model.observe((a.mode, a.understood), np.asarray(a.q), u, np.concatenate([v, w]))
         self.pending = keep
         remembered = now - self.config.delay_s - 3.0  # what it still remembers seeing
         while len(self.looks) > 2 and self.looks[1].t < remembered:
@@ -223,6 +229,9 @@ class SimPerson(InputDevice):
             return
         lo, hi = self.config.interval_s
         self.next_decision = now + float(self.rng.uniform(lo, hi))
+        if not self._progressing(plan.phase, off + self.config.turn_weight * turn, now):
+            self._no_way(seen, goal, now, off)
+            return
         self._decide(seen, goal, now, off, turn)
 
     def _errors(self, seen: Look, goal: Goal) -> tuple[float, float]:
@@ -289,23 +298,37 @@ class SimPerson(InputDevice):
 
     def _stuck(self, seen: Look, goal: Goal, now: float, off: float, support: np.ndarray,  # type: ignore[no-untyped-def]
                after, cooled: bool) -> None:
-        """Nothing it knows helps: try what it knows least here, or another mode; after a while, near enough
+        """Nothing it knows helps: nudge the stick a little some way, or try another mode; after a while, near enough
         counts as there (never a tip half done); far away, go back a move and come again another way."""
         c = self.config
         self.stuck_s += c.interval_s[0]
         if self.stuck_s >= c.patience_s:
-            self.stuck_s = 0.0
-            if off <= goal.tolerance * c.near_factor and not (goal.turning or goal.exact):
-                self.plan.reached(seen, now)
-            elif self.backs < c.tries and self.plan.back(now):
-                self.backs += 1
-            self._hold(np.zeros(self.n_axes), now)
+            self._no_way(seen, goal, now, off)
             return
         if cooled and (after != seen.mode or seen.mode not in self.tried):
             self.tried.add(seen.mode)
             self._press("mode", now)
             return
-        self._hold(self.candidates[int(np.argmin(support + self.rng.random(len(support)) * 1e-3))], now)
+        gentle = np.flatnonzero(np.linalg.norm(self.candidates, axis=1) <= 0.3)
+        self._hold(self.candidates[int(self.rng.choice(gentle))], now)  # a small nudge, to see what it does
+
+    def _no_way(self, seen: Look, goal: Goal, now: float, off: float) -> None:
+        """No closer for a while: near enough counts as there (the hand round the part: only when quite near;
+        a tip: never half done); far away, go back a move and come again another way."""
+        c = self.config
+        self.stuck_s, self.progress = 0.0, None
+        near = c.near_factor if not goal.exact else min(1.5, c.near_factor)
+        if off <= goal.tolerance * near and not goal.turning:
+            self.plan.reached(seen, now)
+        elif self.backs < c.tries and self.plan.back(now):
+            self.backs += 1
+        self._hold(np.zeros(self.n_axes), now)
+
+    def _progressing(self, phase: str, cost: float, now: float) -> bool:
+        """Whether the current move has come closer lately: what it sees, whatever its model predicted."""
+        if self.progress is None or self.progress[0] != phase or cost < self.progress[1] - self.config.dead_zone_m:
+            self.progress = (phase, cost, now)
+        return now - self.progress[2] < 2 * self.config.patience_s
 
     def _noisy(self, axes: np.ndarray) -> tuple[float, ...]:
         a = np.asarray(axes, dtype=float)

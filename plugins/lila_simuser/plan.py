@@ -245,8 +245,8 @@ class TaskPlan:
     def watch(self, look: Look, now: float) -> str | None:
         """Judge what it sees: 'recover' (the grasp did not take, or the object fell), or None."""
         ph = self.phase
-        holding = ph in ("lift", "carry", "lower", "tilt", "pour", "untilt")
-        if holding and not (ph == "lift" and self._judging(look, now)) and not self.follows(look):
+        in_hand = ph in ("lift", "carry", "lower", "tilt", "pour", "untilt")
+        if in_hand and not (ph == "lift" and self._judging(look, now)) and not self.follows(look):
             return "recover"
         if ph == "pour":
             contents = [n for n in look.objects if self.sheet.contents and n.startswith(self.sheet.contents)]
@@ -288,10 +288,6 @@ class TaskPlan:
         self.closed_at, self.spot, self.aim = None, None, np.zeros(2)
         self._go("above", now)
         return True
-
-    @property
-    def holding_phase(self) -> bool:
-        return self.phase in ("lift", "carry", "lower", "tilt", "pour", "untilt")
 
     def finished(self) -> bool:
         return self.phase == "done" or self.gave_up

@@ -42,7 +42,9 @@ def study(args: argparse.Namespace) -> int:
         plan = Plan(args.scene, args.robot, tuple(methods), args.users, args.seed, args.max_seconds,
                     tuple(sorted(user.items())), tasks)
         workers = args.workers or min(os.cpu_count() or 1, len(methods) * args.users * len(tasks))
-        episodes = run_study(plan, workers)
+        if args.address and args.executor != "ray":
+            raise ConfigError("--address: only with --executor ray")
+        episodes = run_study(plan, workers, args.executor, args.address)
         result = aggregate(episodes, scene.subtasks)
         if args.out:
             out = Path(args.out)
@@ -93,6 +95,11 @@ def add(cli) -> None:  # type: ignore[no-untyped-def]
     p.add_argument("--seed", type=int, default=0, help="the study's seed: layouts and users follow it")
     p.add_argument("--max-seconds", type=float, default=60.0, help="longest episode (simulated time): a minute of a person's patience")
     p.add_argument("--workers", type=int, help="episodes run in this many processes (default: one per core)")
+    p.add_argument("--executor", choices=("pool", "ray"), default="pool",
+                   help="where episodes run: a local process pool (default), or Ray (pip install 'lila[ray]'), "
+                        "for studies of hundreds of simulated people; the results are the same")
+    p.add_argument("--address", metavar="ADDR", help="with --executor ray: the Ray cluster to join (default: "
+                                                     "start a local instance with --workers CPUs)")
     p.add_argument("--out", metavar="DIR", help="write results.json, episodes.jsonl and pictures here")
     p.add_argument("--json", action="store_true")
     p.set_defaults(handler=study)

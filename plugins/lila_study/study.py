@@ -155,7 +155,6 @@ def _person(registry: Registry, plan: Plan, seed: int):  # type: ignore[no-untyp
 def practice(m: int, user: int) -> dict | None:
     """What user ``user`` learned practising method ``m`` (None: a user that does not practise). The same
     person (one seed per user) practises every method; a pure function of (method, model, user, seed)."""
-    from lila_core.assemble import robot_and_scene
     from lila_core.practice import practise
 
     w = _worker
@@ -165,10 +164,8 @@ def practice(m: int, user: int) -> dict | None:
     if not getattr(device, "practice_s", 0):
         return None
     method = plan.methods[m]
-    robot, _, hz = robot_and_scene(registry, plan.scene, plan.robot)
-    robot.close()
-    practise(device, lambda: _world(registry, plan, method), prepare(registry, method, plan.scene).grounding, hz,
-             seed, plan.tasks or None)
+    practise(device, lambda: _world(registry, plan, method), prepare(registry, method, plan.scene).grounding, seed,
+             plan.tasks or None)
     return device.experience()
 
 
@@ -255,15 +252,20 @@ def _map(fn, jobs: list[tuple], pool, desc: str, unit: str) -> list:  # type: ig
     return [results[i] for i in range(len(jobs))]
 
 
-def run_study(plan: Plan, workers: int = 1) -> list[Episode]:
+def run_study(plan: Plan, workers: int = 1, executor: str = "pool", address: str | None = None) -> list[Episode]:
     """Each user practises each method (once, whatever the tasks), then every method × user × task is an
-    episode, in a pool of ``workers`` processes; episodes come back in a fixed order whatever the workers did."""
+    episode, in a pool of ``workers`` processes (or on Ray: ``executor='ray'``, a local instance or the cluster
+    at ``address``); episodes come back in a fixed order whatever the workers did."""
     if not plan.tasks:
         raise ValueError("a study plan names its tasks")
     pairs = [(m, u) for m in range(len(plan.methods)) for u in range(plan.users)]
     jobs = [(m, u, t) for m, u in pairs for t in range(len(plan.tasks))]
     pool = None
-    if workers > 1:
+    if executor == "ray":
+        from .on_ray import RayExecutor
+
+        pool = RayExecutor(plan, workers, address)
+    elif workers > 1:
         from concurrent.futures import ProcessPoolExecutor
 
         pool = ProcessPoolExecutor(workers, initializer=_start, initargs=(plan,))
