@@ -6,6 +6,8 @@ hand away, and watch the object come to rest. A pour: the same to the carry; the
 target's opening and tip the cup away from its handle, hold it while the marbles run out, watching where they
 land (aim again if they miss, tip further if they stay in), and set it upright.
 
+A reach: the tool to the mark.
+
 A grasp that did not take (the object does not follow the hand as it lifts) or an object that fell is seen, as a
 person sees it: open, back off, and come again, up to ``tries`` grasps.
 """
@@ -21,6 +23,7 @@ from .geometry import angle_between, from_rotvec, matrix
 DOWN = np.array([0.0, 0.0, -1.0])
 PLACE = ("above", "down", "close", "lift", "carry", "lower", "open", "away", "watch", "done")
 POUR = ("above", "down", "close", "lift", "carry", "tilt", "pour", "untilt", "done")
+REACH = ("reach", "done")
 MOVES = {"above", "down", "lift", "carry", "lower", "away", "tilt", "untilt", "back"}
 TIP = 2.2  # rad: how far a cup is tipped to empty it (about 125°)
 
@@ -58,8 +61,8 @@ def turn_error(r: np.ndarray, want: np.ndarray) -> np.ndarray:
 class TaskPlan:
     def __init__(self, sheet: TaskSheet, config):  # type: ignore[no-untyped-def]
         self.sheet, self.config = sheet, config
-        self.phases = POUR if sheet.kind == "pour" else PLACE
-        self.phase = "above"
+        self.phases = {"pour": POUR, "place": PLACE, "reach": REACH}[sheet.kind]
+        self.phase = self.phases[0]
         self.tries = 0
         self.gave_up = False
         self.grip: np.ndarray | None = None  # the tool's orientation lined up for the grasp
@@ -168,6 +171,9 @@ class TaskPlan:
         if self.retreat is not None:
             return self.retreat
         ph, c = self.phase, self.config
+        if ph == "reach":
+            mark = np.asarray(look.objects[self.sheet.target].position)
+            return Goal("tool", mark, None, self.sheet.opening.inside[0] * 0.8)
         part, _ = self.part(look)
         if ph in ("above", "down"):
             self.grip = self.grip_orientation(look)

@@ -5,6 +5,7 @@ import numpy as np
 from pydantic import BaseModel, ConfigDict, Field
 
 from lila_core import LilaError, RobotBackend, RobotState, Scene, Subgoal
+from lila_core.view import Opening, Seen, TaskSheet
 
 from .expert import CrossExpert
 from .language import ANNOTATIONS, REQUESTS
@@ -39,6 +40,15 @@ class CrossScene(Scene):
     def subgoals(self, task: str) -> list[Subgoal]:
         gx, gy = self.goal(task)
         return [Subgoal("move", (float(gx), float(gy), 0.0), tolerance=self.config.radius)]
+
+    def visible(self) -> dict[str, Seen]:
+        """The four marks at the ends of the cross."""
+        return {task: Seen((*(float(x) for x in self.goal(task)), 0.0)) for task in self.tasks}
+
+    def sheet(self, task: str) -> TaskSheet:
+        return TaskSheet(task=task, kind="reach", object=task, target=task,
+                         opening=Opening((0.0, 0.0, 0.0), (0.0, 0.0, 0.0), (self.config.radius,)),
+                         words=f"Move the point to the {task} end of the cross.")
 
     def score(self, state: RobotState, task: str) -> dict[str, bool]:
         return {"complete": bool(np.linalg.norm(state.q[:2] - self.goal(task)) <= self.config.radius)}
