@@ -15,10 +15,12 @@ from dataclasses import dataclass
 import numpy as np
 
 from .controller import Controller
+from .errors import LilaError
 from .grounding import Grounding
 from .inputs import InputDevice
 from .loop import ControlLoop, LoopOptions
 from .robot import RobotBackend
+from .safety import SafetyConfig
 from .scene import Scene
 from .session import MemoryLog
 
@@ -36,22 +38,25 @@ class World:
 
 
 def practise(device: InputDevice, make_world: Callable[[], World], grounding: Grounding | None, seed: int,
-             tasks: tuple[str, ...] | None = None) -> float:
-    """Run ``device`` through practice attempts for its ``practice_s`` at the robot's own control rate;
-    returns the simulated seconds used."""
+             safety: SafetyConfig | None = None) -> float:
+    """Run ``device`` through practice attempts for its ``practice_s`` at the robot's own control rate, under the
+    session's safety settings, on every task of the scene; returns the simulated seconds used."""
     budget = float(getattr(device, "practice_s", 0.0) or 0.0)
     if budget <= 0:
         return 0.0
     rng = np.random.default_rng([seed, 17])
     used, attempt, order = 0.0, 0, []
     world = make_world()
+    if not getattr(world.robot, "can_teleport", True):
+        world.robot.close()
+        raise LilaError("practice needs a simulated robot (one that can be reset); this one cannot")
     device.practising = True  # type: ignore[attr-defined]
     loop_log = logging.getLogger("lila.loop")
     level = loop_log.level
     loop_log.setLevel(max(level, logging.WARNING))  # practice is not the session: its answers are not shown
     try:
         while used < budget - 1e-6:
-            names = tasks or world.scene.tasks
+            names = world.scene.tasks
             if not order:  # every task once, in a random order, then again
                 order = [names[int(i)] for i in rng.permutation(len(names))]
             task = order.pop(0)
@@ -61,7 +66,7 @@ def practise(device: InputDevice, make_world: Callable[[], World], grounding: Gr
                 request = phrasings[int(rng.integers(len(phrasings)))]
             options = LoopOptions(control_hz=world.robot.control_hz, fast=True, duration_s=min(ATTEMPT_S, budget - used),
                                   seed=int(rng.integers(2**31)), task=task, instruction=request,
-                                  stop_on_complete=True, fixed_task=True)
+                                  stop_on_complete=True, fixed_task=True, safety=safety or SafetyConfig())
             summary = ControlLoop(world.robot, device, world.controller, options, scene=world.scene,
                                   grounding=grounding, session_log=MemoryLog()).run()
             used += max(float(summary["duration_s"]), 1.0)

@@ -4,6 +4,7 @@ from __future__ import annotations
 import logging
 import sys
 import time
+from dataclasses import replace
 from pathlib import Path
 
 import yaml
@@ -85,27 +86,28 @@ def _warm_up(grounding, hub: DisplayHub | None) -> None:  # type: ignore[no-unty
         log.warning("the grounding failed to load: %s", exc)
 
 
-def _practise(setup: Setup, device, grounding) -> None:  # type: ignore[no-untyped-def]
-    """A simulated person practises the method on the same scene first, in worlds of its own built from the
-    setup (simulated time, before the session's first step); a real arm is never practised on."""
+def _practise(setup: Setup, robot, device, grounding) -> None:  # type: ignore[no-untyped-def]
+    """A simulated person practises the method on the same scene first, in headless worlds of its own built from
+    the setup, under its safety settings (simulated time, before the session's first step). Never beside a
+    robot that cannot be reset: a real arm is never practised on, nor a second connection opened to it."""
     if not getattr(device, "practice_s", 0) or setup.scene is None:
+        return
+    if not getattr(robot, "can_teleport", True):
+        log.warning("the simulated person does not practise beside a robot that cannot be reset (a real arm)")
         return
     from .practice import World, practise
 
+    headless = setup.robot.config.model_copy(update={"headless": True}) if hasattr(setup.robot.config, "headless") \
+        else setup.robot.config
+
     def world() -> World:
-        robot = _build(setup.robot, "robot")
+        robot = _build(replace(setup.robot, config=headless), "robot")
         scene = _build(setup.scene, "scene")
         scene.setup(robot)
         return World(robot, scene, _build(setup.controller, "controller"))
 
-    probe = world()
-    teleports = getattr(probe.robot, "can_teleport", True)
-    probe.robot.close()
-    if not teleports:
-        log.warning("the simulated person does not practise on a robot that cannot be reset (a real arm)")
-        return
     started = time.perf_counter()
-    used = practise(device, world, grounding, setup.session.seed or 0)
+    used = practise(device, world, grounding, setup.session.seed or 0, setup.safety)
     log.info("the simulated person practised for %.0f s of simulated time (%.1f s)", used,
              time.perf_counter() - started)
 
@@ -124,7 +126,7 @@ def run_session(setup: Setup) -> tuple[dict, Path]:
         device = _build(setup.input, "input")
         controller = _build(setup.controller, "controller")
         grounding = _build(setup.grounding, "grounding") if setup.grounding else None
-        _practise(setup, device, grounding)
+        _practise(setup, robot, device, grounding)
         displays = _displays(setup)
         at_page = any(d.takes_instructions for d in displays.values())  # the person types them on a display
         folder = session_dir(setup.log.dir)

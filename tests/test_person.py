@@ -93,6 +93,26 @@ class PointWorld:
         self.t += dt
 
 
+def test_a_cup_is_tipped_away_from_its_handle():
+    """The pour tips the cup's top toward its lip, the rim opposite the handle, whichever way the cup stands."""
+    from lila_panda_bullet.scene import HOLD, LIP, OPENINGS
+    from lila_simuser.plan import TaskPlan, rotation
+
+    sheet = TaskSheet(task="pour", kind="pour", object="cup", target="bowl", opening=OPENINGS["bowl"], words="",
+                      hold=HOLD["cup"], mouth=LIP, contents="marble-")
+    for yaw in (0.0, 1.2, -2.5):
+        turned = (0.0, 0.0, math.sin(yaw / 2), math.cos(yaw / 2))
+        look = Look(t=0.0, q=(0.0,) * 7, tool=(0.5, 0.0, 0.2, 1.0, 0.0, 0.0, 0.0), gripper=0.0, gripper_closed=True,
+                    objects={"cup": Seen((0.5, 0.0, 0.0), turned), "bowl": Seen((0.6, -0.2, 0.0))})
+        plan = TaskPlan(sheet, SimUserConfig())
+        plan.carried = rotation(look.tool[3:7])
+        tip = plan._tipped(look) @ plan.carried.T  # the turn applied to the cup
+        up = tip @ np.array([0.0, 0.0, 1.0])
+        handle = rotation(turned) @ np.asarray(HOLD["cup"].offset) * [1, 1, 0]
+        assert float(np.dot(up[:2], handle[:2])) < -0.8 * np.linalg.norm(handle[:2])  # away from the handle
+        assert up[2] < -0.5  # and well over (2.2 rad)
+
+
 def drive(person, world, seconds, sim):
     for _ in range(int(seconds * 20)):
         sim.t = world.t
@@ -157,9 +177,13 @@ def _forbid(monkeypatch, calls):
     from lila_panda_bullet.scene import BreakfastScene
     from lila_latent.controller import LearnedController
 
-    def from_the_person() -> bool:
+    def from_the_person() -> bool:  # anywhere up the stack: the plugin, or core code it called
         frame = sys._getframe(2)
-        return "lila_simuser" in frame.f_code.co_filename
+        while frame is not None:
+            if "lila_simuser" in frame.f_code.co_filename:
+                return True
+            frame = frame.f_back
+        return False
 
     def refuse(name, original):
         def call(*args, **kwargs):
@@ -175,7 +199,7 @@ def _forbid(monkeypatch, calls):
         monkeypatch.setattr(LearnedController, name, refuse(name, getattr(LearnedController, name)))
 
     def get(self):
-        if sys._getframe(1).f_code.co_filename.find("lila_simuser") >= 0:
+        if from_the_person():
             calls.append("gripped")
             raise AssertionError("the grasp's constraint read by the simulated-user plugin")
         return self.__dict__.get("_gripped")

@@ -25,6 +25,8 @@ def test_an_episode_does_not_depend_on_what_ran_before_it():
     episode(1, 0, 0, practice(1, 0))  # an end-effector pick, then a LILA pick ...
     episode(0, 0, 0, learned)
     again = practice(0, 0)
+    assert learned["memory"] and set(learned["memory"]) == set(again["memory"])
+    assert learned["presses"] == again["presses"] and learned["tried"] == again["tried"]
     assert all(np.array_equal(a, b) for key in learned["memory"]
                for a, b in zip(learned["memory"][key], again["memory"][key]))
     after = episode(0, 0, 1, again)  # ... and the same pour again

@@ -73,9 +73,6 @@ class ForwardModel:
         self.memory.setdefault(key, Experience()).add(np.asarray(x, float), np.asarray(u, float),
                                                       np.asarray(v, float), self.limit)
 
-    def count(self, key: Key) -> int:
-        return len(self.memory[key].x) if key in self.memory else 0
-
     def predict(self, key: Key, x: np.ndarray, inputs: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """(C×6 predicted motion, C support) for C inputs at posture ``x``. The support is the weight of the near
         observations plus up to one for the whole fit (0, and no prediction: nothing seen under this key)."""

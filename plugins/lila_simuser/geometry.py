@@ -31,8 +31,10 @@ def rotvec(r: np.ndarray) -> np.ndarray:
     v = np.array([r[2, 1] - r[1, 2], r[0, 2] - r[2, 0], r[1, 0] - r[0, 1]])
     if angle < 1e-9:
         return v / 2
-    if np.pi - angle < 1e-4:  # half a turn: the axis from the symmetric part
-        axis = np.sqrt(np.maximum(np.diag(r) + 1, 0) / 2)
+    if np.pi - angle < 1e-4:  # half a turn: the axis from the symmetric part, signed by its largest entry
+        b = (r + np.eye(3)) / 2
+        k = int(np.argmax(np.diag(b)))
+        axis = b[:, k] / np.sqrt(max(b[k, k], 1e-12))
         return axis * angle
     return v * angle / (2 * np.sin(angle))
 

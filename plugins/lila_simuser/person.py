@@ -58,10 +58,11 @@ class SimPerson(InputDevice):
 
     # -- what practice leaves, for a study that runs practice once per person and method -------------------------
     def experience(self) -> dict:
-        return self.model.state()
+        return {**self.model.state(), "tried": sorted(self.tried, key=str)}
 
     def recall(self, experience: dict) -> None:
         self.model.load(experience)
+        self.tried = set(experience.get("tried", ()))
 
     # -- the episode ---------------------------------------------------------------------------------------------
     def open(self) -> None:
@@ -75,7 +76,6 @@ class SimPerson(InputDevice):
         self.looks: deque[Look] = deque()
         self.plan: TaskPlan | None = None
         self.axes: tuple[float, ...] = (0.0,) * self.n_axes
-        self.intent = np.zeros(self.n_axes)  # the input it means (the hand adds noise)
         self.segment: tuple[float, np.ndarray] | None = None  # (since when, the input held)
         self.pending: list[tuple[float, float, np.ndarray]] = []  # held inputs whose effect is not yet seen
         self.busy_until = lila_core.now()
@@ -154,7 +154,6 @@ class SimPerson(InputDevice):
         if self.segment is not None and np.any(self.segment[1]):
             self.pending.append((self.segment[0], now, self.segment[1]))
         self.segment = (now, intent)
-        self.intent = intent
         self.axes = self._noisy(intent) if np.any(intent) else (0.0,) * self.n_axes
 
     def _press(self, event: str, now: float) -> None:

@@ -24,7 +24,7 @@ DOWN = np.array([0.0, 0.0, -1.0])
 PLACE = ("above", "down", "close", "lift", "carry", "lower", "open", "away", "watch", "done")
 POUR = ("above", "down", "close", "lift", "carry", "tilt", "pour", "untilt", "done")
 REACH = ("reach", "done")
-MOVES = {"above", "down", "lift", "carry", "lower", "away", "tilt", "untilt", "back"}
+MOVES = {"above", "down", "lift", "carry", "lower", "away", "tilt", "untilt"}
 TIP = 2.2  # rad: how far a cup is tipped to empty it (about 125°)
 
 
@@ -272,7 +272,7 @@ class TaskPlan:
                     self.advance(now)
         if ph == "watch" and not self.moving(look, [self.sheet.object], now):
             p = self._object(look)[0]
-            if self.inside(look, p, margin=0.0) or self.sheet.target == "tray" and self.inside(look, p):
+            if self.inside(look, p):
                 self._go("done", now)
             else:
                 return "recover"

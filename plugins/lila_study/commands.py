@@ -46,6 +46,10 @@ def study(args: argparse.Namespace) -> int:
             raise ConfigError("--address: only with --executor ray")
         episodes = run_study(plan, workers, args.executor, args.address)
         result = aggregate(episodes, scene.subtasks)
+        preset = str(user.get("preset", "practised"))
+        result["operator"] = ("oracle: the privileged planner, a ceiling on what each control space allows, not a "
+                              "person" if preset == "oracle" else f"the simulated person ({preset}), practised "
+                              "on each method before its episodes")
         if args.out:
             out = Path(args.out)
             out.mkdir(parents=True, exist_ok=True)
@@ -70,6 +74,7 @@ def study(args: argparse.Namespace) -> int:
     if args.json:
         print_json(result)
     else:
+        print(f"operator: {result['operator']}")
         for label, r in result["methods"].items():
             rates = ", ".join(f"{k} {v:.0%}" for k, v in r["subtasks"].items())
             time_s = f"{r['time_s']:.1f} s (failures at the limit)"

@@ -121,7 +121,8 @@ def write(out: Path, result: dict, episodes, subtasks: tuple[str, ...], command:
     def table(h, rs):  # type: ignore[no-untyped-def]
         return "\n".join(["| " + " | ".join(h) + " |", "|" + " --- |" * len(h)] + ["| " + " | ".join(r) + " |" for r in rs])
 
-    md = [f"# Study report\n\n`{command}`\n", table(head, rows), "", notes, ""]
+    operator = f"**Operator: {result.get('operator', 'simulated person')}.**"
+    md = [f"# Study report\n\n`{command}`\n", operator + "\n", table(head, rows), "", notes, ""]
     if trows:
         md += ["## Paired tests across users\n", table(thead, trows), ""]
     md += [f"![{p.stem}]({p.name})\n" for p in pictures]
@@ -137,7 +138,7 @@ def write(out: Path, result: dict, episodes, subtasks: tuple[str, ...], command:
     page = (f"<!doctype html><html lang=en><meta charset=utf-8><title>Study report</title><style>body{{font-family:"
             f"sans-serif;max-width:60em;margin:2em auto}}table{{border-collapse:collapse}}td,th{{border:1px solid "
             f"#999;padding:.3em .6em}}img{{max-width:100%}}</style><h1>Study report</h1><p><code>"
-            f"{html.escape(command)}</code></p>{htable(head, rows)}<p>{html.escape(notes)}</p>"
+            f"{html.escape(command)}</code></p><p>{html.escape(operator.strip('*'))}</p>{htable(head, rows)}<p>{html.escape(notes)}</p>"
             + (f"<h2>Paired tests across users</h2>{htable(thead, trows)}" if trows else "") + imgs + "</html>")
     (out / "report.html").write_text(page)
     return out / "report.md", out / "report.html"

@@ -90,7 +90,6 @@ def prepare(registry: Registry, method: Method, scene: str | None = None) -> Pre
     bundled = getattr(registry.get("scenes", scene).factory, "models", {}) if scene else {}
     model = method.model if method.model is not None else bundled.get(method.controller)
     if model is not None:
-        method.model = Path(model)
         raw["model"] = str(model)
     controller = build_section(registry, f"--method {method.label}", "controllers", raw).build()
     grounding = None
@@ -98,7 +97,7 @@ def prepare(registry: Registry, method: Method, scene: str | None = None) -> Pre
         if registry.find("groundings", "sbert") is None:
             raise ConfigError(f"--method {method.label}: needs a grounding, and sbert is not installed")
         grounding = build_section(registry, "grounding", "groundings",
-                                  {"type": "sbert", "bank": str(method.model)}).build()
+                                  {"type": "sbert", "bank": str(model)}).build()
     return Prepared(method, controller, grounding)
 
 
@@ -159,13 +158,12 @@ def practice(m: int, user: int) -> dict | None:
 
     w = _worker
     plan, registry = w["plan"], w["registry"]
-    seed = int(np.random.default_rng([plan.seed, user, 5]).integers(2**31))
+    seed = int(np.random.default_rng([plan.seed, user, 10**6]).integers(2**31))  # a stream no task's seed shares
     device = _person(registry, plan, seed)
     if not getattr(device, "practice_s", 0):
         return None
     method = plan.methods[m]
-    practise(device, lambda: _world(registry, plan, method), prepare(registry, method, plan.scene).grounding, seed,
-             plan.tasks or None)
+    practise(device, lambda: _world(registry, plan, method), prepare(registry, method, plan.scene).grounding, seed)
     return device.experience()
 
 

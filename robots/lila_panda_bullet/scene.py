@@ -38,17 +38,24 @@ MARBLE_REST_SPEED = 0.1  # m/s: a marble slower than this, inside the cup, has l
 GRIPPER_OPEN = 0.06  # finger opening (m) that counts as let go: wider than any object here (fully open: 0.08)
 
 
-#: where each object is held, in its own frame (see objects.py: the banana's middle, the basket's handle bar, the
-#: bowl's rim on the arm's side, the cup's handle) and the direction the fingers close across it
+#: where a person holds each object, in the object's own frame (its first part's centre, objects.py), read off
+#: the shapes: the middle of the banana's middle piece, a little above its centre; the green handle bar on the
+#: basket's near end (x = -(0.08 + 0.012), z = 0.06 + 0.02 - 0.003); the bowl's near wall 8 mm under its top edge
+#: (radius 0.065, top at 0.045 - 0.004); the upper half of the cup's handle (y = 0.03 + 0.012, its centre at
+#: 0.07 - 0.03 - 0.0025, 1.2 cm up). ``across``: the part's thin side, which the fingers close across.
 HOLD = {"banana": Part("middle", (0.0, 0.0, 0.005), (0.0, 1.0, 0.0)),
-        "basket": Part("handle", (-0.092, 0.0, 0.08), (1.0, 0.0, 0.0)),
-        "bowl": Part("rim", (-0.065, 0.0, 0.035), (1.0, 0.0, 0.0)),
-        "cup": Part("handle", (0.0, 0.042, 0.05), (0.0, 1.0, 0.0))}
+        "basket": Part("handle", (-0.092, 0.0, 0.077), (1.0, 0.0, 0.0)),
+        "bowl": Part("rim", (-0.065, 0.0, 0.033), (1.0, 0.0, 0.0)),
+        "cup": Part("handle", (0.0, 0.042, 0.0495), (0.0, 1.0, 0.0))}
+#: the blue cup's lip it pours from, in its frame: the rim (radius 0.03, 0.0675 up) opposite the handle (+y)
+LIP = (0.0, -0.03, 0.0675)
 #: (height above, depth below) each object's frame
 SHAPE = {"banana": (0.016, 0.016), "basket": (0.1, 0.003), "bowl": (0.041, 0.004), "cup": (0.0675, 0.0025)}
-OPENINGS = {"basket": Opening((0.0, 0.0, 0.003), (0.0, 0.0, 0.06), tuple(INNER["basket"][:2])),
-            "bowl": Opening((0.0, 0.0, 0.004), (0.0, 0.0, 0.045), (float(INNER["bowl"][0]),)),
-            "coffee": Opening((0.0, 0.0, 0.0025), (0.0, 0.0, 0.08), (float(INNER["coffee"][0]),)),
+#: the containers' openings as their walls show them, in their frames (the floor's top, the rim's height, the
+#: inside of the walls: the same real volume scoring uses, which a person sees)
+OPENINGS = {"basket": Opening((0.0, 0.0, 0.003), (0.0, 0.0, 0.057), tuple(INNER["basket"][:2])),
+            "bowl": Opening((0.0, 0.0, 0.004), (0.0, 0.0, 0.041), (float(INNER["bowl"][0]),)),
+            "coffee": Opening((0.0, 0.0, 0.0025), (0.0, 0.0, 0.0775), (float(INNER["coffee"][0]),)),
             "tray": Opening((0.0, 0.0, 0.01), (0.0, 0.0, 0.01), tuple(TRAY_HALF - 0.03))}
 SHEET_WORDS = {
     "pick-banana": "Pick up the banana by its middle and put it in the basket: done when it lies in the basket.",
@@ -280,7 +287,7 @@ class BreakfastScene(Scene):
         return TaskSheet(task=task, kind="pour" if task.startswith("pour") else "place", object=name,
                          hold=HOLD[name], target=target, opening=OPENINGS[target], words=SHEET_WORDS[task],
                          height=SHAPE[name][0], bottom=SHAPE[name][1],
-                         mouth=(0.0, 0.0, 0.0675) if name == "cup" else None,
+                         mouth=LIP if name == "cup" else None,
                          contents="marble-" if task.startswith("pour") else None)
 
     def held(self, task: str) -> bool:
