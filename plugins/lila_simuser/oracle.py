@@ -29,6 +29,7 @@ import lila_core
 from lila_core import InputDevice, InputFrame, LilaError, RobotState, Subgoal
 
 from .config import SimUserConfig
+from .stick import candidates
 
 class OracleUser(InputDevice):
     """The oracle operator: a labelled ceiling, never a person (``preset: oracle``)."""
@@ -55,7 +56,7 @@ class OracleUser(InputDevice):
             self.context.submit_instruction(self.config.request)
         self.deadman = bool(getattr(controller, "deadman", False))
         self.axes: tuple[float, ...] = (0.0,) * self.n_axes
-        self.candidates = self._candidates(self.n_axes)
+        self.candidates = candidates(self.n_axes, self.config.directions)
         self.history: deque = deque()
         self.phase = 0
         self.busy_until = lila_core.now()  # a reaction under way: stick released until then
@@ -74,23 +75,6 @@ class OracleUser(InputDevice):
         self.gave_up = False
         self.turn_slack = self.config.align_tolerance  # how much misalignment looks fine; set per waypoint
         self.turning = False  # whether the current waypoint turns the tool (a pour)
-
-    def _candidates(self, n: int) -> list[tuple[float, ...]]:
-        if n == 1:
-            return [(-1.0,), (-0.5,), (-0.2,), (0.2,), (0.5,), (1.0,)]
-        out = []
-        for k in range(self.config.directions):  # the first two axes: a stick's directions and deflections
-            a = 2 * math.pi * k / self.config.directions
-            for r in (0.25, 0.6, 1.0):
-                v = [0.0] * n
-                v[0], v[1] = r * math.cos(a), r * math.sin(a)
-                out.append(tuple(v))
-        for axis in range(2, n):  # any further axis on its own, both ways
-            for r in (-1.0, -0.5, -0.2, 0.2, 0.5, 1.0):
-                v = [0.0] * n
-                v[axis] = r
-                out.append(tuple(v))
-        return out
 
     def _goals(self) -> list[Subgoal]:
         task = self.context.task

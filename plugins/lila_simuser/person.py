@@ -12,8 +12,9 @@ While practising it also tries other inputs now and then (``explore``); in the t
 nothing it knows helps.
 
 Timing and noise follow the motor-control literature (see docs/studies.md): intermittent control corrects every
-0.2–0.35 s (Gawthrop et al. 2011, Biol. Cybern. 104:31–51), visual feedback arrives ~0.15 s late, hand noise grows
-with the command (Harris & Wolpert 1998, Nature 394:780–784), a choice reaction costs ~0.4 s (Hick 1952).
+0.2–0.5 s (Gawthrop et al. 2011, Biol. Cybern. 104:31–51; the practised preset draws 0.2–0.35 s), visual
+feedback arrives ~0.15 s late, hand noise grows with the command (Harris & Wolpert 1998, Nature 394:780–784),
+a choice reaction costs ~0.4 s (Hick 1952).
 """
 from __future__ import annotations
 
@@ -27,6 +28,7 @@ from lila_core import InputDevice, InputFrame, LilaError
 from lila_core.view import Look, PersonView, Seen
 
 from .config import SimUserConfig
+from .stick import candidates
 from .forward import ForwardModel
 from .geometry import from_rotvec, perturb, rotvec
 from .plan import Goal, TaskPlan, rotation, turn_error
@@ -72,7 +74,7 @@ class SimPerson(InputDevice):
         if self.config.request and not look.console:
             self.view.submit_instruction(self.config.request)
         self.n_axes = int(self.config.axes or self.view.axes)
-        self.candidates = self._candidates(self.n_axes)
+        self.candidates = np.array(candidates(self.n_axes, self.config.directions))
         self.looks: deque[Look] = deque()
         self.plan: TaskPlan | None = None
         self.axes: tuple[float, ...] = (0.0,) * self.n_axes
@@ -88,24 +90,6 @@ class SimPerson(InputDevice):
         self.press_from: tuple[str | None] | None = None
         self.switching_s = 0.0
 
-    def _candidates(self, n: int) -> np.ndarray:
-        if n == 1:
-            return np.array([[-1.0], [-0.5], [-0.2], [0.2], [0.5], [1.0]])
-        out = []
-        for k in range(self.config.directions):  # the first two axes: a stick's directions and deflections
-            a = 2 * math.pi * k / self.config.directions
-            for r in (0.25, 0.6, 1.0):
-                v = [0.0] * n
-                v[0], v[1] = r * math.cos(a), r * math.sin(a)
-                out.append(v)
-        for axis in range(2, n):  # any further axis on its own, both ways
-            for r in (-1.0, -0.5, -0.2, 0.2, 0.5, 1.0):
-                v = [0.0] * n
-                v[axis] = r
-                out.append(v)
-        return np.array(out)
-
-    # -- perception ----------------------------------------------------------------------------------------------
     def _perceive(self, look: Look) -> Look:
         """The look with the person's perceptual noise (each look is perceived once)."""
         c, rng = self.config, self.rng
