@@ -38,6 +38,9 @@ def test_cross_experiment(cli, tmp_path):
     for picture in ("trajectories.png", "control-space.png", "subtasks.png", "time-jerk.png"):
         assert (tmp_path / "study" / picture).stat().st_size > 10_000
     results = json.loads((tmp_path / "study" / "results.json").read_text())
+    assert results["operator"].startswith("the simulated person") and "overruns" not in results["methods"]["lila-1"]
+    timing = json.loads((tmp_path / "study" / "timing.json").read_text())  # load-dependent: kept apart
+    assert set(timing["overruns"]) == set(methods) and len(timing["episode_overruns"]) == 36
     tests = {(t["against"], t["measure"]) for t in results["wilcoxon"]}
     assert ("lila-1", "complete") in tests and all(t["users"] == 3 for t in results["wilcoxon"])
     report = (tmp_path / "study" / "report.md").read_text()

@@ -50,11 +50,17 @@ def study(args: argparse.Namespace) -> int:
         result["operator"] = ("oracle: the privileged planner, a ceiling on what each control space allows, not a "
                               "person" if preset == "oracle" else f"the simulated person ({preset}), practised "
                               "on each method before its episodes")
+        # how often a controller overran its period depends on the machine's load, never on a command: it goes to
+        # timing.json, so that results.json and episodes.jsonl are the same for the same study on any machine
+        timing = {"overruns": {label: r.pop("overruns") for label, r in result["methods"].items()},
+                  "episode_overruns": [e.overruns for e in episodes]}
         if args.out:
             out = Path(args.out)
             out.mkdir(parents=True, exist_ok=True)
             (out / "results.json").write_text(json.dumps(result, indent=2) + "\n")
-            (out / "episodes.jsonl").write_text("".join(json.dumps(e.as_json()) + "\n" for e in episodes))
+            (out / "timing.json").write_text(json.dumps(timing, indent=2) + "\n")
+            (out / "episodes.jsonl").write_text("".join(json.dumps({k: v for k, v in e.as_json().items()
+                                                                    if k != "overruns"}) + "\n" for e in episodes))
             from . import plots
 
             robot.reset(args.seed)
@@ -66,13 +72,14 @@ def study(args: argparse.Namespace) -> int:
             plots.control_space(out / "control-space.png", robot, scene, panels, hz)
             from . import report
 
-            md, page = report.write(out, result, episodes, scene.subtasks, "lila " + " ".join(sys.argv[1:]))
+            md, page = report.write(out, result, episodes, scene.subtasks, "lila " + " ".join(sys.argv[1:]),
+                                    sum(timing["overruns"].values()))
             (out / "results.json").write_text(json.dumps(result, indent=2) + "\n")  # with the Wilcoxon tests
             log.info("results, episodes, %s, %s and pictures in %s", md.name, page.name, out)
     finally:
         robot.close()
     if args.json:
-        print_json(result)
+        print_json({**result, "timing": timing})
     else:
         print(f"operator: {result['operator']}")
         for label, r in result["methods"].items():

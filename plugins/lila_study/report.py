@@ -90,7 +90,8 @@ def _fmt(v, pct: bool = False) -> str:  # type: ignore[no-untyped-def]
     return f"{v:.0%}" if pct else f"{v:.2f}"
 
 
-def write(out: Path, result: dict, episodes, subtasks: tuple[str, ...], command: str) -> tuple[Path, Path]:  # type: ignore[no-untyped-def]
+def write(out: Path, result: dict, episodes, subtasks: tuple[str, ...], command: str,  # type: ignore[no-untyped-def]
+          overruns: int = 0) -> tuple[Path, Path]:
     methods = list(result["methods"])
     pictures = [_bars(out / "subtasks.png", result, subtasks), _time_jerk(out / "time-jerk.png", episodes, methods)]
     if (out / "trajectories.png").is_file():
@@ -116,7 +117,9 @@ def write(out: Path, result: dict, episodes, subtasks: tuple[str, ...], command:
              f"(closer to 0 is smoother). Success is scored against the task the user intended; completion with "
              f"its 95 % Wilson interval. Wilcoxon signed-rank tests pair users (each user's mean over tasks), "
              f"two-sided, Holm-corrected across every comparison; the effect is the matched-pairs rank-biserial "
-             f"correlation (positive: {methods[0]} higher). 'No difference shown' is not 'the same'.")
+             f"correlation (positive: {methods[0]} higher). 'No difference shown' is not 'the same'. Controller "
+             f"steps that took longer than a period (simulated time: counted, the command kept): {overruns} "
+             f"(timing.json).")
 
     def table(h, rs):  # type: ignore[no-untyped-def]
         return "\n".join(["| " + " | ".join(h) + " |", "|" + " --- |" * len(h)] + ["| " + " | ".join(r) + " |" for r in rs])
