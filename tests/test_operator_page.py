@@ -204,7 +204,8 @@ def test_the_operator_page_in_a_real_browser(tmp_path):
     stops = [i for i, r in enumerate(steps) if "stop" in r["events"]]
     assert len(stops) == 2 and "stop" in steps[stops[0]]["safety"]
     reset = next(i for i, r in enumerate(steps) if "reset" in r["events"] and i > stops[0])
-    assert reset - stops[0] > 2 and all("stop" in r["safety"] for r in steps[stops[0]:reset])  # latched until reset
+    # latched until reset, however quickly the browser's two clicks follow each other (132 - 130 was seen)
+    assert reset > stops[0] and all("stop" in r["safety"] for r in steps[stops[0]:reset])
     assert summary["ended_by"] == "interrupted" and summary["final_speed"] < 1e-2
     # after the browser closed, the pad's silence held the arm (stale input), it never moved on its own
     assert "stale_input" in steps[-1]["safety"] or "stop" in steps[-1]["safety"]
