@@ -138,13 +138,6 @@ def _start(plan: Plan) -> None:
     _worker.update(registry=load_plugins(report=False).registry, plan=plan)
 
 
-def _world(registry: Registry, plan: Plan, method: Method):  # type: ignore[no-untyped-def]
-    from lila_core.assemble import robot_and_scene
-    from lila_core.practice import World
-
-    robot, scene, _ = robot_and_scene(registry, plan.scene, plan.robot)
-    return World(robot, scene, prepare(registry, method, plan.scene).controller)
-
 
 def _person(registry: Registry, plan: Plan, seed: int):  # type: ignore[no-untyped-def]
     return build_section(registry, "input", "inputs",
@@ -162,8 +155,16 @@ def practice(m: int, user: int) -> dict | None:
     device = _person(registry, plan, seed)
     if not getattr(device, "practice_s", 0):
         return None
-    method = plan.methods[m]
-    practise(device, lambda: _world(registry, plan, method), prepare(registry, method, plan.scene).grounding, seed)
+    from lila_core.assemble import robot_and_scene
+    from lila_core.practice import World
+
+    prepared = prepare(registry, plan.methods[m], plan.scene)  # one controller and grounding for the practice
+
+    def world() -> World:  # built once by practise(), which resets it for every attempt
+        robot, scene, _ = robot_and_scene(registry, plan.scene, plan.robot)
+        return World(robot, scene, prepared.controller)
+
+    practise(device, world, prepared.grounding, seed)
     return device.experience()
 
 
