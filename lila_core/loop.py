@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import logging
 import math
+import signal
 import threading
 import time
 from collections import Counter
@@ -136,6 +137,7 @@ class ControlLoop:
         self.homing: np.ndarray | None = None  # a robot that cannot teleport, going home after a reset
         self._posted: set[str] = set()  # core events a display sent, applied at the next step
         self._posted_lock = threading.Lock()  # guards them, and the start of the grounding worker
+        self._interrupted = False  # Ctrl-C pressed: the session ends at the next step
 
     # -- helpers -------------------------------------------------------------------------------------------
     def _warn(self, key: str, message: str) -> None:
@@ -373,7 +375,16 @@ class ControlLoop:
             return "complete"
         if self.controller_done:
             return "done"
+        if self._interrupted:
+            return "interrupted"
         return None
+
+    def _on_sigint(self, signum: int, frame: object) -> None:
+        """The first Ctrl-C ends the session at the next step, where nothing is half done (a KeyboardInterrupt
+        raised mid-step could leave a lock held and the ramp-down waiting on it); a second one is the default."""
+        if self._interrupted:
+            raise KeyboardInterrupt
+        self._interrupted = True
 
     def _tick(self, started: float, k: int) -> float:
         """Advance time by one period; in real time sleep to the next tick and re-anchor when far behind."""
@@ -446,6 +457,9 @@ class ControlLoop:
                 if callable(begin):
                     begin()
             wall0 = anchor = time.perf_counter()
+            previous = None
+            if threading.current_thread() is threading.main_thread():
+                previous = signal.signal(signal.SIGINT, self._on_sigint)
             try:
                 attach = getattr(self.device, "attach", None)
                 if callable(attach):  # a person's view; the whole session only for a labelled oracle
@@ -475,6 +489,8 @@ class ControlLoop:
                     except Exception:
                         pass
             finally:
+                if previous is not None:
+                    signal.signal(signal.SIGINT, previous)
                 wall = time.perf_counter() - wall0
                 try:
                     self.device.close()
