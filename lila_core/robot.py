@@ -4,6 +4,7 @@ from __future__ import annotations
 from abc import ABC, abstractmethod
 from collections.abc import Callable
 from dataclasses import dataclass, field
+from functools import lru_cache
 from typing import Any
 
 import numpy as np
@@ -69,6 +70,24 @@ class RobotDescription:
     joints: tuple[str, ...]
     tool_frame: str
     other_joints: tuple[str, ...] = ()
+
+
+@lru_cache(maxsize=8)
+def kinematic_urdf(path: str) -> str:
+    """The URDF at ``path`` as text, without its visual and collision geometry: all that forward kinematics
+    and Jacobians read (frames, joints, inertias), and a kinematics library parses it in milliseconds where
+    loading the meshes takes half a second, once per episode of a study."""
+    import xml.etree.ElementTree as ET
+
+    try:
+        root = ET.parse(path).getroot()
+    except (OSError, ET.ParseError) as exc:
+        raise LilaError(f"cannot read the robot's URDF {path}: {exc}") from None
+    for link in root.iter("link"):
+        for tag in ("visual", "collision"):
+            for element in link.findall(tag):
+                link.remove(element)
+    return ET.tostring(root, encoding="unicode")
 
 
 @dataclass

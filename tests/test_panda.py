@@ -172,3 +172,24 @@ def test_control_rates_that_do_not_divide_the_physics_rate_are_refused(cli, tmp_
               "--steps", "2", "--log", str(tmp_path / "s"))
     assert res.returncode == 2 and "control_hz 100 does not divide physics_hz 240" in res.stderr
     assert "120" in res.stderr and "Traceback" not in res.stderr
+
+
+def test_kinematics_from_the_urdf_without_its_meshes_match_the_full_urdf(tmp_path):
+    import placo
+    from lila_core import LilaError, kinematic_urdf
+    from lila_panda_bullet.kinematics import TOOL, PandaKinematics, urdf_path
+
+    stripped = kinematic_urdf(urdf_path())
+    assert "<joint" in stripped and "<visual" not in stripped and "<collision" not in stripped
+    full = placo.RobotWrapper(urdf_path(), placo.Flags.ignore_collisions)  # the meshes loaded: the slow way
+    kin = PandaKinematics()
+    for q in np.random.default_rng(0).uniform(-1.5, 1.5, (5, 7)):
+        kin.set_q(q)
+        for i, value in enumerate(q):
+            full.set_joint(f"panda_joint{i + 1}", float(value))
+        full.update_kinematics()
+        assert np.allclose(kin.robot.get_T_world_frame(TOOL), full.get_T_world_frame(TOOL), atol=1e-12)
+        assert np.allclose(kin.jacobian(q), np.asarray(full.frame_jacobian(TOOL, "local_world_aligned"))[:, kin.v_index])
+    (tmp_path / "bad.urdf").write_text("<robot><link")
+    with pytest.raises(LilaError, match="cannot read the robot's URDF"):
+        kinematic_urdf(str(tmp_path / "bad.urdf"))

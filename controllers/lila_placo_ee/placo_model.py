@@ -7,7 +7,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from lila_core import LilaError, RobotDescription
+from lila_core import LilaError, RobotDescription, kinematic_urdf
 
 
 class PlacoArm:
@@ -17,7 +17,7 @@ class PlacoArm:
         except ImportError:
             raise LilaError("the endeff controller needs placo (pip install placo)") from None
         self.joints = description.joints
-        self.wrapper = placo.RobotWrapper(description.urdf, placo.Flags.ignore_collisions)
+        self.wrapper = placo.RobotWrapper("", placo.Flags.ignore_collisions, kinematic_urdf(description.urdf))
         self.solver = placo.KinematicsSolver(self.wrapper)
         self.solver.mask_fbase(True)
         for name in description.other_joints:

@@ -5,6 +5,8 @@ import os
 
 import numpy as np
 
+from lila_core import kinematic_urdf
+
 ARM = [f"panda_joint{i}" for i in range(1, 8)]
 FINGERS = ["panda_finger_joint1", "panda_finger_joint2"]
 TOOL = "panda_grasptarget"  # between the fingertips
@@ -44,7 +46,7 @@ class PandaKinematics:
         import placo
 
         self.placo = placo
-        self.robot = placo.RobotWrapper(urdf_path(), placo.Flags.ignore_collisions)
+        self.robot = placo.RobotWrapper("", placo.Flags.ignore_collisions, kinematic_urdf(urdf_path()))
         arm_v = [self.robot.get_joint_v_offset(n) for n in ARM]
         self.v_index = np.asarray(arm_v)
 
