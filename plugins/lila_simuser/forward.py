@@ -13,8 +13,6 @@ the same stick does different things in each.
 """
 from __future__ import annotations
 
-from dataclasses import dataclass, field
-
 import numpy as np
 
 Key = tuple[str | None, str | None]  # (mode shown, task understood)
@@ -28,31 +26,50 @@ def features(u: np.ndarray) -> np.ndarray:
     return np.concatenate([np.ones((len(u), 1)), u, np.linalg.norm(u, axis=1, keepdims=True)], axis=1)
 
 
-@dataclass
 class Experience:
-    """Observations under one key: postures (N×d), inputs (N×k), motions (N×6: velocity, turning rate)."""
+    """Observations under one key: postures (N×d), inputs (N×k), motions (N×6: velocity, turning rate), and each
+    input's index among the distinct inputs held (a person holds a few stick positions again and again, so a
+    prediction weighs the distinct inputs, not every observation)."""
 
-    x: list[np.ndarray] = field(default_factory=list)
-    u: list[np.ndarray] = field(default_factory=list)
-    v: list[np.ndarray] = field(default_factory=list)
-    _arrays: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None
-    _fit: tuple[np.ndarray, np.ndarray] | None = None
+    def __init__(self, limit: int, x: np.ndarray | None = None, u: np.ndarray | None = None,
+                 v: np.ndarray | None = None):
+        self.limit = limit
+        self._new: list[tuple[np.ndarray, np.ndarray, np.ndarray]] = []
+        self.inputs: dict[tuple[float, ...], int] = {}
+        self._x, self._u, self._v = (np.asarray(a, dtype=float) for a in (x, u, v)) if x is not None else (None,) * 3
+        self._codes = None if u is None else np.array([self._code(row) for row in self._u], dtype=int)
+        self._fit: tuple[np.ndarray, np.ndarray] | None = None
 
-    def add(self, x: np.ndarray, u: np.ndarray, v: np.ndarray, limit: int) -> None:
-        self.x.append(x), self.u.append(u), self.v.append(v)
-        if len(self.x) > limit:  # the oldest go first: what it does now matters most
-            del self.x[0], self.u[0], self.v[0]
-        self._arrays = self._fit = None
+    def _code(self, u: np.ndarray) -> int:
+        return self.inputs.setdefault(tuple(float(a) for a in u), len(self.inputs))
+
+    def add(self, x: np.ndarray, u: np.ndarray, v: np.ndarray) -> None:
+        self._new.append((x, u, v))
+
+    def __len__(self) -> int:
+        return len(self.arrays()[0])
 
     def arrays(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        if self._arrays is None:
-            self._arrays = (np.array(self.x), np.array(self.u), np.array(self.v))
-        return self._arrays
+        if self._new:
+            xs, us, vs = (np.array(a) for a in zip(*self._new))
+            codes = np.array([self._code(row) for row in us], dtype=int)
+            if self._x is not None:
+                xs, us, vs = (np.concatenate([a, b]) for a, b in ((self._x, xs), (self._u, us), (self._v, vs)))
+                codes = np.concatenate([self._codes, codes])
+            keep = slice(max(0, len(xs) - self.limit), None)  # the oldest go first: what it does now matters most
+            self._x, self._u, self._v, self._codes = xs[keep], us[keep], vs[keep], codes[keep]
+            self._new, self._fit = [], None
+        return self._x, self._u, self._v
+
+    def codes(self) -> tuple[np.ndarray, np.ndarray]:
+        """(each observation's distinct-input index, the distinct inputs J×k)."""
+        self.arrays()
+        return self._codes, np.array(list(self.inputs))
 
     def fit(self, ridge: float) -> tuple[np.ndarray, np.ndarray]:
         """(coefficients of motion on the input's features, each observation's error under them)."""
+        _, us, vs = self.arrays()
         if self._fit is None:
-            _, us, vs = self.arrays()
             f = features(us)
             coef = np.linalg.solve(f.T @ f + ridge * len(f) * np.eye(f.shape[1]), f.T @ vs)
             self._fit = (coef, vs - f @ coef)
@@ -70,8 +87,8 @@ class ForwardModel:
         self.presses: dict[str | None, str | None] = {}
 
     def observe(self, key: Key, x: np.ndarray, u: np.ndarray, v: np.ndarray) -> None:
-        self.memory.setdefault(key, Experience()).add(np.asarray(x, float), np.asarray(u, float),
-                                                      np.asarray(v, float), self.limit)
+        self.memory.setdefault(key, Experience(self.limit)).add(np.asarray(x, float), np.asarray(u, float),
+                                                                np.asarray(v, float))
 
     def predict(self, key: Key, x: np.ndarray, inputs: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """(C×6 predicted motion, C support) for C inputs at posture ``x``. The support is the weight of the near
@@ -80,18 +97,23 @@ class ForwardModel:
         if key not in self.memory:
             return np.zeros((len(inputs), 6)), np.zeros(len(inputs))
         e = self.memory[key]
-        xs, us, _ = e.arrays()
+        xs, _, _ = e.arrays()
         coef, residual = e.fit(self.ridge)
+        codes, distinct = e.codes()
         d2 = np.sum((xs - np.asarray(x, float)) ** 2, axis=1)
-        wu = np.exp(-0.5 * np.sum((inputs[:, None, :] - us[None, :, :]) ** 2, axis=2) / self.input_width ** 2)
+        near = np.exp(-0.5 * np.sum((inputs[:, None, :] - distinct[None, :, :]) ** 2, axis=2) / self.input_width ** 2)
         local, support = np.zeros((len(inputs), 6)), np.zeros(len(inputs))
         todo = np.ones(len(inputs), dtype=bool)
         for scale in WIDER:  # the nearest postures that hold enough observations (as a person generalises)
-            w = wu[todo] * np.exp(-0.5 * d2 / (scale * self.posture_width) ** 2)[None, :]
-            s = w.sum(axis=1)
+            wx = np.exp(-0.5 * d2 / (scale * self.posture_width) ** 2)
+            # each distinct input's posture-weighted sums: a Gaussian over inputs then weighs these
+            weight = np.bincount(codes, wx, minlength=len(distinct))
+            moved = np.stack([np.bincount(codes, wx * residual[:, j], minlength=len(distinct)) for j in range(6)], 1)
+            w = near[todo]
+            s = w @ weight
             take = s >= ENOUGH if scale != WIDER[-1] else np.ones(len(s), dtype=bool)
             rows = np.flatnonzero(todo)[take]
-            local[rows] = (w[take] @ residual) / (s[take] + SHRINK)[:, None]
+            local[rows] = (w[take] @ moved) / (s[take] + SHRINK)[:, None]
             support[rows] = s[take]
             todo[rows] = False
             if not todo.any():
@@ -100,11 +122,8 @@ class ForwardModel:
 
     # what the study keeps between a person's practice and its episodes
     def state(self) -> dict:
-        return {"memory": {k: (np.array(e.x), np.array(e.u), np.array(e.v)) for k, e in self.memory.items()},
-                "presses": dict(self.presses)}
+        return {"memory": {k: e.arrays() for k, e in self.memory.items()}, "presses": dict(self.presses)}
 
     def load(self, state: dict) -> None:
-        self.memory = {}
-        for key, (xs, us, vs) in state["memory"].items():
-            self.memory[tuple(key)] = Experience(list(xs), list(us), list(vs))
+        self.memory = {tuple(key): Experience(self.limit, xs, us, vs) for key, (xs, us, vs) in state["memory"].items()}
         self.presses = dict(state["presses"])

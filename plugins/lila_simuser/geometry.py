@@ -1,16 +1,19 @@
 """Rotations in plain numpy, batched where the person judges many inputs at once (quaternions are xyzw)."""
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 
 def matrix(quat) -> np.ndarray:  # type: ignore[no-untyped-def]
-    """3×3 rotation of a unit quaternion (or N×3×3 of N×4)."""
-    q = np.asarray(quat, dtype=float)
-    x, y, z, w = np.moveaxis(q / np.linalg.norm(q, axis=-1, keepdims=True), -1, 0)
-    return np.stack([np.stack([1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)], -1),
-                     np.stack([2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)], -1),
-                     np.stack([2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)], -1)], -2)
+    """3×3 rotation of a unit quaternion (x, y, z, w), in plain floats: it runs several times a control step."""
+    x, y, z, w = (float(v) for v in quat)
+    n = math.sqrt(x * x + y * y + z * z + w * w)
+    x, y, z, w = x / n, y / n, z / n, w / n
+    return np.array([[1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
+                     [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
+                     [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)]])
 
 
 def from_rotvec(w: np.ndarray) -> np.ndarray:

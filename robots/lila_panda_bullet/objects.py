@@ -105,7 +105,9 @@ def marbles(sim, center, count: int, radius: float = 0.008) -> list[int]:  # typ
         dx, dy = [(-1, -1), (1, -1), (-1, 1), (1, 1)][i]
         pos = [center[0] + dx * 0.011, center[1] + dy * 0.011, center[2] + 0.012 + layer * 2.1 * radius]
         body = sim.createMultiBody(0.004, col, vis, basePosition=pos)
-        sim.changeDynamics(body, -1, lateralFriction=0.3, rollingFriction=0.0001,
+        # a little spinning friction, as a real marble has: one spinning in place without it never stops, and
+        # keeps the cup or bowl it lies in awake in the simulator (five times the physics of a scene at rest)
+        sim.changeDynamics(body, -1, lateralFriction=0.3, rollingFriction=0.0001, spinningFriction=0.0001,
                            activationState=sim.ACTIVATION_STATE_ENABLE_SLEEPING)
         out.append(body)
     return out
