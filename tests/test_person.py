@@ -231,3 +231,36 @@ def test_on_the_panda_the_person_reads_no_subgoal_constraint_or_preview(tmp_path
           "input.request=put the banana in the basket", "--duration", "2", "--fast", "--set", "log.pictures=false",
           "--log", str(tmp_path / "o"), "--json"])
     assert calls  # the oracle reads them
+
+
+def test_an_object_that_turns_with_the_hand_is_seen_as_held():
+    """Held is judged in the hand's frame: a banana that turns with a rolling hand still follows it; one left behind
+    as the hand turns and moves away does not."""
+    from lila_panda_bullet.scene import HOLD, OPENINGS
+    from lila_simuser.plan import TaskPlan
+
+    sheet = TaskSheet(task="pick", kind="place", object="banana", target="basket", opening=OPENINGS["basket"],
+                      words="", hold=HOLD["banana"])
+    plan = TaskPlan(sheet, SimUserConfig())
+    hand = np.array([0.5, 0.0, 0.1])
+    plan.closed_at = (None, hand, 0.0)
+    basket = Seen((0.3, 0.3, 0.0))
+
+    def look(yaw, tool, banana):
+        turned = (0.0, 0.0, math.sin(yaw / 2), math.cos(yaw / 2))
+        return Look(t=0.0, q=(0.0,) * 7, tool=(*tool, *turned), gripper=0.0, gripper_closed=True,
+                    objects={"banana": Seen(tuple(banana)), "basket": basket})
+
+    sits = np.array([0.04, 0.0, -0.01])  # where it sits in the hand, off the tool point
+    assert plan.follows(look(0.0, hand, hand + sits))
+    turned = np.array([[0.0, -1.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, 1.0]]) @ sits  # a quarter turn of the hand
+    assert plan.follows(look(math.pi / 2, hand + [0.0, 0.1, 0.0], hand + [0.0, 0.1, 0.0] + turned))
+    assert not plan.follows(look(math.pi / 2, hand + [0.0, 0.1, 0.0], hand + sits))  # left where it was
+
+
+def test_above_the_part_is_a_span_of_heights():
+    from lila_simuser.plan import Goal
+
+    goal = Goal("tool", np.array([0.5, 0.0, 0.02]), rise=(0.04, 0.15))
+    over = np.array([[0.5, 0.0, 0.07], [0.5, 0.0, 0.16], [0.5, 0.0, 0.17], [0.53, 0.04, 0.1], [0.5, 0.0, 0.03]])
+    assert np.allclose(goal.off(over), [0.0, 0.0, 0.0, 0.05, 0.03])  # anywhere 4-15 cm over it is there

@@ -252,16 +252,19 @@ class SimPerson(InputDevice):
         gains = base - costs
         here = int(np.argmax(gains)) if np.isfinite(gains).any() else -1
         best = float(gains[here]) if here >= 0 else -np.inf
-        # a press of `mode`: worth it when what the next mode (as seen before) would do beats this one, after the
-        # press's reaction time
+        # a press of `mode`: worth it when what a later mode (as seen before: one press on, or two) would do beats
+        # this one, after the presses' reaction times
         after = self.model.presses.get(seen.mode, seen.mode)
         h = c.horizon_s
         cooled = now >= self.pressed_at + 2 * c.interval_s[1]
-        mode_gain = -np.inf
-        if after != seen.mode and cooled:
-            other, _ = self._predicted_costs(seen, goal, (after, seen.understood), self.candidates)
+        mode_gain, ahead = -np.inf, after
+        for presses in range(1, 4):
+            if ahead == seen.mode or not cooled:
+                break
+            other, _ = self._predicted_costs(seen, goal, (ahead, seen.understood), self.candidates)
             if np.isfinite(other).any():
-                mode_gain = float(np.max(base - other)) * h / (h + c.choice_s)
+                mode_gain = max(mode_gain, float(np.max(base - other)) * h / (h + presses * c.choice_s))
+            ahead = self.model.presses.get(ahead, seen.mode)
         least = 0.25 * c.dead_zone_m
         if self.practising and self.rng.random() < c.explore:  # practice: see what something else does
             if seen.mode not in self.tried or self.rng.random() < 0.1:

@@ -42,10 +42,16 @@ class Goal:
     exact: bool = False  # never taken as reached when only near (the hand round the part before closing)
     #: how much an error along world x, y, z counts (a lift is about height: where it drifts sideways matters less)
     weights: tuple[float, float, float] = (1.0, 1.0, 1.0)
+    #: heights above ``position`` that all count as there (a hand anywhere over the part is "above" it)
+    rise: tuple[float, float] = (0.0, 0.0)
 
     def off(self, p: np.ndarray) -> np.ndarray:
-        """The weighted distance of point(s) ``p`` (…×3) from the goal's position."""
-        return np.linalg.norm((np.asarray(p) - self.position) * self.weights, axis=-1)
+        """The weighted distance of point(s) ``p`` (…×3) from the goal's position (or the span above it)."""
+        d = np.asarray(p) - self.position
+        if self.rise != (0.0, 0.0):
+            d = d.copy()
+            d[..., 2] -= np.clip(d[..., 2], *self.rise)
+        return np.linalg.norm(d * self.weights, axis=-1)
 
 
 rotation = matrix
@@ -76,6 +82,7 @@ class TaskPlan:
         self.still_since: float | None = None
         self.last_seen: dict[str, np.ndarray] = {}
         self.retreat: Goal | None = None
+        self.last_tool: np.ndarray | None = None  # where the tool was last seen
 
     # -- what it sees ------------------------------------------------------------------------------------------
     def _object(self, look: Look) -> tuple[np.ndarray, np.ndarray]:
@@ -106,10 +113,11 @@ class TaskPlan:
         return tool
 
     def follows(self, look: Look) -> bool:
-        """Whether the object moves with the hand (it is held), as seen."""
+        """Whether the object moves with the hand (it is held), as seen: it keeps its place in the hand."""
         if self.closed_at is None:
             return False
-        rel = self._object(look)[0] - np.asarray(look.tool[:3])
+        # where the object sits in the hand, in the hand's own frame: one held turns with the hand
+        rel = rotation(look.tool[3:7]).T @ (self._object(look)[0] - np.asarray(look.tool[:3]))
         if self.closed_at[0] is None:  # the first look with the fingers closed: how it sits in the hand
             self.closed_at = (rel, *self.closed_at[1:])
         return bool(np.linalg.norm(rel - self.closed_at[0]) < 0.03)
@@ -134,6 +142,9 @@ class TaskPlan:
     def back(self, now: float) -> bool:
         """Go back one move to come again another way (False: nothing to go back to)."""
         i = self.phases.index(self.phase)
+        if i == 0 and self.last_tool is not None and self.phase in MOVES:  # the first move: lift, come again
+            self.retreat = Goal("tool", self.last_tool + [0, 0, 0.08], None, 0.03)
+            return True
         if i == 0 or self.phases[i - 1] not in MOVES:
             return False
         self._go(self.phases[i - 1], now)
@@ -166,6 +177,7 @@ class TaskPlan:
 
     def goal(self, look: Look, now: float) -> Goal | str | None:
         """The goal now, 'gripper' (press it), or None (nothing to do: done, given up, or watching)."""
+        self.last_tool = np.asarray(look.tool[:3])
         if self.gave_up or self.phase == "done":
             return None
         if self.retreat is not None:
@@ -175,11 +187,12 @@ class TaskPlan:
             mark = np.asarray(look.objects[self.sheet.target].position)
             return Goal("tool", mark, None, self.sheet.opening.inside[0] * 0.8)
         part, _ = self.part(look)
-        if ph in ("above", "down"):
+        if ph == "above":  # anywhere from 4 to 15 cm over the part, lined up: whichever way the arm came
             self.grip = self.grip_orientation(look)
-            lift = 0.12 if ph == "above" else 0.0
-            return Goal("tool", part + [0, 0, lift], self.grip, 0.02 if ph == "above" else 0.012, c.align_tolerance,
-                        exact=ph == "down")
+            return Goal("tool", part, self.grip, 0.02, c.align_tolerance, rise=(0.04, 0.15))
+        if ph == "down":
+            self.grip = self.grip_orientation(look)
+            return Goal("tool", part, self.grip, 0.012, c.align_tolerance, exact=True)
         if ph == "close":
             if look.gripper_closed:
                 self.advance(now)
