@@ -138,6 +138,7 @@ class ControlLoop:
         self._posted: set[str] = set()  # core events a display sent, applied at the next step
         self._posted_lock = threading.Lock()  # guards them, and the start of the grounding worker
         self._interrupted = False  # Ctrl-C pressed: the session ends at the next step
+        self.state: RobotState | None = None  # the robot's state this step acts on (what a person sees of it)
 
     # -- helpers -------------------------------------------------------------------------------------------
     def _warn(self, key: str, message: str) -> None:
@@ -242,6 +243,7 @@ class ControlLoop:
 
     # -- the step ------------------------------------------------------------------------------------------
     def _step(self, state: RobotState) -> RobotState:
+        self.state = state
         now = self.clock.now()
         if self._worker is not None and (result := self._worker.poll(wait=self.options.fast)) is not None:
             self.set_grounded(result)

@@ -116,7 +116,7 @@ class PersonView:
 
     def look(self) -> Look:
         loop = self._loop
-        state = loop.robot.state()
+        state = loop.state if loop.state is not None else loop.robot.state()  # the step's own: read once
         tool = state.ee_pose if state.ee_pose is not None and len(state.ee_pose) else loop.robot.forward(state.q)
         objects = loop.scene.visible() if loop.scene is not None else {}
         g = loop.grounded

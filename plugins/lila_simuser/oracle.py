@@ -31,6 +31,10 @@ from lila_core import InputDevice, InputFrame, LilaError, RobotState, Subgoal
 from .config import SimUserConfig
 from .stick import candidates
 
+#: a rollout follows the previewed motion in steps this long (0.6 s: three previews of every input; at 0.1 s the
+#: oracle's end-effector studies spent four fifths of their time in the QP solves of its previews)
+ROLLOUT_STEP_S = 0.2
+
 class OracleUser(InputDevice):
     """The oracle operator: a labelled ceiling, never a person (``preset: oracle``)."""
 
@@ -209,11 +213,11 @@ class OracleUser(InputDevice):
         return off <= goal.tolerance and turn <= 0.0
 
     def _predict(self, state: RobotState, frames: list[InputFrame], horizon_s: float | None = None) -> list[np.ndarray | None]:
-        """Where each input would take the tool over the horizon: the previewed motion followed step by step
-        (rollout), or this step's velocity extrapolated (linear)."""
+        """Where each input would take the tool over the horizon: the previewed motion followed in steps of
+        ``ROLLOUT_STEP_S`` (rollout), or this step's velocity extrapolated (linear)."""
         controller, robot, grounded = self.context.controller, self.context.robot, self.context.grounded
         h = horizon_s or self.config.horizon_s
-        steps = max(1, int(round(h / 0.1))) if self.config.judge == "rollout" else 1
+        steps = max(1, int(round(h / ROLLOUT_STEP_S))) if self.config.judge == "rollout" else 1
         dt = h / steps
         qs = [np.asarray(state.q, dtype=float) for _ in frames]
         alive = [True] * len(frames)

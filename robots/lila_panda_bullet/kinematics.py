@@ -1,6 +1,7 @@
 """Panda kinematics through placo (pinocchio): forward kinematics, the tool Jacobian, and a QP IK solver."""
 from __future__ import annotations
 
+import math
 import os
 
 import numpy as np
@@ -24,21 +25,25 @@ def urdf_path() -> str:
 
 
 def quat_from_matrix(r: np.ndarray) -> np.ndarray:
-    """Unit quaternion (x, y, z, w) of a rotation matrix."""
-    t = np.trace(r)
+    """Unit quaternion (x, y, z, w) of a rotation matrix (in plain floats: it runs for every pose the arm reports
+    and every rollout step of the oracle)."""
+    (r00, r01, r02), (r10, r11, r12), (r20, r21, r22) = np.asarray(r, dtype=float)[:3, :3].tolist()
+    t = r00 + r11 + r22
     if t > 0:
-        s = 2.0 * np.sqrt(1.0 + t)
-        q = [(r[2, 1] - r[1, 2]) / s, (r[0, 2] - r[2, 0]) / s, (r[1, 0] - r[0, 1]) / s, 0.25 * s]
+        s = 2.0 * math.sqrt(1.0 + t)
+        q = [(r21 - r12) / s, (r02 - r20) / s, (r10 - r01) / s, 0.25 * s]
     else:
-        i = int(np.argmax(np.diag(r)))
+        d = (r00, r11, r22)
+        i = d.index(max(d))  # the first of equal largest, as argmax
         j, k = (i + 1) % 3, (i + 2) % 3
-        s = 2.0 * np.sqrt(1.0 + r[i, i] - r[j, j] - r[k, k])
-        q = [0.0, 0.0, 0.0, (r[k, j] - r[j, k]) / s]
+        m = ((r00, r01, r02), (r10, r11, r12), (r20, r21, r22))
+        s = 2.0 * math.sqrt(1.0 + m[i][i] - m[j][j] - m[k][k])
+        q = [0.0, 0.0, 0.0, (m[k][j] - m[j][k]) / s]
         q[i] = 0.25 * s
-        q[j] = (r[j, i] + r[i, j]) / s
-        q[k] = (r[k, i] + r[i, k]) / s
-    q = np.asarray(q)
-    return q / np.linalg.norm(q)
+        q[j] = (m[j][i] + m[i][j]) / s
+        q[k] = (m[k][i] + m[i][k]) / s
+    out = np.asarray(q)
+    return out / np.linalg.norm(out)
 
 
 class PandaKinematics:

@@ -273,8 +273,7 @@ class BreakfastScene(Scene):
     def visible(self) -> dict[str, Seen]:
         out = {}
         for name, body in [*self.bodies.items(), *((f"marble-{k}", m) for k, m in enumerate(self.marble_ids))]:
-            p, o = self.sim.getBasePositionAndOrientation(body)
-            out[name] = Seen(tuple(float(x) for x in p), tuple(float(x) for x in o))
+            out[name] = Seen(*self.sim.getBasePositionAndOrientation(body))  # two tuples of floats
         return out
 
     def sheet(self, task: str) -> TaskSheet:
