@@ -459,9 +459,11 @@ class ControlLoop:
                 if callable(begin):
                     begin()
             wall0 = anchor = time.perf_counter()
-            previous = None
-            if threading.current_thread() is threading.main_thread():
-                previous = signal.signal(signal.SIGINT, self._on_sigint)
+            previous, installed = None, False
+            # only where Python handles signals (the main thread), and never over an ignored SIGINT
+            if threading.current_thread() is threading.main_thread() and \
+                    signal.getsignal(signal.SIGINT) is not signal.SIG_IGN:
+                previous, installed = signal.signal(signal.SIGINT, self._on_sigint), True
             try:
                 attach = getattr(self.device, "attach", None)
                 if callable(attach):  # a person's view; the whole session only for a labelled oracle
@@ -491,8 +493,8 @@ class ControlLoop:
                     except Exception:
                         pass
             finally:
-                if previous is not None:
-                    signal.signal(signal.SIGINT, previous)
+                if installed:
+                    signal.signal(signal.SIGINT, previous if previous is not None else signal.SIG_DFL)
                 wall = time.perf_counter() - wall0
                 try:
                     self.device.close()

@@ -69,6 +69,8 @@ def practise(device: InputDevice, make_world: Callable[[], World], grounding: Gr
                                   stop_on_complete=True, fixed_task=True, safety=safety or SafetyConfig())
             summary = ControlLoop(world.robot, device, world.controller, options, scene=world.scene,
                                   grounding=grounding, session_log=MemoryLog()).run()
+            if summary["ended_by"] == "interrupted":  # Ctrl-C stops the practice, not just this attempt
+                raise KeyboardInterrupt
             used += max(float(summary["duration_s"]), 1.0)
             log.debug("practice %d: %s, %.1f s, complete=%s", attempt, task, summary["duration_s"],
                       (summary.get("subtasks") or {}).get("complete"))

@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 import json
+import os
 import signal
 import subprocess
 import time
@@ -330,3 +331,30 @@ def test_a_newer_instruction_a_refusal_or_a_stop_cancels_a_waiting_set_up():
     lp.set_grounded(asked)
     lp.set_grounded(Grounded("go up", "go up", None, "up", 0.9, True))
     assert lp.setting_up is None and lp.task == "up"  # back to the task the scene is laid out for
+
+
+class CtrlC(Scripted):
+    """Presses Ctrl-C (a real SIGINT to this process) at its tenth read."""
+
+    def read(self):
+        if self.i == 10:
+            os.kill(os.getpid(), signal.SIGINT)
+        return super().read()
+
+
+def test_ctrl_c_ends_the_session_at_the_next_step_and_the_handler_is_put_back():
+    before = signal.getsignal(signal.SIGINT)
+    lp, _ = loop(CtrlC([InputFrame(axes=(0.5, 0.0))]), steps=200)
+    summary = lp.run()
+    assert summary["ended_by"] == "interrupted" and summary["steps"] == 11  # the step it came in finished
+    assert summary["final_speed"] == 0.0 and signal.getsignal(signal.SIGINT) is before
+
+
+def test_an_ignored_ctrl_c_stays_ignored():
+    before = signal.signal(signal.SIGINT, signal.SIG_IGN)  # e.g. a session started in the background
+    try:
+        lp, _ = loop(CtrlC([InputFrame(axes=(0.5, 0.0))]), steps=30)
+        assert lp.run()["ended_by"] == "steps"
+        assert signal.getsignal(signal.SIGINT) is signal.SIG_IGN
+    finally:
+        signal.signal(signal.SIGINT, before)

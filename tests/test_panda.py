@@ -193,3 +193,19 @@ def test_kinematics_from_the_urdf_without_its_meshes_match_the_full_urdf(tmp_pat
     (tmp_path / "bad.urdf").write_text("<robot><link")
     with pytest.raises(LilaError, match="cannot read the robot's URDF"):
         kinematic_urdf(str(tmp_path / "bad.urdf"))
+
+
+def test_the_quaternion_of_a_pose_is_the_pose_s_rotation():
+    """quat_from_matrix in each of its branches (trace positive; each diagonal entry the largest), against the
+    rotation the quaternion stands for."""
+    from lila_panda_bullet.kinematics import quat_from_matrix
+    from lila_simuser.geometry import matrix
+
+    rng = np.random.default_rng(3)
+    turns = [np.eye(3), np.diag([1.0, -1.0, -1.0]), np.diag([-1.0, 1.0, -1.0]), np.diag([-1.0, -1.0, 1.0])]
+    for _ in range(200):
+        q = rng.normal(size=4)
+        turns.append(matrix(q / np.linalg.norm(q)))
+    for r in turns:
+        q = quat_from_matrix(r)
+        assert abs(np.linalg.norm(q) - 1.0) < 1e-12 and np.allclose(matrix(q), r, atol=1e-12)

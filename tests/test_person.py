@@ -264,3 +264,22 @@ def test_above_the_part_is_a_span_of_heights():
     goal = Goal("tool", np.array([0.5, 0.0, 0.02]), rise=(0.04, 0.15))
     over = np.array([[0.5, 0.0, 0.07], [0.5, 0.0, 0.16], [0.5, 0.0, 0.17], [0.53, 0.04, 0.1], [0.5, 0.0, 0.03]])
     assert np.allclose(goal.off(over), [0.0, 0.0, 0.0, 0.05, 0.03])  # anywhere 4-15 cm over it is there
+
+
+def test_what_practice_leaves_is_what_an_episode_recalls():
+    """state() -> load() keeps every prediction; past its limit the model forgets its oldest observations."""
+    from lila_simuser.stick import candidates
+
+    stick = np.array(candidates(2, 16))
+    rng = np.random.default_rng(1)
+    model = ForwardModel(limit=300)
+    for _ in range(400):
+        u = stick[rng.integers(len(stick))]
+        model.observe(("x-y", None), rng.normal(0, 0.3, 7), u, np.r_[u, 0.0, 0.0, 0.0, 0.0] * 0.1)
+    assert len(model.memory[("x-y", None)].arrays()[0]) == 300
+    again = ForwardModel(limit=300)
+    again.load(model.state())
+    x = rng.normal(0, 0.3, 7)
+    for a, b in zip(model.predict(("x-y", None), x, stick), again.predict(("x-y", None), x, stick)):
+        assert np.allclose(a, b, atol=1e-12)
+    assert np.allclose(model.predict(("x-y", None), x, stick)[0][:, :2], stick * 0.1, atol=0.02)

@@ -46,9 +46,6 @@ class Experience:
     def add(self, x: np.ndarray, u: np.ndarray, v: np.ndarray) -> None:
         self._new.append((x, u, v))
 
-    def __len__(self) -> int:
-        return len(self.arrays()[0])
-
     def arrays(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         if self._new:
             xs, us, vs = (np.array(a) for a in zip(*self._new))

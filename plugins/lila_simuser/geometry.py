@@ -1,4 +1,5 @@
-"""Rotations in plain numpy, batched where the person judges many inputs at once (quaternions are xyzw)."""
+"""Rotations in plain numpy (quaternions are xyzw): batched where the person judges many inputs at once
+(from_rotvec, angle_between), in plain floats for the one pose seen each step (matrix)."""
 from __future__ import annotations
 
 import math

@@ -31,8 +31,8 @@ from lila_core import InputDevice, InputFrame, LilaError, RobotState, Subgoal
 from .config import SimUserConfig
 from .stick import candidates
 
-#: a rollout follows the previewed motion in steps this long (0.6 s: three previews of every input; at 0.1 s the
-#: oracle's end-effector studies spent four fifths of their time in the QP solves of its previews)
+#: a rollout follows the previewed motion in steps this long (the oracle's 0.6 s horizon: three previews of every
+#: input; at 0.1 s its end-effector studies spent four fifths of their time in the QP solves of its previews)
 ROLLOUT_STEP_S = 0.2
 
 class OracleUser(InputDevice):

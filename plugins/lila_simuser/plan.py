@@ -49,7 +49,6 @@ class Goal:
         """The weighted distance of point(s) ``p`` (…×3) from the goal's position (or the span above it)."""
         d = np.asarray(p) - self.position
         if self.rise != (0.0, 0.0):
-            d = d.copy()
             d[..., 2] -= np.clip(d[..., 2], *self.rise)
         return np.linalg.norm(d * self.weights, axis=-1)
 

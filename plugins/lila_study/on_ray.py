@@ -43,6 +43,7 @@ class RayExecutor:
     def submit(self, fn: Callable, *args: Any) -> Future:
         return self.remote.remote(self.plan, fn.__name__, *args).future()
 
-    def shutdown(self) -> None:
+    def shutdown(self, cancel_futures: bool = False) -> None:
+        """Stop a local instance this started (queued jobs go with it, whatever ``cancel_futures`` says)."""
         if self.started:
             self.ray.shutdown()

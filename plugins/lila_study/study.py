@@ -207,6 +207,8 @@ def _episode(registry: Registry, plan: Plan, prepared: Prepared, robot, scene, h
     memory = MemoryLog()
     loop = ControlLoop(robot, device, controller, options, scene=scene, grounding=grounding, session_log=memory)
     summary = loop.run()
+    if summary["ended_by"] == "interrupted":  # Ctrl-C stops the study, never records a cut episode as a failure
+        raise KeyboardInterrupt
     steps = [s for s in memory.steps if not s.get("ramp")]  # the episode, not the stop after it
     width = max((len(s["axes"]) for s in steps if s["axes"]), default=1)
     axes = np.array([s["axes"] if s["axes"] and len(s["axes"]) == width else [0.0] * width for s in steps],
@@ -275,7 +277,7 @@ def run_study(plan: Plan, workers: int = 1, executor: str = "pool", address: str
         return _map(episode, [(m, u, t, learned[(m, u)]) for m, u, t in jobs], pool, "episodes", "ep")
     finally:
         if pool is not None:
-            pool.shutdown()
+            pool.shutdown(cancel_futures=True)  # after Ctrl-C or a failure, queued episodes are not run
 
 
 def aggregate(episodes: list[Episode], subtasks: tuple[str, ...]) -> dict:
