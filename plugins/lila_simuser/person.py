@@ -252,8 +252,8 @@ class SimPerson(InputDevice):
         gains = base - costs
         here = int(np.argmax(gains)) if np.isfinite(gains).any() else -1
         best = float(gains[here]) if here >= 0 else -np.inf
-        # a press of `mode`: worth it when what a later mode (as seen before: one press on, or two) would do beats
-        # this one, after the presses' reaction times
+        # a press of `mode`: worth it when what a later mode (as seen before: one, two or three presses on) would
+        # do beats this one, after the presses' reaction times
         after = self.model.presses.get(seen.mode, seen.mode)
         h = c.horizon_s
         cooled = now >= self.pressed_at + 2 * c.interval_s[1]
