@@ -39,9 +39,20 @@ _STOP = "\0stop"  # the worker's end of queue (not an event name a session can s
 MAX_INSTRUCTION = 300
 
 
+#: why a session ended (``summary.json``'s ``ended_by``), in a person's words
+ENDINGS = {"complete": "the task is done", "duration": "its time is up", "steps": "its steps are done",
+           "done": "the controller is done", "interrupted": "Ctrl-C", "error": "an error"}
+
+
 def holds(safety_events: list[str]) -> list[str]:
     """Why safety holds the arm this step, in a person's words (empty when nothing holds it)."""
     return [HOLDS[e] for e in safety_events if e in HOLDS]
+
+
+def ending(ended_by: str | None) -> str:
+    """What a display says during the session's final ramp to rest: why it ended, never a STOP nobody pressed
+    (the ramp holds the arm like a STOP, and its records carry the filter's ``stop``)."""
+    return f"session over ({ENDINGS.get(ended_by or '', ended_by or 'ended')}): the arm comes to rest"
 
 
 def grounded_info(result: Grounded) -> dict[str, Any]:
@@ -77,6 +88,11 @@ class DisplaySession:
         limits = loop.robot.limits()
         self.joints = JointRange(tuple(map(float, limits.q_min)), tuple(map(float, limits.q_max)),
                                  float(loop.options.safety.joint_limit_margin))
+
+    @property
+    def ended_by(self) -> str | None:
+        """Why the session ends (as ``summary.json`` will say), once its final ramp to rest has begun."""
+        return self._loop.ended_by
 
     def submit_instruction(self, text: str) -> None:
         """Ground ``text`` in the background; the answer arrives as a ``grounded`` event. Raises ValueError

@@ -139,6 +139,7 @@ class ControlLoop:
         self._posted_lock = threading.Lock()  # guards them, and the start of the grounding worker
         self._interrupted = False  # Ctrl-C pressed: the session ends at the next step
         self.state: RobotState | None = None  # the robot's state this step acts on (what a person sees of it)
+        self.ended_by: str | None = None  # why the session ends, once its final ramp to rest begins
 
     # -- helpers -------------------------------------------------------------------------------------------
     def _warn(self, key: str, message: str) -> None:
@@ -478,12 +479,13 @@ class ControlLoop:
                     t = time.perf_counter()
                     self.periods.append(t - last)
                     last = t
+                self.ended_by = reason
                 self._ramp_down(state, anchor)
             except KeyboardInterrupt:
-                reason = "interrupted"
+                reason = self.ended_by = "interrupted"
                 self._ramp_down(state, anchor)
             except Exception as exc:
-                reason = "error"
+                reason = self.ended_by = "error"
                 error = str(exc) if isinstance(exc, LilaError) else f"{type(exc).__name__}: {exc}"
                 try:
                     self._ramp_down(state, anchor)  # an error stops the arm like any other end: a ramp

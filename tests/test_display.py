@@ -149,3 +149,15 @@ def test_a_flood_of_instructions_is_cut_and_the_loop_keeps_its_period(tmp_path, 
     answered = [m for r in caplog.records if (m := r.getMessage()).startswith("instruction '") and "' -> " in m]
     assert "instruction 'put the banana in the basket, number 199' -> " in answered[-1]  # the newest, grounded
     assert len(answered) <= 3  # the first, perhaps the one waiting, the newest: never the flood
+
+
+@pytest.mark.parametrize("bound, said", [(("--duration", "1"), "its time is up"), (("--steps", "7"), "its steps are done")])
+def test_the_end_of_a_session_says_why_it_ended_not_stop(cli, tmp_path, bound, said):
+    """The final ramp to rest holds the arm like a STOP; the terminal says why the session ended instead."""
+    trace = write_trace(tmp_path / "t.jsonl", [{"t": i * 0.05, "axes": [0.5, 0.0]} for i in range(40)])
+    res = cli("lila-run", "--robot", "cross2d", "--controller", "direct", "--input", "replay", "--set",
+              f"input.path={trace}", *bound, "--ui", "terminal", "--fast", "--log", str(tmp_path / "s"))
+    assert res.returncode == 0, res.stderr
+    assert f"session over ({said}): the arm comes to rest" in res.stderr
+    assert "STOP" not in res.stderr and "no fresh input" not in res.stderr
+    assert any(r.get("ramp") and "stop" in r["safety"] for r in read_steps(tmp_path / "s"))  # the ramp is a hold

@@ -15,7 +15,7 @@ import numpy as np
 from pydantic import BaseModel, ConfigDict, Field
 
 from lila_core import Display, DisplaySession
-from lila_core.display import HOLDS
+from lila_core.display import HOLDS, ending
 
 
 class TerminalConfig(BaseModel):
@@ -32,11 +32,13 @@ class StatusLine(Display):
         self.seen: dict[str, object] = {}
         self.holding: set[str] = set()
         self.q_lo = self.q_hi = None
+        self.session: DisplaySession | None = None
         self.said = "no instruction yet"
         self.wall = time.perf_counter()
         self.steps = 0
 
     def start(self, session: DisplaySession) -> None:
+        self.session = session
         j = session.joints
         margin = j.margin + 0.02
         self.q_lo, self.q_hi = np.asarray(j.q_min) + margin, np.asarray(j.q_max) - margin
@@ -73,6 +75,11 @@ class StatusLine(Display):
             self.stream.flush()
 
     def _holds(self, record: dict) -> None:
+        if record.get("ramp"):  # the session's end: say why, once, never a STOP nobody pressed
+            if "ending" not in self.holding:
+                self._say(ending(self.session.ended_by if self.session else None))
+            self.holding = {"ending"}
+            return
         events = set(record["safety"])
         if "joint_limit" in events:
             events.discard("joint_limit")

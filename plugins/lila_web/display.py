@@ -13,7 +13,7 @@ import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, SecretStr, field_validator, model_validator
 
 from lila_core import CORE_EVENTS, Display, DisplaySession
-from lila_core.display import MAX_INSTRUCTION, holds
+from lila_core.display import MAX_INSTRUCTION, ending, holds
 from lila_core.speech import screen
 
 from .server import OperatorPage, is_loopback
@@ -115,6 +115,8 @@ class WebDisplay(Display):
         reasons = holds(safety)
         if "joint_limit" in safety:
             reasons.append("a joint is at its limit: move away")
+        if record.get("ramp"):  # the session's end: why it ended, never a STOP nobody pressed
+            reasons = [ending(self.session.ended_by if self.session is not None else None)]
         cmd = record.get("cmd_safe") or []
         self.page.publish_status({  # type: ignore[union-attr]
             "type": "status", "t": record["t"], "mode": record.get("mode"), "gripper": bool(record["gripper"]),
