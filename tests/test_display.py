@@ -161,3 +161,18 @@ def test_the_end_of_a_session_says_why_it_ended_not_stop(cli, tmp_path, bound, s
     assert f"session over ({said}): the arm comes to rest" in res.stderr
     assert "STOP" not in res.stderr and "no fresh input" not in res.stderr
     assert any(r.get("ramp") and "stop" in r["safety"] for r in read_steps(tmp_path / "s"))  # the ramp is a hold
+
+
+def test_the_status_line_s_rate_is_the_loop_s_not_since_the_display_was_made():
+    import io
+
+    from lila_terminal.status import StatusLine
+
+    line = StatusLine(stream=io.StringIO())
+    time.sleep(1.0)  # loading, practice: before the first step
+    record = {"t": 0.0, "mode": None, "gripper": False, "events": [], "safety": [], "q": [0.0, 0.0]}
+    for _ in range(12):
+        line.step(record)
+        time.sleep(0.05)
+    hz = float(line.line(record, time.perf_counter()).rsplit("|", 1)[1].split()[0])
+    assert 14 <= hz <= 21  # 20 Hz steps (sleep overshoots a little), not 12 steps over 1.6 s (7.5 Hz)

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import sys
 import time
+from collections import deque
 from typing import TextIO
 
 import numpy as np
@@ -16,6 +17,11 @@ from pydantic import BaseModel, ConfigDict, Field
 
 from lila_core import Display, DisplaySession
 from lila_core.display import HOLDS, ending
+
+
+#: the status line's rate is measured over this many of the latest steps (not since the session began, which
+#: counts the loading and the practice before the first step)
+RATE_STEPS = 40
 
 
 class TerminalConfig(BaseModel):
@@ -34,8 +40,7 @@ class StatusLine(Display):
         self.q_lo = self.q_hi = None
         self.session: DisplaySession | None = None
         self.said = "no instruction yet"
-        self.wall = time.perf_counter()
-        self.steps = 0
+        self.recent: deque[float] = deque(maxlen=RATE_STEPS)  # when the last steps arrived
 
     def start(self, session: DisplaySession) -> None:
         self.session = session
@@ -67,8 +72,8 @@ class StatusLine(Display):
         if "reset" in record["events"]:
             self._say("reset: back to the home pose")
         self._holds(record)
-        self.steps += 1
         wall = time.perf_counter()
+        self.recent.append(wall)
         if self.live and wall - self.last_draw >= self.every_s:
             self.last_draw = wall
             self.stream.write("\r\033[K" + self.line(record, wall) + "\r")
@@ -100,7 +105,8 @@ class StatusLine(Display):
 
     def line(self, record: dict, wall: float) -> str:
         progress = " ".join(f"{k} {'✓' if v else '·'}" for k, v in record.get("progress", {}).items()) or "-"
-        hz = self.steps / max(wall - self.wall, 1e-9)
+        span = self.recent[-1] - self.recent[0] if len(self.recent) > 1 else 0.0
+        hz = (len(self.recent) - 1) / span if span > 0 else 0.0  # over the last steps: never from a zero
         mode = f" | mode {record['mode']}" if record["mode"] else ""
         return (f"{record['t']:6.1f} s | {self.said}{mode} | gripper {'closed' if record['gripper'] else 'open'} | "
                 f"{progress} | {hz:4.1f} Hz")
