@@ -168,11 +168,15 @@ def test_the_status_line_s_rate_is_the_loop_s_not_since_the_display_was_made():
 
     from lila_terminal.status import StatusLine
 
+    made = time.perf_counter()
     line = StatusLine(stream=io.StringIO())
     time.sleep(1.0)  # loading, practice: before the first step
     record = {"t": 0.0, "mode": None, "gripper": False, "events": [], "safety": [], "q": [0.0, 0.0]}
+    at = []
     for _ in range(12):
+        at.append(time.perf_counter())
         line.step(record)
         time.sleep(0.05)
     hz = float(line.line(record, time.perf_counter()).rsplit("|", 1)[1].split()[0])
-    assert 14 <= hz <= 21  # 20 Hz steps (sleep overshoots a little), not 12 steps over 1.6 s (7.5 Hz)
+    stepping = 11 / (at[-1] - at[0])  # how fast the steps came
+    assert abs(hz - stepping) < 0.15 * stepping and hz > 1.5 * 12 / (at[-1] - made)  # not since it was made
