@@ -36,6 +36,7 @@ class Experience:
         self.limit = limit
         self._new: list[tuple[np.ndarray, np.ndarray, np.ndarray]] = []
         self.inputs: dict[tuple[float, ...], int] = {}
+        self._distinct = np.zeros((0, 0))  # the inputs' table as an array, rebuilt when an input is new
         self._x, self._u, self._v = (np.asarray(a, dtype=float) for a in (x, u, v)) if x is not None else (None,) * 3
         self._codes = None if u is None else np.array([self._code(row) for row in self._u], dtype=int)
         self._fit: tuple[np.ndarray, np.ndarray] | None = None
@@ -61,7 +62,9 @@ class Experience:
     def codes(self) -> tuple[np.ndarray, np.ndarray]:
         """(each observation's distinct-input index, the distinct inputs J×k)."""
         self.arrays()
-        return self._codes, np.array(list(self.inputs))
+        if len(self._distinct) != len(self.inputs):  # a new input was held: only then is the table rebuilt
+            self._distinct = np.array(list(self.inputs))
+        return self._codes, self._distinct
 
     def fit(self, ridge: float) -> tuple[np.ndarray, np.ndarray]:
         """(coefficients of motion on the input's features, each observation's error under them)."""

@@ -306,7 +306,7 @@ class SimPerson(InputDevice):
         near = c.near_factor if not goal.exact else min(1.5, c.near_factor)
         if off <= goal.tolerance * near and not goal.turning:
             self.plan.reached(seen, now)
-        elif self.backs < c.tries and self.plan.back(now):
+        elif self.backs < c.tries and self.plan.back(seen, now):
             self.backs += 1
         self._hold(np.zeros(self.n_axes), now)
 

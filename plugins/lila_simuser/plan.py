@@ -81,7 +81,6 @@ class TaskPlan:
         self.still_since: float | None = None
         self.last_seen: dict[str, np.ndarray] = {}
         self.retreat: Goal | None = None
-        self.last_tool: np.ndarray | None = None  # where the tool was last seen
 
     # -- what it sees ------------------------------------------------------------------------------------------
     def _object(self, look: Look) -> tuple[np.ndarray, np.ndarray]:
@@ -138,11 +137,11 @@ class TaskPlan:
     def advance(self, now: float) -> None:
         self._go(self.phases[min(self.phases.index(self.phase) + 1, len(self.phases) - 1)], now)
 
-    def back(self, now: float) -> bool:
+    def back(self, look: Look, now: float) -> bool:
         """Go back one move to come again another way (False: nothing to go back to)."""
         i = self.phases.index(self.phase)
-        if i == 0 and self.last_tool is not None and self.phase in MOVES:  # the first move: lift, come again
-            self.retreat = Goal("tool", self.last_tool + [0, 0, 0.08], None, 0.03)
+        if i == 0 and self.phase in MOVES:  # the first move: lift the hand from where it is seen, come again
+            self.retreat = Goal("tool", np.asarray(look.tool[:3]) + [0, 0, 0.08], None, 0.03)
             return True
         if i == 0 or self.phases[i - 1] not in MOVES:
             return False
@@ -176,7 +175,6 @@ class TaskPlan:
 
     def goal(self, look: Look, now: float) -> Goal | str | None:
         """The goal now, 'gripper' (press it), or None (nothing to do: done, given up, or watching)."""
-        self.last_tool = np.asarray(look.tool[:3])
         if self.gave_up or self.phase == "done":
             return None
         if self.retreat is not None:
