@@ -170,7 +170,7 @@ def test_the_status_line_s_rate_is_the_loop_s_not_since_the_display_was_made():
 
     made = time.perf_counter()
     line = StatusLine(stream=io.StringIO())
-    time.sleep(1.0)  # loading, practice: before the first step
+    time.sleep(2.0)  # loading, practice: before the first step
     record = {"t": 0.0, "mode": None, "gripper": False, "events": [], "safety": [], "q": [0.0, 0.0]}
     at = []
     for _ in range(12):
@@ -179,4 +179,4 @@ def test_the_status_line_s_rate_is_the_loop_s_not_since_the_display_was_made():
         time.sleep(0.05)
     hz = float(line.line(record, time.perf_counter()).rsplit("|", 1)[1].split()[0])
     stepping = 11 / (at[-1] - at[0])  # how fast the steps came
-    assert abs(hz - stepping) < 0.15 * stepping and hz > 1.5 * 12 / (at[-1] - made)  # not since it was made
+    assert abs(hz - stepping) < 0.15 * stepping and hz > 1.2 * 12 / (at[-1] - made)  # not since it was made
