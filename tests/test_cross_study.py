@@ -45,5 +45,13 @@ def test_cross_experiment(cli, tmp_path):
     assert ("lila-1", "complete") in tests and all(t["users"] == 3 for t in results["wilcoxon"])
     report = (tmp_path / "study" / "report.md").read_text()
     assert "| nolang-1 |" in report and "p (Wilcoxon)" in report
+    # each latent-action model's control space, at the study's own states and along the expert's path
+    assert "## Control space (lila inspect)" in report and "**lila-1, at this study's states**" in report
+    inspected = json.loads((tmp_path / "study" / "inspect-nolang-1.json").read_text())
+    assert set(inspected) == {"expert", "study"} and set(inspected["study"]) == {"up", "down", "left", "right"}
+    again = cli("lila", "inspect", str(tmp_path / "lila-1"), "--scene", "cross", "--study", str(tmp_path / "study"),
+                "--layouts", "1", "--every", "1", "--json")
+    assert again.returncode == 0, again.stderr
+    assert json.loads(again.stdout)["study"] == json.loads((tmp_path / "study" / "inspect-lila-1.json").read_text())["study"]
     page = (tmp_path / "study" / "report.html").read_text()
     assert page.count("data:image/png;base64,") >= 3  # self-contained

@@ -17,6 +17,8 @@ from .study import Method, Plan, aggregate, prepare, run_study
 
 log = logging.getLogger("lila.study")
 
+STUDY_EVERY_S = 1.0  # the report's control-space measurement: one state per second of each episode
+
 
 def study(args: argparse.Namespace) -> int:
     registry = load_plugins(report=False).registry
@@ -70,10 +72,22 @@ def study(args: argparse.Namespace) -> int:
                        {t: p.grounding.understand(scene.requests(t)[0]) for t in scene.tasks} if p.grounding else {})
                       for p in prepared]
             plots.control_space(out / "control-space.png", robot, scene, panels, hz)
-            from . import report
+            from . import inspection, report
 
+            inspection.save_states(out / "states.npz", episodes)
+            inspected = {}
+            for p in prepared:  # each latent-action model's control space, at the expert's and the study's states
+                if getattr(getattr(p.controller, "model", None), "latent_dim", 0) >= 1 and inspection.has_expert(scene):
+                    paths = [(e.task, e.seed, list(zip(e.q.astype(float), e.closed))) for e in episodes
+                             if e.method == p.method.label]
+                    inspected[p.method.label] = inspection.inspect(robot, scene, p.controller, p.grounding, tasks,
+                                                                   hz, study=paths, every_s=STUDY_EVERY_S)
+                    (out / f"inspect-{p.method.label}.json").write_text(
+                        json.dumps(inspected[p.method.label], indent=2) + "\n")
+                    inspection.picture(out / f"inspect-{p.method.label}.png", inspected[p.method.label],
+                                       f"control space of {p.method.label} (lila inspect)")
             md, page = report.write(out, result, episodes, scene.subtasks, "lila " + " ".join(sys.argv[1:]),
-                                    sum(timing["overruns"].values()))
+                                    sum(timing["overruns"].values()), inspected)
             (out / "results.json").write_text(json.dumps(result, indent=2) + "\n")  # with the Wilcoxon tests
             log.info("results, episodes, %s, %s and pictures in %s", md.name, page.name, out)
     finally:

@@ -10,11 +10,16 @@ from pathlib import Path
 
 import numpy as np
 
+from .inspection import summary_rows
 from .metrics import holm, rank_biserial
-
 from .plots import _plt
 
 WINDOW_S = 1.0  # jerk is averaged over windows of this length (stated in the report)
+SPACE_NOTE = ("Per task and phase, the median reach: the share of the progress toward the task's next waypoint "
+              "that a tool moving straight at a demonstration's pace makes in 1 s which some held stick input "
+              "makes (1: all of it, 0: none); in brackets the share of states where it is below 0.2 (stuck: no "
+              "input helps). Measured kinematically from each state through the controller's own preview, "
+              "against the scene's waypoints: a property of the control space, not of the operator.")
 
 
 def per_user(episodes, method: str, key) -> np.ndarray:  # type: ignore[no-untyped-def]
@@ -91,7 +96,8 @@ def _fmt(v, pct: bool = False) -> str:  # type: ignore[no-untyped-def]
 
 
 def write(out: Path, result: dict, episodes, subtasks: tuple[str, ...], command: str,  # type: ignore[no-untyped-def]
-          overruns: int = 0) -> tuple[Path, Path]:
+          overruns: int = 0, inspected: dict | None = None) -> tuple[Path, Path]:
+    """report.md and report.html; ``inspected``: each latent-action method's control space (lila inspect)."""
     methods = list(result["methods"])
     pictures = [_bars(out / "subtasks.png", result, subtasks), _time_jerk(out / "time-jerk.png", episodes, methods)]
     if (out / "trajectories.png").is_file():
@@ -129,6 +135,16 @@ def write(out: Path, result: dict, episodes, subtasks: tuple[str, ...], command:
     if trows:
         md += ["## Paired tests across users\n", table(thead, trows), ""]
     md += [f"![{p.stem}]({p.name})\n" for p in pictures]
+    spaces = []  # (heading, header, rows) per method and source
+    for label, measured in (inspected or {}).items():
+        for source, where in (("study", "at this study's states"), ("expert", "along the scripted expert's path")):
+            if source in measured:
+                spaces.append((f"{label}, {where}", *summary_rows(measured, source)))
+    if spaces:
+        md += ["## Control space (lila inspect)\n", SPACE_NOTE, ""]
+        for heading, h, rs in spaces:
+            md += [f"**{heading}**\n", table(h, rs), ""]
+        md += [f"![inspect-{label}](inspect-{label}.png)\n" for label in inspected or {}]
     (out / "report.md").write_text("\n".join(md))
 
     def htable(h, rs):  # type: ignore[no-untyped-def]
@@ -142,6 +158,11 @@ def write(out: Path, result: dict, episodes, subtasks: tuple[str, ...], command:
             f"sans-serif;max-width:60em;margin:2em auto}}table{{border-collapse:collapse}}td,th{{border:1px solid "
             f"#999;padding:.3em .6em}}img{{max-width:100%}}</style><h1>Study report</h1><p><code>"
             f"{html.escape(command)}</code></p><p>{html.escape(operator.strip('*'))}</p>{htable(head, rows)}<p>{html.escape(notes)}</p>"
-            + (f"<h2>Paired tests across users</h2>{htable(thead, trows)}" if trows else "") + imgs + "</html>")
+            + (f"<h2>Paired tests across users</h2>{htable(thead, trows)}" if trows else "") + imgs
+            + (f"<h2>Control space (lila inspect)</h2><p>{html.escape(SPACE_NOTE)}</p>"
+               + "".join(f"<h3>{html.escape(heading)}</h3>{htable(h, rs)}" for heading, h, rs in spaces)
+               + "".join(f'<figure><img alt="inspect-{html.escape(label)}" src="data:image/png;base64,'
+                         f'{base64.b64encode((out / f"inspect-{label}.png").read_bytes()).decode()}"></figure>'
+                         for label in inspected or {}) if spaces else "") + "</html>")
     (out / "report.html").write_text(page)
     return out / "report.md", out / "report.html"

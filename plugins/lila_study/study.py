@@ -68,10 +68,15 @@ class Episode:
     log_hash: str = ""
     #: the simulated person's time on mode presses (reaction times with the stick released)
     mode_switch_s: float = 0.0
+    #: the episode's seed: its layout and its person's randomness
+    seed: int = 0
+    #: joint positions and gripper closed at every step (states.npz; ``lila inspect --study``)
+    q: np.ndarray = field(default_factory=lambda: np.zeros((0, 0), dtype=np.float32), repr=False)
+    closed: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=bool), repr=False)
 
     def as_json(self) -> dict:
         return {k: (None if isinstance(v, float) and not math.isfinite(v) else v)
-                for k, v in vars(self).items() if k != "trajectory"}
+                for k, v in vars(self).items() if k not in ("trajectory", "q", "closed")}
 
 
 @dataclass
@@ -228,7 +233,9 @@ def _episode(registry: Registry, plan: Plan, prepared: Prepared, robot, scene, h
                    grounding_failure=grounding is not None and (not accepted or grounded_task != task),
                    ldj_ee=log_dimensionless_jerk(ee, period), overruns=int(summary.get("overruns", 0)),
                    log_hash=digest.hexdigest(),
-                   mode_switch_s=float(getattr(device, "stats", dict)().get("mode_switch_s", 0.0)))
+                   mode_switch_s=float(getattr(device, "stats", dict)().get("mode_switch_s", 0.0)), seed=ep_seed,
+                   q=np.array([s["q"] for s in steps], dtype=np.float32),
+                   closed=np.array([bool(s["gripper"]) for s in steps], dtype=bool))
 
 
 def _map(fn, jobs: list[tuple], pool, desc: str, unit: str) -> list:  # type: ignore[no-untyped-def]

@@ -1,0 +1,78 @@
+"""``lila inspect MODEL --scene SCENE``: the control space of a latent-action model, measured per task and phase."""
+from __future__ import annotations
+
+import argparse
+import json
+from pathlib import Path
+
+from lila_core import ConfigError
+from lila_core.assemble import robot_and_scene
+from lila_core.cli.common import EXIT_OK, load_plugins, print_json, scene_tasks
+from lila_core.modelfolder import load_model
+
+from . import inspection
+from .study import Method, prepare
+
+
+def method_for(folder: Path) -> Method:
+    """The controller that drives a model folder: lila when it is language-conditioned, nolang when not."""
+    model = load_model(folder, where="MODEL")
+    if model.latent_dim == 0:
+        raise ConfigError(f"MODEL: {folder} is a policy (latent_dim 0): it has no stick input whose control space "
+                          "could be measured")
+    return Method(folder.name, "lila" if model.conditioned else "nolang", folder)
+
+
+def run(args: argparse.Namespace) -> int:
+    registry = load_plugins(report=False).registry
+    if args.layouts < 1:
+        raise ConfigError("--layouts: must be ≥ 1")
+    if not args.every > 0:
+        raise ConfigError("--every: must be > 0 seconds")
+    method = method_for(Path(args.model))
+    robot, scene, hz = robot_and_scene(registry, args.scene, args.robot)
+    try:
+        if not inspection.has_expert(scene):
+            raise ConfigError(f"--scene {args.scene}: it has no scripted expert to follow")
+        tasks = scene_tasks(scene, args.tasks)
+        prepared = prepare(registry, method, args.scene)
+        study = inspection.study_paths(Path(args.study), args.method or method.label) if args.study else None
+        result = inspection.inspect(robot, scene, prepared.controller, prepared.grounding, tasks, hz,
+                                    args.layouts, study, args.every)
+    finally:
+        robot.close()
+    if args.out:
+        out = Path(args.out)
+        out.mkdir(parents=True, exist_ok=True)
+        (out / "inspect.json").write_text(json.dumps(result, indent=2) + "\n")
+        inspection.picture(out / "inspect.png", result, f"control space of {args.model} ({method.controller})")
+    if args.json:
+        print_json(result)
+    else:
+        print(inspection.text(result))
+    return EXIT_OK
+
+
+def add(cli) -> None:  # type: ignore[no-untyped-def]
+    p = cli.add_command(
+        "inspect", help="measure a model's control space per task and phase",
+        description="At states along each task (the scene's scripted expert on held-out layouts, and with --study "
+                    "the states a study's operator reached), how much of the motion the task needs next the "
+                    "model's stick can produce in 1 s (reach: 1 all of it, 0 none), how often it can make no "
+                    "progress (stuck), and the input-to-tool map's smallest singular value, conditioning and "
+                    "coverage of the needed direction. See docs/lila.md.")
+    p.add_argument("model", metavar="MODEL", help="a latent-action model folder (lila or nolang)")
+    p.add_argument("--scene", required=True, help="the scene whose tasks are followed (e.g. breakfast)")
+    p.add_argument("--robot", help="robot (default: the scene's own)")
+    p.add_argument("--tasks", default="all", help="all, or a comma-separated list of the scene's tasks")
+    p.add_argument("--layouts", type=int, default=3, help="held-out layouts per task for the expert's path "
+                                                          "(default 3)")
+    p.add_argument("--every", type=float, default=inspection.EVERY_S, metavar="SECONDS",
+                   help=f"one state measured per this much of each path (default {inspection.EVERY_S:g}; a study's "
+                        "report uses 1)")
+    p.add_argument("--study", metavar="DIR", help="also measure at the states of this study folder's episodes")
+    p.add_argument("--method", metavar="LABEL", help="with --study: the method whose episodes to use (default: "
+                                                     "the model folder's name)")
+    p.add_argument("--out", metavar="DIR", help="write inspect.json and inspect.png here")
+    p.add_argument("--json", action="store_true")
+    p.set_defaults(handler=run)

@@ -1,0 +1,201 @@
+"""``lila inspect``: a model's control space measured along a scene's tasks (see :mod:`.controlspace`).
+
+States come from two places: the scene's scripted expert on held-out layouts (the path a task needs, followed
+kinematically), and, given a study folder, the states its operator reached with the method (``states.npz``,
+written by ``lila study --out``): where a person actually takes the arm.
+"""
+from __future__ import annotations
+
+import json
+import logging
+import math
+import sys
+from pathlib import Path
+
+import numpy as np
+from tqdm import tqdm
+
+from lila_core import ConfigError, RobotState, Scene
+
+from .controlspace import Measured, Progress, inputs, measure, phases, summarise
+
+log = logging.getLogger("lila.inspect")
+
+EVERY_S = 0.5  # one state measured per half second of an episode
+EXPERT_MAX_S = 60.0
+LAYOUT_SEED = 7_000_000  # held-out layouts: the bundled demonstrations are seeded from 0
+
+
+def has_expert(scene) -> bool:  # type: ignore[no-untyped-def]
+    """Whether a scene brings a scripted expert (whose path the control space is measured along)."""
+    return scene is not None and type(scene).expert is not Scene.expert
+
+
+def expert_path(robot, scene, task: str, seed: int, hz: float) -> list[tuple[np.ndarray, bool]]:  # type: ignore[no-untyped-def]
+    """The scene's scripted expert (pure forward style) on the layout of ``seed``, its joint velocities
+    integrated without physics: (joint positions, gripper closed) at every control step."""
+    state = robot.reset(seed)
+    scene.reset(seed)
+    scene.arrange(task)
+    expert = scene.expert(robot, task, "il", np.random.default_rng(seed))
+    limits = robot.limits()
+    q, closed, dt = np.asarray(state.q, dtype=float).copy(), False, 1.0 / hz
+    path = [(q.copy(), closed)]
+    for _ in range(int(EXPERT_MAX_S * hz)):
+        cmd = expert.act(RobotState(q=q, dq=np.zeros_like(q), ee_pose=robot.forward(q), gripper=float(closed),
+                                    t=0.0))
+        if cmd is None:
+            break
+        q = np.clip(q + np.asarray(cmd.joint_velocity, dtype=float) * dt, limits.q_min, limits.q_max)
+        closed = bool(cmd.gripper) if cmd.gripper is not None else closed
+        path.append((q.copy(), closed))
+    return path
+
+
+def measure_path(robot, scene, controller, grounded, task: str, seed: int,  # type: ignore[no-untyped-def]
+                 path: list[tuple[np.ndarray, bool]], hz: float, every_s: float = EVERY_S) -> list[Measured]:
+    """The control space at one state per ``every_s`` of a path, each against the waypoint it heads for (the
+    scene's waypoints on the layout of ``seed``)."""
+    robot.reset(seed)
+    scene.reset(seed)
+    scene.arrange(task)
+    goals = scene.subgoals(task)
+    names = phases(goals)
+    progress = Progress(goals)
+    limits = robot.limits()
+    held = inputs(max(1, controller.input_axes or 1))
+    every = max(1, int(round(every_s * hz)))
+    out = []
+    for k, (q, closed) in enumerate(path):
+        pose = robot.forward(q)
+        i = progress.update(pose, closed)
+        if i is None:
+            break
+        if k % every or goals[i].kind != "move":
+            continue
+        state = RobotState(q=q, dq=np.zeros_like(q), ee_pose=pose, gripper=float(closed), t=0.0)
+        m = measure(robot, controller, grounded, state, goals[i], names[i], held, limits.q_min, limits.q_max,
+                    progress.symmetric(i))
+        if m is not None:
+            out.append(m)
+    return out
+
+
+def grounded_for(grounding, scene, task: str):  # type: ignore[no-untyped-def]
+    """The instruction the control space is conditioned on: the task's first held-out request, or one of its
+    annotations where that request grounds elsewhere (a grounding failure is not the control space's)."""
+    if grounding is None:
+        return None
+    for text in [*scene.requests(task)[:1], *scene.annotations(task)]:
+        g = grounding.understand(text)
+        if g.accepted and g.task == task:
+            return g
+    raise ConfigError(f"the model's bank grounds no phrasing of {task!r} to it")
+
+
+def save_states(path: Path, episodes) -> None:  # type: ignore[no-untyped-def]
+    """Every episode's joint positions and gripper (``q<i>``, ``closed<i>``, i its line in episodes.jsonl)."""
+    arrays = {}
+    for i, e in enumerate(episodes):
+        arrays[f"q{i}"], arrays[f"closed{i}"] = e.q, e.closed
+    np.savez_compressed(path, **arrays)
+
+
+def study_paths(folder: Path, method: str) -> list[tuple[str, int, list[tuple[np.ndarray, bool]]]]:
+    """(task, layout seed, path) of every episode of ``method`` in a study folder."""
+    if not (folder / "episodes.jsonl").is_file():
+        raise ConfigError(f"--study: {folder} holds no study (no episodes.jsonl; `lila study --out` writes one)")
+    episodes = [json.loads(line) for line in (folder / "episodes.jsonl").read_text().splitlines() if line]
+    states_file = folder / "states.npz"
+    if not states_file.exists():
+        raise ConfigError(f"--study: {folder} has no states.npz (written by `lila study --out` since this version)")
+    with np.load(states_file, allow_pickle=False) as data:
+        out = []
+        for i, e in enumerate(episodes):
+            if e["method"] == method and f"q{i}" in data:
+                out.append((e["task"], int(e["seed"]), list(zip(data[f"q{i}"].astype(float),
+                                                                  data[f"closed{i}"].astype(bool)))))
+    if not out:
+        labels = sorted({e["method"] for e in episodes})
+        raise ConfigError(f"--study: no episodes of {method!r} in {folder} (methods: {', '.join(labels)})")
+    return out
+
+
+def inspect(robot, scene, controller, grounding, tasks: tuple[str, ...], hz: float, layouts: int = 3,  # type: ignore[no-untyped-def]
+            study: list[tuple[str, int, list]] | None = None, every_s: float = EVERY_S) -> dict:
+    """{"expert": per task and phase, "study": the same at the study's states (when given), one state per
+    ``every_s`` of each path}."""
+    controller.setup(robot)
+    grounded = {t: grounded_for(grounding, scene, t) for t in tasks}
+    jobs: list[tuple[str, str, int, list | None]] = [
+        ("expert", t, LAYOUT_SEED + 1000 * n + scene.tasks.index(t), None) for t in tasks for n in range(layouts)]
+    jobs += [("study", t, seed, path) for t, seed, path in (study or []) if t in tasks]
+    rows: dict[str, list[tuple[str, Measured]]] = {}
+    bar = tqdm(jobs, desc="inspect", unit="path", file=sys.stderr, disable=not sys.stderr.isatty())
+    for source, task, seed, path in bar:
+        if path is None:
+            path = expert_path(robot, scene, task, seed, hz)
+        for m in measure_path(robot, scene, controller, grounded[task], task, seed, path, hz, every_s):
+            rows.setdefault(source, []).append((task, m))
+    bar.close()
+    return {source: summarise(r) for source, r in rows.items()}
+
+
+def picture(path: Path, result: dict, title: str) -> Path:
+    """Per source, a heatmap of tasks × phases: the median reach (colour) and the share of stuck states."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    sources = [s for s in ("expert", "study") if s in result]
+    order = ["approach", "align", "lift", "carry", "place", "tilt", "untilt", "away"]
+    fig, axes = plt.subplots(1, len(sources), figsize=(6.2 * len(sources), 3.6), squeeze=False)
+    for ax, source in zip(axes[0], sources):
+        tasks = list(result[source])
+        cols = [p for p in order if any(p in result[source][t] for t in tasks)]
+        grid = np.full((len(tasks), len(cols)), np.nan)
+        for r, t in enumerate(tasks):
+            for c, p in enumerate(cols):
+                cell = result[source][t].get(p)
+                if cell:
+                    grid[r, c] = cell["reach"]
+                    ax.text(c, r, f"{cell['reach']:.2f}\n{cell['stuck']:.0%} stuck", ha="center", va="center",
+                            fontsize=7, color="black" if cell["reach"] > 0.45 else "white")
+        image = ax.imshow(grid, vmin=0, vmax=1, cmap="viridis", aspect="auto")
+        ax.set_xticks(range(len(cols)), cols, fontsize=8)
+        ax.set_yticks(range(len(tasks)), tasks, fontsize=8)
+        where = "the scripted expert's path (held-out layouts)" if source == "expert" else "the study's states"
+        ax.set_title(f"at {where}", fontsize=9)
+        fig.colorbar(image, ax=ax, fraction=0.04, label=f"reach in {1:g} s (median)")
+    fig.suptitle(title, fontsize=9)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
+
+
+def summary_rows(result: dict, source: str) -> tuple[list[str], list[list[str]]]:
+    """A compact table of one source: a row per task, a column per phase, "reach (stuck share)"."""
+    order = ["approach", "align", "lift", "carry", "place", "tilt", "untilt", "away"]
+    tasks = result.get(source, {})
+    cols = [p for p in order if any(p in by for by in tasks.values())]
+    rows = [[t, *(f"{by[p]['reach']:.2f} ({by[p]['stuck']:.0%})" if p in by else "–" for p in cols)]
+            for t, by in tasks.items()]
+    return ["task", *cols], rows
+
+
+def text(result: dict) -> str:
+    """The measurement as a table, one row per task and phase."""
+    lines = []
+    for source, tasks in result.items():
+        lines.append(f"at {'the expert path' if source == 'expert' else 'the study states'}:")
+        lines.append(f"  {'task':18} {'phase':9} {'states':>6} {'reach':>6} {'stuck':>6} {'pos cm':>7} "
+                     f"{'ang °':>6} {'σmin':>6} {'cond':>6} {'cover':>6}")
+        for task, by_phase in tasks.items():
+            for phase, c in by_phase.items():
+                f = lambda v, p=2: "-" if v is None or not math.isfinite(v) else f"{v:.{p}f}"  # noqa: E731
+                lines.append(f"  {task:18} {phase:9} {c['states']:6d} {c['reach']:6.2f} {c['stuck']:6.0%} "
+                             f"{c['position_cm']:7.1f} {c['angle_deg']:6.0f} {f(c['sigma_min'], 3):>6} "
+                             f"{f(c['condition'], 1):>6} {f(c['coverage']):>6}")
+    return "\n".join(lines)
