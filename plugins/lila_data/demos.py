@@ -83,17 +83,20 @@ class Recording:
 
 
 def _run(robot: RobotBackend, scene: Scene, controller: Controller, task: str, seed: int, control_hz: float,
-         max_s: float) -> tuple[list[dict], bool]:
+         max_s: float, stop_on_complete: bool = True) -> tuple[list[dict], bool]:
     memory = MemoryLog()
     options = LoopOptions(control_hz=control_hz, fast=True, duration_s=max_s, seed=seed, task=task,
-                          stop_on_complete=True)
+                          stop_on_complete=stop_on_complete)
     summary = ControlLoop(robot, NoPerson(), controller, options, scene=scene, session_log=memory).run()
     return memory.steps, bool((summary["subtasks"] or {}).get("complete"))
 
 
 def record(robot: RobotBackend, scene: Scene, task: str, style: str, seed: int, control_hz: float,
-           utterances: list[str], max_s: float = 60.0) -> Recording:
-    steps, completed = _run(robot, scene, ExpertController(scene, task, style, seed), task, seed, control_hz, max_s)
+           utterances: list[str], max_s: float = 60.0, whole: bool = False) -> Recording:
+    """One demonstration: until the task scores complete, or with ``whole`` until the expert has done every
+    waypoint (a pour turned upright again, the hand lifted away after a placing)."""
+    steps, completed = _run(robot, scene, ExpertController(scene, task, style, seed), task, seed, control_hz, max_s,
+                            stop_on_complete=not whole)
     qs = [np.asarray(s["q"], dtype=float) for s in steps] + [robot.state().q.copy()]
     grips = [i for i in range(len(steps)) if steps[i]["gripper"] != (steps[i - 1]["gripper"] if i else False)]
     commands = [(np.asarray(s["cmd_safe"], dtype=float), bool(s["gripper"])) for s in steps]

@@ -19,6 +19,7 @@ from lila_core import annotations as ann
 from lila_core.assemble import robot_and_scene
 from lila_core.cli.common import EXIT_OK, load_plugins, print_json, scene_tasks
 from lila_core.datasets import DatasetWriter
+from lila_core.setups import parse_override
 
 from .demos import record, replays
 
@@ -40,22 +41,36 @@ def _utterances(scene, tasks: list[str], path: str | None) -> dict[str, list[str
     return out
 
 
-def _start_worker(scene: str, robot: str | None) -> None:
-    _worker.update(registry=load_plugins(report=False).registry, scene=scene, robot=robot)
+def _start_worker(scene: str, robot: str | None, configs: dict[str, dict]) -> None:
+    _worker.update(registry=load_plugins(report=False).registry, scene=scene, robot=robot, configs=configs)
 
 
-def _attempt(task: str, style: str, seed: int, utterances: list[str], max_s: float):  # type: ignore[no-untyped-def]
+def _attempt(task: str, style: str, seed: int, utterances: list[str], max_s: float,  # type: ignore[no-untyped-def]
+             whole: bool = False):
     """One recorded and replay-verified demonstration, or None (in a worker process). A pure function of
     (task, style, seed): each attempt builds its world afresh, so what a worker recorded before cannot change
     it and ``make models`` repeats."""
-    robot, scene, hz = robot_and_scene(_worker["registry"], _worker["scene"], _worker["robot"])
+    configs = _worker["configs"]
+    robot, scene, hz = robot_and_scene(_worker["registry"], _worker["scene"], _worker["robot"], configs["robot"],
+                                       configs["scene"])
     try:
-        rec = record(robot, scene, task, style, seed, hz, utterances, max_s)
+        rec = record(robot, scene, task, style, seed, hz, utterances, max_s, whole)
         if rec.completed and replays(robot, scene, rec, seed, hz):
             return rec.demo
         return None
     finally:
         robot.close()
+
+
+def settings(pairs: list[str]) -> dict[str, dict]:
+    """``--set robot.KEY=VALUE`` / ``scene.KEY=VALUE``: the robot's and the scene's config for every attempt."""
+    out: dict[str, dict] = {"robot": {}, "scene": {}}
+    for text in pairs:
+        path, value = parse_override(text)
+        if path[0] not in out or len(path) != 2 or path[1] == "type":
+            raise ConfigError(f"--set {text!r}: only robot.KEY=VALUE or scene.KEY=VALUE (e.g. robot.reset_noise=0.1)")
+        out[path[0]][path[1]] = value
+    return out
 
 
 def demos(args: argparse.Namespace) -> int:
@@ -64,7 +79,8 @@ def demos(args: argparse.Namespace) -> int:
         raise ConfigError("--out: required (the dataset folder to write)")
     if args.per_task < 1 or args.workers is not None and args.workers < 1:
         raise ConfigError("--per-task and --workers must be ≥ 1")
-    robot, scene, hz = robot_and_scene(registry, args.scene, args.robot)
+    configs = settings(args.set)
+    robot, scene, hz = robot_and_scene(registry, args.scene, args.robot, configs["robot"], configs["scene"])
     try:
         tasks = list(scene_tasks(scene, args.tasks))
         utterances = _utterances(scene, tasks, args.annotations)
@@ -90,12 +106,13 @@ def demos(args: argparse.Namespace) -> int:
         attempted[task] += 1
         return task, seed
 
-    pool = ProcessPoolExecutor(workers, initializer=_start_worker, initargs=(args.scene, args.robot))
+    pool = ProcessPoolExecutor(workers, initializer=_start_worker, initargs=(args.scene, args.robot, configs))
     try:
         while True:
             while len(running) < workers and (job := next_job()) is not None:
                 task, seed = job
-                running[pool.submit(_attempt, task, args.style, seed, utterances[task], args.max_seconds)] = job
+                running[pool.submit(_attempt, task, args.style, seed, utterances[task], args.max_seconds,
+                                    args.until == "done")] = job
             if not running:
                 break
             done, _ = wait(running, return_when=FIRST_COMPLETED)
@@ -152,6 +169,12 @@ def add(cli) -> None:  # type: ignore[no-untyped-def]
     p.add_argument("--max-seconds", type=float, default=60.0, help="longest demonstration")
     p.add_argument("--workers", type=int, help="parallel recording processes (default: one per core)")
     p.add_argument("--resume", action="store_true", help="add to the dataset already in --out")
+    p.add_argument("--until", choices=("complete", "done"), default="complete",
+                   help="end each demonstration when the task scores complete (default), or when the expert has "
+                        "done every waypoint (pours turned upright again, the hand lifted away)")
+    p.add_argument("--set", action="append", default=[], metavar="robot.KEY=VALUE",
+                   help="the robot's or the scene's config for every demonstration, e.g. robot.reset_noise=0.1 "
+                        "(start postures varied about home) or scene.randomize=0.04 (layouts); repeatable")
     p.add_argument("--out", metavar="DIR")
     p.add_argument("--json", action="store_true")
     p.set_defaults(handler=demos)

@@ -4,7 +4,7 @@ needs next can the controller produce, and how well does its input steer the too
 At each state the task's next waypoint (the scene's subgoals, followed by :class:`Progress`) is the motion
 needed. Two numbers answer "can the stick do it":
 
-- **reach**: held inputs (a ring of directions at two deflections, and none) are followed for ``HORIZON_S``
+- **reach**: held inputs (a 5×5 grid over the stick, and none) are followed for ``HORIZON_S``
   through the controller's own preview, kinematically (joints stop at their limits); the best tool error met
   on the way, against what a tool moving straight at a demonstration's pace (``PACE_M_S``, ``PACE_RAD_S``)
   would reach in the same time. 1: the stick can make that progress; 0: no input brings the tool closer.
@@ -173,11 +173,12 @@ class Progress:
 
 
 def inputs(axes: int) -> list[tuple[float, ...]]:
-    """The held inputs tried at each state: a ring of 12 directions at full and half deflection (1-D: four)."""
+    """The held inputs tried at each state: the 5×5 grid over the stick's square (full and half deflection,
+    corners included) without its centre; one axis: four. Further axes are held at zero."""
     if axes == 1:
         return [(s,) for s in (1.0, -1.0, 0.5, -0.5)]
-    ring = [(math.cos(a), math.sin(a)) for a in np.linspace(0, 2 * math.pi, 12, endpoint=False)]
-    return [tuple(float(m * c) for c in d) + (0.0,) * (axes - 2) for m in (1.0, 0.5) for d in ring]
+    steps = (-1.0, -0.5, 0.0, 0.5, 1.0)
+    return [(a, b) + (0.0,) * (axes - 2) for a in steps for b in steps if a or b]
 
 
 @dataclass

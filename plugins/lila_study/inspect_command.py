@@ -37,8 +37,9 @@ def run(args: argparse.Namespace) -> int:
         tasks = scene_tasks(scene, args.tasks)
         prepared = prepare(registry, method, args.scene)
         study = inspection.study_paths(Path(args.study), args.method or method.label) if args.study else None
+        demos = inspection.demo_paths(Path(args.demos)) if args.demos else None
         result = inspection.inspect(robot, scene, prepared.controller, prepared.grounding, tasks, hz,
-                                    args.layouts, study, args.every)
+                                    args.layouts, study, args.every, demos)
     finally:
         robot.close()
     if args.out:
@@ -70,6 +71,8 @@ def add(cli) -> None:  # type: ignore[no-untyped-def]
     p.add_argument("--every", type=float, default=inspection.EVERY_S, metavar="SECONDS",
                    help=f"one state measured per this much of each path (default {inspection.EVERY_S:g}; a study's "
                         "report uses 1)")
+    p.add_argument("--demos", metavar="DIR", help="measure along these recorded demonstrations (`lila demos`) "
+                                                  "instead of the expert's path followed without physics")
     p.add_argument("--study", metavar="DIR", help="also measure at the states of this study folder's episodes")
     p.add_argument("--method", metavar="LABEL", help="with --study: the method whose episodes to use (default: "
                                                      "the model folder's name)")

@@ -15,7 +15,9 @@ from pathlib import Path
 import numpy as np
 from tqdm import tqdm
 
-from lila_core import ConfigError, RobotState, Scene
+from lila_core import ConfigError, InputFrame, RobotState, Scene
+from lila_core.datasets import Dataset
+from lila_core.safety import SafetyConfig, SafetyFilter
 
 from .controlspace import Measured, Progress, inputs, measure, phases, summarise
 
@@ -23,6 +25,8 @@ log = logging.getLogger("lila.inspect")
 
 EVERY_S = 0.5  # one state measured per half second of an episode
 EXPERT_MAX_S = 60.0
+WHERE = {"expert": "the scripted expert's path (held-out layouts)", "demos": "the recorded demonstrations",
+         "study": "the study's states"}
 LAYOUT_SEED = 7_000_000  # held-out layouts: the bundled demonstrations are seeded from 0
 
 
@@ -32,22 +36,28 @@ def has_expert(scene) -> bool:  # type: ignore[no-untyped-def]
 
 
 def expert_path(robot, scene, task: str, seed: int, hz: float) -> list[tuple[np.ndarray, bool]]:  # type: ignore[no-untyped-def]
-    """The scene's scripted expert (pure forward style) on the layout of ``seed``, its joint velocities
-    integrated without physics: (joint positions, gripper closed) at every control step."""
+    """The scene's scripted expert (pure forward style) on the layout of ``seed``, its commands through the
+    core's safety filter as in a recorded demonstration and integrated without physics: (joint positions,
+    gripper closed) at every control step."""
     state = robot.reset(seed)
     scene.reset(seed)
     scene.arrange(task)
     expert = scene.expert(robot, task, "il", np.random.default_rng(seed))
-    limits = robot.limits()
-    q, closed, dt = np.asarray(state.q, dtype=float).copy(), False, 1.0 / hz
+    limits, dt = robot.limits(), 1.0 / hz
+    clock = [0.0]
+    safety = SafetyFilter(SafetyConfig(), limits, dt, lambda: clock[0])
+    q, closed = np.asarray(state.q, dtype=float).copy(), False
     path = [(q.copy(), closed)]
     for _ in range(int(EXPERT_MAX_S * hz)):
-        cmd = expert.act(RobotState(q=q, dq=np.zeros_like(q), ee_pose=robot.forward(q), gripper=float(closed),
-                                    t=0.0))
+        seen = RobotState(q=q, dq=np.zeros_like(q), ee_pose=robot.forward(q), gripper=float(closed), t=clock[0])
+        cmd = expert.act(seen)
         if cmd is None:
             break
-        q = np.clip(q + np.asarray(cmd.joint_velocity, dtype=float) * dt, limits.q_min, limits.q_max)
-        closed = bool(cmd.gripper) if cmd.gripper is not None else closed
+        safety.note_input(InputFrame(axes=()))
+        safe = safety.filter(cmd, seen).command
+        q = np.clip(q + np.asarray(safe.joint_velocity, dtype=float) * dt, limits.q_min, limits.q_max)
+        closed = bool(safe.gripper) if safe.gripper is not None else closed
+        clock[0] += dt
         path.append((q.copy(), closed))
     return path
 
@@ -121,14 +131,35 @@ def study_paths(folder: Path, method: str) -> list[tuple[str, int, list[tuple[np
     return out
 
 
+def demo_paths(folder: Path) -> list[tuple[str, int, list[tuple[np.ndarray, bool]]]]:
+    """(task, layout seed, path) of every demonstration of a dataset that ``lila demos`` recorded (its index
+    names each one's seed): the real loop's states, through physics and the safety filter."""
+    dataset = Dataset.load(folder)
+    entries = json.loads((folder / "index.json").read_text())["demos"]
+    out = []
+    for demo, entry in zip(dataset.demos, entries):
+        if "seed" not in entry:
+            raise ConfigError(f"--demos: {folder} has demonstrations without a recorded seed (their layout is "
+                              "unknown); record them with `lila demos`")
+        closed = np.zeros(len(demo.q), dtype=bool)
+        for i in demo.gripper:  # the steps where the gripper toggled
+            closed[int(i):] = ~closed[int(i):]
+        out.append((demo.task, int(entry["seed"]), list(zip(demo.q, closed))))
+    return out
+
+
 def inspect(robot, scene, controller, grounding, tasks: tuple[str, ...], hz: float, layouts: int = 3,  # type: ignore[no-untyped-def]
-            study: list[tuple[str, int, list]] | None = None, every_s: float = EVERY_S) -> dict:
-    """{"expert": per task and phase, "study": the same at the study's states (when given), one state per
-    ``every_s`` of each path}."""
+            study: list[tuple[str, int, list]] | None = None, every_s: float = EVERY_S,
+            demos: list[tuple[str, int, list]] | None = None) -> dict:
+    """{"expert": per task and phase along the expert's path (or "demos": along recorded demonstrations, when
+    given), "study": the same at a study's states (when given)}, one state per ``every_s`` of each path."""
     controller.setup(robot)
     grounded = {t: grounded_for(grounding, scene, t) for t in tasks}
-    jobs: list[tuple[str, str, int, list | None]] = [
-        ("expert", t, LAYOUT_SEED + 1000 * n + scene.tasks.index(t), None) for t in tasks for n in range(layouts)]
+    if demos is None:
+        jobs: list[tuple[str, str, int, list | None]] = [
+            ("expert", t, LAYOUT_SEED + 1000 * n + scene.tasks.index(t), None) for t in tasks for n in range(layouts)]
+    else:
+        jobs = [("demos", t, seed, path) for t, seed, path in demos if t in tasks]
     jobs += [("study", t, seed, path) for t, seed, path in (study or []) if t in tasks]
     rows: dict[str, list[tuple[str, Measured]]] = {}
     bar = tqdm(jobs, desc="inspect", unit="path", file=sys.stderr, disable=not sys.stderr.isatty())
@@ -148,7 +179,7 @@ def picture(path: Path, result: dict, title: str) -> Path:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    sources = [s for s in ("expert", "study") if s in result]
+    sources = [s for s in ("expert", "demos", "study") if s in result]
     order = ["approach", "align", "lift", "carry", "place", "tilt", "untilt", "away"]
     fig, axes = plt.subplots(1, len(sources), figsize=(6.2 * len(sources), 3.6), squeeze=False)
     for ax, source in zip(axes[0], sources):
@@ -165,7 +196,7 @@ def picture(path: Path, result: dict, title: str) -> Path:
         image = ax.imshow(grid, vmin=0, vmax=1, cmap="viridis", aspect="auto")
         ax.set_xticks(range(len(cols)), cols, fontsize=8)
         ax.set_yticks(range(len(tasks)), tasks, fontsize=8)
-        where = "the scripted expert's path (held-out layouts)" if source == "expert" else "the study's states"
+        where = WHERE[source]
         ax.set_title(f"at {where}", fontsize=9)
         fig.colorbar(image, ax=ax, fraction=0.04, label=f"reach in {1:g} s (median)")
     fig.suptitle(title, fontsize=9)
@@ -189,7 +220,7 @@ def text(result: dict) -> str:
     """The measurement as a table, one row per task and phase."""
     lines = []
     for source, tasks in result.items():
-        lines.append(f"at {'the expert path' if source == 'expert' else 'the study states'}:")
+        lines.append(f"at {WHERE[source]}:")
         lines.append(f"  {'task':18} {'phase':9} {'states':>6} {'reach':>6} {'stuck':>6} {'pos cm':>7} "
                      f"{'ang °':>6} {'σmin':>6} {'cond':>6} {'cover':>6}")
         for task, by_phase in tasks.items():
