@@ -3,6 +3,8 @@ from __future__ import annotations
 
 import json
 
+import numpy as np
+
 from lila_core.datasets import Dataset
 
 
@@ -21,3 +23,29 @@ def test_demos_are_written_as_recorded_and_a_run_resumes(cli, tmp_path):
     seeds = [d["seed"] for d in index["demos"]]
     assert len(seeds) == len(set(seeds)) == 12  # resumed with new seeds, none recorded twice
     assert all(index["progress"][task]["attempted"] >= 3 for task in report)
+
+
+def test_demos_to_the_expert_s_last_waypoint_and_from_varied_start_postures(cli, tmp_path):
+    """--until done records past the scored pour to the cup turned upright again; --set robot.reset_noise
+    starts each demonstration off the home pose (the same one for the same seed)."""
+    args = ("lila", "demos", "--scene", "breakfast", "--tasks", "pour-cereal", "--per-task", "1", "--seed", "0")
+    cut = cli(*args, "--out", str(tmp_path / "cut"), timeout=600)
+    whole = cli(*args, "--until", "done", "--set", "robot.reset_noise=0.1", "--out", str(tmp_path / "whole"),
+                timeout=600)
+    assert cut.returncode == 0 and whole.returncode == 0, cut.stderr + whole.stderr
+    short, full = Dataset.load(tmp_path / "cut").demos[0], Dataset.load(tmp_path / "whole").demos[0]
+    assert len(full.q) > len(short.q) + 20  # the turn back and the linger after it
+    assert not np.allclose(full.q[0], short.q[0], atol=0.02)  # started off home
+    from lila_core.assemble import robot_and_scene
+    from lila_core.plugins import registry
+
+    robot, _, _ = robot_and_scene(registry(), "breakfast", None)
+    try:
+        def tilt(demo):  # how far the hand ends turned from the way it held the cup when it closed on it
+            a, b = robot.forward(demo.q[-1])[3:7], robot.forward(demo.q[int(demo.gripper[0])])[3:7]
+            return 2 * np.arccos(min(1.0, abs(float(np.dot(a, b)))))
+        assert tilt(full) < 0.3 < tilt(short)  # upright again; the cut one ends tipped
+    finally:
+        robot.close()
+    bad = cli("lila", "demos", "--scene", "breakfast", "--set", "robot.type=cross2d", "--out", str(tmp_path / "x"))
+    assert bad.returncode == 2 and "robot.KEY=VALUE" in bad.stderr

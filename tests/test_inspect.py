@@ -73,7 +73,8 @@ def test_progress_follows_a_pour_and_starts_again_after_a_drop():
     assert p.update(pose((0.5, 0.2, 0.33)), True) == 4  # past half of the way to the mug
     assert p.update(pose((0.5, 0.3, 0.3)), True) == 5  # at the mug: the tilt
     assert p.update(pose((0.5, 0.3, 0.3), UP), True) == 5  # not passed by being upright where the untilt ends
-    assert p.update(pose((0.5, 0.3, 0.3), TILTED), True) == 6
+    nearly = (math.sin(0.95), 0.0, 0.0, math.cos(0.95))  # 0.3 rad short of the tilt, the hand 6 cm off
+    assert p.update(pose((0.5, 0.36, 0.3), nearly), True) == 6
     assert p.update(pose((0.5, 0.3, 0.3), UP), True) is None
     again = cs.Progress(_pour())
     again.update(pose((0.5, 0.0, 0.21)), True)
@@ -133,6 +134,13 @@ def test_a_stick_that_moves_the_tool_reaches_a_goal_beside_it_and_one_that_does_
     assert lifts.reach < cs.STUCK and lifts.coverage < 0.05  # the stick moves the tool in the plane only
     slow = cs.measure(robot, Stick(robot, 0.03), None, state, beside, "carry", held, limits.q_min, limits.q_max)
     assert 0.1 < slow.reach < 0.4  # a quarter of the pace
+    # what the path itself did in the next second, scored the same way: half the pace, or standing still
+    half = np.array([[*(pose[:3] + np.array([0.06, 0.015, 0.0]) * k / 10), *pose[3:7]] for k in range(1, 11)])
+    own = cs.measure(robot, Stick(robot, 0.15), None, state, beside, "carry", held, limits.q_min, limits.q_max,
+                     then=half)
+    still = cs.measure(robot, Stick(robot, 0.15), None, state, beside, "carry", held, limits.q_min, limits.q_max,
+                       then=np.repeat(pose[None], 10, axis=0))
+    assert own.own == pytest.approx(0.5, abs=0.05) and still.own == 0.0 and math.isnan(moves.own)
     assert cs.measure(robot, Stick(robot, 0.15), None, state, Subgoal("move", tuple(pose[:3]), tuple(pose[3:7])),
                       "carry", held, limits.q_min, limits.q_max) is None  # at the goal: nothing to measure
 

@@ -31,6 +31,7 @@ PACE_M_S, PACE_RAD_S = 0.12, 0.6  # the scripted demonstrations' pace
 TURN_WEIGHT = 0.1  # m per rad: a tool error of 1 rad counts as 10 cm
 AT_GOAL = 0.015  # a state this close to its waypoint (weighted) needs no motion and is not measured
 STUCK = 0.2  # a state whose reach is below this is one where the stick cannot make progress
+TURN_PASSED = 0.4  # rad: a turn in place (a tilt) within this of its waypoint is done, the hand within 10 cm
 
 
 def rotation_error(q: np.ndarray, want: tuple[float, ...] | None) -> np.ndarray:
@@ -129,7 +130,7 @@ def _turn_in_place(a: Subgoal, b: Subgoal) -> bool:
 class Progress:
     """Which waypoint a state is on its way to, from the states so far. A move waypoint is passed when the tool
     reaches it, or when the next one is a move in the same orientation and the tool is past half of the way to
-    it (a person need not touch every waypoint of a straight move). Closing the gripper passes the grasp
+    it (a person need not touch every waypoint of a straight move); a turn in place within ``TURN_PASSED``. Closing the gripper passes the grasp
     (whichever approach waypoints were touched); opening it again passes the release when the task's moves up
     to the release were passed, and otherwise starts the task again (a missed grasp, a drop). The same for an
     expert's, an oracle's or a person's states."""
@@ -150,6 +151,8 @@ class Progress:
         off, turn = errors(pose, goal, sym)
         if off <= max(goal.tolerance, 0.02) and turn <= 0.2:
             return True
+        if i and _turn_in_place(self.goals[i - 1], goal) and turn <= TURN_PASSED and off <= 0.1:
+            return True  # a tilt: the arm cannot hold its hand still through a full turn (nor can the expert)
         if nxt is None or nxt.kind != "move":
             return False
         if _turn_in_place(goal, nxt) and not (i and _turn_in_place(self.goals[i - 1], goal)):
@@ -191,11 +194,15 @@ class Measured:
     angle_deg: float
     sigma: tuple[float, ...]  # singular values of the input-to-tool map (m/s per unit deflection, weighted)
     coverage: float
+    #: the same progress made by the path itself over the next ``HORIZON_S`` (what its operator did)
+    own: float = math.nan
 
 
 def measure(robot, controller, grounded, state: RobotState, goal: Subgoal, phase: str,  # type: ignore[no-untyped-def]
-            held: list[tuple[float, ...]], q_lo: np.ndarray, q_hi: np.ndarray, symmetric: bool = False
-            ) -> Measured | None:
+            held: list[tuple[float, ...]], q_lo: np.ndarray, q_hi: np.ndarray, symmetric: bool = False,
+            then: np.ndarray | None = None) -> Measured | None:
+    """The control space at ``state`` toward ``goal``; ``then``: the tool poses (N×7) the path itself went
+    through over the next ``HORIZON_S``, scored the same way (``own``)."""
     pose0 = robot.forward(state.q)
     c0 = cost(pose0, goal, symmetric)
     if c0 < AT_GOAL:
@@ -245,12 +252,16 @@ def measure(robot, controller, grounded, state: RobotState, goal: Subgoal, phase
         need = w * needed(pose0, goal, symmetric)
         basis = u[:, s > 1e-6 * max(1e-12, float(s[0]))]
         coverage = float(np.linalg.norm(basis.T @ need) / max(1e-12, float(np.linalg.norm(need))))
-    return Measured(phase, reach, 100 * pos, math.degrees(ang), sigma, coverage)
+    own = math.nan
+    if then is not None and len(then):
+        own = float(np.clip((c0 - float(costs(then, goal, symmetric).min())) / max(1e-9, c0 - ideal), 0.0, 1.0))
+    return Measured(phase, reach, 100 * pos, math.degrees(ang), sigma, coverage, own)
 
 
 def summarise(rows: list[tuple[str, Measured]]) -> dict:
     """Per task and phase: how many states, the median reach and the share where the stick is stuck, the best
-    errors, the map's smallest singular value and conditioning, and the coverage of the needed direction."""
+    errors, the map's smallest singular value and conditioning, the coverage of the needed direction, and the
+    median progress the path itself made (``own``)."""
     out: dict[str, dict] = {}
     for task in dict.fromkeys(t for t, _ in rows):
         mine = [m for t, m in rows if t == task]
@@ -260,6 +271,7 @@ def summarise(rows: list[tuple[str, Measured]]) -> dict:
             low = [m.sigma[-1] for m in ms if m.sigma]
             cond = [m.sigma[0] / max(1e-12, m.sigma[-1]) for m in ms if len(m.sigma) > 1]
             cov = [m.coverage for m in ms if math.isfinite(m.coverage)]
+            own = [m.own for m in ms if math.isfinite(m.own)]
             out[task][phase] = {
                 "states": len(ms),
                 "reach": float(np.median([m.reach for m in ms])),
@@ -269,5 +281,6 @@ def summarise(rows: list[tuple[str, Measured]]) -> dict:
                 "sigma_min": float(np.median(low)) if low else None,
                 "condition": float(np.median(cond)) if cond else None,
                 "coverage": float(np.median(cov)) if cov else None,
+                "own": float(np.median(own)) if own else None,
             }
     return out

@@ -19,7 +19,7 @@ from lila_core import ConfigError, InputFrame, RobotState, Scene
 from lila_core.datasets import Dataset
 from lila_core.safety import SafetyConfig, SafetyFilter
 
-from .controlspace import Measured, Progress, inputs, measure, phases, summarise
+from .controlspace import HORIZON_S, Measured, Progress, inputs, measure, phases, summarise
 
 log = logging.getLogger("lila.inspect")
 
@@ -75,17 +75,19 @@ def measure_path(robot, scene, controller, grounded, task: str, seed: int,  # ty
     limits = robot.limits()
     held = inputs(max(1, controller.input_axes or 1))
     every = max(1, int(round(every_s * hz)))
+    poses = np.array([robot.forward(q) for q, _ in path])
+    ahead = int(round(HORIZON_S * hz))
     out = []
     for k, (q, closed) in enumerate(path):
-        pose = robot.forward(q)
-        i = progress.update(pose, closed)
+        i = progress.update(poses[k], closed)
         if i is None:
             break
         if k % every or goals[i].kind != "move":
             continue
-        state = RobotState(q=q, dq=np.zeros_like(q), ee_pose=pose, gripper=float(closed), t=0.0)
+        state = RobotState(q=q, dq=np.zeros_like(q), ee_pose=poses[k], gripper=float(closed), t=0.0)
+        then = poses[k + 1:k + 1 + ahead] if k + ahead < len(path) else None  # a whole second of the path, or none
         m = measure(robot, controller, grounded, state, goals[i], names[i], held, limits.q_min, limits.q_max,
-                    progress.symmetric(i))
+                    progress.symmetric(i), then)
         if m is not None:
             out.append(m)
     return out
@@ -222,11 +224,11 @@ def text(result: dict) -> str:
     for source, tasks in result.items():
         lines.append(f"at {WHERE[source]}:")
         lines.append(f"  {'task':18} {'phase':9} {'states':>6} {'reach':>6} {'stuck':>6} {'pos cm':>7} "
-                     f"{'ang °':>6} {'σmin':>6} {'cond':>6} {'cover':>6}")
+                     f"{'ang °':>6} {'σmin':>6} {'cond':>6} {'cover':>6} {'own':>5}")
         for task, by_phase in tasks.items():
             for phase, c in by_phase.items():
                 f = lambda v, p=2: "-" if v is None or not math.isfinite(v) else f"{v:.{p}f}"  # noqa: E731
                 lines.append(f"  {task:18} {phase:9} {c['states']:6d} {c['reach']:6.2f} {c['stuck']:6.0%} "
                              f"{c['position_cm']:7.1f} {c['angle_deg']:6.0f} {f(c['sigma_min'], 3):>6} "
-                             f"{f(c['condition'], 1):>6} {f(c['coverage']):>6}")
+                             f"{f(c['condition'], 1):>6} {f(c['coverage']):>6} {f(c.get('own')):>5}")
     return "\n".join(lines)
