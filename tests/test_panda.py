@@ -209,3 +209,30 @@ def test_the_quaternion_of_a_pose_is_the_pose_s_rotation():
     for r in turns:
         q = quat_from_matrix(r)
         assert abs(np.linalg.norm(q) - 1.0) < 1e-12 and np.allclose(matrix(q), r, atol=1e-12)
+
+
+def test_a_pour_keeps_the_cup_s_lip_over_the_target_as_it_tips(breakfast):
+    """The pour's waypoints tip the cup about its lip: where the lip would be, held as grasped, is the same
+    point above the target's centre at every waypoint of the turn, upright and tipped."""
+    robot, scene, _ = breakfast
+    robot.reset(2)
+    scene.reset(2)
+    from lila_panda_bullet.scene import LIP, R_Y
+
+    for task, target in (("pour-cereal", "bowl"), ("pour-coffee", "coffee")):
+        scene.arrange(task)
+        goals = scene.subgoals(task)
+        lip_in_tool = R_Y.T @ (np.asarray(LIP) - (scene.grasp_point("cup") - scene.position("cup")))
+        turn = [g for g in goals[4:] if g.kind == "move"]
+        lips = [np.asarray(g.position) + _rotation(g.orientation) @ lip_in_tool for g in turn]
+        above = scene.position(target) + [0, 0, scene.LIP_HEIGHT[task]]
+        assert np.allclose(lips, above, atol=1e-6)
+        tips = [2 * np.arccos(min(1.0, abs(float(np.dot(g.orientation, turn[0].orientation))))) for g in turn]
+        assert max(tips) == pytest.approx(2.2, abs=1e-6) and tips[-1] == pytest.approx(0.0, abs=1e-6)
+
+
+def _rotation(q):
+    x, y, z, w = q
+    return np.array([[1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
+                     [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
+                     [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)]])

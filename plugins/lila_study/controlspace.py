@@ -96,9 +96,11 @@ def needed(pose: np.ndarray, goal: Subgoal, symmetric: bool = False) -> np.ndarr
 
 def phases(goals: list[Subgoal]) -> list[str]:
     """A name for each waypoint: approach and align before the grasp, lift, carry, place (the last move before
-    the release), tilt and untilt (a turn of more than half a radian and the turn back), away after it."""
+    the release), tilt and untilt (turning the tool away from how it lifted the object, by more than 0.3 rad a
+    waypoint, and back), away after the release."""
     grasp = next((i for i, g in enumerate(goals) if g.kind == "grasp"), len(goals))
     release = next((i for i, g in enumerate(goals) if g.kind == "release"), len(goals))
+    lifted = goals[grasp + 1] if grasp + 1 < len(goals) else None
     names: list[str] = []
     for i, g in enumerate(goals):
         if g.kind != "move":
@@ -112,9 +114,9 @@ def phases(goals: list[Subgoal]) -> list[str]:
         elif i == release - 1 and release < len(goals):
             names.append("place")
         else:
-            prev = goals[i - 1]
-            turn = errors(_pose(g), prev)[1] if prev.orientation is not None and g.orientation is not None else 0.0
-            names.append("untilt" if names[-1] == "tilt" else "tilt" if turn > 0.5 else "carry")
+            turned = lambda w: errors(_pose(w), lifted)[1] if lifted.orientation is not None else 0.0  # noqa: E731
+            change = turned(g) - turned(goals[i - 1])
+            names.append("tilt" if change > 0.3 else "untilt" if change < -0.3 else "carry")
     return names
 
 
@@ -122,15 +124,15 @@ def _pose(goal: Subgoal) -> np.ndarray:
     return np.array([*goal.position[:3], *(goal.orientation or (0.0, 0.0, 0.0, 1.0))])
 
 
-def _turn_in_place(a: Subgoal, b: Subgoal) -> bool:
-    """Whether waypoint ``b`` turns the tool at ``a``'s position (a tilt, or the turn back)."""
-    return a.kind == b.kind == "move" and errors(_pose(b), a)[0] < 0.01 and errors(_pose(b), a)[1] > 0.5
+def _turns(a: Subgoal, b: Subgoal) -> bool:
+    """Whether waypoint ``b`` turns the tool from ``a`` by more than half a radian (a tilt, or the turn back)."""
+    return a.kind == b.kind == "move" and errors(_pose(b), a)[1] > 0.5
 
 
 class Progress:
     """Which waypoint a state is on its way to, from the states so far. A move waypoint is passed when the tool
     reaches it, or when the next one is a move in the same orientation and the tool is past half of the way to
-    it (a person need not touch every waypoint of a straight move); a turn in place within ``TURN_PASSED``. Closing the gripper passes the grasp
+    it (a person need not touch every waypoint of a straight move); a turn within ``TURN_PASSED``. Closing the gripper passes the grasp
     (whichever approach waypoints were touched); opening it again passes the release when the task's moves up
     to the release were passed, and otherwise starts the task again (a missed grasp, a drop). The same for an
     expert's, an oracle's or a person's states."""
@@ -151,12 +153,12 @@ class Progress:
         off, turn = errors(pose, goal, sym)
         if off <= max(goal.tolerance, 0.02) and turn <= 0.2:
             return True
-        if i and _turn_in_place(self.goals[i - 1], goal) and turn <= TURN_PASSED and off <= 0.1:
+        if i and _turns(self.goals[i - 1], goal) and turn <= TURN_PASSED and off <= 0.1:
             return True  # a tilt: the arm cannot hold its hand still through a full turn (nor can the expert)
         if nxt is None or nxt.kind != "move":
             return False
-        if _turn_in_place(goal, nxt) and not (i and _turn_in_place(self.goals[i - 1], goal)):
-            # the move before a tilt: passed once the tool is there and has begun to turn toward the tilt
+        if _turns(goal, nxt) and not (i and _turns(self.goals[i - 1], goal)):
+            # the move before a tilt: passed once the tool is near and has begun to turn toward the tilt
             start, rest = errors(pose, nxt)[1], errors(_pose(goal), nxt)[1]
             return off <= 0.04 and turn > 0.3 and start + turn < rest + 0.3
         if errors(_pose(goal), nxt)[1] > 0.2:

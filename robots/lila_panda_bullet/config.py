@@ -1,6 +1,8 @@
 """Configs of the Panda robot and the breakfast scene (importable without PyBullet)."""
 from __future__ import annotations
 
+from typing import Literal
+
 from pydantic import BaseModel, ConfigDict, Field, model_validator
 
 from lila_core import RobotConfig
@@ -30,3 +32,6 @@ class BreakfastConfig(BaseModel):
     model_config = ConfigDict(extra="forbid")
     randomize: float = Field(0.02, ge=0, le=0.08, description="std (m) of object placement noise per seed")
     marbles: int = Field(10, ge=8, le=30, description="marbles in the blue cup")
+    pour_pivot: Literal["lip", "hand"] = Field(
+        "lip", description="the pour's waypoints tip the cup about its lip, held over the target (as a person "
+                           "pours), or about the hand (the Panda cannot keep its hand still through that turn)")

@@ -33,6 +33,7 @@ TRAY_HALF = np.array([0.14, 0.18])
 #: the walls, and the height to the rim (see objects.py)
 INNER = {"basket": np.array([0.08 - 0.003, 0.1 - 0.003, 0.06]), "bowl": np.array([0.065 - 0.004, 0.0, 0.045]),
          "coffee": np.array([0.045 - 0.0025, 0.0, 0.08])}
+TIP = 2.2  # rad: how far a pour tips the cup (about 125°)
 REST_S = 1.0  # how long a placed object (or poured marbles) must rest inside to count
 MARBLE_REST_SPEED = 0.1  # m/s: a marble slower than this, inside the cup, has landed (one in flight is faster)
 GRIPPER_OPEN = 0.06  # finger opening (m) that counts as let go: wider than any object here (fully open: 0.08)
@@ -88,6 +89,8 @@ class BreakfastScene(Scene):
     #: tool position relative to the target for pouring, found by trying offsets in the simulator
     POUR_CEREAL = np.array([0.0, 0.02, 0.165])
     POUR_COFFEE = np.array([0.0, -0.02, 0.22])
+    #: the lip's height over the target's base in a pour about the lip: where a pour about the hand leaves it
+    LIP_HEIGHT = {"pour-cereal": 0.18, "pour-coffee": 0.235}
 
     def __init__(self, config: BreakfastConfig):
         self.config = config
@@ -249,10 +252,12 @@ class BreakfastScene(Scene):
         goals = [Subgoal("move", above(g, 0.12), o, 0.02), Subgoal("move", above(g, 0.0), o, 0.012),
                  Subgoal("grasp", above(g, 0.0), o), Subgoal("move", above(g, 0.15), o, 0.03)]
         t = self._target(task)
-        if task.startswith("pour"):
+        if task.startswith("pour") and self.config.pour_pivot == "lip":
+            goals += self._lip_pour(task, t, r_grasp)
+        elif task.startswith("pour"):
             # where the tool holds the handle so that, tilted, the cup's mouth is over the target's opening
             pre = np.asarray(t) + (self.POUR_CEREAL if task == "pour-cereal" else self.POUR_COFFEE)
-            poured = quat(rot_x(2.2) @ r_grasp)
+            poured = quat(rot_x(TIP) @ r_grasp)
             goals += [Subgoal("move", above(pre, 0.0), o, 0.025), Subgoal("move", above(pre, 0.0), poured, 0.03),
                       Subgoal("move", above(pre, 0.0), o, 0.03)]
         else:
@@ -265,6 +270,18 @@ class BreakfastScene(Scene):
                       Subgoal("move", above(drop, 0.0), od, 0.02), Subgoal("release", above(drop, 0.0), od),
                       Subgoal("move", above(drop, 0.12), od, 0.03)]
         return goals
+
+    def _lip_pour(self, task: str, target: np.ndarray, r_grasp: np.ndarray) -> list[Subgoal]:
+        """A pour about the cup's lip: the lip brought over the target's centre (as high as a pour about the hand
+        leaves it), then the cup tipped in quarters with the lip kept there, and turned back the same way."""
+        lip = r_grasp.T @ (np.asarray(LIP) - (self.grasp_point("cup") - self.position("cup")))  # in the tool frame
+        held = np.asarray(target) + [0.0, 0.0, self.LIP_HEIGHT[task]]
+
+        def at(angle: float, tolerance: float) -> Subgoal:
+            r = rot_x(angle) @ r_grasp
+            return Subgoal("move", tuple(float(x) for x in held - r @ lip), quat(r), tolerance)
+
+        return [at(0.0, 0.025), *(at(TIP * k / 4, 0.03) for k in range(1, 5)), at(TIP / 2, 0.03), at(0.0, 0.03)]
 
     def subgoals(self, task: str) -> list[Subgoal]:
         return self._subgoals(task)
