@@ -211,10 +211,11 @@ def test_the_quaternion_of_a_pose_is_the_pose_s_rotation():
         assert abs(np.linalg.norm(q) - 1.0) < 1e-12 and np.allclose(matrix(q), r, atol=1e-12)
 
 
-def test_a_pour_keeps_the_cup_s_lip_over_the_target_as_it_tips(breakfast):
-    """The pour's waypoints tip the cup about its lip: where the lip would be, held as grasped, is the same
-    point above the target's centre at every waypoint of the turn, upright and tipped."""
-    robot, scene, _ = breakfast
+def test_a_pour_about_the_lip_keeps_it_over_the_target_as_it_tips():
+    """With ``pour_pivot: lip`` the pour's waypoints tip the cup about its lip: where the lip would be, held as
+    grasped, is the same point above the target's centre at every waypoint of the turn, upright and tipped."""
+    robot, scene, _ = robot_and_scene(PluginManager().registry, "breakfast", None, None,
+                                   {"pour_pivot": "lip"})
     robot.reset(2)
     scene.reset(2)
     from lila_panda_bullet.scene import LIP, R_Y
@@ -229,6 +230,7 @@ def test_a_pour_keeps_the_cup_s_lip_over_the_target_as_it_tips(breakfast):
         assert np.allclose(lips, above, atol=1e-6)
         tips = [2 * np.arccos(min(1.0, abs(float(np.dot(g.orientation, turn[0].orientation))))) for g in turn]
         assert max(tips) == pytest.approx(2.2, abs=1e-6) and tips[-1] == pytest.approx(0.0, abs=1e-6)
+    robot.close()
 
 
 def _rotation(q):

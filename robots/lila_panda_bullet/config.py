@@ -32,6 +32,6 @@ class BreakfastConfig(BaseModel):
     model_config = ConfigDict(extra="forbid")
     randomize: float = Field(0.02, ge=0, le=0.08, description="std (m) of object placement noise per seed")
     marbles: int = Field(10, ge=8, le=30, description="marbles in the blue cup")
-    pour_pivot: Literal["lip", "hand"] = Field(
-        "lip", description="the pour's waypoints tip the cup about its lip, held over the target (as a person "
-                           "pours), or about the hand (the Panda cannot keep its hand still through that turn)")
+    pour_pivot: Literal["hand", "lip"] = Field(
+        "hand", description="the pour's waypoints tip the cup about the hand, or about its lip held over the "
+                            "target (as a person pours; docs/breakfast.md has what each measured)")
