@@ -20,14 +20,17 @@ test: $(VENV)/.installed
 	HF_HUB_OFFLINE=1 MPLBACKEND=Agg $(VENV)/bin/pytest -q $(PYTEST_ARGS)
 
 # The bundled breakfast models (package data of the Panda plugin), regenerated from scratch and seeded:
-# LILA and no-language from 15 LILA-style demonstrations per task, imitation from 30 pure ones with 3x noise.
+# LILA and no-language from 15 LILA-style demonstrations per task, each from a start posture varied about home,
+# on layouts varied twice as much as a session's, recorded to the expert's last waypoint (docs/results.md);
+# imitation from 30 pure ones with 3x noise.
 # provenance.json fingerprints one demonstration of each dataset (tests/test_bundled_models.py re-records it).
 MODELS := robots/lila_panda_bullet/models
 DEMOS := build/models
+LILA_DEMOS := --until done --set robot.reset_noise=0.1 --set scene.randomize=0.04
 models: $(VENV)/.installed
 	@start=$$(date +%s); set -e; \
 	rm -rf $(DEMOS); \
-	$(VENV)/bin/lila demos --scene breakfast --style lila --per-task 15 --seed 0 --out $(DEMOS)/demos-lila; \
+	$(VENV)/bin/lila demos --scene breakfast --style lila --per-task 15 --seed 0 $(LILA_DEMOS) --out $(DEMOS)/demos-lila; \
 	$(VENV)/bin/lila demos --scene breakfast --style il --per-task 30 --seed 1 --out $(DEMOS)/demos-il; \
 	for m in lila nolang; do \
 	  rm -rf $(MODELS)/$$m; \

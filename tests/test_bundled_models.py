@@ -20,9 +20,11 @@ MODELS = ROOT / "robots" / "lila_panda_bullet" / "models"
 @pytest.mark.parametrize("dataset", ["demos-lila", "demos-il"])
 def test_the_bundled_models_come_from_today_s_demonstrations(dataset):
     recorded = json.loads((MODELS / "provenance.json").read_text())[dataset]
-    robot, scene, hz = robot_and_scene(PluginManager().registry, "breakfast", None)
+    how = recorded.get("recording", {})  # --until and --set of `lila demos`, as make models ran it
+    robot, scene, hz = robot_and_scene(PluginManager().registry, "breakfast", None, how.get("robot"), how.get("scene"))
     try:
-        rec = record(robot, scene, recorded["task"], recorded["style"], recorded["seed"], hz, ["-"])
+        rec = record(robot, scene, recorded["task"], recorded["style"], recorded["seed"], hz, ["-"],
+                     whole=how.get("until") == "done")
     finally:
         robot.close()
     assert rec.completed

@@ -106,6 +106,8 @@ def demos(args: argparse.Namespace) -> int:
         attempted[task] += 1
         return task, seed
 
+    # how each demonstration was made, beside its seed: enough to record it again (lila_data.provenance)
+    recording = {"until": args.until, **{k: v for k, v in configs.items() if v}}
     pool = ProcessPoolExecutor(workers, initializer=_start_worker, initargs=(args.scene, args.robot, configs))
     try:
         while True:
@@ -123,7 +125,7 @@ def demos(args: argparse.Namespace) -> int:
                                                           attempted[task])}
                 if demo is not None and kept[task] < wanted[task]:
                     kept[task] += 1
-                    writer.add(demo, seed=seed)
+                    writer.add(demo, seed=seed, recording=recording)
                     bar.update(1)
                     bar.set_postfix_str(f"{task} {writer.count(task)}/{args.per_task}")
                     if bar.disable:

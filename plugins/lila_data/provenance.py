@@ -1,7 +1,8 @@
 """Where the bundled models come from, checkably: the fingerprint of one demonstration per dataset.
 
 ``make models`` writes ``provenance.json`` beside the bundled models: for each dataset it trained on, the task,
-style and seed of its first demonstration and a fingerprint of its joint path. A test records that one
+style, seed and recording settings (``--until``, ``--set``) of its first demonstration and a fingerprint of its
+joint path. A test records that one
 demonstration again with today's scene, expert, loop and safety filter, and compares fingerprints: when they
 differ, the bundled models were made by a pipeline that no longer exists, and ``make models`` is due.
 
@@ -29,8 +30,8 @@ def first_demo(folder: Path) -> dict:
     index = read_object(folder / "index.json")
     entry = index["demos"][0]
     demo = next(d for d in Dataset.load(folder).demos if d.task == entry["task"])
-    return {"task": entry["task"], "style": entry["style"], "seed": int(entry["seed"]), "steps": len(demo.q),
-            "q_sha256": fingerprint(demo.q)}
+    return {"task": entry["task"], "style": entry["style"], "seed": int(entry["seed"]),
+            "recording": entry.get("recording", {}), "steps": len(demo.q), "q_sha256": fingerprint(demo.q)}
 
 
 def main(argv: list[str]) -> int:
