@@ -127,22 +127,22 @@ def test_a_stick_that_moves_the_tool_reaches_a_goal_beside_it_and_one_that_does_
     above = Subgoal("move", (pose[0], pose[1], pose[2] + 0.2), tuple(pose[3:7]))
     held = cs.inputs(2)
     limits = robot.limits()
-    moves = cs.measure(robot, Stick(robot, 0.15), None, state, beside, "carry", held, limits.q_min, limits.q_max)
+    moves = cs.measure(robot, Stick(robot, 0.15), None, state, beside, "carry", held, limits)
     assert moves.reach > 0.9 and moves.coverage > 0.99
     assert moves.sigma[0] == pytest.approx(0.15, rel=0.05) and moves.sigma[1] == pytest.approx(0.15, rel=0.05)
-    lifts = cs.measure(robot, Stick(robot, 0.15), None, state, above, "lift", held, limits.q_min, limits.q_max)
+    lifts = cs.measure(robot, Stick(robot, 0.15), None, state, above, "lift", held, limits)
     assert lifts.reach < cs.STUCK and lifts.coverage < 0.05  # the stick moves the tool in the plane only
-    slow = cs.measure(robot, Stick(robot, 0.03), None, state, beside, "carry", held, limits.q_min, limits.q_max)
+    slow = cs.measure(robot, Stick(robot, 0.03), None, state, beside, "carry", held, limits)
     assert 0.1 < slow.reach < 0.4  # a quarter of the pace
     # what the path itself did in the next second, scored the same way: half the pace, or standing still
     half = np.array([[*(pose[:3] + np.array([0.06, 0.015, 0.0]) * k / 10), *pose[3:7]] for k in range(1, 11)])
-    own = cs.measure(robot, Stick(robot, 0.15), None, state, beside, "carry", held, limits.q_min, limits.q_max,
+    own = cs.measure(robot, Stick(robot, 0.15), None, state, beside, "carry", held, limits,
                      then=half)
-    still = cs.measure(robot, Stick(robot, 0.15), None, state, beside, "carry", held, limits.q_min, limits.q_max,
+    still = cs.measure(robot, Stick(robot, 0.15), None, state, beside, "carry", held, limits,
                        then=np.repeat(pose[None], 10, axis=0))
     assert own.own == pytest.approx(0.5, abs=0.05) and still.own == 0.0 and math.isnan(moves.own)
     assert cs.measure(robot, Stick(robot, 0.15), None, state, Subgoal("move", tuple(pose[:3]), tuple(pose[3:7])),
-                      "carry", held, limits.q_min, limits.q_max) is None  # at the goal: nothing to measure
+                      "carry", held, limits) is None  # at the goal: nothing to measure
 
 
 def test_the_expert_path_passes_every_waypoint_of_a_pick(panda):
@@ -167,6 +167,19 @@ def test_lila_inspect_measures_the_bundled_model(cli, tmp_path):
     text = cli("lila", "inspect", f"{BUNDLED}/lila", "--scene", "breakfast", "--tasks", "pick-banana", "--layouts",
                "1", timeout=300)
     assert text.returncode == 0 and "pick-banana" in text.stdout and "reach" in text.stdout
+    # along a recorded demonstration, on the layout it was recorded on (--set scene.randomize), with its own
+    # progress beside the stick's
+    demos = tmp_path / "demos"
+    rec = cli("lila", "demos", "--scene", "breakfast", "--tasks", "pick-banana", "--per-task", "1", "--style", "il",
+              "--set", "scene.randomize=0.04", "--out", str(demos), timeout=300)
+    assert rec.returncode == 0, rec.stderr
+    along = cli("lila", "inspect", f"{BUNDLED}/lila", "--scene", "breakfast", "--demos", str(demos), "--json",
+                timeout=300)
+    assert along.returncode == 0, along.stderr
+    measured = json.loads(along.stdout)["demos"]["pick-banana"]
+    assert {"approach", "align", "lift", "carry", "place"} <= set(measured)
+    assert all(0 <= c["own"] <= 1 for c in measured.values() if c["own"] is not None)
+    assert measured["carry"]["own"] > 0.5  # the demonstration itself carries toward the basket
 
 
 def test_lila_inspect_refuses_what_it_cannot_measure(cli, tmp_path):
@@ -174,3 +187,7 @@ def test_lila_inspect_refuses_what_it_cannot_measure(cli, tmp_path):
     assert policy.returncode == 2 and "policy" in policy.stderr and "Traceback" not in policy.stderr
     missing = cli("lila", "inspect", f"{BUNDLED}/lila", "--scene", "breakfast", "--study", str(tmp_path))
     assert missing.returncode == 2 and "Traceback" not in missing.stderr
+    alone = cli("lila", "inspect", f"{BUNDLED}/lila", "--scene", "breakfast", "--method", "lila")
+    assert alone.returncode == 2 and "--study" in alone.stderr
+    not_demos = cli("lila", "inspect", f"{BUNDLED}/lila", "--scene", "breakfast", "--demos", str(tmp_path))
+    assert not_demos.returncode == 2 and "not a dataset" in not_demos.stderr

@@ -5,7 +5,7 @@ At each state the task's next waypoint (the scene's subgoals, followed by :class
 needed. Two numbers answer "can the stick do it":
 
 - **reach**: held inputs (a 5×5 grid over the stick, and none) are followed for ``HORIZON_S``
-  through the controller's own preview, kinematically (joints stop at their limits); the best tool error met
+  through the controller's own preview and the core's safety filter, kinematically; the best tool error met
   on the way, against what a tool moving straight at a demonstration's pace (``PACE_M_S``, ``PACE_RAD_S``)
   would reach in the same time. 1: the stick can make that progress; 0: no input brings the tool closer.
 - **the input-to-tool map**: the 6×k map from the stick to the tool's twist at the state (central differences
@@ -23,14 +23,17 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from lila_core import InputFrame, RobotState, Subgoal
+from lila_core import InputFrame, RobotLimits, RobotState, Subgoal
+from lila_core.safety import SafetyConfig, SafetyFilter
 
 HORIZON_S = 1.0
 STEP_S = 0.1  # rollout step: the controller's preview followed in tenths of a second
-PACE_M_S, PACE_RAD_S = 0.12, 0.6  # the scripted demonstrations' pace
+#: the scripted demonstrations' pace (12 cm/s; 0.6 rad/s asked, 0.5 rad/s once through the safety filter)
+PACE_M_S, PACE_RAD_S = 0.12, 0.5
 TURN_WEIGHT = 0.1  # m per rad: a tool error of 1 rad counts as 10 cm
 AT_GOAL = 0.015  # a state this close to its waypoint (weighted) needs no motion and is not measured
 STUCK = 0.2  # a state whose reach is below this is one where the stick cannot make progress
+RELEASED_M = 0.08  # the gripper opened this close to the release waypoint is a placing, farther a drop
 TURN_PASSED = 0.4  # rad: a turn in place (a tilt) within this of its waypoint is done, the hand within 10 cm
 
 
@@ -96,8 +99,8 @@ def needed(pose: np.ndarray, goal: Subgoal, symmetric: bool = False) -> np.ndarr
 
 def phases(goals: list[Subgoal]) -> list[str]:
     """A name for each waypoint: approach and align before the grasp, lift, carry, place (the last move before
-    the release), tilt and untilt (turning the tool away from how it lifted the object, by more than 0.3 rad a
-    waypoint, and back), away after the release."""
+    the release), tilt and untilt (tilting the tool's axis away from how it lifted the object, by more than
+    0.3 rad a waypoint, and back; a turn about the axis is a carry), away after the release."""
     grasp = next((i for i, g in enumerate(goals) if g.kind == "grasp"), len(goals))
     release = next((i for i, g in enumerate(goals) if g.kind == "release"), len(goals))
     lifted = goals[grasp + 1] if grasp + 1 < len(goals) else None
@@ -114,8 +117,7 @@ def phases(goals: list[Subgoal]) -> list[str]:
         elif i == release - 1 and release < len(goals):
             names.append("place")
         else:
-            turned = lambda w: errors(_pose(w), lifted)[1] if lifted.orientation is not None else 0.0  # noqa: E731
-            change = turned(g) - turned(goals[i - 1])
+            change = _axis_turn(g, lifted) - _axis_turn(goals[i - 1], lifted)
             names.append("tilt" if change > 0.3 else "untilt" if change < -0.3 else "carry")
     return names
 
@@ -124,17 +126,31 @@ def _pose(goal: Subgoal) -> np.ndarray:
     return np.array([*goal.position[:3], *(goal.orientation or (0.0, 0.0, 0.0, 1.0))])
 
 
+def _axis_turn(a: Subgoal, b: Subgoal) -> float:
+    """The angle between two waypoints' tool axes (their z): a tilt turns it, a turn about it (a yaw) does not."""
+    if a.orientation is None or b.orientation is None:
+        return 0.0
+    za, zb = _z_axis(a.orientation), _z_axis(b.orientation)
+    return math.acos(max(-1.0, min(1.0, float(np.dot(za, zb)))))
+
+
+def _z_axis(q: tuple[float, ...]) -> np.ndarray:
+    x, y, z, w = q
+    return np.array([2 * (x * z + y * w), 2 * (y * z - x * w), 1 - 2 * (x * x + y * y)])
+
+
 def _turns(a: Subgoal, b: Subgoal) -> bool:
-    """Whether waypoint ``b`` turns the tool from ``a`` by more than half a radian (a tilt, or the turn back)."""
-    return a.kind == b.kind == "move" and errors(_pose(b), a)[1] > 0.5
+    """Whether waypoint ``b`` tilts the tool from ``a`` by more than half a radian (a tilt, or the turn back)."""
+    return a.kind == b.kind == "move" and _axis_turn(a, b) > 0.5
 
 
 class Progress:
     """Which waypoint a state is on its way to, from the states so far. A move waypoint is passed when the tool
     reaches it, or when the next one is a move in the same orientation and the tool is past half of the way to
     it (a person need not touch every waypoint of a straight move); a turn within ``TURN_PASSED``. Closing the gripper passes the grasp
-    (whichever approach waypoints were touched); opening it again passes the release when the task's moves up
-    to the release were passed, and otherwise starts the task again (a missed grasp, a drop). The same for an
+    (whichever approach waypoints were touched); opening it again passes the release when the moves up to it
+    were passed or the tool is within ``RELEASED_M`` of it, and otherwise starts the task again (a missed grasp,
+    a drop). The same for an
     expert's, an oracle's or a person's states."""
 
     def __init__(self, goals: list[Subgoal]):
@@ -170,7 +186,9 @@ class Progress:
         if gripper_closed and not self.closed and self.grasp is not None:
             self.i = max(self.i, self.grasp + 1)
         elif self.closed and not gripper_closed:
-            self.i = self.release + 1 if self.release is not None and self.i >= self.release else 0
+            placed = self.release is not None and (self.i >= self.release or float(np.linalg.norm(
+                pose[:3] - np.asarray(self.goals[self.release].position[:3]))) < RELEASED_M)
+            self.i = self.release + 1 if placed else 0
         self.closed = gripper_closed
         while self.i < len(self.goals) and self.goals[self.i].kind == "move" and self._passed(pose, self.i):
             self.i += 1
@@ -192,7 +210,7 @@ class Measured:
 
     phase: str
     reach: float
-    position_cm: float  # the best position error reachable within the horizon
+    position_cm: float  # the position error of the best pose reachable within the horizon (by weighted error)
     angle_deg: float
     sigma: tuple[float, ...]  # singular values of the input-to-tool map (m/s per unit deflection, weighted)
     coverage: float
@@ -201,9 +219,10 @@ class Measured:
 
 
 def measure(robot, controller, grounded, state: RobotState, goal: Subgoal, phase: str,  # type: ignore[no-untyped-def]
-            held: list[tuple[float, ...]], q_lo: np.ndarray, q_hi: np.ndarray, symmetric: bool = False,
+            held: list[tuple[float, ...]], limits: RobotLimits, symmetric: bool = False,
             then: np.ndarray | None = None) -> Measured | None:
-    """The control space at ``state`` toward ``goal``; ``then``: the tool poses (N×7) the path itself went
+    """The control space at ``state`` toward ``goal``, each held input's motion through the core's safety
+    filter (from rest, as a session's commands pass it); ``then``: the tool poses (N×7) the path itself went
     through over the next ``HORIZON_S``, scored the same way (``own``)."""
     pose0 = robot.forward(state.q)
     c0 = cost(pose0, goal, symmetric)
@@ -217,6 +236,8 @@ def measure(robot, controller, grounded, state: RobotState, goal: Subgoal, phase
     states = [state] * len(held)
     alive = [True] * len(held)
     first: list[np.ndarray] = []
+    clock = [0.0]
+    filters = [SafetyFilter(SafetyConfig(), limits, STEP_S, lambda: clock[0]) for _ in held]
     for k in range(int(round(HORIZON_S / STEP_S))):
         commands = controller.preview_each(states, frames, grounded)
         for i, cmd in enumerate(commands):
@@ -224,7 +245,9 @@ def measure(robot, controller, grounded, state: RobotState, goal: Subgoal, phase
             if v is None or not np.all(np.isfinite(v)):
                 alive[i] = False
             elif alive[i]:
-                qs[i] = np.clip(qs[i] + np.asarray(v, dtype=float) * STEP_S, q_lo, q_hi)
+                filters[i].note_input(frames[i])
+                safe = filters[i].filter(cmd, states[i]).command.joint_velocity
+                qs[i] = np.clip(qs[i] + np.asarray(safe, dtype=float) * STEP_S, limits.q_min, limits.q_max)
             if k == 0:
                 first.append(np.zeros(len(state.q)) if v is None or not alive[i] else np.asarray(v, dtype=float))
         poses = [robot.forward(q) for q in qs]
@@ -233,6 +256,7 @@ def measure(robot, controller, grounded, state: RobotState, goal: Subgoal, phase
             best, best_pose = float(c.min()), poses[int(c.argmin())]
         states = [RobotState(q=q, dq=np.zeros_like(q), ee_pose=p, gripper=state.gripper, t=state.t)
                   for q, p in zip(qs, poses)]
+        clock[0] += STEP_S
     reach = float(np.clip((c0 - best) / max(1e-9, c0 - ideal), 0.0, 1.0))
     pos, ang = errors(best_pose, goal, symmetric)
     # the input-to-tool map: central differences of the first step's velocity at half deflection per axis

@@ -29,19 +29,27 @@ def run(args: argparse.Namespace) -> int:
         raise ConfigError("--layouts: must be ≥ 1")
     if not args.every > 0:
         raise ConfigError("--every: must be > 0 seconds")
+    if args.method and not args.study:
+        raise ConfigError("--method: only with --study (the study's method whose states to measure)")
+    if args.demos and args.study:
+        raise ConfigError("--demos and --study: one at a time (their layouts come from different scene settings)")
     method = method_for(Path(args.model))
-    robot, scene, hz = robot_and_scene(registry, args.scene, args.robot)
+    # demonstrations are laid out as they were recorded (their --set scene.…); a study's with the scene's defaults
+    setting, demos = inspection.demo_paths(Path(args.demos)) if args.demos else ({}, None)
+    robot, scene, hz = robot_and_scene(registry, args.scene, args.robot, scene_config=setting)
     try:
         if not inspection.has_expert(scene):
             raise ConfigError(f"--scene {args.scene}: it has no scripted expert to follow")
         tasks = scene_tasks(scene, args.tasks)
         prepared = prepare(registry, method, args.scene)
         study = inspection.study_paths(Path(args.study), args.method or method.label) if args.study else None
-        demos = inspection.demo_paths(Path(args.demos)) if args.demos else None
         result = inspection.inspect(robot, scene, prepared.controller, prepared.grounding, tasks, hz,
                                     args.layouts, study, args.every, demos)
     finally:
         robot.close()
+    if not any(result.values()):
+        raise ConfigError(f"nothing to measure: no {'demonstration' if demos else 'episode'} of "
+                          f"{', '.join(tasks)} reached a state that needs a motion")
     if args.out:
         out = Path(args.out)
         out.mkdir(parents=True, exist_ok=True)
@@ -59,8 +67,8 @@ def add(cli) -> None:  # type: ignore[no-untyped-def]
         "inspect", help="measure a model's control space per task and phase",
         description="At states along each task (the scene's scripted expert on held-out layouts, and with --study "
                     "the states a study's operator reached), how much of the motion the task needs next the "
-                    "model's stick can produce in 1 s (reach: 1 all of it, 0 none), how often it can make no "
-                    "progress (stuck), and the input-to-tool map's smallest singular value, conditioning and "
+                    "model's stick can produce in 1 s (reach: 1 all of it, 0 none), how often no held input makes a "
+                    "fifth of it (stuck), and the input-to-tool map's smallest singular value, conditioning and "
                     "coverage of the needed direction. See docs/lila.md.")
     p.add_argument("model", metavar="MODEL", help="a latent-action model folder (lila or nolang)")
     p.add_argument("--scene", required=True, help="the scene whose tasks are followed (e.g. breakfast)")

@@ -1,32 +1,32 @@
 """``lila inspect``: a model's control space measured along a scene's tasks (see :mod:`.controlspace`).
 
-States come from two places: the scene's scripted expert on held-out layouts (the path a task needs, followed
-kinematically), and, given a study folder, the states its operator reached with the method (``states.npz``,
-written by ``lila study --out``): where a person actually takes the arm.
+States come from the scene's scripted expert on held-out layouts (the path a task needs, followed kinematically
+through the safety filter), or from recorded demonstrations (``lila demos``), and, given a study folder, from the
+states its operator reached with the method (``states.npz``, written by ``lila study --out``): where a person
+actually takes the arm.
 """
 from __future__ import annotations
 
 import json
-import logging
 import math
 import sys
+import zipfile
 from pathlib import Path
 
 import numpy as np
 from tqdm import tqdm
 
-from lila_core import ConfigError, InputFrame, RobotState, Scene
+from lila_core import ConfigError, InputFrame, LilaError, RobotState, Scene
 from lila_core.datasets import Dataset
 from lila_core.safety import SafetyConfig, SafetyFilter
 
 from .controlspace import HORIZON_S, Measured, Progress, inputs, measure, phases, summarise
 
-log = logging.getLogger("lila.inspect")
-
 EVERY_S = 0.5  # one state measured per half second of an episode
 EXPERT_MAX_S = 60.0
 WHERE = {"expert": "the scripted expert's path (held-out layouts)", "demos": "the recorded demonstrations",
          "study": "the study's states"}
+PHASES = ["approach", "align", "lift", "carry", "place", "tilt", "untilt", "away"]  # the order they come in
 LAYOUT_SEED = 7_000_000  # held-out layouts: the bundled demonstrations are seeded from 0
 
 
@@ -42,6 +42,7 @@ def expert_path(robot, scene, task: str, seed: int, hz: float) -> list[tuple[np.
     state = robot.reset(seed)
     scene.reset(seed)
     scene.arrange(task)
+    wide = state.gripper  # the gripper's opening at reset: a state's gripper is its width, 0 when closed
     expert = scene.expert(robot, task, "il", np.random.default_rng(seed))
     limits, dt = robot.limits(), 1.0 / hz
     clock = [0.0]
@@ -49,7 +50,8 @@ def expert_path(robot, scene, task: str, seed: int, hz: float) -> list[tuple[np.
     q, closed = np.asarray(state.q, dtype=float).copy(), False
     path = [(q.copy(), closed)]
     for _ in range(int(EXPERT_MAX_S * hz)):
-        seen = RobotState(q=q, dq=np.zeros_like(q), ee_pose=robot.forward(q), gripper=float(closed), t=clock[0])
+        seen = RobotState(q=q, dq=np.zeros_like(q), ee_pose=robot.forward(q), gripper=0.0 if closed else wide,
+                          t=clock[0])
         cmd = expert.act(seen)
         if cmd is None:
             break
@@ -66,7 +68,7 @@ def measure_path(robot, scene, controller, grounded, task: str, seed: int,  # ty
                  path: list[tuple[np.ndarray, bool]], hz: float, every_s: float = EVERY_S) -> list[Measured]:
     """The control space at one state per ``every_s`` of a path, each against the waypoint it heads for (the
     scene's waypoints on the layout of ``seed``)."""
-    robot.reset(seed)
+    wide = robot.reset(seed).gripper
     scene.reset(seed)
     scene.arrange(task)
     goals = scene.subgoals(task)
@@ -84,10 +86,10 @@ def measure_path(robot, scene, controller, grounded, task: str, seed: int,  # ty
             break
         if k % every or goals[i].kind != "move":
             continue
-        state = RobotState(q=q, dq=np.zeros_like(q), ee_pose=poses[k], gripper=float(closed), t=0.0)
+        state = RobotState(q=q, dq=np.zeros_like(q), ee_pose=poses[k], gripper=0.0 if closed else wide, t=0.0)
         then = poses[k + 1:k + 1 + ahead] if k + ahead < len(path) else None  # a whole second of the path, or none
-        m = measure(robot, controller, grounded, state, goals[i], names[i], held, limits.q_min, limits.q_max,
-                    progress.symmetric(i), then)
+        m = measure(robot, controller, grounded, state, goals[i], names[i], held, limits, progress.symmetric(i),
+                    then)
         if m is not None:
             out.append(m)
     return out
@@ -117,27 +119,34 @@ def study_paths(folder: Path, method: str) -> list[tuple[str, int, list[tuple[np
     """(task, layout seed, path) of every episode of ``method`` in a study folder."""
     if not (folder / "episodes.jsonl").is_file():
         raise ConfigError(f"--study: {folder} holds no study (no episodes.jsonl; `lila study --out` writes one)")
-    episodes = [json.loads(line) for line in (folder / "episodes.jsonl").read_text().splitlines() if line]
     states_file = folder / "states.npz"
     if not states_file.exists():
         raise ConfigError(f"--study: {folder} has no states.npz (written by `lila study --out` since this version)")
-    with np.load(states_file, allow_pickle=False) as data:
-        out = []
-        for i, e in enumerate(episodes):
-            if e["method"] == method and f"q{i}" in data:
-                out.append((e["task"], int(e["seed"]), list(zip(data[f"q{i}"].astype(float),
-                                                                  data[f"closed{i}"].astype(bool)))))
+    try:
+        episodes = [json.loads(line) for line in (folder / "episodes.jsonl").read_text().splitlines() if line]
+        with np.load(states_file, allow_pickle=False) as data:
+            out = [(e["task"], int(e["seed"]), list(zip(data[f"q{i}"].astype(float), data[f"closed{i}"].astype(bool))))
+                   for i, e in enumerate(episodes) if e["method"] == method]
+    except (ValueError, KeyError, TypeError, OSError, zipfile.BadZipFile) as exc:
+        raise ConfigError(f"--study: {folder} cannot be read ({type(exc).__name__}: {exc})") from None
     if not out:
         labels = sorted({e["method"] for e in episodes})
         raise ConfigError(f"--study: no episodes of {method!r} in {folder} (methods: {', '.join(labels)})")
     return out
 
 
-def demo_paths(folder: Path) -> list[tuple[str, int, list[tuple[np.ndarray, bool]]]]:
-    """(task, layout seed, path) of every demonstration of a dataset that ``lila demos`` recorded (its index
-    names each one's seed): the real loop's states, through physics and the safety filter."""
-    dataset = Dataset.load(folder)
+def demo_paths(folder: Path) -> tuple[dict, list[tuple[str, int, list[tuple[np.ndarray, bool]]]]]:
+    """The scene config the demonstrations of a ``lila demos`` dataset were recorded with (their ``--set
+    scene.…``, which lays out their seeds' tables) and (task, layout seed, path) of each: the real loop's states,
+    through physics and the safety filter."""
+    try:
+        dataset = Dataset.load(folder)
+    except LilaError as exc:
+        raise ConfigError(f"--demos: {exc}") from None
     entries = json.loads((folder / "index.json").read_text())["demos"]
+    settings = {json.dumps(e.get("recording", {}).get("scene", {}), sort_keys=True) for e in entries}
+    if len(settings) > 1:
+        raise ConfigError(f"--demos: {folder} mixes demonstrations recorded with different scene settings")
     out = []
     for demo, entry in zip(dataset.demos, entries):
         if "seed" not in entry:
@@ -147,7 +156,7 @@ def demo_paths(folder: Path) -> list[tuple[str, int, list[tuple[np.ndarray, bool
         for i in demo.gripper:  # the steps where the gripper toggled
             closed[int(i):] = ~closed[int(i):]
         out.append((demo.task, int(entry["seed"]), list(zip(demo.q, closed))))
-    return out
+    return json.loads(settings.pop()), out
 
 
 def inspect(robot, scene, controller, grounding, tasks: tuple[str, ...], hz: float, layouts: int = 3,  # type: ignore[no-untyped-def]
@@ -182,7 +191,7 @@ def picture(path: Path, result: dict, title: str) -> Path:
     import matplotlib.pyplot as plt
 
     sources = [s for s in ("expert", "demos", "study") if s in result]
-    order = ["approach", "align", "lift", "carry", "place", "tilt", "untilt", "away"]
+    order = PHASES
     fig, axes = plt.subplots(1, len(sources), figsize=(6.2 * len(sources), 3.6), squeeze=False)
     for ax, source in zip(axes[0], sources):
         tasks = list(result[source])
@@ -200,7 +209,7 @@ def picture(path: Path, result: dict, title: str) -> Path:
         ax.set_yticks(range(len(tasks)), tasks, fontsize=8)
         where = WHERE[source]
         ax.set_title(f"at {where}", fontsize=9)
-        fig.colorbar(image, ax=ax, fraction=0.04, label=f"reach in {1:g} s (median)")
+        fig.colorbar(image, ax=ax, fraction=0.04, label=f"reach in {HORIZON_S:g} s (median)")
     fig.suptitle(title, fontsize=9)
     fig.tight_layout()
     fig.savefig(path, dpi=110)
@@ -210,7 +219,7 @@ def picture(path: Path, result: dict, title: str) -> Path:
 
 def summary_rows(result: dict, source: str) -> tuple[list[str], list[list[str]]]:
     """A compact table of one source: a row per task, a column per phase, "reach (stuck share)"."""
-    order = ["approach", "align", "lift", "carry", "place", "tilt", "untilt", "away"]
+    order = PHASES
     tasks = result.get(source, {})
     cols = [p for p in order if any(p in by for by in tasks.values())]
     rows = [[t, *(f"{by[p]['reach']:.2f} ({by[p]['stuck']:.0%})" if p in by else "–" for p in cols)]

@@ -18,8 +18,9 @@ WINDOW_S = 1.0  # jerk is averaged over windows of this length (stated in the re
 SPACE_NOTE = ("Per task and phase, the median reach: the share of the progress toward the task's next waypoint "
               "that a tool moving straight at a demonstration's pace makes in 1 s which some held stick input "
               "makes (1: all of it, 0: none); in brackets the share of states where it is below 0.2 (stuck: no "
-              "input helps). Measured kinematically from each state through the controller's own preview, "
-              "against the scene's waypoints: a property of the control space, not of the operator.")
+              "held input makes a fifth of that progress). Measured kinematically from each state through the "
+              "controller's own preview and the safety filter, against the scene's waypoints: a property of the "
+              "control space, not of the operator.")
 
 
 def per_user(episodes, method: str, key) -> np.ndarray:  # type: ignore[no-untyped-def]

@@ -273,7 +273,7 @@ class BreakfastScene(Scene):
 
     def _lip_pour(self, task: str, target: np.ndarray, r_grasp: np.ndarray) -> list[Subgoal]:
         """A pour about the cup's lip: the lip brought over the target's centre (as high as a pour about the hand
-        leaves it), then the cup tipped in quarters with the lip kept there, and turned back the same way."""
+        leaves it), then the cup tipped in quarters with the lip kept there, and turned back in two halves."""
         lip = r_grasp.T @ (np.asarray(LIP) - (self.grasp_point("cup") - self.position("cup")))  # in the tool frame
         held = np.asarray(target) + [0.0, 0.0, self.LIP_HEIGHT[task]]
 
