@@ -79,7 +79,7 @@ def test_folder_roundtrip(tmp_path, arch):
     v = model.decode(q[None], z, emb if model.conditioned else None)[0]
     assert v.shape == (3,) and np.all(np.isfinite(v))
     batch = model.decode(np.stack([q, q]), np.zeros((2, model.latent_dim)) + 0.5, emb if model.conditioned else None)
-    assert np.allclose(batch[0], batch[1])
+    assert np.allclose(batch[0], batch[1], rtol=1e-5, atol=1e-6)  # float32: a batch may round rows apart
 
 
 def test_lila_learns_language_conditioned_directions(tmp_path):
