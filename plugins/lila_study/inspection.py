@@ -231,7 +231,7 @@ def text(result: dict) -> str:
     """The measurement as a table, one row per task and phase."""
     lines = []
     for source, tasks in result.items():
-        lines.append(f"at {WHERE[source]}:")
+        lines.append(f"along {WHERE[source]}:" if source != "study" else f"at {WHERE[source]}:")
         lines.append(f"  {'task':18} {'phase':9} {'states':>6} {'reach':>6} {'stuck':>6} {'pos cm':>7} "
                      f"{'ang °':>6} {'σmin':>6} {'cond':>6} {'cover':>6} {'own':>5}")
         for task, by_phase in tasks.items():
