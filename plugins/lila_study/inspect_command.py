@@ -5,7 +5,7 @@ import argparse
 import json
 from pathlib import Path
 
-from lila_core import ConfigError
+from lila_core import ConfigError, LilaError
 from lila_core.assemble import robot_and_scene
 from lila_core.cli.common import EXIT_OK, load_plugins, print_json, scene_tasks
 from lila_core.modelfolder import load_model
@@ -16,7 +16,12 @@ from .study import Method, prepare
 
 def method_for(folder: Path) -> Method:
     """The controller that drives a model folder: lila when it is language-conditioned, nolang when not."""
-    model = load_model(folder, where="MODEL")
+    try:
+        model = load_model(folder, where="MODEL")
+    except ConfigError:
+        raise
+    except LilaError as exc:  # no model there, or one that cannot be read: the argument is wrong
+        raise ConfigError(f"MODEL: {exc}") from None
     if model.latent_dim == 0:
         raise ConfigError(f"MODEL: {folder} is a policy (latent_dim 0): it has no stick input whose control space "
                           "could be measured")
