@@ -39,6 +39,18 @@ _STOP = "\0stop"  # the worker's end of queue (not an event name a session can s
 MAX_INSTRUCTION = 300
 
 
+class TerminalPrompt:
+    """The terminal's one rewritten line, shared: an input device that reads the terminal sets ``typing`` (the
+    instruction a person is typing, as it should be shown) while they type, and a display that rewrites a
+    status line on the same terminal shows that instead of its status until it is None again."""
+
+    typing: str | None = None
+
+
+#: the session's terminal (there is one per process)
+TERMINAL = TerminalPrompt()
+
+
 #: why a session ended (``summary.json``'s ``ended_by``), in a person's words
 ENDINGS = {"complete": "the task is done", "duration": "its time is up", "steps": "its steps are done",
            "done": "the controller is done", "interrupted": "Ctrl-C", "error": "an error"}
@@ -237,9 +249,10 @@ class DisplayHub:
         self.opened = True
 
     def notify(self, message: str) -> None:
-        """A ``warning`` event for every display, from the session itself (the loop's own warnings are sent
-        as they happen)."""
-        self._broadcast("warning", {"message": message})
+        """A ``notice`` event for every display: the session's current state in a sentence (loading the
+        language model, then ready; what a reset did). Each notice replaces the one before it: a page that
+        opens later is shown the newest only. (The loop's own warnings are ``warning`` events.)"""
+        self._broadcast("notice", {"message": message})
 
     def begin(self) -> None:
         """Before the control schedule starts (the loop calls it): the first frame, so a renderer that starts

@@ -140,6 +140,8 @@ class ControlLoop:
         self._interrupted = False  # Ctrl-C pressed: the session ends at the next step
         self.state: RobotState | None = None  # the robot's state this step acts on (what a person sees of it)
         self.ended_by: str | None = None  # why the session ends, once its final ramp to rest begins
+        self.device_open = False  # the input device is attached and open (see open_device)
+        self.started = False  # the device opened and the control schedule began (summary: ``started``)
 
     # -- helpers -------------------------------------------------------------------------------------------
     def _warn(self, key: str, message: str) -> None:
@@ -258,21 +260,9 @@ class ControlLoop:
         events = (frame.events if frame is not None else frozenset()) | posted
         if "stop" in events:
             self.setting_up = None  # STOP is not the moment to lay out the scene
+        said_reset = None
         if "reset" in events:
-            home = getattr(self.robot, "home", None)
-            if getattr(self.robot, "can_teleport", True):
-                state = self.robot.reset(self.options.seed)
-            elif home is not None:
-                self.homing = np.asarray(home, dtype=float)  # a real arm goes home through the filter
-            else:  # an arm that is only ever moved through the filter, and has nowhere to go
-                self._warn("nohome", f"reset: {type(self.robot).__name__} cannot teleport and has no home pose; "
-                                     "the arm stays where it is")
-            self.controller.reset(state)
-            self.gripper_closed = False
-            self.setting_up = None  # a set-up asked for before the reset is not carried past it
-            if self.grounding is not None and self.steps > 0:
-                self.grounded = None  # a new start asks for a new instruction
-                log.info("reset to the home pose: type a new instruction")
+            state, said_reset = self._reset(state)
         if frame is not None:
             self._last_frame, self._last_fresh = frame, now
         fresh = self._last_fresh is not None and now - self._last_fresh <= self.options.safety.input_timeout_s
@@ -323,7 +313,7 @@ class ControlLoop:
         new_state = self.robot.state()
         self.safety_counts.update(filtered.events)
         self._score(new_state)
-        self._record(now, state, frame, events, command, safe, filtered.events)
+        self._record(now, state, frame, events, command, safe, filtered.events, said_reset=said_reset)
         self.steps += 1
         self._observe(now)
         return new_state
@@ -335,6 +325,46 @@ class ControlLoop:
                 observer(now)
             self.observer_s.append(time.perf_counter() - t0)
 
+    def _reset(self, state: RobotState) -> tuple[RobotState, str]:
+        """The ``reset`` event: the task starts over. A simulator puts the arm home at once and the scene's
+        objects back where the session laid them out (scored afresh); a real arm goes home through the filter
+        and its objects stay where they are. The instruction is kept, and said: never a shown instruction
+        the arm ignores. Returns the state to act on and what was done, in a person's words."""
+        home = getattr(self.robot, "home", None)
+        objects = ""
+        if getattr(self.robot, "can_teleport", True):
+            state = self.robot.reset(self.options.seed)
+            arm = "the arm is home"
+            if self.scene is not None:
+                self.scene.reset(self.options.seed)  # the session's own layout again
+                if self.arranged_for is not None:
+                    self.scene.arrange(self.arranged_for)  # the arm was just put home, at rest
+                state = self.robot.state()
+                self.achieved = {}
+                objects = ", the objects are back where they started"
+        elif home is not None:
+            self.homing = np.asarray(home, dtype=float)  # a real arm goes home through the filter
+            arm = "the arm goes home"
+        else:  # an arm that is only ever moved through the filter, and has nowhere to go
+            self._warn("nohome", f"reset: {type(self.robot).__name__} cannot teleport and has no home pose; "
+                                 "the arm stays where it is")
+            arm = "the arm stays where it is"
+        if self.scene is not None and not objects:
+            objects = ", the objects stay where they are"
+        self.controller.reset(state)
+        self.gripper_closed = False
+        self.setting_up = None  # a set-up asked for before the reset is not carried past it
+        g = self.grounded
+        if g is not None and g.accepted:
+            told = f"still: {g.utterance!r} (a new instruction changes it)"
+        elif self.grounding is not None:
+            told = "no instruction: give one to start"
+        else:
+            told = "gripper open"
+        said = f"reset: {arm}{objects}; {told}"
+        log.info(said)
+        return state, said
+
     def _home_command(self, state: RobotState) -> Command:
         """Toward the home pose at a walking pace (the safety filter ramps and limits it like any command)."""
         error = self.homing - np.asarray(state.q, dtype=float)
@@ -345,7 +375,8 @@ class ControlLoop:
         return Command(joint_velocity=np.clip(2.0 * error, -0.5, 0.5))
 
     def _record(self, now: float, state: RobotState, frame: InputFrame | None, events: frozenset[str],
-                command: Command | None, safe: Command, safety_events: list[str], ramp: bool = False) -> None:
+                command: Command | None, safe: Command, safety_events: list[str], ramp: bool = False,
+                said_reset: str | None = None) -> None:
         g = self.grounded
         self.last_record = {
             "t": now, "q": state.q, "axes": frame.axes if frame is not None else None,
@@ -359,6 +390,8 @@ class ControlLoop:
         }
         if ramp:
             self.last_record["ramp"] = True
+        if said_reset is not None:  # what a reset did, for the log and the displays
+            self.last_record["reset"] = said_reset
         if self.log is not None:
             self.log.append(self.last_record)
 
@@ -432,6 +465,28 @@ class ControlLoop:
         self.final_speed = float(np.max(np.abs(self.robot.state().dq), initial=0.0))
 
     # -- the session ---------------------------------------------------------------------------------------
+    def open_device(self) -> None:
+        """Attach the input device (a person's view; the whole session only for a labelled oracle) and open it.
+        ``run`` does it when nobody did before; a runner calls it first to check a device before it asks the
+        person anything (a missing joystick is said before the instruction is typed, not after)."""
+        if self.device_open:
+            return
+        attach = getattr(self.device, "attach", None)
+        if callable(attach):
+            attach(SessionContext(self) if getattr(self.device, "privileged", False) else PersonView(self))
+        self.device.open()
+        self.device_open = True
+
+    def close_device(self) -> None:
+        """Close the input device if it is open (once); a failure is a warning, never lost session data."""
+        if not self.device_open:
+            return
+        self.device_open = False
+        try:
+            self.device.close()
+        except Exception as exc:
+            self._warn("close", f"input device close failed: {exc}")
+
     def run(self) -> dict:
         """Run until a bound, Ctrl-C or completion; always writes the summary. Returns it."""
         reason, error = "ended", None
@@ -466,12 +521,10 @@ class ControlLoop:
                     signal.getsignal(signal.SIGINT) is not signal.SIG_IGN:
                 previous, installed = signal.signal(signal.SIGINT, self._on_sigint), True
             try:
-                attach = getattr(self.device, "attach", None)
-                if callable(attach):  # a person's view; the whole session only for a labelled oracle
-                    attach(SessionContext(self) if getattr(self.device, "privileged", False) else PersonView(self))
-                self.device.open()
+                self.open_device()
                 # loading models, laying out the scene and opening the device take no session time
                 self.clock.restart()
+                self.started = True
                 wall0 = anchor = last = time.perf_counter()
                 while (reason := self._done() or "") == "":
                     state = self._step(state)
@@ -498,10 +551,7 @@ class ControlLoop:
                 if installed:
                     signal.signal(signal.SIGINT, previous if previous is not None else signal.SIG_DFL)
                 wall = time.perf_counter() - wall0
-                try:
-                    self.device.close()
-                except Exception as exc:
-                    self._warn("close", f"input device close failed: {exc}")
+                self.close_device()
                 if self._worker is not None:
                     self._worker.close()
                 summary = self.summary(wall, reason, error)
@@ -530,6 +580,7 @@ class ControlLoop:
             "instruction": self.instruction,
             "subtasks": dict(self.achieved) if self.scene is not None and self.task else None,
             "ended_by": reason,
+            "started": self.started,
             "final_speed": self.final_speed,
             "ramp_steps": self.ramp_steps,
             "overruns": self.overruns,

@@ -120,8 +120,9 @@ class PictureRecorder:
             self.renderer.close()
             self.renderer = None
 
-    def finish(self, t: float, ee: np.ndarray | None = None) -> Path | None:
-        """Write end.png (the arm as the session left it), start.png, the GIF and the trajectory plot."""
+    def finish(self, t: float, ee: np.ndarray | None = None, marks: dict | None = None) -> Path | None:
+        """Write end.png (the arm as the session left it), start.png, the GIF and the trajectory plot
+        (``marks``: :func:`trajectory`'s objects, target and held)."""
         self.stop()
         if self.failed or not self.frames:
             return None
@@ -136,27 +137,49 @@ class PictureRecorder:
         images[0].save(gif, save_all=True, append_images=images[1:], duration=int(self.every_s * 1000 * step),
                        loop=0)
         if ee is not None and len(ee) > 1:
-            trajectory(self.folder / "trajectory.png", ee)
+            trajectory(self.folder / "trajectory.png", ee, **(marks or {}))
         return gif
 
 
-def trajectory(path: Path, ee: np.ndarray, size: int = 360) -> Path:
-    """The end effector's path from above (x, y) and from the side (x, z), start green, end red."""
-    from PIL import Image, ImageDraw
+def trajectory(path: Path, ee: np.ndarray, objects: dict[str, tuple[float, float, float]] | None = None,
+               target: str | None = None, held: str | None = None) -> Path:
+    """The end effector's path from above (x, y) and from the side (x, z), in metres on one scale, its start
+    and end labelled; ``objects`` (name: position where the session left it) marked, the task's object
+    (``held``) and ``target`` named as such."""
+    import matplotlib
 
-    ee = np.asarray(ee, dtype=float)
-    img = Image.new("RGB", (2 * size + 30, size + 40), "white")
-    draw = ImageDraw.Draw(img)
-    for k, (a, b, title) in enumerate(((0, 1, "from above: x, y"), (0, 2, "from the side: x, z"))):
-        x0 = 10 + k * (size + 10)
-        pts = ee[:, [a, b]]
-        lo, hi = pts.min(0) - 0.02, pts.max(0) + 0.02
-        scale = (size - 20) / max(float(np.max(hi - lo)), 1e-6)
-        px = [(x0 + 10 + (p[0] - lo[0]) * scale, 30 + size - 10 - (p[1] - lo[1]) * scale) for p in pts]
-        draw.rectangle([x0, 30, x0 + size, 30 + size], outline=(160, 160, 160))
-        draw.text((x0 + 4, 10), title, fill=(0, 0, 0))
-        draw.line(px, fill=(40, 90, 200), width=2)
-        for (cx, cy), colour in ((px[0], (30, 160, 60)), (px[-1], (210, 40, 40))):
-            draw.ellipse([cx - 5, cy - 5, cx + 5, cy + 5], fill=colour)
-    img.save(path)
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    ee = np.asarray(ee, dtype=float)[:, :3]
+    objects = objects or {}
+    fig, axes = plt.subplots(1, 2, figsize=(9.0, 4.4))
+    marks = np.asarray([p for p in objects.values()], dtype=float).reshape(-1, 3)
+    every = np.concatenate([ee, marks]) if len(marks) else ee
+    span = float(np.max(np.ptp(every, axis=0))) / 2 + 0.05  # one scale for both views
+    for ax, (a, b), title in zip(axes, ((0, 1), (0, 2)), ("from above", "from the side")):
+        centre = (every[:, [a, b]].min(0) + every[:, [a, b]].max(0)) / 2
+        ax.plot(ee[:, a], ee[:, b], color="#2a5ac8", lw=1.6, label="the hand's path")
+        ax.plot(*ee[0, [a, b]], "o", color="#1e9e3c", ms=9, label="start")
+        ax.plot(*ee[-1, [a, b]], "s", color="#d22828", ms=9, label="end")
+        for name, position in objects.items():
+            role = " (target)" if name == target else " (to move)" if name == held else ""
+            style = dict(marker="*", ms=15, mec="k", color="#ffb000") if name == target else \
+                dict(marker="D", ms=8, mec="k", color="#9b59b6") if name == held else \
+                dict(marker="o", ms=6, mec="#555", color="#dddddd")
+            ax.plot(position[a], position[b], linestyle="none", **style)
+            ax.annotate(name + role, (position[a], position[b]), textcoords="offset points", xytext=(6, 5),
+                        fontsize=8)
+        ax.set_xlim(centre[0] - span, centre[0] + span)
+        ax.set_ylim(centre[1] - span, centre[1] + span)
+        ax.set_aspect("equal")
+        ax.set_xlabel("x (m, away from the robot's base)")
+        ax.set_ylabel("y (m, to the robot's left)" if b == 1 else "z (m, up)")
+        ax.set_title(title)
+        ax.grid(alpha=0.3)
+    axes[0].legend(fontsize=8, loc="best")
+    fig.suptitle("The end effector's path in this session", fontsize=10)
+    fig.tight_layout()
+    fig.savefig(path, dpi=100)
+    plt.close(fig)
     return path

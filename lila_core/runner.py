@@ -61,15 +61,36 @@ def ask_instruction(grounding) -> str | None:  # type: ignore[no-untyped-def]
         print(f"  not understood (closest: {options}); please rephrase", file=sys.stderr)
 
 
-def _displays(setup: Setup) -> dict[str, Display]:
+def _no_window(robot, setup: Setup) -> bool:  # type: ignore[no-untyped-def]
+    """A person's real-time session at a terminal, on a robot that can show a camera view but has no window
+    of its own (a simulator run headless, or on a machine with no display)."""
+    return (_at_terminal(setup.session.fast) and callable(getattr(robot, "render", None))
+            and getattr(robot, "gui", True) is False)
+
+
+def _displays(setup: Setup, robot, device) -> dict[str, Display]:  # type: ignore[no-untyped-def]
     """The setup's display; without one, a person's real-time session is shown in the terminal (when the
-    ``terminal`` display is installed and logging is not quieted)."""
+    ``terminal`` display is installed and logging is not quieted), and a person who would not see the arm is
+    sent to a view of it: a device that declares ``default_display`` (the keyboard: the page) brings it unless
+    ``ui.type: none``, and otherwise one line says that ``--ui web`` shows the arm."""
     if setup.ui is not None:
         return {setup.ui.component.name: _build(setup.ui, "display")}
-    terminal = registry().find("displays", "terminal")
+    found = registry()
+    terminal = found.find("displays", "terminal")
     if setup.session.fast or not log.isEnabledFor(logging.INFO) or terminal is None:
         return {}
-    return {"terminal": terminal.build(terminal.config())}
+    shown: dict[str, Display] = {"terminal": terminal.build(terminal.config())}
+    if _no_window(robot, setup):
+        wanted = getattr(device, "default_display", None)
+        view = found.find("displays", wanted) if wanted and not setup.ui_off else None
+        if view is not None:
+            shown[view.name] = view.build(view.config())
+            log.info("no window shows the arm here: the operator's page does (the link below; --ui none "
+                     "turns it off)")
+        elif found.find("displays", "web") is not None:
+            log.info("no window shows the arm here: add --ui web to see it in a browser (pictures of the "
+                     "session go to its folder)")
+    return shown
 
 
 def _warm_up(grounding, hub: DisplayHub | None) -> None:  # type: ignore[no-untyped-def]
@@ -84,6 +105,9 @@ def _warm_up(grounding, hub: DisplayHub | None) -> None:  # type: ignore[no-unty
         grounding.ground("hello")
     except Exception as exc:  # the session's own grounding reports failures per instruction
         log.warning("the grounding failed to load: %s", exc)
+        return
+    if hub is not None:
+        hub.notify("the language model is ready: say what the arm should do")
 
 
 def _practise(setup: Setup, robot, device, grounding) -> None:  # type: ignore[no-untyped-def]
@@ -112,6 +136,21 @@ def _practise(setup: Setup, robot, device, grounding) -> None:  # type: ignore[n
              time.perf_counter() - started)
 
 
+def _marks(scene, task: str | None) -> dict:  # type: ignore[no-untyped-def]
+    """The objects where the session left them, and the task's object and target, for trajectory.png."""
+    if scene is None:
+        return {}
+    try:
+        objects = {name: tuple(seen.position) for name, seen in scene.visible().items()}
+        sheet = scene.sheet(task) if task else None
+    except Exception as exc:  # a picture is a courtesy
+        log.warning("trajectory.png without its objects: %s", exc)
+        return {}
+    if sheet is not None and sheet.contents:  # the marbles are many and small: the cup shows where they are
+        objects = {n: p for n, p in objects.items() if not n.startswith(sheet.contents)}
+    return {"objects": objects, "target": sheet.target if sheet else None, "held": sheet.object if sheet else None}
+
+
 def run_session(setup: Setup) -> tuple[dict, Path]:
     """Build robot, scene, input, controller and grounding, run the loop, and return (summary, session folder)."""
     robot = _build(setup.robot, "robot")
@@ -127,10 +166,8 @@ def run_session(setup: Setup) -> tuple[dict, Path]:
         controller = _build(setup.controller, "controller")
         grounding = _build(setup.grounding, "grounding") if setup.grounding else None
         _practise(setup, robot, device, grounding)
-        displays = _displays(setup)
+        displays = _displays(setup, robot, device)
         at_page = any(d.takes_instructions for d in displays.values())  # the person types them on a display
-        folder = session_dir(setup.log.dir)
-        (folder / "setup.yaml").write_text(yaml.safe_dump(jsonable(setup.recorded()), sort_keys=False))
         s = setup.session
         console = s.console
         if console is None:  # a person at a terminal, with a device that does not read the terminal itself
@@ -139,38 +176,46 @@ def run_session(setup: Setup) -> tuple[dict, Path]:
         options = LoopOptions(control_hz=setup.robot.config.control_hz, fast=s.fast, steps=s.steps,
                               duration_s=s.duration_s, seed=s.seed, task=s.task, instruction=s.instruction,
                               stop_on_complete=s.stop_on_complete, console=console, safety=setup.safety)
-        log.info("session folder %s", folder)
-        loop = ControlLoop(robot, device, controller, options, scene=scene, grounding=grounding,
-                           session_log=SessionLog(folder))
-        pictures = None
-        if setup.log.pictures and callable(getattr(robot, "render", None)):
-            pictures = PictureRecorder(robot, folder, setup.log.picture_every_s, loop=loop)
-            loop.observers.append(pictures)
+        loop = ControlLoop(robot, device, controller, options, scene=scene, grounding=grounding)
         hub = DisplayHub(loop, displays, _controls(device)) if displays else None
         summary: dict | None = None
+        pictures: PictureRecorder | None = None
         try:
             if hub is not None:
                 hub.open()  # a page that cannot serve stops the session here, before anything moves
-                loop.observers.append(hub)
             person = getattr(device, "types_instructions", False)  # a simulated person types its own
             if getattr(controller, "needs_language", False) and not s.instruction and not person and not at_page:
                 if _at_terminal(s.fast):
+                    if not getattr(device, "reads_terminal", False):  # the terminal itself is checked already
+                        loop.open_device()  # a missing device says so before the person types anything
                     options.instruction = ask_instruction(grounding)
                 elif not console:
                     log.warning("controller %r needs an instruction: give --instruction TEXT, or type one with "
                                 "--set session.console=true; the arm stays still until then",
                                 setup.controller.component.name)
+            # the session's folder exists once the session really starts: a device that failed, a page that
+            # could not serve or a prompt left with Ctrl-C leave nothing behind
+            folder = session_dir(setup.log.dir)
+            (folder / "setup.yaml").write_text(yaml.safe_dump(jsonable(setup.recorded()), sort_keys=False))
+            loop.log = SessionLog(folder)
+            log.info("session folder %s", folder)
+            if setup.log.pictures and callable(getattr(robot, "render", None)):
+                pictures = PictureRecorder(robot, folder, setup.log.picture_every_s, loop=loop)
+                loop.observers.append(pictures)
+            if hub is not None:
+                loop.observers.append(hub)
             if at_page and grounding is not None and not s.instruction:
                 _warm_up(grounding, hub)
             summary = loop.run()
         finally:
+            loop.close_device()  # opened for the prompt, and the session never ran
             if hub is not None:
                 hub.finish(summary or {"ended_by": "error"})
             if pictures is not None and summary is None:
                 pictures.stop()
         if pictures is not None:
             ee = [r["ee"] for r in read_steps(folder) if r.get("ee") is not None]
-            if (gif := pictures.finish(summary["duration_s"], ee)) is not None:
+            if (gif := pictures.finish(summary["duration_s"], ee, _marks(scene, loop.task))) is not None:
                 log.info("pictures: start.png, end.png, trajectory.png, %s and %d frames", gif.name,
                          len(pictures.frames))
         return summary, folder

@@ -22,6 +22,8 @@ SECTIONS = {"robot": "robots", "input": "inputs", "controller": "controllers", "
 #: sections a setup may leave out (a grounding is chosen for a controller that needs one, a display for a
 #: device that needs one)
 OPTIONAL = ("grounding", "ui")
+#: ``ui.type`` that turns every display off but the terminal's status line
+NO_DISPLAY = "none"
 TOP_LEVEL = ("extends", *SECTIONS, "safety", "log", "session")
 
 
@@ -69,6 +71,8 @@ class Setup:
     data: dict
     #: the display (``ui:``), or None: the runner shows a person's session in the terminal
     ui: Section | None = None
+    #: ``ui.type: none``: no display but the terminal's status line (never the page a device may bring)
+    ui_off: bool = False
 
     def recorded(self) -> dict:
         """The setup as the session folder keeps it: every field a component declares secret (pydantic's
@@ -347,7 +351,13 @@ def build(data: dict, registry: Registry) -> Setup:
     for key in data:
         if key not in TOP_LEVEL:
             problems.append(f"{key}: unknown section; expected one of {', '.join(TOP_LEVEL[1:])}")
-    _display_for_input(registry, data, problems)
+    ui_off = isinstance(data.get("ui"), dict) and data["ui"].get("type") == NO_DISPLAY
+    if ui_off:
+        if set(data["ui"]) - {"type"}:
+            problems.append(f"ui: type {NO_DISPLAY!r} takes no other fields")
+        data["ui"] = None
+    else:
+        _display_for_input(registry, data, problems)
     sections: dict[str, Section | None] = {}
     scene: Section | None = None
     for section, kind in SECTIONS.items():
@@ -382,7 +392,7 @@ def build(data: dict, registry: Registry) -> Setup:
         raise ConfigError(problems)
     return Setup(robot=sections["robot"], scene=scene, input=sections["input"],  # type: ignore[arg-type]
                  controller=sections["controller"], grounding=sections["grounding"],  # type: ignore[arg-type]
-                 safety=safety, log=log, session=session, data=data, ui=sections["ui"])
+                 safety=safety, log=log, session=session, data=data, ui=sections["ui"], ui_off=ui_off)
 
 
 def build_component(kind: str, raw: dict[str, Any], where: str) -> Any:

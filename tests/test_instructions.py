@@ -1,4 +1,4 @@
-"""Instructions typed during a session: grounded in the background, shown, logged; reset asks for a new one."""
+"""Instructions typed during a session: grounded in the background, shown, logged; a reset says which holds."""
 from __future__ import annotations
 
 import subprocess
@@ -36,6 +36,7 @@ def test_typed_instructions_during_a_session(tmp_path):
     refused = [s for s in steps if s["instruction"] == "make me a sandwich" and s["accepted"] is False]
     assert refused
     assert "-> 'go west' (left, similarity" in err and "refused" in err and "please rephrase" in err
-    after_reset = [s for s in steps if s["t"] > 3.6]
-    assert after_reset and all(s["exemplar"] is None for s in after_reset)  # reset: a new instruction is needed
-    assert "type a new instruction" in err
+    reset = next(s for s in steps if "reset" in s["events"])
+    # the last instruction was refused: after the reset the arm waits for one, and the reset says so
+    assert reset["reset"].startswith("reset: the arm is home") and reset["reset"].endswith("give one to start")
+    assert reset["reset"] in err

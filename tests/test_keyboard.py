@@ -32,10 +32,10 @@ def pty_keyboard():
 def test_keys_become_axes_and_events(pty_keyboard):
     dev, master, sim = pty_keyboard
     os.write(master, b"\x1b[C")
-    assert dev.read().axes == (1.0, 0.0)
+    assert dev.read().axes == (0.4, 0.0)  # a first press is a nudge
     os.write(master, b"w ")
     frame = dev.read()
-    assert frame.axes == (1.0, 1.0) and frame.events == {"gripper"}
+    assert frame.axes == (0.4, 0.4) and frame.events == {"gripper"}
     sim.t = 0.6  # past hold_s with no repeat: released
     assert dev.read().axes == (0.0, 0.0)
     os.write(master, b"m\x1b")
@@ -45,7 +45,7 @@ def test_keys_become_axes_and_events(pty_keyboard):
 def test_auto_repeat_is_a_held_key_and_events_fire_once(pty_keyboard):
     dev, master, sim = pty_keyboard
     os.write(master, b"a ")
-    assert dev.read().axes == (-1.0, 0.0)
+    assert dev.read().axes == (-0.4, 0.0)  # a tap so far: a nudge
     held, gripper_events = [], 0
     for k in range(1, 40):  # auto-repeat at ~30 Hz after the first press, as a terminal sends it
         sim.t = 0.3 + k * 0.033
@@ -58,12 +58,35 @@ def test_auto_repeat_is_a_held_key_and_events_fire_once(pty_keyboard):
     assert dev.read().axes == (0.0, 0.0)
 
 
+def test_diagonals_and_the_slow_key(pty_keyboard):
+    """q/e/z/c move on both axes with one key (a terminal repeats only the last key held); f toggles slow
+    speed, said once per press as an event; a held key is at full speed once its repeats arrive."""
+    dev, master, sim = pty_keyboard
+    os.write(master, b"e")
+    assert dev.read().axes == (0.4, 0.4)
+    sim.t = 0.3
+    os.write(master, b"e")  # the terminal's auto-repeat: held
+    assert dev.read().axes == (1.0, 1.0)
+    sim.t = 1.0
+    os.write(master, b"f")
+    frame = dev.read()
+    assert frame.events == {"speed:slow"} and frame.axes == (0.0, 0.0)
+    os.write(master, b"z")
+    assert dev.read().axes == pytest.approx((-0.14, -0.14))  # slow and a nudge
+    sim.t = 1.3
+    os.write(master, b"z")
+    assert dev.read().axes == pytest.approx((-0.35, -0.35))  # slow, held
+    sim.t = 2.0
+    os.write(master, b"f")
+    assert dev.read().events == {"speed:normal"}
+
+
 def test_hung_up_terminal_is_a_disconnect():
     master, slave = os.openpty()
     dev = KeyboardInput(KeyboardConfig(device=os.ttyname(slave)))
     dev.open()
     os.write(master, b"d")
-    assert dev.read().axes == (1.0, 0.0) and dev.connected
+    assert dev.read().axes == (0.4, 0.0) and dev.connected
     os.close(master)  # the SSH connection drops
     assert dev.read() is None and not dev.connected
     dev.close()
@@ -96,7 +119,7 @@ def test_typing_an_instruction(pty_keyboard):
     ctx = Context()
     dev.attach(ctx)
     os.write(master, b"d")
-    assert dev.read().axes == (1.0, 0.0)
+    assert dev.read().axes == (0.4, 0.0)
     os.write(master, b"iput the banana")
     assert dev.read().axes == (0.0, 0.0)  # typing: the arm is left alone
     os.write(master, b" in the baskex\x7ft\r")
@@ -107,4 +130,4 @@ def test_typing_an_instruction(pty_keyboard):
     assert ctx.submitted == ["put the banana in the basket"] and "stop" not in frame.events
     sim.t = 2.0
     os.write(master, b"w")
-    assert dev.read().axes == (0.0, 1.0)
+    assert dev.read().axes == (0.0, 0.4)

@@ -245,3 +245,13 @@ def test_a_flood_of_instructions_is_cut(page):
     assert len(_talk(display.page.port, "sesame-street-1", [json.dumps(
         {"type": "instruction", "text": "put the bowl on the tray"})], wait_s=0.2)) >= 1
     assert session.instructions[-1] == "put the bowl on the tray"  # a new page, a new allowance
+
+
+def test_a_page_that_joins_later_sees_the_current_notice_not_its_history(page):
+    display, _ = page
+    display.event("notice", {"message": "loading the language model; the session starts in a few seconds"})
+    display.event("notice", {"message": "the language model is ready: say what the arm should do"})
+    time.sleep(0.2)
+    port = display.page.port
+    notices = [m["message"] for m in _talk(port, "sesame-street-1", []) if m["type"] == "notice"]
+    assert notices == ["the language model is ready: say what the arm should do"]

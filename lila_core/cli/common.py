@@ -15,11 +15,22 @@ from ..session import jsonable
 EXIT_OK, EXIT_RUNTIME, EXIT_USAGE = 0, 1, 2
 
 
+class _LineFormatter(logging.Formatter):
+    """On a terminal every log line first clears the line it lands on: a session's live status line is
+    rewritten in place there, and a log line written over it would leave the two mixed."""
+
+    def format(self, record: logging.LogRecord) -> str:
+        return "\r\033[K" + super().format(record)
+
+
 def setup_logging(verbose: bool = False, quiet: bool = False) -> None:
     level = logging.DEBUG if verbose else logging.WARNING if quiet else logging.INFO
     # our own loggers at the chosen level; libraries only warn
     logging.basicConfig(stream=sys.stderr, level=logging.DEBUG if verbose else logging.WARNING,
                         format="%(name)s: %(message)s", force=True)
+    if getattr(sys.stderr, "isatty", lambda: False)():
+        for handler in logging.getLogger().handlers:
+            handler.setFormatter(_LineFormatter("%(name)s: %(message)s"))
     logging.getLogger("lila").setLevel(level)
 
 

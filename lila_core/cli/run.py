@@ -31,7 +31,9 @@ def parser() -> argparse.ArgumentParser:
     p.add_argument("--controller", metavar="C", help="shorthand for --set controller.type=C")
     p.add_argument("--model", metavar="DIR", help="shorthand for --set controller.model=DIR")
     p.add_argument("--ui", metavar="D", help="shorthand for --set ui.type=D: how the session is shown, e.g. "
-                                             "'web' (the operator's page in a browser) or 'terminal'")
+                                             "'web' (the operator's page in a browser), 'terminal' or 'none' (the "
+                                             "terminal's status line only; --input keyboard on a robot with no "
+                                             "window of its own opens the page unless --ui none)")
     p.add_argument("--instruction", metavar="TEXT", help="the first instruction, e.g. 'put the banana in the basket'")
     bound = p.add_mutually_exclusive_group()
     bound.add_argument("--steps", type=int, metavar="N", help="stop after N control steps")

@@ -1,9 +1,12 @@
-"""Terminal keyboard input: arrows or WASD for the axes, space gripper, m mode, r reset, Esc stop, and i to
-type a new instruction (Enter sends it, Esc cancels).
+"""Terminal keyboard input: arrows or WASD for the axes, q/e/z/c the diagonals, f slow/normal speed, space
+gripper, m mode, r reset, Esc stop, and i to type a new instruction (Enter sends it, Esc cancels).
 
-Terminals send key presses, never releases; a held key arrives as an auto-repeat stream. A key therefore counts
-as held from its first press for ``hold_s`` (long enough to bridge the terminal's auto-repeat delay) and, once
-repeats arrive, for ``repeat_hold_s`` after the latest one. Event keys fire once per press, not per repeat.
+Terminals send key presses, never releases; a held key arrives as an auto-repeat stream. A first press is a
+nudge: it counts as held for ``hold_s`` (long enough to bridge the terminal's auto-repeat delay) at ``nudge``
+of the speed; once repeats arrive the key is held at full speed until ``repeat_hold_s`` after the latest one.
+A terminal repeats only the last key pressed, so two arrows at once are one arrow here: the diagonal keys are
+for that (the operator's page, which sees key releases, takes two arrows at once). Event keys fire once per
+press, not per repeat.
 """
 from __future__ import annotations
 
@@ -17,13 +20,19 @@ from pydantic import BaseModel, ConfigDict, Field
 
 import lila_core
 from lila_core import InputDevice, InputFrame, LilaError
+from lila_core.display import TERMINAL
 
 from .keys import decode
 
-#: key -> (axis index, direction)
-AXIS_KEYS = {"right": (0, 1.0), "d": (0, 1.0), "left": (0, -1.0), "a": (0, -1.0),
-             "up": (1, 1.0), "w": (1, 1.0), "down": (1, -1.0), "s": (1, -1.0)}
+#: key -> direction on (axis 0, axis 1)
+AXIS_KEYS = {"right": (1.0, 0.0), "d": (1.0, 0.0), "left": (-1.0, 0.0), "a": (-1.0, 0.0),
+             "up": (0.0, 1.0), "w": (0.0, 1.0), "down": (0.0, -1.0), "s": (0.0, -1.0),
+             "q": (-1.0, 1.0), "e": (1.0, 1.0), "z": (-1.0, -1.0), "c": (1.0, -1.0)}
+DIAGONALS = {"q", "e", "z", "c"}
 EVENT_KEYS = {"space": "gripper", "m": "mode", "r": "reset", "esc": "stop"}
+#: toggles the speed between normal and slow; each change is an event (``speed:slow``, ``speed:normal``) that
+#: the session logs and the status line shows
+SPEED_KEY = "f"
 
 
 class KeyboardConfig(BaseModel):
@@ -31,6 +40,8 @@ class KeyboardConfig(BaseModel):
     device: str | None = Field(None, description="terminal device to read (default: this terminal's stdin)")
     axes: int = Field(2, ge=1, le=2, description="number of axes to report (1 uses left/right only)")
     speed: float = Field(1.0, gt=0, le=1, description="axis value while a key is held")
+    slow: float = Field(0.35, gt=0, le=1, description="the speed key (f) multiplies the speed by this")
+    nudge: float = Field(0.4, gt=0, le=1, description="a first press (a tap) moves at this fraction of the speed")
     hold_s: float = Field(0.5, gt=0, le=2, description="a first press counts as held this long")
     repeat_hold_s: float = Field(0.12, gt=0, le=1, description="held this long after each auto-repeat")
 
@@ -38,10 +49,13 @@ class KeyboardConfig(BaseModel):
 class KeyboardInput(InputDevice):
     #: the session's console stays off: this device reads the terminal, instructions included
     reads_terminal = True
+    #: a terminal shows no arm: on a robot with no window of its own the session opens the operator's page
+    default_display = "web"
 
     def controls(self) -> list[str]:
-        move = "left/right (a/d)" if self.config.axes == 1 else "arrows or w/a/s/d"
-        return [f"keys: {move} move | space gripper | m mode | r reset | Esc STOP | i type an instruction"]
+        move = "left/right (a/d)" if self.config.axes == 1 else "arrows or w/a/s/d, q/e/z/c diagonals"
+        return [f"keys: {move} move (hold to keep moving, tap to nudge) | f slow/normal | space gripper | m mode | "
+                "r reset | Esc STOP | i type an instruction"]
 
     def __init__(self, config: KeyboardConfig):
         self.config = config
@@ -51,6 +65,8 @@ class KeyboardInput(InputDevice):
         self._own_fd = False
         self._saved: list | None = None
         self.held_until: dict[str, float] = {}
+        self.repeating: set[str] = set()  # keys whose auto-repeat has begun (held at full speed)
+        self.slow = False
 
     def attach(self, context) -> None:  # type: ignore[no-untyped-def]
         self.context = context
@@ -60,19 +76,24 @@ class KeyboardInput(InputDevice):
         for b in data:
             if b in (0x0A, 0x0D):
                 text, self.typing = (self.typing or "").strip(), None
+                TERMINAL.typing = None
                 if text and self.context is not None:
                     self.context.submit_instruction(text)
-                sys.stderr.write("\n")
+                sys.stderr.write(f"\r\x1b[Kinstruction> {text}\n")
+                sys.stderr.flush()
                 return
             if b == 0x1B:
-                self.typing = None
-                sys.stderr.write("  (cancelled)\n")
+                self.typing = TERMINAL.typing = None
+                sys.stderr.write("\r\x1b[Kinstruction: cancelled\n")
+                sys.stderr.flush()
                 return
             if b in (0x7F, 0x08):
                 self.typing = (self.typing or "")[:-1]
             elif 0x20 <= b < 0x7F:
                 self.typing = (self.typing or "") + chr(b)
-        sys.stderr.write(f"\rinstruction> {self.typing}\x1b[K")
+        # the status line shows this while it is set (it would otherwise redraw over what is typed)
+        TERMINAL.typing = f"instruction> {self.typing}  (Enter sends, Esc cancels)"
+        sys.stderr.write(f"\r\x1b[K{TERMINAL.typing}")
         sys.stderr.flush()
 
     def open(self) -> None:
@@ -132,15 +153,29 @@ class KeyboardInput(InputDevice):
             return InputFrame(axes=(0.0,) * self.config.axes)  # hands off the arm while typing
         for key in decode(data):
             held = self.held_until.get(key, -1.0) >= now
-            if key in AXIS_KEYS or key in EVENT_KEYS:
+            if key == SPEED_KEY and not held:
+                self.slow = not self.slow
+                events.add(f"speed:{'slow' if self.slow else 'normal'}")
+            if key in AXIS_KEYS or key in EVENT_KEYS or key == SPEED_KEY:
                 if key in EVENT_KEYS and not held:
                     events.add(EVENT_KEYS[key])
+                if held:
+                    self.repeating.add(key)
+                else:
+                    self.repeating.discard(key)
                 self.held_until[key] = now + (self.config.repeat_hold_s if held else self.config.hold_s)
+        return InputFrame(axes=self._axes(now), events=frozenset(events))
+
+    def _axes(self, now: float) -> tuple[float, ...]:
+        speed = self.config.speed * (self.config.slow if self.slow else 1.0)
         axes = [0.0] * self.config.axes
-        for key, (index, sign) in AXIS_KEYS.items():
-            if index < self.config.axes and self.held_until.get(key, -1.0) >= now:
-                axes[index] += sign * self.config.speed
-        return InputFrame(axes=tuple(max(-1.0, min(1.0, a)) for a in axes), events=frozenset(events))
+        for key, direction in AXIS_KEYS.items():
+            if self.held_until.get(key, -1.0) < now or (self.config.axes == 1 and key in DIAGONALS):
+                continue
+            share = 1.0 if key in self.repeating else self.config.nudge
+            for index in range(self.config.axes):
+                axes[index] += direction[index] * speed * share
+        return tuple(max(-1.0, min(1.0, a)) for a in axes)
 
     def close(self) -> None:
         if self.fd is None:

@@ -74,16 +74,24 @@ def run_per_sample(trainer: Trainer, loader: DataLoader, seconds: float | None, 
     return {"samples": seen, "seconds": elapsed, "samples_per_s": seen / elapsed, "val_loss": trainer.validate()}
 
 
+#: where the original release's ``data/`` folder is looked for when ``--data`` is not given, in order: $LILA_DATA,
+#: the README's clone, and the developers' shared copy
+RELEASE_PLACES = ("data/lila-release/data", "../shared/lila-data")
+
+
 def default_release() -> Path | None:
-    root = Path(os.environ.get("LILA_DATA", "../shared/lila-data"))
-    path = root / "lila-demonstrations-mturk"
-    return path if path.is_dir() else None
+    places = [os.environ["LILA_DATA"]] if os.environ.get("LILA_DATA") else list(RELEASE_PLACES)
+    for root in places:
+        if (path := Path(root) / "lila-demonstrations-mturk").is_dir():
+            return path
+    return None
 
 
 def load_data(path: str | None) -> Dataset:
     src = Path(path) if path else default_release()
     if src is None:
-        raise ConfigError("--data: no dataset given and no release at $LILA_DATA or ../shared/lila-data")
+        raise ConfigError("--data: no dataset given and no release found: clone https://github.com/siddk/lila into "
+                          "data/lila-release (see the README), or set LILA_DATA to its data/ folder")
     if (src / "index.json").is_file():
         return Dataset.load(src)
     return import_release(src)

@@ -96,7 +96,8 @@ def add(cli) -> None:  # type: ignore[no-untyped-def]
     b = cli.add_bench("train", help="training speed: vectorised trainer vs. a per-sample pipeline",
                       description="Trains on the real release (or --data) with the vectorised trainer, then runs "
                                   "the per-sample pipeline on the same data for --reference-seconds.")
-    b.add_argument("--data", help="dataset or release folder (default: ../shared/lila-data/lila-demonstrations-mturk)")
+    b.add_argument("--data", help="dataset or release folder (default: lila-demonstrations-mturk in $LILA_DATA, or in "
+                        "data/lila-release/data, the README's clone of the original release)")
     b.add_argument("--arch", default="lila", choices=BUILTIN)
     b.add_argument("--epochs", type=int, default=20, help="epochs of the vectorised recipe (default: the full 20)")
     b.add_argument("--reference-seconds", type=float, default=30.0,

@@ -33,7 +33,9 @@ def _goal_points(scene, task: str) -> np.ndarray:  # type: ignore[no-untyped-def
 def trajectories(path: Path, episodes, scene) -> Path:  # type: ignore[no-untyped-def]
     plt = _plt()
     labels = list(dict.fromkeys(e.method for e in episodes))
-    fig, axes = plt.subplots(1, len(labels), figsize=(4.2 * len(labels), 4.2), squeeze=False)
+    # every panel on one scale, so that methods compare by eye
+    fig, axes = plt.subplots(1, len(labels), figsize=(4.2 * len(labels), 4.2), squeeze=False, sharex=True,
+                             sharey=True)
     for ax, label in zip(axes[0], labels):
         for t, task in enumerate(scene.tasks):
             colour = COLOURS[t % len(COLOURS)]
@@ -45,11 +47,13 @@ def trajectories(path: Path, episodes, scene) -> Path:  # type: ignore[no-untype
                 ax.plot(goals[-1, 0], goals[-1, 1], "*", color=colour, ms=14, mec="k", label=task)
         rate = np.mean([e.subtasks.get("complete", False) for e in episodes if e.method == label])
         ax.set_title(f"{label}: {rate:.0%} complete")
-        ax.set_aspect("equal")
-        ax.set_xlabel("x")
-        ax.set_ylabel("y")
+        ax.set_aspect("equal", adjustable="datalim")
+        ax.set_xlabel("x (m)")
+        ax.set_ylabel("y (m)")
+        ax.grid(alpha=0.3)
         ax.legend(fontsize=7, loc="best")
-    fig.suptitle("End-effector trajectories of simulated users (o: complete, x: not)", fontsize=9)
+    fig.suptitle("End-effector trajectories of simulated users, from above (o: complete, x: not; "
+                 "*: each task's drop point)", fontsize=9)
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)

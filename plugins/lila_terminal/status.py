@@ -16,7 +16,7 @@ import numpy as np
 from pydantic import BaseModel, ConfigDict, Field
 
 from lila_core import Display, DisplaySession
-from lila_core.display import HOLDS, ending
+from lila_core.display import HOLDS, TERMINAL, ending
 
 
 #: the status line's rate is measured over this many of the latest steps (not since the session began, which
@@ -41,6 +41,8 @@ class StatusLine(Display):
         self.session: DisplaySession | None = None
         self.said = "no instruction yet"
         self.recent: deque[float] = deque(maxlen=RATE_STEPS)  # when the last steps arrived
+        self.shown: str | None = None  # the typed line last drawn in place of the status
+        self.speed: str | None = None  # the device's speed setting, once it said one (``speed:NAME`` events)
 
     def start(self, session: DisplaySession) -> None:
         self.session = session
@@ -52,6 +54,9 @@ class StatusLine(Display):
         if name == "started":
             for line in info.get("controls", []):
                 self._say(line)
+        elif name == "ended" and "ending" not in self.holding:  # ended at rest: no final ramp said it
+            self.holding = {"ending"}
+            self._say(ending(info.get("ended_by")))
         elif name == "grounded":
             self.said = f"{info['exemplar']!r} {info['similarity']:.2f}" if info["accepted"] else "no instruction yet"
 
@@ -69,15 +74,24 @@ class StatusLine(Display):
             self._say(f"mode: {record['mode']}")
         if self._changed("gripper", record["gripper"]):
             self._say(f"gripper: {'closed' if record['gripper'] else 'open'}")
-        if "reset" in record["events"]:
-            self._say("reset: back to the home pose")
+        for event in record["events"]:
+            if str(event).startswith("speed:"):  # a device's speed setting (the keyboard's f)
+                self.speed = str(event).split(":", 1)[1]
+                self._say(f"speed: {self.speed}")
         self._holds(record)
         wall = time.perf_counter()
         self.recent.append(wall)
-        if self.live and wall - self.last_draw >= self.every_s:
+        typing = TERMINAL.typing
+        due = wall - self.last_draw >= self.every_s  # (a log line may have cleared the line since)
+        if self.live and typing is not None and (due or typing != self.shown):
+            self.last_draw = wall  # a person typing at this terminal: their line, not the status
+            self.stream.write("\r\033[K" + typing)
+            self.stream.flush()
+        elif self.live and typing is None and due:
             self.last_draw = wall
             self.stream.write("\r\033[K" + self.line(record, wall) + "\r")
             self.stream.flush()
+        self.shown = typing
 
     def _holds(self, record: dict) -> None:
         if record.get("ramp"):  # the session's end: say why, once, never a STOP nobody pressed
@@ -106,10 +120,12 @@ class StatusLine(Display):
     def line(self, record: dict, wall: float) -> str:
         progress = " ".join(f"{k} {'✓' if v else '·'}" for k, v in record.get("progress", {}).items()) or "-"
         span = self.recent[-1] - self.recent[0] if len(self.recent) > 1 else 0.0
-        hz = (len(self.recent) - 1) / span if span > 0 else 0.0  # over the last steps: never from a zero
+        # over the last steps: never from a zero, and not shown until there are some
+        rate = f"{(len(self.recent) - 1) / span:4.1f} Hz" if len(self.recent) >= 5 and span > 0 else "  -- Hz"
         mode = f" | mode {record['mode']}" if record["mode"] else ""
-        return (f"{record['t']:6.1f} s | {self.said}{mode} | gripper {'closed' if record['gripper'] else 'open'} | "
-                f"{progress} | {hz:4.1f} Hz")
+        speed = f" | speed {self.speed}" if self.speed else ""
+        return (f"{record['t']:6.1f} s | {self.said}{mode}{speed} | gripper "
+                f"{'closed' if record['gripper'] else 'open'} | {progress} | {rate}")
 
     def close(self) -> None:
         if self.live:

@@ -117,6 +117,8 @@ class WebDisplay(Display):
             reasons.append("a joint is at its limit: move away")
         if record.get("ramp"):  # the session's end: why it ended, never a STOP nobody pressed
             reasons = [ending(self.session.ended_by if self.session is not None else None)]
+        if record.get("reset"):  # what the reset did, as the session's current notice
+            self.page.publish({"type": "notice", "message": record["reset"]})  # type: ignore[union-attr]
         cmd = record.get("cmd_safe") or []
         self.page.publish_status({  # type: ignore[union-attr]
             "type": "status", "t": record["t"], "mode": record.get("mode"), "gripper": bool(record["gripper"]),

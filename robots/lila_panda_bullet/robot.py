@@ -67,7 +67,7 @@ class PandaBullet(RobotBackend):
             self.sim = bullet_client.BulletClient(connection_mode=pybullet.GUI if gui else pybullet.DIRECT)
         self.gui = gui
         if not config.headless and not gui:
-            log.info("no display: PyBullet runs headless (pictures are still written to the session folder)")
+            log.debug("no display: PyBullet runs headless (the session says where to see the arm)")
         self.config = config
         self.control_hz = config.control_hz
         self.p = pybullet

@@ -1,0 +1,168 @@
+"""A newcomer's session at a terminal: the device is checked before anything is asked, a reset says what it did,
+the end of a session says why it ended (run as a person runs it: lila-run on a pseudo-terminal)."""
+from __future__ import annotations
+
+import os
+import select
+import subprocess
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from conftest import BIN
+from lila_core import InputDevice, InputFrame
+from lila_core.assemble import robot_and_scene
+from lila_core.loop import ControlLoop, LoopOptions
+from lila_core.plugins import PluginManager
+from lila_core.session import MemoryLog
+from lila_latent.controller import LearnedConfig, LilaController
+from lila_sbert.grounding import SbertConfig, SbertGrounding
+
+BUNDLED = Path(__file__).resolve().parents[1] / "robots" / "lila_panda_bullet" / "models"
+
+
+def at_terminal(args: list[str], keys: list[tuple[float, bytes]] = (), timeout: float = 90.0) -> tuple[int, str]:
+    """Run ``lila-run ARGS`` with a pseudo-terminal as its stdin and stderr (as a person's shell gives it), type
+    ``keys`` (seconds after the start, bytes) and return (exit status, everything it wrote to the terminal)."""
+    master, slave = os.openpty()
+    env = {**os.environ, "HF_HUB_OFFLINE": "1", "MPLBACKEND": "Agg"}
+    proc = subprocess.Popen([str(BIN / "lila-run"), *args], stdin=slave, stderr=slave, stdout=subprocess.DEVNULL,
+                            env=env, close_fds=True)
+    os.close(slave)
+    out, started, pending = b"", time.monotonic(), list(keys)
+    try:
+        while True:
+            now = time.monotonic() - started
+            while pending and pending[0][0] <= now:
+                os.write(master, pending.pop(0)[1])
+            ready, _, _ = select.select([master], [], [], 0.05)
+            if ready:
+                try:
+                    chunk = os.read(master, 4096)
+                except OSError:  # the child closed the terminal
+                    chunk = b""
+                if not chunk and proc.poll() is not None:
+                    break
+                out += chunk
+            elif proc.poll() is not None:
+                break
+            if now > timeout:
+                proc.kill()
+                raise AssertionError(f"lila-run did not end in {timeout} s; it wrote:\n{out.decode(errors='replace')}")
+    finally:
+        os.close(master)
+    return proc.wait(), out.decode(errors="replace")
+
+
+def test_a_missing_joystick_is_said_before_the_instruction_is_asked(tmp_path):
+    status, said = at_terminal(["--robot", "panda-bullet", "--input", "joystick", "--set",
+                                f"input.device={tmp_path / 'js9'}", "--log", str(tmp_path / "s")])
+    assert status == 1, said
+    assert "not found" in said and "--input keyboard" in said
+    assert "What should the arm do" not in said  # nothing asked of a person whose device is missing
+    assert not (tmp_path / "s").exists()  # a session that never started leaves no folder
+
+
+class Stick(InputDevice):
+    """A person's stick: pushed right throughout, a reset at step ``reset_at``."""
+
+    def __init__(self, reset_at: int):
+        self.reset_at, self.step = reset_at, 0
+
+    def read(self) -> InputFrame:
+        self.step += 1
+        return InputFrame(axes=(1.0, 0.0), events=frozenset({"reset"}) if self.step == self.reset_at else frozenset())
+
+
+class Knocks:
+    """An observer that knocks the banana off the table at one step, as a clumsy approach would."""
+
+    def __init__(self, scene, at: int):  # type: ignore[no-untyped-def]
+        self.scene, self.at, self.steps = scene, at, 0
+
+    def __call__(self, now: float) -> None:
+        self.steps += 1
+        if self.steps == self.at:
+            self.scene.sim.resetBasePositionAndOrientation(self.scene.bodies["banana"], [0.2, 0.5, 0.02], [0, 0, 0, 1])
+
+
+@pytest.mark.slow
+def test_a_reset_puts_the_objects_back_and_keeps_the_instruction_it_says():
+    registry = PluginManager().registry
+    robot, scene, hz = robot_and_scene(registry, "breakfast", None)
+    try:
+        controller = LilaController(LearnedConfig(model=BUNDLED / "lila"))
+        grounding = SbertGrounding(SbertConfig(bank=BUNDLED / "lila"))
+        memory = MemoryLog()
+        options = LoopOptions(control_hz=hz, fast=True, steps=60, seed=3, instruction="put the banana in the basket")
+        loop = ControlLoop(robot, Stick(reset_at=30), controller, options, scene=scene, grounding=grounding,
+                           session_log=memory)
+        start = {}
+        loop.observers.append(lambda now: start.setdefault("banana", scene.position("banana")))
+        loop.observers.append(Knocks(scene, at=10))
+        loop.run()
+        end = scene.position("banana")
+    finally:
+        robot.close()
+    steps = memory.steps
+    reset = next(s for s in steps if "reset" in s["events"])
+    assert reset["reset"] == ("reset: the arm is home, the objects are back where they started; "
+                              "still: 'put the banana in the basket' (a new instruction changes it)")
+    assert np.allclose(end, start["banana"], atol=0.01)  # knocked away, then put back
+    after = [s for s in steps if s["t"] > reset["t"] + 0.2]
+    assert all(s["accepted"] and s["task"] == "pick-banana" for s in after)  # the instruction shown is the one used
+    assert max(np.abs(s["cmd_safe"]).max() for s in after) > 0.05  # and the arm follows the stick after a reset
+    assert sum("reset" in s for s in steps) == 1
+
+
+def test_the_page_is_told_when_the_language_model_is_ready():
+    """Loading, then ready: the newest notice is what a page that opens later shows (tests/test_web.py)."""
+    from lila_core.runner import _warm_up
+
+    class Hub:
+        notices: list[str] = []
+
+        def notify(self, message: str) -> None:
+            self.notices.append(message)
+
+    hub = Hub()
+    _warm_up(SbertGrounding(SbertConfig(bank=BUNDLED / "lila")), hub)
+    assert hub.notices[0].startswith("loading the language model")
+    assert hub.notices[-1] == "the language model is ready: say what the arm should do"
+
+
+@pytest.mark.slow
+def test_the_keyboard_on_a_windowless_panda_opens_the_page_and_says_how_it_ended(tmp_path):
+    args = ["--robot", "panda-bullet", "--input", "keyboard"]  # the page on its default port, as a person gets it
+    status, said = at_terminal([*args, "--duration", "2", "--log", str(tmp_path / "a")],
+                               keys=[(0.0, b"\n")])  # Enter at the prompt, if one were asked: none is
+    assert status == 0, said
+    assert "no window shows the arm here: the operator's page does" in said
+    assert "operator page: http://127.0.0.1:8765/?token=" in said
+    assert "What should the arm do" not in said  # the page (or the keyboard's i) takes the instruction
+    assert "session over (its time is up)" in said and "stopped (STOP)" not in said
+    assert (tmp_path / "a" / "summary.json").is_file()
+
+    status, said = at_terminal([*args, "--ui", "none", "--instruction", "put the banana in the basket",
+                                "--duration", "1", "--log", str(tmp_path / "b")])
+    assert status == 0, said
+    assert "operator page" not in said and "add --ui web to see it in a browser" in said
+
+
+def test_the_trajectory_picture_marks_the_objects_and_the_target(tmp_path):
+    from PIL import Image
+
+    from lila_core.pictures import trajectory
+
+    ee = np.array([[0.3, 0.0, 0.5], [0.5, 0.2, 0.2], [0.55, 0.3, 0.1]])
+    objects = {"banana": (0.6, 0.1, 0.0), "basket": (0.42, 0.3, 0.0), "bowl": (0.36, -0.14, 0.0)}
+
+    def pixels(**marks) -> int:  # of the target's amber
+        trajectory(tmp_path / "t.png", ee, **marks)
+        image = np.asarray(Image.open(tmp_path / "t.png").convert("RGB")).astype(int)
+        return int(np.sum(np.abs(image - (255, 176, 0)).sum(axis=2) < 40))
+
+    assert pixels(objects=objects) == 0
+    assert pixels(objects=objects, target="basket", held="banana") > 50  # the target's star, in both views
