@@ -3,6 +3,8 @@ Selenium against a real `lila-run --robot panda-bullet --input web --ui web` ses
 
 The page loads with its token and shows camera frames; the pad held with the arrow keys moves the arm; an
 instruction typed there is grounded and logged in steps.jsonl; STOP latches `stop`; a wrong token is refused.
+axe-core (WCAG 2.0/2.1 A and AA, best practice) finds nothing serious or critical on the live page, and every
+control is reached and worked from the keyboard alone, in the order a switch user steps through them.
 Set LILA_SCREENSHOT=path.png to keep a screenshot of the page (docs/operator-page.md's picture).
 """
 from __future__ import annotations
@@ -291,3 +293,67 @@ def test_keyboard_in_the_terminal_and_the_page_in_a_browser_window(tmp_path):
     assert any(r["axes"] and r["axes"][1] > 0 for r in steps)  # the keys reached the loop
     stop = next(i for i, r in enumerate(steps) if "stop" in r["events"])
     assert all("stop" in r["safety"] for r in steps[stop:])
+
+
+#: axe-core's rule sets the page is held to: WCAG 2.0 and 2.1, levels A and AA, and best practice
+AXE_TAGS = ["wcag2a", "wcag2aa", "wcag21a", "wcag21aa", "best-practice"]
+#: the order a switch user's Tab presses go through the page: STOP first, then what they do most
+FOCUS_ORDER = ["stop", "reset", "gripper-button", "mode-button", "instruction", "send", "pad"]
+
+
+def test_the_page_passes_axe_and_works_from_the_keyboard_alone(tmp_path):
+    browser = _browser(tmp_path)
+    axe_module = pytest.importorskip("selenium_axe_python", reason="selenium-axe-python is not installed (dev extra)")
+    from selenium.webdriver.common.action_chains import ActionChains
+    from selenium.webdriver.common.by import By
+    from selenium.webdriver.common.keys import Keys
+    from selenium.webdriver.support.ui import WebDriverWait
+
+    session = Session(tmp_path / "session")
+    try:
+        browser.get(session.link())
+        wait = WebDriverWait(browser, 60, poll_frequency=0.2)
+        wait.until(lambda b: b.find_element(By.ID, "connection").text == "connected")
+        wait.until(lambda b: int(b.find_element(By.ID, "camera").get_attribute("data-frames") or 0) >= 1)
+
+        def focused() -> str:
+            return browser.execute_script("const e = document.activeElement; return e.id || e.textContent;")
+
+        # every control in order from the keyboard alone, as a switch user steps through the page
+        order = []  # from the page as it loads: nothing focused yet
+        for _ in FOCUS_ORDER:
+            ActionChains(browser).send_keys(Keys.TAB).perform()
+            order.append(focused())
+        assert order == FOCUS_ORDER
+        for _ in range(len(FOCUS_ORDER) - 1 - FOCUS_ORDER.index("instruction")):  # back to the instruction box
+            ActionChains(browser).key_down(Keys.SHIFT).send_keys(Keys.TAB).key_up(Keys.SHIFT).perform()
+        assert focused() == "instruction"
+        ActionChains(browser).send_keys("make me a sandwich", Keys.ENTER).perform()
+        wait.until(lambda b: b.find_elements(By.CSS_SELECTOR, "#alternatives button"))  # "did you mean" offers
+        ActionChains(browser).send_keys(Keys.TAB, Keys.TAB).perform()  # Send, then the first offer
+        offer = focused()
+        assert offer.endswith("?")
+        ActionChains(browser).send_keys(Keys.ENTER).perform()  # taken with the keyboard
+        wait.until(lambda b: b.find_element(By.ID, "answer").text.startswith(f'Understood "{offer.rstrip("?")}"'))
+        for key, button in ((Keys.SPACE, "gripper-button"), (Keys.ENTER, "mode-button")):
+            browser.execute_script(f"document.getElementById('{button}').focus()")
+            ActionChains(browser).send_keys(key).perform()  # buttons answer Space and Enter alike
+        wait.until(lambda b: b.find_element(By.ID, "gripper").text == "closed")
+
+        # axe-core on the live page, the "did you mean" row shown: no serious or critical finding
+        browser.find_element(By.ID, "instruction").send_keys("make me a sandwich", Keys.ENTER)
+        wait.until(lambda b: b.find_element(By.ID, "answer").text.startswith("Not sure"))
+        axe = axe_module.Axe(browser)
+        axe.inject()
+        results = axe.run(options={"runOnly": {"type": "tag", "values": AXE_TAGS}})
+        # axe 4.9 puts some findings under "needs review" (an aria-label on a div without a role, that later
+        # versions call a violation): those count too
+        found = results["violations"] + results["incomplete"]
+        bad = [v for v in found if v["impact"] in ("serious", "critical")]
+        assert not bad, axe.report(bad)
+        assert len(results["passes"]) >= 30  # the rules really ran
+    finally:
+        browser.quit()
+        session.stop()
+    steps = read_steps(tmp_path / "session")
+    assert any("gripper" in r["events"] for r in steps) and any("mode" in r["events"] for r in steps)
