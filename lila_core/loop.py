@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import logging
 import math
+import secrets
 import signal
 import threading
 import time
@@ -142,6 +143,9 @@ class ControlLoop:
         self.ended_by: str | None = None  # why the session ends, once its final ramp to rest begins
         self.device_open = False  # the input device is attached and open (see open_device)
         self.started = False  # the device opened and the control schedule began (summary: ``started``)
+        #: the seed of the session's layout and start posture: the one given, or one drawn for the session, so
+        #: that a reset lays the same scene out again and the summary says how to lay it out once more
+        self.seed = options.seed if options.seed is not None else secrets.randbits(31)
 
     # -- helpers -------------------------------------------------------------------------------------------
     def _warn(self, key: str, message: str) -> None:
@@ -333,10 +337,10 @@ class ControlLoop:
         home = getattr(self.robot, "home", None)
         objects = ""
         if getattr(self.robot, "can_teleport", True):
-            state = self.robot.reset(self.options.seed)
+            state = self.robot.reset(self.seed)
             arm = "the arm is home"
             if self.scene is not None:
-                self.scene.reset(self.options.seed)  # the session's own layout again
+                self.scene.reset(self.seed)  # the session's own layout again
                 if self.arranged_for is not None:
                     self.scene.arrange(self.arranged_for)  # the arm was just put home, at rest
                 state = self.robot.state()
@@ -494,9 +498,9 @@ class ControlLoop:
         with clock_mod.use(self.clock):
             # a simulator starts from its home pose; an arm that cannot teleport is taken as it is
             teleports = getattr(self.robot, "can_teleport", True)
-            state = self.robot.reset(self.options.seed) if teleports else self.robot.state()
+            state = self.robot.reset(self.seed) if teleports else self.robot.state()
             if self.scene is not None:
-                self.scene.reset(self.options.seed)
+                self.scene.reset(self.seed)
                 if self.task is not None:
                     self.scene.arrange(self.task)
                     self.arranged_for = self.task
@@ -581,6 +585,7 @@ class ControlLoop:
             "subtasks": dict(self.achieved) if self.scene is not None and self.task else None,
             "ended_by": reason,
             "started": self.started,
+            "seed": self.seed,
             "final_speed": self.final_speed,
             "ramp_steps": self.ramp_steps,
             "overruns": self.overruns,

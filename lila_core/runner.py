@@ -189,6 +189,9 @@ def run_session(setup: Setup) -> tuple[dict, Path]:
                     if not getattr(device, "reads_terminal", False):  # the terminal itself is checked already
                         loop.open_device()  # a missing device says so before the person types anything
                     options.instruction = ask_instruction(grounding)
+                elif getattr(device, "reads_terminal", False):  # it takes instructions itself (its banner says how)
+                    log.info("no instruction yet: type one with the device's instruction key; the arm stays still "
+                             "until then")
                 elif not console:
                     log.warning("controller %r needs an instruction: give --instruction TEXT, or type one with "
                                 "--set session.console=true; the arm stays still until then",

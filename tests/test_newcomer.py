@@ -96,21 +96,25 @@ def test_a_reset_puts_the_objects_back_and_keeps_the_instruction_it_says():
         controller = LilaController(LearnedConfig(model=BUNDLED / "lila"))
         grounding = SbertGrounding(SbertConfig(bank=BUNDLED / "lila"))
         memory = MemoryLog()
-        options = LoopOptions(control_hz=hz, fast=True, steps=60, seed=3, instruction="put the banana in the basket")
+        # no seed given, as in a person's session: the layout drawn at the start is the one a reset lays out again
+        options = LoopOptions(control_hz=hz, fast=True, steps=60, instruction="put the banana in the basket")
         loop = ControlLoop(robot, Stick(reset_at=30), controller, options, scene=scene, grounding=grounding,
                            session_log=memory)
         start = {}
-        loop.observers.append(lambda now: start.setdefault("banana", scene.position("banana")))
+        loop.observers.append(lambda now: start or start.update({n: scene.position(n) for n in ("banana", "basket",
+                                                                                                "bowl")}))
         loop.observers.append(Knocks(scene, at=10))
-        loop.run()
-        end = scene.position("banana")
+        summary = loop.run()
+        end = {name: scene.position(name) for name in ("banana", "basket", "bowl")}
     finally:
         robot.close()
     steps = memory.steps
     reset = next(s for s in steps if "reset" in s["events"])
     assert reset["reset"] == ("reset: the arm is home, the objects are back where they started; "
                               "still: 'put the banana in the basket' (a new instruction changes it)")
-    assert np.allclose(end, start["banana"], atol=0.01)  # knocked away, then put back
+    for name in start:  # the banana knocked away and put back, the rest where the session first laid them out
+        assert np.allclose(end[name], start[name], atol=0.01), name
+    assert isinstance(summary["seed"], int)  # the layout's seed, drawn for the session and reported
     after = [s for s in steps if s["t"] > reset["t"] + 0.2]
     assert all(s["accepted"] and s["task"] == "pick-banana" for s in after)  # the instruction shown is the one used
     assert max(np.abs(s["cmd_safe"]).max() for s in after) > 0.05  # and the arm follows the stick after a reset
