@@ -2,6 +2,7 @@
 the end of a session says why it ended (run as a person runs it: lila-run on a pseudo-terminal)."""
 from __future__ import annotations
 
+import json
 import os
 import select
 import subprocess
@@ -170,3 +171,20 @@ def test_the_trajectory_picture_marks_the_objects_and_the_target(tmp_path):
 
     assert pixels(objects=objects) == 0
     assert pixels(objects=objects, target="basket", held="banana") > 50  # the target's star, in both views
+
+
+@pytest.mark.slow
+def test_a_newcomer_s_keyboard_session_replayed_completes_pick_banana(cli, tmp_path):
+    """The keys of a real keyboard session (tests/data/keyboard-pick-banana.jsonl: the axes and events of its
+    steps.jsonl from the moment "put the banana in the basket" took effect, on --seed 7 with the bundled LILA
+    model; docs/getting-started.md), replayed: the scene scores pick-banana complete."""
+    trace = Path(__file__).parent / "data" / "keyboard-pick-banana.jsonl"
+    lines = [json.loads(line) for line in trace.read_text().splitlines()]
+    pressed_s = 0.05 * sum(1 for line in lines if any(line["axes"]))
+    assert pressed_s < 120  # within two minutes of key presses
+    res = cli("lila-run", "--robot", "panda-bullet", "--input", "replay", "--set", f"input.path={trace}",
+              "--instruction", "put the banana in the basket", "--seed", "7", "--fast", "--duration", "47",
+              "--json", "--log", str(tmp_path / "s"), timeout=300)
+    assert res.returncode == 0, res.stderr
+    summary = json.loads(res.stdout)
+    assert summary["task"] == "pick-banana" and summary["subtasks"]["complete"], summary["subtasks"]
