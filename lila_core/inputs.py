@@ -26,6 +26,10 @@ class InputDevice(ABC):
 
     #: False while the device is unplugged or its stream has ended; the loop logs ``input_disconnected``
     connected: bool = True
+    #: True: ``open`` reads the running session (a simulated person's view, the page's pad), so the device is
+    #: opened only when the session starts. False (a device of its own): the runner opens and closes it once
+    #: first, so that a missing device is said before anything is asked or written
+    needs_session: bool = False
 
     def open(self) -> None:
         """Acquire the device. Raise :class:`lila_core.LilaError` with a clear message when it is missing."""

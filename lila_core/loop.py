@@ -341,8 +341,12 @@ class ControlLoop:
             arm = "the arm is home"
             if self.scene is not None:
                 self.scene.reset(self.seed)  # the session's own layout again
-                if self.arranged_for is not None:
-                    self.scene.arrange(self.arranged_for)  # the arm was just put home, at rest
+                # for the task asked for last (a set-up still waiting for the arm to rest included): the arm
+                # was just put home, at rest
+                task, self.setting_up = self.setting_up or self.arranged_for, None
+                if task is not None:
+                    self.scene.arrange(task)
+                    self.arranged_for = self.task = task
                 state = self.robot.state()
                 self.achieved = {}
                 objects = ", the objects are back where they started"
@@ -357,7 +361,6 @@ class ControlLoop:
             objects = ", the objects stay where they are"
         self.controller.reset(state)
         self.gripper_closed = False
-        self.setting_up = None  # a set-up asked for before the reset is not carried past it
         g = self.grounded
         if g is not None and g.accepted:
             told = f"still: {g.utterance!r} (a new instruction changes it)"
@@ -471,14 +474,22 @@ class ControlLoop:
     # -- the session ---------------------------------------------------------------------------------------
     def open_device(self) -> None:
         """Attach the input device (a person's view; the whole session only for a labelled oracle) and open it.
-        ``run`` does it when nobody did before; a runner calls it first to check a device before it asks the
-        person anything (a missing joystick is said before the instruction is typed, not after)."""
+        ``run`` does it when nobody did before; a runner opens a device of its own first, to say that it is
+        missing before asking the person anything (so a device keeps its time from its first ``read``, not
+        from ``open``)."""
         if self.device_open:
             return
         attach = getattr(self.device, "attach", None)
         if callable(attach):
             attach(SessionContext(self) if getattr(self.device, "privileged", False) else PersonView(self))
-        self.device.open()
+        try:
+            self.device.open()
+        except BaseException:
+            try:  # what it acquired before it failed (a backend initialised, a file opened) is released
+                self.device.close()
+            except Exception:
+                pass
+            raise
         self.device_open = True
 
     def close_device(self) -> None:

@@ -146,14 +146,14 @@ def trajectory(path: Path, ee: np.ndarray, objects: dict[str, tuple[float, float
     """The end effector's path from above (x, y) and from the side (x, z), in metres on one scale, its start
     and end labelled; ``objects`` (name: position where the session left it) marked, the task's object
     (``held``) and ``target`` named as such."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
 
     ee = np.asarray(ee, dtype=float)[:, :3]
     objects = objects or {}
-    fig, axes = plt.subplots(1, 2, figsize=(9.0, 4.4))
+    fig = Figure(figsize=(9.0, 4.4))
+    FigureCanvasAgg(fig)  # drawn off-screen, whatever backend the process uses
+    axes = fig.subplots(1, 2)
     marks = np.asarray([p for p in objects.values()], dtype=float).reshape(-1, 3)
     every = np.concatenate([ee, marks]) if len(marks) else ee
     span = float(np.max(np.ptp(every, axis=0))) / 2 + 0.05  # one scale for both views
@@ -181,5 +181,4 @@ def trajectory(path: Path, ee: np.ndarray, objects: dict[str, tuple[float, float
     fig.suptitle("The end effector's path in this session", fontsize=10)
     fig.tight_layout()
     fig.savefig(path, dpi=100)
-    plt.close(fig)
     return path

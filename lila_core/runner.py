@@ -83,10 +83,13 @@ def _displays(setup: Setup, robot, device) -> dict[str, Display]:  # type: ignor
     if _no_window(robot, setup):
         wanted = getattr(device, "default_display", None)
         view = found.find("displays", wanted) if wanted and not setup.ui_off else None
-        if view is not None:
-            shown[view.name] = view.build(view.config())
+        if view is not None:  # on a free port: nobody asked for it, so it never stops the session over one
+            config = view.config()
+            if "port" in type(config).model_fields:
+                config = config.model_copy(update={"port": 0})
+            shown[view.name] = view.build(config)
             log.info("no window shows the arm here: the operator's page does (the link below; --ui none "
-                     "turns it off)")
+                     "turns it off, --ui web --set ui.port=N serves it on a port of your choice)")
         elif found.find("displays", "web") is not None:
             log.info("no window shows the arm here: add --ui web to see it in a browser (pictures of the "
                      "session go to its folder)")
@@ -136,6 +139,20 @@ def _practise(setup: Setup, robot, device, grounding) -> None:  # type: ignore[n
              time.perf_counter() - started)
 
 
+def _probe(device) -> None:  # type: ignore[no-untyped-def]
+    """Open a device and close it again: it is missing or refused now, before a session folder exists; the
+    loop opens it again at the start."""
+    try:
+        device.open()
+    except BaseException:
+        try:
+            device.close()
+        except Exception:
+            pass
+        raise
+    device.close()
+
+
 def _marks(scene, task: str | None) -> dict:  # type: ignore[no-untyped-def]
     """The objects where the session left them, and the task's object and target, for trajectory.png."""
     if scene is None:
@@ -181,13 +198,17 @@ def run_session(setup: Setup) -> tuple[dict, Path]:
         summary: dict | None = None
         pictures: PictureRecorder | None = None
         try:
+            # a missing device is said before anything is asked or written: a device of its own is opened now
+            # (the terminal, which the instruction prompt needs as it is, only checked: opened and closed)
+            if getattr(device, "reads_terminal", False):
+                _probe(device)
+            elif not getattr(device, "needs_session", False):
+                loop.open_device()
             if hub is not None:
                 hub.open()  # a page that cannot serve stops the session here, before anything moves
             person = getattr(device, "types_instructions", False)  # a simulated person types its own
             if getattr(controller, "needs_language", False) and not s.instruction and not person and not at_page:
                 if _at_terminal(s.fast):
-                    if not getattr(device, "reads_terminal", False):  # the terminal itself is checked already
-                        loop.open_device()  # a missing device says so before the person types anything
                     options.instruction = ask_instruction(grounding)
                 elif getattr(device, "reads_terminal", False):  # it takes instructions itself (its banner says how)
                     log.info("no instruction yet: type one with the device's instruction key; the arm stays still "
@@ -196,8 +217,9 @@ def run_session(setup: Setup) -> tuple[dict, Path]:
                     log.warning("controller %r needs an instruction: give --instruction TEXT, or type one with "
                                 "--set session.console=true; the arm stays still until then",
                                 setup.controller.component.name)
-            # the session's folder exists once the session really starts: a device that failed, a page that
-            # could not serve or a prompt left with Ctrl-C leave nothing behind
+            # the session's folder exists once the session really starts: a device of its own that failed, a
+            # page that could not serve or a prompt left with Ctrl-C leave nothing behind (a simulated
+            # person's or the page's pad, opened onto the session, fail at its start: summary started false)
             folder = session_dir(setup.log.dir)
             (folder / "setup.yaml").write_text(yaml.safe_dump(jsonable(setup.recorded()), sort_keys=False))
             loop.log = SessionLog(folder)
@@ -211,7 +233,7 @@ def run_session(setup: Setup) -> tuple[dict, Path]:
                 _warm_up(grounding, hub)
             summary = loop.run()
         finally:
-            loop.close_device()  # opened for the prompt, and the session never ran
+            loop.close_device()  # opened here, and the session never ran (run closes it otherwise)
             if hub is not None:
                 hub.finish(summary or {"ended_by": "error"})
             if pictures is not None and summary is None:

@@ -281,7 +281,7 @@ def _validate_plain(model: type[BaseModel], section: str, raw: Any, problems: li
         return None
 
 
-def _default_grounding(registry: Registry, controller: Section, problems: list[str]) -> Section | None:
+def default_grounding(registry: Registry, controller: Section, problems: list[str]) -> Section | None:
     """A controller that needs language gets the ``sbert`` grounding (or the only one installed) by default."""
     if not getattr(controller.component.factory, "needs_language", False):
         return None
@@ -312,7 +312,7 @@ def _display_for_input(registry: Registry, data: dict, problems: list[str]) -> N
         problems.append(f"ui.type: input {component.name!r} needs ui.type {needed!r}, got {ui['type']!r}")
 
 
-def _share_model_folder(grounding: Section, controller: Section) -> None:
+def share_model_folder(grounding: Section, controller: Section) -> None:
     """``grounding.bank`` defaults to ``controller.model``: the exemplars the model was trained on."""
     if "bank" in type(grounding.config).model_fields and getattr(grounding.config, "bank") is None:
         model = getattr(controller.config, "model", None)
@@ -355,13 +355,18 @@ def build(data: dict, registry: Registry) -> Setup:
     if ui_off:
         if set(data["ui"]) - {"type"}:
             problems.append(f"ui: type {NO_DISPLAY!r} takes no other fields")
-        data["ui"] = None
+        device = data.get("input")
+        component = registry.find("inputs", device.get("type")) if isinstance(device, dict) and \
+            isinstance(device.get("type"), str) else None
+        if component is not None and getattr(component.factory, "needs_display", None):
+            problems.append(f"ui.type: input {component.name!r} is a display's own input; it needs ui.type "
+                            f"{component.factory.needs_display!r}, not {NO_DISPLAY!r}")
     else:
         _display_for_input(registry, data, problems)
     sections: dict[str, Section | None] = {}
     scene: Section | None = None
     for section, kind in SECTIONS.items():
-        raw = data.get(section)
+        raw = None if section == "ui" and ui_off else data.get(section)  # kept as given, for setup.yaml
         if raw is None and section in OPTIONAL:
             sections[section] = None
             continue
@@ -380,9 +385,9 @@ def build(data: dict, registry: Registry) -> Setup:
         if isinstance(data.get(section), dict):
             data[section].update({k: v for k, v in resolved.items() if k in data[section]})
     if sections["grounding"] is None and sections["controller"] is not None:
-        sections["grounding"] = _default_grounding(registry, sections["controller"], problems)
+        sections["grounding"] = default_grounding(registry, sections["controller"], problems)
     if sections["grounding"] is not None and sections["controller"] is not None:
-        _share_model_folder(sections["grounding"], sections["controller"])
+        share_model_folder(sections["grounding"], sections["controller"])
     safety = _validate_plain(SafetyConfig, "safety", data.get("safety"), problems)
     if isinstance(data.get("log"), dict):
         data["log"] = absolute_paths("log", data["log"], LogConfig, origins)

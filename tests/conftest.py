@@ -18,7 +18,8 @@ os.environ["LILA_CACHE"] = tempfile.mkdtemp(prefix="lila-cache-")
 ROOT = Path(__file__).resolve().parents[1]
 BIN = Path(sys.executable).parent
 #: the original release's data/ folder (tests that need it skip without it); see tests/README.md
-LILA_DATA = Path(os.environ.get("LILA_DATA") or ROOT.parent / "shared" / "lila-data")
+LILA_DATA = next((Path(p) for p in (os.environ.get("LILA_DATA"), ROOT / "data" / "lila-release" / "data")
+                  if p and Path(p).is_dir()), ROOT.parent / "shared" / "lila-data")
 
 
 def run(cmd: str, *args: str, env: dict | None = None, timeout: float = 120, input: str | None = None,

@@ -53,7 +53,8 @@ def test_auto_repeat_is_a_held_key_and_events_fire_once(pty_keyboard):
         frame = dev.read()
         held.append(frame.axes[0])
         gripper_events += "gripper" in frame.events
-    assert set(held) == {-1.0} and gripper_events == 0
+    # the repeat's first arrival, after its delay, is one more nudge; from the second (33 ms on) it is held
+    assert held[0] == -0.4 and set(held[1:]) == {-1.0} and gripper_events == 0
     sim.t += 0.2  # key released: repeats stop
     assert dev.read().axes == (0.0, 0.0)
 
@@ -65,7 +66,10 @@ def test_diagonals_and_the_slow_key(pty_keyboard):
     os.write(master, b"e")
     assert dev.read().axes == (0.4, 0.4)
     sim.t = 0.3
-    os.write(master, b"e")  # the terminal's auto-repeat: held
+    os.write(master, b"e")  # a second press 0.3 s on: a person's second tap (or the repeat's first), a nudge
+    assert dev.read().axes == (0.4, 0.4)
+    sim.t = 0.333
+    os.write(master, b"e")  # 33 ms on: the terminal's auto-repeat, held
     assert dev.read().axes == (1.0, 1.0)
     sim.t = 1.0
     os.write(master, b"f")
@@ -73,9 +77,11 @@ def test_diagonals_and_the_slow_key(pty_keyboard):
     assert frame.events == {"speed:slow"} and frame.axes == (0.0, 0.0)
     os.write(master, b"z")
     assert dev.read().axes == pytest.approx((-0.14, -0.14))  # slow and a nudge
-    sim.t = 1.3
-    os.write(master, b"z")
-    assert dev.read().axes == pytest.approx((-0.35, -0.35))  # slow, held
+    for t in (1.3, 1.333):
+        sim.t = t
+        os.write(master, b"z")
+        frame = dev.read()
+    assert frame.axes == pytest.approx((-0.35, -0.35))  # slow, held
     sim.t = 2.0
     os.write(master, b"f")
     assert dev.read().events == {"speed:normal"}

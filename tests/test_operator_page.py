@@ -302,8 +302,8 @@ FOCUS_ORDER = ["stop", "reset", "gripper-button", "mode-button", "instruction", 
 
 
 def test_the_page_passes_axe_and_works_from_the_keyboard_alone(tmp_path):
-    browser = _browser(tmp_path)
     axe_module = pytest.importorskip("selenium_axe_python", reason="selenium-axe-python is not installed (dev extra)")
+    browser = _browser(tmp_path)
     from selenium.webdriver.common.action_chains import ActionChains
     from selenium.webdriver.common.by import By
     from selenium.webdriver.common.keys import Keys

@@ -91,11 +91,13 @@ def test_replay_emits_on_the_loop_clock_and_merges_events(tmp_path):
     with clock.use(sim):
         dev = ReplayInput(ReplayConfig(path=trace))
         dev.open()
-        sim.t = 0.05
+        sim.t = 2.0  # the session starts a while after the device opened: the trace plays from its first read
+        assert dev.read().axes == (0.1,)
+        sim.t = 2.05
         frame = dev.read()
         assert frame.axes == (0.3,) and frame.events == {"gripper"}  # newest axes, no event lost
         assert dev.read() is None  # each line once: a gap is silence
-        sim.t = 0.5
+        sim.t = 2.5
         assert dev.read().events == {"mode"}
 
 

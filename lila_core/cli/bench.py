@@ -3,12 +3,14 @@ from __future__ import annotations
 
 import argparse
 import math
+import sys
 
 from .. import clock
 from ..assemble import robot_and_scene
 from ..inputs import InputDevice, InputFrame
 from ..loop import ControlLoop, LoopOptions
-from ..setups import build_section
+from ..errors import ConfigError
+from ..setups import build_section, default_grounding, share_model_folder
 from .common import EXIT_OK, load_plugins, print_json
 
 
@@ -20,14 +22,29 @@ class SweepInput(InputDevice):
         return InputFrame(axes=(math.sin(2 * math.pi * 0.4 * t), math.cos(2 * math.pi * 0.23 * t)))
 
 
+def _grounding(registry, controller):  # type: ignore[no-untyped-def]
+    """The grounding a setup would give this controller (its model's own exemplars)."""
+    problems: list[str] = []
+    section = default_grounding(registry, controller, problems)
+    if section is None:
+        raise ConfigError(problems)
+    share_model_folder(section, controller)
+    return section.build()
+
+
 def bench_loop(args: argparse.Namespace) -> int:
     registry = load_plugins(report=False).registry
     robot, scene, control_hz = robot_and_scene(registry, args.scene, args.robot)
     try:
         controller_raw = {"type": args.controller, **({"model": args.model} if args.model else {})}
-        controller = build_section(registry, "controller", "controllers", controller_raw).build()
-        options = LoopOptions(control_hz=control_hz, fast=True, steps=args.steps)
-        summary = ControlLoop(robot, SweepInput(), controller, options, scene=scene).run()
+        section = build_section(registry, "controller", "controllers", controller_raw)
+        controller = section.build()
+        grounding = _grounding(registry, section) if args.instruction else None
+        if getattr(controller, "needs_language", False) and grounding is None:
+            print(f"lila bench loop: {args.controller!r} needs an instruction; without --instruction every step "
+                  "is the zero command, not a decode", file=sys.stderr)
+        options = LoopOptions(control_hz=control_hz, fast=True, steps=args.steps, instruction=args.instruction)
+        summary = ControlLoop(robot, SweepInput(), controller, options, scene=scene, grounding=grounding).run()
     finally:
         robot.close()
     result = {k: summary[k] for k in ("controller_p50_ms", "controller_p99_ms", "safety_p99_ms", "realtime_factor")}
@@ -52,6 +69,8 @@ def add(cli) -> None:  # type: ignore[no-untyped-def]
     loop.add_argument("--scene", default=None, help="attach a scene (its scoring is then part of each step)")
     loop.add_argument("--controller", default="direct")
     loop.add_argument("--model", default=None, help="model folder for learned controllers")
+    loop.add_argument("--instruction", metavar="TEXT", help="ground this first, for a language-conditioned "
+                                                             "controller (e.g. lila): its steps then decode")
     loop.add_argument("--steps", type=int, default=20000)
     loop.add_argument("--json", action="store_true")
     loop.set_defaults(handler=bench_loop)

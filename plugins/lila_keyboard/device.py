@@ -3,7 +3,9 @@ gripper, m mode, r reset, Esc stop, and i to type a new instruction (Enter sends
 
 Terminals send key presses, never releases; a held key arrives as an auto-repeat stream. A first press is a
 nudge: it counts as held for ``hold_s`` (long enough to bridge the terminal's auto-repeat delay) at ``nudge``
-of the speed; once repeats arrive the key is held at full speed until ``repeat_hold_s`` after the latest one.
+of the speed; once repeats arrive (presses closer than ``REPEAT_GAP_S``) the key is held at full speed until
+``repeat_hold_s`` after the latest one. Presses of an event key within ``hold_s`` of each other are one press
+(a held key), so holding space toggles the gripper once.
 A terminal repeats only the last key pressed, so two arrows at once are one arrow here: the diagonal keys are
 for that (the operator's page, which sees key releases, takes two arrows at once). Event keys fire once per
 press, not per repeat.
@@ -33,6 +35,8 @@ EVENT_KEYS = {"space": "gripper", "m": "mode", "r": "reset", "esc": "stop"}
 #: toggles the speed between normal and slow; each change is an event (``speed:slow``, ``speed:normal``) that
 #: the session logs and the status line shows
 SPEED_KEY = "f"
+#: two arrivals of a key closer than this are its terminal's auto-repeat (typically every 30-50 ms)
+REPEAT_GAP_S = 0.1
 
 
 class KeyboardConfig(BaseModel):
@@ -66,6 +70,7 @@ class KeyboardInput(InputDevice):
         self._saved: list | None = None
         self.held_until: dict[str, float] = {}
         self.repeating: set[str] = set()  # keys whose auto-repeat has begun (held at full speed)
+        self.pressed_at: dict[str, float] = {}  # when each key last arrived
         self.slow = False
 
     def attach(self, context) -> None:  # type: ignore[no-untyped-def]
@@ -152,18 +157,25 @@ class KeyboardInput(InputDevice):
         if self.typing is not None:
             return InputFrame(axes=(0.0,) * self.config.axes)  # hands off the arm while typing
         for key in decode(data):
+            if not (key in AXIS_KEYS or key in EVENT_KEYS or key == SPEED_KEY):
+                continue
             held = self.held_until.get(key, -1.0) >= now
-            if key == SPEED_KEY and not held:
-                self.slow = not self.slow
-                events.add(f"speed:{'slow' if self.slow else 'normal'}")
-            if key in AXIS_KEYS or key in EVENT_KEYS or key == SPEED_KEY:
-                if key in EVENT_KEYS and not held:
+            if not held:  # a press, not a held key's repeat: an event key's event, once
+                if key in EVENT_KEYS:
                     events.add(EVENT_KEYS[key])
-                if held:
-                    self.repeating.add(key)
-                else:
-                    self.repeating.discard(key)
-                self.held_until[key] = now + (self.config.repeat_hold_s if held else self.config.hold_s)
+                elif key == SPEED_KEY:
+                    self.slow = not self.slow
+                    events.add(f"speed:{'slow' if self.slow else 'normal'}")
+            # auto-repeat comes every few tens of milliseconds: two presses that close are a held key (full
+            # speed); a slower second press, a person's second tap or the repeat's first after its delay, is
+            # one more nudge
+            repeat = held and now - self.pressed_at.get(key, -1.0) < REPEAT_GAP_S
+            if repeat:
+                self.repeating.add(key)
+            else:
+                self.repeating.discard(key)
+            self.pressed_at[key] = now
+            self.held_until[key] = now + (self.config.repeat_hold_s if repeat else self.config.hold_s)
         return InputFrame(axes=self._axes(now), events=frozenset(events))
 
     def _axes(self, now: float) -> tuple[float, ...]:
@@ -178,6 +190,8 @@ class KeyboardInput(InputDevice):
         return tuple(max(-1.0, min(1.0, a)) for a in axes)
 
     def close(self) -> None:
+        if self.typing is not None:  # a session that ended mid-instruction: the status line is the terminal's
+            self.typing = TERMINAL.typing = None
         if self.fd is None:
             return
         if self._saved is not None:

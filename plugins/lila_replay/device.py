@@ -62,8 +62,16 @@ class ReplayInput(InputDevice):
         self.index = 0
         self.offset = 0.0
         self.malformed = 0
+        self.start: float | None = None  # the session time of the first read
 
     def open(self) -> None:
+        """Read the trace (once: a session may open its device twice, see InputDevice); it plays from the first
+        ``read``, the session's first step."""
+        if not self.lines:
+            self._load()
+        self.index, self.offset, self.start = 0, 0.0, None
+
+    def _load(self) -> None:
         try:
             raw = self.config.path.read_text(encoding="utf-8", errors="replace").splitlines()
         except OSError as exc:
@@ -80,11 +88,12 @@ class ReplayInput(InputDevice):
                 self.malformed += 1
                 log.warning("%s:%d: malformed line, replayed as no input: %s", self.config.path.name, number, exc)
                 self.lines.append(Line(last_t if math.isfinite(last_t) else 0.0, None))
-        self.start = lila_core.now()
 
     def read(self) -> InputFrame | None:
         if not self.lines:
             return None
+        if self.start is None:
+            self.start = lila_core.now()
         now = (lila_core.now() - self.start) * self.config.speed - self.offset
         due: list[InputFrame | None] = []
         while self.index < len(self.lines) and self.lines[self.index].t <= now + 1e-9:

@@ -39,6 +39,7 @@ class OracleUser(InputDevice):
     """The oracle operator: a labelled ceiling, never a person (``preset: oracle``)."""
 
     privileged = True  # it is given the whole session, not a person's view
+    needs_session = True
 
     def __init__(self, config: SimUserConfig):
         self.practice_s = 0.0  # it needs no practice: it reads the controller's previews

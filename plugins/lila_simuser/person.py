@@ -43,6 +43,7 @@ WINDOW_S = 0.15
 
 class SimPerson(InputDevice):
     privileged = False
+    needs_session = True  # it opens onto the session's view
 
     def __init__(self, config: SimUserConfig):
         self.config = config

@@ -23,6 +23,12 @@ class TraceSource:
     def open(self) -> None:
         if not self.path.is_file():
             raise LilaError(f"sip-puff: no such trace {self.path}")
+        if not self.samples:  # read once: a session may open its device twice (see InputDevice)
+            self._load()
+        self.start, self.i = None, 0  # it plays from the first read, the session's first step
+        self.connected = True
+
+    def _load(self) -> None:
         for n, line in enumerate(self.path.read_text().splitlines(), 1):
             if not line.strip():
                 continue
@@ -31,10 +37,10 @@ class TraceSource:
                 self.samples.append((float(obj["t"]), float(obj["kpa"])))
             except (ValueError, KeyError, TypeError) as exc:
                 log.warning("%s:%d: malformed sample skipped (%s)", self.path.name, n, exc)
-        self.start = lila_core.now()
-        self.connected = True
 
     def pressure(self) -> float | None:
+        if self.start is None:
+            self.start = lila_core.now()
         now = lila_core.now() - self.start
         while self.i + 1 < len(self.samples) and self.samples[self.i + 1][0] <= now:
             self.i += 1

@@ -33,9 +33,11 @@ def _goal_points(scene, task: str) -> np.ndarray:  # type: ignore[no-untyped-def
 def trajectories(path: Path, episodes, scene) -> Path:  # type: ignore[no-untyped-def]
     plt = _plt()
     labels = list(dict.fromkeys(e.method for e in episodes))
-    # every panel on one scale, so that methods compare by eye
-    fig, axes = plt.subplots(1, len(labels), figsize=(4.2 * len(labels), 4.2), squeeze=False, sharex=True,
-                             sharey=True)
+    fig, axes = plt.subplots(1, len(labels), figsize=(4.2 * len(labels), 4.2), squeeze=False)
+    # every panel on one scale (the same square of the table), so that methods compare by eye
+    points = [e.trajectory[:, :2] for e in episodes] + [_goal_points(scene, task) for task in scene.tasks]
+    every = np.concatenate([p for p in points if len(p)])
+    centre, half = (every.min(0) + every.max(0)) / 2, float(np.max(np.ptp(every, axis=0))) / 2 + 0.03
     for ax, label in zip(axes[0], labels):
         for t, task in enumerate(scene.tasks):
             colour = COLOURS[t % len(COLOURS)]
@@ -47,7 +49,9 @@ def trajectories(path: Path, episodes, scene) -> Path:  # type: ignore[no-untype
                 ax.plot(goals[-1, 0], goals[-1, 1], "*", color=colour, ms=14, mec="k", label=task)
         rate = np.mean([e.subtasks.get("complete", False) for e in episodes if e.method == label])
         ax.set_title(f"{label}: {rate:.0%} complete")
-        ax.set_aspect("equal", adjustable="datalim")
+        ax.set_xlim(centre[0] - half, centre[0] + half)
+        ax.set_ylim(centre[1] - half, centre[1] + half)
+        ax.set_aspect("equal", adjustable="box")
         ax.set_xlabel("x (m)")
         ax.set_ylabel("y (m)")
         ax.grid(alpha=0.3)

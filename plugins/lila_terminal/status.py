@@ -54,7 +54,7 @@ class StatusLine(Display):
         if name == "started":
             for line in info.get("controls", []):
                 self._say(line)
-        elif name == "ended" and "ending" not in self.holding:  # ended at rest: no final ramp said it
+        elif name == "ended" and info.get("started") and "ending" not in self.holding:  # at rest: no ramp said it
             self.holding = {"ending"}
             self._say(ending(info.get("ended_by")))
         elif name == "grounded":

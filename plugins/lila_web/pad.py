@@ -23,6 +23,7 @@ class PadConfig(BaseModel):
 class WebPad(InputDevice):
     #: a session with this input serves the web page by default (``ui.type: web``)
     needs_display = "web"
+    needs_session = True  # it reads the page the session serves
 
     def __init__(self, config: PadConfig):
         self.config = config
