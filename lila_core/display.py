@@ -31,7 +31,8 @@ HOLDS = {"stop": "stopped (STOP): press reset to go on", "nonfinite": "stopped: 
          "stale_input": "holding: no fresh input from the device", "input_disconnected": "the input device is "
          "disconnected: plug it back in", "controller_fault": "holding: the controller failed this step",
          "not_enabled": "holding: press the enable (dead-man) button to move",
-         "kinematics_fault": "holding: the arm's kinematics failed this step"}
+         "kinematics_fault": "holding: the arm's kinematics failed this step",
+         "robot_fault": "stopped by the robot (its error is in the log): press reset to recover"}
 
 _STOP = "\0stop"  # the worker's end of queue (not an event name a session can send)
 

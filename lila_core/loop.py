@@ -262,6 +262,7 @@ class ControlLoop:
         posted = self._take_posted()
         self._safety.note_events(posted)
         events = (frame.events if frame is not None else frozenset()) | posted
+        self._robot_fault()
         if "stop" in events:
             self.setting_up = None  # STOP is not the moment to lay out the scene
         said_reset = None
@@ -329,11 +330,23 @@ class ControlLoop:
                 observer(now)
             self.observer_s.append(time.perf_counter() - t0)
 
+    def _robot_fault(self) -> None:
+        """A robot that stopped a motion itself (``RobotBackend.fault``: a reflex, a limit, with its own error
+        text) latches the filter's stop, said once per error; only a reset recovers it."""
+        fault = getattr(self.robot, "fault", None)
+        text = fault() if callable(fault) else None
+        if text:
+            self._safety.note_robot_fault()
+            self._warn(f"robot:{text}", f"the robot stopped the motion: {text}; press reset to recover")
+
     def _reset(self, state: RobotState) -> tuple[RobotState, str]:
         """The ``reset`` event: the task starts over. A simulator puts the arm home at once and the scene's
         objects back where the session laid them out (scored afresh); a real arm goes home through the filter
         and its objects stay where they are. The instruction is kept, and said: never a shown instruction
         the arm ignores. Returns the state to act on and what was done, in a person's words."""
+        recover = getattr(self.robot, "recover", None)
+        if callable(recover):  # the robot's own error recovery, on the person's reset and never by itself
+            recover()
         home = getattr(self.robot, "home", None)
         objects = ""
         if getattr(self.robot, "can_teleport", True):

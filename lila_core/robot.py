@@ -189,5 +189,13 @@ class RobotBackend(ABC):
         ``render(scale=...)`` method in the period's slack, when the backend has one."""
         return None
 
+    def fault(self) -> str | None:
+        """The robot's own error text while it has stopped a motion itself (a reflex, a limit it enforces), or
+        None. The loop latches the safety filter's stop on it (``robot_fault``) and logs the text once."""
+        return None
+
+    def recover(self) -> None:
+        """Clear such a stop (a real arm's error recovery); the loop calls it on a ``reset`` event only."""
+
     def close(self) -> None:
         """Release the simulator or the connection."""

@@ -95,6 +95,10 @@ class SafetyFilter:
         """Latch on a non-finite value found upstream (an embedding, a model output)."""
         self.latched = "nonfinite"
 
+    def note_robot_fault(self) -> None:
+        """Latch on the robot's own stop (a reflex, a limit it enforces): commands are zero until a reset."""
+        self.latched = "robot_fault"
+
     def filter(self, command: Command | None, state: RobotState) -> Filtered:
         """Make ``command`` safe; ``None`` means the controller faulted this step."""
         events: list[str] = []

@@ -1,0 +1,1 @@
+"""The Franka Research 3 through libfranka's official Python bindings (pylibfranka)."""

@@ -1,0 +1,184 @@
+"""The 1 kHz side of the FR3: a process of its own that holds libfranka's connection and its real-time loop.
+
+The session runs at 20 Hz in Python, beside a decoder, a grounding and displays that hold the interpreter for
+milliseconds at a time; the robot needs a command every millisecond and aborts a motion after 20 missed ones.
+A thread in the session's process shares its interpreter lock: measured against franka-sim with the session's
+thread busy in Python, a thread got 1,419 cycles in 3 s (longest gap 16 ms, 78 % of commands delivered), a
+process 2,600 with none lost (docs/franka.md). So the loop runs in a process: it reads the robot's state each
+cycle and publishes it, and moves the velocity it commands toward the session's latest target within the
+acceleration and jerk limits below, so the 20 Hz steps reach the arm as a smooth 1 kHz stream.
+
+Shared with the session (``multiprocessing`` arrays under one lock): the target (7), the state (q, dq, the
+command actually sent, the robot's time), a stop flag (ramp to rest and end the motion), a recover request, and
+the robot's own error text once a motion aborted (a reflex, a limit, a lost connection).
+"""
+from __future__ import annotations
+
+import multiprocessing as mp
+import signal
+import time
+
+import numpy as np
+
+#: what the 1 kHz loop lets the command do per second: a share of the FR3's datasheet acceleration and jerk
+#: (10 rad/s^2, 5000 rad/s^3), so that no command the session sends can reach the robot's own limits
+ACCEL = 4.0
+JERK = 400.0
+#: the robot's cycle
+DT = 0.001
+ERROR_BYTES = 600
+
+
+def limited(target: np.ndarray, v: np.ndarray, a: np.ndarray, dt: float) -> tuple[np.ndarray, np.ndarray]:
+    """The next command toward ``target`` from velocity ``v`` and acceleration ``a``: the acceleration moves by
+    at most JERK*dt, stays within ACCEL, and eases off in time to arrive without overshoot (the velocity left to
+    close is at least what braking the acceleration at JERK would add)."""
+    gap = target - v
+    # the acceleration that would close the gap while braking at JERK: a^2 / (2 JERK) = |gap|
+    want = np.sign(gap) * np.minimum(ACCEL, np.sqrt(2.0 * JERK * np.abs(gap)))
+    a_new = a + np.clip(want - a, -JERK * dt, JERK * dt)
+    v_new = v + a_new * dt
+    # never past the target in one cycle
+    past = np.sign(target - v_new) != np.sign(gap)
+    v_new = np.where(past & (gap != 0), target, v_new)
+    a_new = np.where(past & (gap != 0), (v_new - v) / dt, a_new)
+    return v_new, a_new
+
+
+class Shared:
+    """The arrays both processes see (created by the session, handed to the link process)."""
+
+    def __init__(self, ctx) -> None:  # type: ignore[no-untyped-def]
+        self.lock = ctx.Lock()
+        self.target = ctx.Array("d", 7, lock=False)
+        self.q = ctx.Array("d", 7, lock=False)
+        self.dq = ctx.Array("d", 7, lock=False)
+        self.sent = ctx.Array("d", 7, lock=False)
+        self.values = ctx.Array("d", 4, lock=False)  # robot time (s), cycles, cycles lost, success rate
+        self.error = ctx.Array("c", ERROR_BYTES, lock=False)
+        self.ready = ctx.Event()
+        self.stop = ctx.Event()  # ramp to rest, finish the motion and disconnect
+        self.recover = ctx.Event()  # after an abort: automatic error recovery, then a new motion
+
+
+def _publish(shared: Shared, state, sent: np.ndarray, cycles: int) -> None:  # type: ignore[no-untyped-def]
+    with shared.lock:
+        shared.q[:] = list(state.q)
+        shared.dq[:] = list(state.dq)
+        shared.sent[:] = sent.tolist()
+        shared.values[0] = float(state.time.to_sec()) if hasattr(state.time, "to_sec") else 0.0
+        shared.values[1] = float(cycles)
+        shared.values[3] = float(state.control_command_success_rate)
+
+
+def _fail(shared: Shared, text: str) -> None:
+    with shared.lock:
+        shared.error.value = text.encode("utf-8", "replace")[: ERROR_BYTES - 1]
+
+
+def run(host: str, enforce_realtime: bool, shared: Shared) -> None:
+    """The link process: connect, publish the state, and run joint-velocity motions until told to stop."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl-C is the session's to handle: it ramps and closes us
+    try:
+        import pylibfranka as pf
+
+        config = pf.RealtimeConfig.kEnforce if enforce_realtime else pf.RealtimeConfig.kIgnore
+        robot = pf.Robot(host, config)
+        state = robot.read_once()
+    except Exception as exc:  # the session reports it, with the robot library's own words
+        _fail(shared, f"cannot connect to the FR3 at {host}: {type(exc).__name__}: {exc}")
+        shared.ready.set()
+        return
+    cycles = 0
+    _publish(shared, state, np.zeros(7), cycles)
+    shared.ready.set()
+    while not shared.stop.is_set():
+        if shared.error.value:  # a motion aborted: hold until the person's reset asks for recovery
+            if shared.recover.wait(0.05):
+                shared.recover.clear()
+                try:
+                    robot.automatic_error_recovery()
+                    _fail(shared, "")
+                except Exception as exc:
+                    _fail(shared, f"recovery failed: {exc}")
+            continue
+        v, a = np.zeros(7), np.zeros(7)
+        try:
+            control = robot.start_joint_velocity_control(pf.ControllerMode.JointImpedance)
+            while True:
+                state, period = control.readOnce()
+                cycles += 1
+                dt = max(DT, period.to_sec()) if hasattr(period, "to_sec") else DT
+                with shared.lock:
+                    target = np.array(shared.target[:])
+                stopping = shared.stop.is_set()
+                if stopping or not np.all(np.isfinite(target)):
+                    target = np.zeros(7)
+                v, a = limited(target, v, a, dt)
+                command = pf.JointVelocities(v.tolist())
+                done = stopping and not np.any(v) and not np.any(a)
+                if done:
+                    command.motion_finished = True
+                control.writeOnce(command)
+                _publish(shared, state, v, cycles)
+                if done:
+                    break
+        except Exception as exc:  # a reflex, a limit, a lost connection: the robot's own text, latched
+            _fail(shared, f"{type(exc).__name__}: {exc}")
+            try:
+                _publish(shared, robot.read_once(), np.zeros(7), cycles)
+            except Exception:
+                pass
+    try:
+        del robot  # closes the connection
+    except Exception:
+        pass
+
+
+class ArmLink:
+    """The session's handle on the link process."""
+
+    def __init__(self, host: str, enforce_realtime: bool = False, connect_timeout_s: float = 10.0):
+        ctx = mp.get_context("spawn")  # a fresh interpreter: nothing of the session's threads or locks
+        self.shared = Shared(ctx)
+        self.process = ctx.Process(target=run, args=(host, enforce_realtime, self.shared), daemon=True,
+                                   name="lila-franka-1kHz")
+        self.process.start()
+        if not self.shared.ready.wait(connect_timeout_s):
+            self.close()
+            raise TimeoutError(f"no answer from an FR3 at {host} within {connect_timeout_s:g} s")
+        if self.error():
+            error = self.error()
+            self.close()
+            raise ConnectionError(error)
+
+    def error(self) -> str:
+        """The robot's latched error text ('' when none), or why the link process is gone."""
+        with self.shared.lock:
+            text = self.shared.error.value.decode("utf-8", "replace")
+        if not text and not self.process.is_alive():
+            return "the connection to the robot ended (its process exited)"
+        return text
+
+    def command(self, velocity: np.ndarray) -> None:
+        with self.shared.lock:
+            self.shared.target[:] = [float(x) for x in velocity]
+
+    def read(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, float]:
+        """(q, dq, the velocity last sent, the share of commands the robot received)."""
+        with self.shared.lock:
+            return (np.array(self.shared.q[:]), np.array(self.shared.dq[:]), np.array(self.shared.sent[:]),
+                    float(self.shared.values[3]))
+
+    def recover(self) -> None:
+        self.shared.recover.set()
+
+    def close(self, timeout_s: float = 3.0) -> None:
+        """Ramp to rest (within the limits above), finish the motion and disconnect."""
+        self.command(np.zeros(7))
+        self.shared.stop.set()
+        self.process.join(timeout_s)
+        if self.process.is_alive():
+            self.process.terminate()
+            self.process.join(1.0)
+

@@ -1,0 +1,168 @@
+"""The FR3 backend against franka-sim, the simulator that speaks the robot's own network protocol (started by
+.ci/run with --enforce-comm-constraints and --enforce-motion-limits; docs/franka.md). Skipped, with the reason,
+where pylibfranka or the simulator is missing."""
+from __future__ import annotations
+
+import json
+import os
+import socket
+
+import numpy as np
+import pytest
+
+from conftest import read_steps, write_trace
+
+HOST = os.environ.get("LILA_FRANKA_HOST", "127.0.0.1")
+pytestmark = pytest.mark.slow
+
+
+def _sim_running() -> bool:
+    try:
+        with socket.create_connection((HOST, 1337), timeout=1.0):
+            return True
+    except OSError:
+        return False
+
+
+@pytest.fixture(scope="module")
+def sim():
+    pytest.importorskip("pylibfranka", reason="pylibfranka is not installed (pip install -e '.[franka]')")
+    if not _sim_running():
+        pytest.skip(f"no franka-sim at {HOST}:1337 (.ci/run starts one; docs/franka.md says how)")
+    return HOST
+
+
+def test_the_kinematics_match_the_robot_s_own_model(sim):
+    import pylibfranka as pf
+
+    from lila_franka import arm
+
+    robot = pf.Robot(sim, pf.RealtimeConfig.kIgnore)
+    state = robot.read_once()
+    f_t_ee = arm.column_major(state.F_T_EE)
+    ours = arm.jacobian(np.asarray(state.q), f_t_ee)
+    theirs = arm.column_major(robot.load_model().zero_jacobian(state))
+    assert np.abs(ours - theirs).max() < 1e-6
+    # and the Jacobian is the derivative of the pose the backend reports
+    q, dq = np.asarray(state.q), np.array([0.3, -0.2, 0.1, 0.2, -0.1, 0.3, 0.2]) * 1e-4
+    moved = arm.tool_pose(q + dq, f_t_ee)[:3, 3] - arm.tool_pose(q, f_t_ee)[:3, 3]
+    assert np.allclose(moved, ours[:3] @ dq, atol=1e-8)
+
+
+def test_a_replayed_session_moves_the_simulated_arm_as_commanded(cli, tmp_path, sim):
+    """Joint 1 (the base, free of gravity's load) driven out and back: each leg moves it by the integral of what
+    passed the safety filter, the other joints hold, the arm ends at rest, and no motion aborted."""
+    axes = [[0.8, 0.0]] * 30 + [[-0.8, 0.0]] * 30 + [[0.0, 0.0]] * 20
+    trace = write_trace(tmp_path / "t.jsonl", [{"t": round(i * 0.05, 2), "axes": a} for i, a in enumerate(axes)])
+    res = cli("lila-run", "--robot", "franka", "--set", f"robot.host={sim}", "--input", "replay", "--set",
+              f"input.path={trace}", "--duration", "4", "--log", str(tmp_path / "s"), "--json", timeout=120)
+    assert res.returncode == 0, res.stderr
+    summary = json.loads(res.stdout)
+    assert summary["ended_by"] == "duration" and summary["final_speed"] < 0.05
+    assert "stopped the motion" not in res.stderr
+    steps = read_steps(tmp_path / "s")
+    q = np.array([r["q"] for r in steps])
+    v = np.array([r["cmd_safe"] for r in steps])
+    t = np.array([r["t"] for r in steps])
+    integral = np.concatenate([[np.zeros(7)], np.cumsum(v[:-1] * np.diff(t)[:, None], axis=0)])
+    turn = int(np.argmax(integral[:, 0]))  # where the first leg's motion peaks
+    assert integral[turn, 0] > 0.25  # the base was driven out ...
+    # ... and it moved by what was commanded, then back: within the 1 kHz ramp's lag and the simulator's own
+    # pace (its physics runs at 0.9-1.0x real time on two busy cores, and the arm follows its clock)
+    slack = 0.2 * integral[turn, 0] + 0.03
+    assert abs((q[turn] - q[0])[0] - integral[turn, 0]) < slack
+    assert abs((q[-1] - q[0])[0] - integral[-1, 0]) < slack
+    assert np.abs(q[:, 1:] - q[0, 1:]).max() < 0.02  # the other joints held
+
+
+def test_no_host_or_a_robot_that_is_not_there_is_one_clear_line(cli, tmp_path, sim):
+    trace = write_trace(tmp_path / "t.jsonl", [{"t": 0.0, "axes": [0.0, 0.0]}])
+    res = cli("lila-run", "--robot", "franka", "--input", "replay", "--set", f"input.path={trace}",
+              "--duration", "1", "--log", str(tmp_path / "a"))
+    assert res.returncode == 2 and "robot.host: the FR3's address is required" in res.stderr
+    # an address where nothing answers (TEST-NET-1): the connection times out
+    res = cli("lila-run", "--robot", "franka", "--set", "robot.host=192.0.2.1", "--set", "robot.connect_timeout_s=3",
+              "--input", "replay", "--set", f"input.path={trace}", "--duration", "1", "--log", str(tmp_path / "b"))
+    assert res.returncode == 2 and "Traceback" not in res.stderr
+    lines = [line for line in res.stderr.splitlines() if line.strip()]
+    assert len(lines) == 1 and lines[0].startswith("lila-run: error: robot.host:"), res.stderr
+
+
+def test_stop_ramps_to_rest_and_bad_input_never_makes_the_robot_abort(cli, tmp_path, sim):
+    """STOP while the base turns: the filter's ramp brings the command to zero within its steps and the arm to
+    rest; a replay of non-finite values, a spike and a silence after that never gets a command the simulator
+    (both enforce flags on) flags: no motion aborted."""
+    lines = [{"t": round(i * 0.05, 2), "axes": [1.0, 0.0]} for i in range(20)]
+    lines.append({"t": 1.0, "axes": [1.0, 0.0], "events": ["stop"]})
+    lines += [{"t": round(1.05 + i * 0.05, 2), "axes": [1.0, 0.0]} for i in range(19)]
+    lines.append({"t": 2.0, "axes": [0.0, 0.0], "events": ["reset"]})
+    lines += [{"t": 2.05, "axes": [float("nan"), 0.0]}, {"t": 2.1, "axes": [0.0, 0.0], "events": ["reset"]},
+              {"t": 2.15, "axes": [1e6, -1e6]}, {"t": 2.2, "axes": [-1.0, 0.0]}, {"t": 2.25, "axes": [1.0, 0.0]},
+              {"t": 2.3, "axes": [-1.0, 0.0]}, {"t": 3.5, "axes": [0.0, 0.0]}]  # spikes, then 1.2 s of silence
+    trace = tmp_path / "t.jsonl"
+    trace.write_text("".join(json.dumps(line) + "\n" for line in lines))
+    res = cli("lila-run", "--robot", "franka", "--set", f"robot.host={sim}", "--input", "replay", "--set",
+              f"input.path={trace}", "--duration", "4.5", "--log", str(tmp_path / "s"), "--json", timeout=120)
+    assert res.returncode == 0, res.stderr
+    summary = json.loads(res.stdout)
+    assert "robot_fault" not in summary["safety_events"] and "stopped the motion" not in res.stderr
+    assert {"stop", "nonfinite", "stale_input"} <= set(summary["safety_events"])
+    steps = read_steps(tmp_path / "s")
+    stop = next(i for i, r in enumerate(steps) if "stop" in r["events"])
+    speed = np.abs(np.asarray(steps[stop - 1]["cmd_safe"])).max()
+    ramp = int(np.ceil(speed / (5.0 * 0.05))) + 1  # the filter's deceleration: 5 rad/s^2 at 20 Hz
+    assert speed > 0.1 and not np.any(steps[stop + ramp]["cmd_safe"])
+    reset = next(i for i, r in enumerate(steps) if "reset" in r["events"])
+    q = np.array([r["q"] for r in steps[stop + ramp + 6:reset]])  # the 1 kHz ramp and the state's lag after it
+    assert np.abs(np.diff(q, axis=0)).max() < 0.002  # at rest while STOP holds
+    assert summary["final_speed"] < 0.05  # read as the filter's ramp ends; the 1 kHz ramp finishes after it
+
+
+def test_the_hand_closes_as_a_grasp_and_opens(sim):
+    import time
+
+    from lila_franka.gripper import OPEN_WIDTH, Hand
+
+    hand = Hand(sim, force=20.0)
+    try:
+        def settles(check) -> bool:  # type: ignore[no-untyped-def]
+            deadline = time.monotonic() + 15
+            while time.monotonic() < deadline:
+                if check(hand.width.value):
+                    return True
+                time.sleep(0.1)
+            return False
+
+        hand.set(True)
+        assert settles(lambda w: w < 0.01), hand.width.value  # nothing between the fingers: they meet
+        hand.set(False)
+        assert settles(lambda w: w > OPEN_WIDTH - 0.005), hand.width.value
+        assert not hand.error.value
+    finally:
+        hand.close()
+
+
+def test_ctrl_c_ends_the_session_at_rest_not_the_robot_s_connection(tmp_path, sim):
+    """Ctrl-C reaches every process of the terminal's group: the link and the hand ignore it, the session ramps
+    the arm to rest and closes them."""
+    import signal
+    import subprocess
+    import time
+
+    from conftest import BIN
+
+    trace = write_trace(tmp_path / "t.jsonl", [{"t": round(i * 0.05, 2), "axes": [0.5, 0.0]} for i in range(200)])
+    proc = subprocess.Popen([str(BIN / "lila-run"), "--robot", "franka", "--set", f"robot.host={sim}", "--input",
+                             "replay", "--set", f"input.path={trace}", "--duration", "20", "--log",
+                             str(tmp_path / "s"), "--json"], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                            text=True, start_new_session=True)
+    deadline = time.monotonic() + 60
+    while not (tmp_path / "s" / "steps.jsonl").exists() and time.monotonic() < deadline:
+        time.sleep(0.1)
+    time.sleep(1.5)
+    os.killpg(proc.pid, signal.SIGINT)  # as the terminal's Ctrl-C does: the whole process group
+    out, err = proc.communicate(timeout=60)
+    assert proc.returncode == 0, err
+    summary = json.loads(out)
+    assert summary["ended_by"] == "interrupted" and "connection to the FR3 is lost" not in err
+    assert summary["final_speed"] < 0.05 and "KeyboardInterrupt" not in err
