@@ -67,11 +67,12 @@ def test_a_replayed_session_moves_the_simulated_arm_as_commanded(cli, tmp_path, 
     integral = np.concatenate([[np.zeros(7)], np.cumsum(v[:-1] * np.diff(t)[:, None], axis=0)])
     turn = int(np.argmax(integral[:, 0]))  # where the first leg's motion peaks
     assert integral[turn, 0] > 0.25  # the base was driven out ...
-    # ... and it moved by what was commanded, then back: within the 1 kHz ramp's lag and the simulator's own
-    # pace (its physics runs at 0.9-1.0x real time on two busy cores, and the arm follows its clock)
-    slack = 0.2 * integral[turn, 0] + 0.03
-    assert abs((q[turn] - q[0])[0] - integral[turn, 0]) < slack
-    assert abs((q[-1] - q[0])[0] - integral[-1, 0]) < slack
+    # ... and it moved by what was commanded, then back. The arm follows the simulator's clock, which falls
+    # behind real time on a loaded machine (0.9x with the suite alone on two cores, 0.6x beside other jobs):
+    # the leg may come out short by that pace, never long, and the way back undoes it
+    out = (q[turn] - q[0])[0] / integral[turn, 0]
+    assert 0.5 < out < 1.1, out
+    assert abs((q[-1] - q[0])[0] - integral[-1, 0]) < 0.15 * integral[turn, 0] + 0.03
     assert np.abs(q[:, 1:] - q[0, 1:]).max() < 0.02  # the other joints held
 
 
@@ -166,3 +167,45 @@ def test_ctrl_c_ends_the_session_at_rest_not_the_robot_s_connection(tmp_path, si
     summary = json.loads(out)
     assert summary["ended_by"] == "interrupted" and "connection to the FR3 is lost" not in err
     assert summary["final_speed"] < 0.05 and "KeyboardInterrupt" not in err
+
+
+def test_losing_the_robot_mid_session_ends_it_with_a_clear_error_and_a_complete_log(tmp_path, sim):
+    """The simulator killed while the arm moves (last in this file: it stops the server .ci/run started and
+    runs one of its own for the session, stopped afterwards)."""
+    import signal
+    import subprocess
+    import time
+
+    from conftest import BIN
+
+    server, pid = os.environ.get("LILA_FRANKA_SIM"), os.environ.get("LILA_FRANKA_SIM_PID")
+    if not (server and pid and os.environ.get("FR3_MJCF")):
+        pytest.skip("needs .ci/run's franka-sim (LILA_FRANKA_SIM, LILA_FRANKA_SIM_PID, FR3_MJCF) to stop and restart")
+    os.kill(int(pid), signal.SIGTERM)
+    deadline = time.monotonic() + 20
+    while _sim_running() and time.monotonic() < deadline:
+        time.sleep(0.2)
+    own = subprocess.Popen([server, "--enforce-comm-constraints", "--enforce-motion-limits"],
+                           stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    try:
+        while not _sim_running() and time.monotonic() < deadline + 30:
+            time.sleep(0.2)
+        trace = write_trace(tmp_path / "t.jsonl", [{"t": round(i * 0.05, 2), "axes": [0.4, 0.0]} for i in range(400)])
+        session = subprocess.Popen([str(BIN / "lila-run"), "--robot", "franka", "--set", f"robot.host={sim}",
+                                    "--input", "replay", "--set", f"input.path={trace}", "--duration", "20",
+                                    "--log", str(tmp_path / "s"), "--json"], stdout=subprocess.PIPE,
+                                   stderr=subprocess.PIPE, text=True)
+        while not (tmp_path / "s" / "steps.jsonl").exists() and time.monotonic() < deadline + 90:
+            time.sleep(0.1)
+        time.sleep(2.0)
+        own.kill()  # the robot is gone
+        _, err = session.communicate(timeout=60)
+    finally:
+        own.kill()
+        own.wait()
+    assert session.returncode == 1, err
+    assert "the connection to the FR3 is lost" in err and "Traceback" not in err
+    steps = read_steps(tmp_path / "s")
+    summary = json.loads((tmp_path / "s" / "summary.json").read_text())
+    assert summary["ended_by"] == "error" and summary["steps"] == len([r for r in steps if not r.get("ramp")])
+    assert len(steps) > 30  # the log holds the session up to its last step

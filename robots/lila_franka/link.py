@@ -123,7 +123,10 @@ def run(host: str, enforce_realtime: bool, shared: Shared) -> None:
                 _publish(shared, state, v, cycles)
                 if done:
                     break
-        except Exception as exc:  # a reflex, a limit, a lost connection: the robot's own text, latched
+        except pf.NetworkException as exc:  # the robot is gone: this process ends, and the session with it
+            _fail(shared, f"{type(exc).__name__}: {exc}")
+            return
+        except Exception as exc:  # a reflex, a limit: the robot's own text, latched until a recovery
             _fail(shared, f"{type(exc).__name__}: {exc}")
             try:
                 _publish(shared, robot.read_once(), np.zeros(7), cycles)

@@ -62,8 +62,9 @@ class FrankaRobot(RobotBackend):
             raise LilaError(f"the connection to the FR3 is lost: {self.link.error()}")
 
     def fault(self) -> str | None:
-        """The robot's own error text while a motion is aborted, else None."""
-        return self.link.error() or None
+        """The robot's own error text while a motion is aborted, else None (a lost robot ends the session in
+        ``step`` instead)."""
+        return (self.link.error() or None) if self.link.process.is_alive() else None
 
     def recover(self) -> None:
         """libfranka's automatic error recovery: only on the person's reset, never by itself."""
