@@ -36,6 +36,8 @@ log = logging.getLogger("lila.loop")
 REST_SPEED = 0.02
 #: how long the arm may take to come to rest for a set-up before the session says so
 SET_UP_PATIENCE_S = 3.0
+#: how long a real arm driving home may go without getting closer before homing is given up
+HOMING_PATIENCE_S = 1.5
 
 
 class SessionContext:
@@ -136,6 +138,7 @@ class ControlLoop:
         self.ramp_steps = 0  # logged steps of the final ramp to rest
         self.overruns = 0  # steps whose controller took longer than a period (a fault only in real time)
         self.homing: np.ndarray | None = None  # a robot that cannot teleport, going home after a reset
+        self._homing_best: tuple[float, float] | None = None  # the closest it came, and when
         self._posted: set[str] = set()  # core events a display sent, applied at the next step
         self._posted_lock = threading.Lock()  # guards them, and the start of the grounding worker
         self._interrupted = False  # Ctrl-C pressed: the session ends at the next step
@@ -365,6 +368,7 @@ class ControlLoop:
                 objects = ", the objects are back where they started"
         elif home is not None:
             self.homing = np.asarray(home, dtype=float)  # a real arm goes home through the filter
+            self._homing_best = None
             arm = "the arm goes home"
         else:  # an arm that is only ever moved through the filter, and has nowhere to go
             self._warn("nohome", f"reset: {type(self.robot).__name__} cannot teleport and has no home pose; "
@@ -386,11 +390,21 @@ class ControlLoop:
         return state, said
 
     def _home_command(self, state: RobotState) -> Command:
-        """Toward the home pose at a walking pace (the safety filter ramps and limits it like any command)."""
+        """Toward the home pose at a walking pace (the safety filter ramps and limits it like any command). An
+        arm that stops getting closer (blocked, or held by its own limits) is given up on after
+        ``HOMING_PATIENCE_S``, and said so: the stick is the person's again."""
         error = self.homing - np.asarray(state.q, dtype=float)
-        if float(np.max(np.abs(error))) < 0.01:
-            self.homing = None
-            log.info("home pose reached")
+        far = float(np.max(np.abs(error)))
+        now = self.clock.now()
+        if self._homing_best is None or far < self._homing_best[0] - 0.005:
+            self._homing_best = (far, now)
+        if far < 0.01 or now - self._homing_best[1] > HOMING_PATIENCE_S:
+            self.homing, self._homing_best = None, None
+            if far < 0.01:
+                log.info("home pose reached")
+            else:
+                self._warn("homing", f"the arm stopped short of its home pose ({far:.2f} rad away, no closer for "
+                                     f"{HOMING_PATIENCE_S:g} s): homing given up, the stick moves it again")
             return Command.zero(self.robot.dof)
         return Command(joint_velocity=np.clip(2.0 * error, -0.5, 0.5))
 

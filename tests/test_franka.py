@@ -14,6 +14,8 @@ from conftest import read_steps, write_trace
 
 HOST = os.environ.get("LILA_FRANKA_HOST", "127.0.0.1")
 pytestmark = pytest.mark.slow
+#: each stick axis drives one joint at a tenth of its speed: joint-level tests
+JOINTS_SLOWLY = ("--controller", "direct", "--set", "controller.gain=0.1")
 
 
 def _sim_running() -> bool:
@@ -49,13 +51,55 @@ def test_the_kinematics_match_the_robot_s_own_model(sim):
     assert np.allclose(moved, ours[:3] @ dq, atol=1e-8)
 
 
+def test_the_generated_urdf_is_the_dh_table():
+    """The end-effector baseline's placo model of the FR3 (a URDF generated from the DH table) has the tool
+    where the backend's own kinematics put it (no robot needed)."""
+    import tempfile
+
+    placo = pytest.importorskip("placo")
+    from lila_core import kinematic_urdf
+    from lila_franka import arm
+
+    f_t_ee = np.eye(4)
+    f_t_ee[:3, 3] = [0.01, 0.0, 0.1034]  # a tool past the flange, as the Franka Hand's
+    with tempfile.TemporaryDirectory() as folder:
+        path = f"{folder}/fr3.urdf"
+        with open(path, "w") as out:
+            out.write(arm.urdf(f_t_ee))
+        robot = placo.RobotWrapper("", placo.Flags.ignore_collisions, kinematic_urdf(path))
+    for q in np.random.default_rng(0).uniform(arm.Q_MIN, arm.Q_MAX, (5, 7)):
+        for name, value in zip(arm.JOINTS, q):
+            robot.set_joint(name, float(value))
+        robot.update_kinematics()
+        assert np.abs(robot.get_T_world_frame(arm.TOOL) - arm.tool_pose(q, f_t_ee)).max() < 1e-8
+
+
+def test_the_end_effector_baseline_drives_the_simulated_arm(cli, tmp_path, sim):
+    """--robot franka's preset, end-effector control: the stick's first axis moves the tool out along x and
+    back, y and z held."""
+    # a reset first: the arm drives home through the filter (earlier tests left it elsewhere; franka-sim's
+    # collision capsules stop the shoulder short of it, and homing gives up), then the stick
+    axes = [[0.0, 0.0]] * 80 + [[0.6, 0.0]] * 30 + [[-0.6, 0.0]] * 30 + [[0.0, 0.0]] * 20
+    lines = [{"t": round(i * 0.05, 2), "axes": a} for i, a in enumerate(axes)]
+    lines[0]["events"] = ["reset"]
+    trace = write_trace(tmp_path / "t.jsonl", lines)
+    res = cli("lila-run", "--robot", "franka", "--set", f"robot.host={sim}", "--input", "replay", "--set",
+              f"input.path={trace}", "--duration", "8", "--log", str(tmp_path / "s"), "--json", timeout=120)
+    assert res.returncode == 0, res.stderr
+    assert "robot_fault" not in json.loads(res.stdout)["safety_events"]
+    ee = np.array([r["ee"] for r in read_steps(tmp_path / "s")])[80:]
+    out = int(np.argmax(ee[:, 0]))
+    assert ee[out, 0] - ee[0, 0] > 0.07  # 0.6 x 0.15 m/s for 1.5 s, at the simulator's pace
+    assert abs(ee[-1, 0] - ee[0, 0]) < 0.03 and np.abs(ee[:, 1:] - ee[0, 1:]).max() < 0.01
+
+
 def test_a_replayed_session_moves_the_simulated_arm_as_commanded(cli, tmp_path, sim):
     """Joint 1 (the base, free of gravity's load) driven out and back: each leg moves it by the integral of what
     passed the safety filter, the other joints hold, the arm ends at rest, and no motion aborted."""
     axes = [[0.8, 0.0]] * 30 + [[-0.8, 0.0]] * 30 + [[0.0, 0.0]] * 20
     trace = write_trace(tmp_path / "t.jsonl", [{"t": round(i * 0.05, 2), "axes": a} for i, a in enumerate(axes)])
-    res = cli("lila-run", "--robot", "franka", "--set", f"robot.host={sim}", "--input", "replay", "--set",
-              f"input.path={trace}", "--duration", "4", "--log", str(tmp_path / "s"), "--json", timeout=120)
+    res = cli("lila-run", "--robot", "franka", "--set", f"robot.host={sim}", *JOINTS_SLOWLY, "--input", "replay",
+              "--set", f"input.path={trace}", "--duration", "4", "--log", str(tmp_path / "s"), "--json", timeout=120)
     assert res.returncode == 0, res.stderr
     summary = json.loads(res.stdout)
     assert summary["ended_by"] == "duration" and summary["final_speed"] < 0.05
@@ -102,8 +146,9 @@ def test_stop_ramps_to_rest_and_bad_input_never_makes_the_robot_abort(cli, tmp_p
               {"t": 2.3, "axes": [-1.0, 0.0]}, {"t": 3.5, "axes": [0.0, 0.0]}]  # spikes, then 1.2 s of silence
     trace = tmp_path / "t.jsonl"
     trace.write_text("".join(json.dumps(line) + "\n" for line in lines))
-    res = cli("lila-run", "--robot", "franka", "--set", f"robot.host={sim}", "--input", "replay", "--set",
-              f"input.path={trace}", "--duration", "4.5", "--log", str(tmp_path / "s"), "--json", timeout=120)
+    res = cli("lila-run", "--robot", "franka", "--set", f"robot.host={sim}", *JOINTS_SLOWLY, "--input", "replay",
+              "--set", f"input.path={trace}", "--duration", "4.5", "--log", str(tmp_path / "s"), "--json",
+              timeout=120)
     assert res.returncode == 0, res.stderr
     summary = json.loads(res.stdout)
     assert "robot_fault" not in summary["safety_events"] and "stopped the motion" not in res.stderr
@@ -153,8 +198,8 @@ def test_ctrl_c_ends_the_session_at_rest_not_the_robot_s_connection(tmp_path, si
     from conftest import BIN
 
     trace = write_trace(tmp_path / "t.jsonl", [{"t": round(i * 0.05, 2), "axes": [0.5, 0.0]} for i in range(200)])
-    proc = subprocess.Popen([str(BIN / "lila-run"), "--robot", "franka", "--set", f"robot.host={sim}", "--input",
-                             "replay", "--set", f"input.path={trace}", "--duration", "20", "--log",
+    proc = subprocess.Popen([str(BIN / "lila-run"), "--robot", "franka", "--set", f"robot.host={sim}",
+                             *JOINTS_SLOWLY, "--input", "replay", "--set", f"input.path={trace}", "--duration", "20", "--log",
                              str(tmp_path / "s"), "--json"], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
                             text=True, start_new_session=True)
     deadline = time.monotonic() + 60
@@ -192,7 +237,7 @@ def test_losing_the_robot_mid_session_ends_it_with_a_clear_error_and_a_complete_
             time.sleep(0.2)
         trace = write_trace(tmp_path / "t.jsonl", [{"t": round(i * 0.05, 2), "axes": [0.4, 0.0]} for i in range(400)])
         session = subprocess.Popen([str(BIN / "lila-run"), "--robot", "franka", "--set", f"robot.host={sim}",
-                                    "--input", "replay", "--set", f"input.path={trace}", "--duration", "20",
+                                    *JOINTS_SLOWLY, "--input", "replay", "--set", f"input.path={trace}", "--duration", "20",
                                     "--log", str(tmp_path / "s"), "--json"], stdout=subprocess.PIPE,
                                    stderr=subprocess.PIPE, text=True)
         while not (tmp_path / "s" / "steps.jsonl").exists() and time.monotonic() < deadline + 90:

@@ -244,6 +244,30 @@ def test_a_robot_that_cannot_teleport_goes_home_through_the_filter(tmp_path):
     assert np.all(np.abs(np.diff(speeds, axis=0)) <= 5.0 / 20 + 1e-9)
 
 
+def test_an_arm_blocked_on_its_way_home_is_given_back_to_the_stick(tmp_path):
+    """Homing that stops getting closer (a joint blocked) is given up on after HOMING_PATIENCE_S, said once,
+    and the stick moves the arm again."""
+    from lila_core.loop import HOMING_PATIENCE_S
+
+    frames = [InputFrame(axes=(1.0, 1.0))] * 20 + [InputFrame(axes=(0.0, 0.0), events=frozenset({"reset"}))] + \
+        [InputFrame(axes=(0.0, 0.0))] * 70 + [InputFrame(axes=(0.0, 1.0))] * 20
+    lp, robot = loop(Scripted(frames), steps=120, folder=tmp_path)
+    robot.can_teleport, robot.home = False, np.zeros(2)
+    blocked = robot.step
+
+    def step(dt):  # type: ignore[no-untyped-def]
+        blocked(dt)
+        robot.q[0] = max(robot.q[0], 0.3)  # something in the way: joint 1 cannot go below 0.3
+
+    robot.step = step
+    summary = lp.run()
+    steps = read_steps(tmp_path)
+    assert any("stopped short of its home pose" in w for w in summary["warnings"])
+    given_up = next(i for i, r in enumerate(steps) if i > 21 and not np.any(r["cmd"]))
+    assert (given_up - 21) / 20 < 1.0 + HOMING_PATIENCE_S + 0.5  # homing (about 0.6 s here), then patience
+    assert steps[-1]["q"][1] > 0.2  # the stick's last push moved joint 2 again
+
+
 class Grounds(Grounding):
     """Grounds every utterance to one task, as a mistaken retrieval would."""
 

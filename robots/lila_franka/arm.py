@@ -62,3 +62,34 @@ def column_major(values) -> np.ndarray:  # type: ignore[no-untyped-def]
     """libfranka's 4x4 transforms and 6x7 Jacobians come as flat column-major lists."""
     v = np.asarray(values, dtype=float)
     return v.reshape(4, 4, order="F") if v.size == 16 else v.reshape(6, 7, order="F")
+
+
+#: the names the generated URDF gives the driven joints and the tool frame
+JOINTS = tuple(f"fr3_joint{i}" for i in range(1, 8))
+TOOL = "fr3_tool"
+
+
+def urdf(f_t_ee: np.ndarray) -> str:
+    """A kinematic URDF of the FR3 from the DH table (each joint's origin: a shift along x by a, a rotation
+    about x by alpha, a shift along z by d; its axis z), the FR3's joint limits, the tool ``f_t_ee`` past the
+    flange: what a kinematics library needs (the end-effector baseline's placo QP), no meshes or masses but a
+    token inertia per link, which the kinematics never read."""
+    from scipy.spatial.transform import Rotation
+
+    inertial = ('<inertial><mass value="0.1"/><inertia ixx="1e-4" ixy="0" ixz="0" iyy="1e-4" iyz="0" izz="1e-4"/>'
+                '</inertial>')
+    parts = ['<?xml version="1.0"?>', '<robot name="fr3">', f'<link name="fr3_link0">{inertial}</link>']
+    for i, ((a, d, alpha), lo, hi, speed) in enumerate(zip(DH, Q_MIN, Q_MAX, DQ_MAX), start=1):
+        xyz = (a, -d * math.sin(alpha), d * math.cos(alpha))
+        parts += [f'<link name="fr3_link{i}">{inertial}</link>',
+                  f'<joint name="fr3_joint{i}" type="revolute"><parent link="fr3_link{i - 1}"/>'
+                  f'<child link="fr3_link{i}"/><origin xyz="{xyz[0]:.6f} {xyz[1]:.6f} {xyz[2]:.6f}" '
+                  f'rpy="{alpha:.9f} 0 0"/><axis xyz="0 0 1"/>'
+                  f'<limit lower="{lo}" upper="{hi}" velocity="{speed}" effort="87"/></joint>']
+    rpy = Rotation.from_matrix(f_t_ee[:3, :3]).as_euler("xyz")
+    x, y, z = f_t_ee[:3, 3] + np.array([0.0, 0.0, FLANGE_D])
+    parts += [f'<link name="{TOOL}">{inertial}</link>',
+              f'<joint name="fr3_tool_joint" type="fixed"><parent link="fr3_link7"/><child link="{TOOL}"/>'
+              f'<origin xyz="{x:.6f} {y:.6f} {z:.6f}" rpy="{rpy[0]:.9f} {rpy[1]:.9f} {rpy[2]:.9f}"/></joint>',
+              '</robot>']
+    return "\n".join(parts)

@@ -1,9 +1,9 @@
 """Registers the franka robot (a Franka Research 3 through pylibfranka)."""
 import lila_core
 
-#: what `--robot franka` brings: each stick axis drives one joint slowly (no LILA model is trained for this arm
-#: yet, and the end-effector baseline needs a URDF of the FR3, which is not bundled)
-PRESET = {"controller": {"type": "direct", "gain": 0.1}}
+#: what `--robot franka` brings: end-effector control (the placo QP on the FR3's kinematics); no LILA model is
+#: trained for this arm yet
+PRESET = {"controller": {"type": "endeff"}}
 
 
 def _robot(config):  # type: ignore[no-untyped-def]

@@ -2,11 +2,14 @@
 at the session's rate, handed to the 1 kHz link process (link.py); the hand through its own process."""
 from __future__ import annotations
 
+import tempfile
 import time
+from pathlib import Path
 
 import numpy as np
 
-from lila_core import Command, ConfigError, LilaError, RobotBackend, RobotLimits, RobotState
+from lila_core import (Command, ConfigError, LilaError, RobotBackend, RobotDescription, RobotLimits,
+                       RobotState)
 from scipy.spatial.transform import Rotation
 
 from . import arm
@@ -42,6 +45,7 @@ class FrankaRobot(RobotBackend):
 
             self.hand = Hand(config.host, config.grasp_force)
         self.t0 = time.monotonic()
+        self.urdf: Path | None = None
 
     def limits(self) -> RobotLimits:
         return RobotLimits(q_min=arm.Q_MIN, q_max=arm.Q_MAX, dq_max=arm.DQ_MAX,
@@ -83,7 +87,17 @@ class FrankaRobot(RobotBackend):
     def jacobian(self, q: np.ndarray) -> np.ndarray:
         return arm.jacobian(q, self.f_t_ee)
 
+    def description(self) -> RobotDescription:
+        """A kinematic URDF generated from the DH table (arm.urdf), for the end-effector baseline's solver."""
+        if self.urdf is None:
+            self.urdf = Path(tempfile.mkdtemp(prefix="lila-fr3-")) / "fr3.urdf"
+            self.urdf.write_text(arm.urdf(self.f_t_ee))
+        return RobotDescription(str(self.urdf), arm.JOINTS, arm.TOOL, ())
+
     def close(self) -> None:
         self.link.close()
         if self.hand is not None:
             self.hand.close()
+        if self.urdf is not None:
+            self.urdf.unlink(missing_ok=True)
+            self.urdf.parent.rmdir()
