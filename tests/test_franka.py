@@ -51,6 +51,22 @@ def test_the_kinematics_match_the_robot_s_own_model(sim):
     assert np.allclose(moved, ours[:3] @ dq, atol=1e-8)
 
 
+def test_the_1khz_stream_keeps_inside_its_acceleration_and_jerk_and_never_overshoots():
+    """The link's limiter (no robot needed): 20 Hz steps of the filtered command, out, reversed, to zero."""
+    from lila_franka.link import ACCEL, DT, JERK, limited
+
+    v, a, out = np.zeros(7), np.zeros(7), []
+    for target in [1.0] * 800 + [-0.5] * 800 + [0.0] * 800:
+        v_new, a_new = limited(np.full(7, target), v, a, DT)
+        assert np.abs(a_new).max() <= ACCEL + 1e-9 and np.abs(a_new - a).max() <= JERK * DT + 1e-9
+        v, a = v_new, a_new
+        out.append(v[0])
+    out = np.array(out)
+    assert out[:800].max() <= 1.0 + 1e-12 and out[800:1600].min() >= -0.5 - 1e-12  # no overshoot
+    assert abs(out[799] - 1.0) < 1e-6 and abs(out[-1]) < 1e-9  # each target reached, at rest at the end
+    assert out[1600:].max() <= 1e-12  # from -0.5 to zero without crossing it
+
+
 def test_the_generated_urdf_is_the_dh_table():
     """The end-effector baseline's placo model of the FR3 (a URDF generated from the DH table) has the tool
     where the backend's own kinematics put it (no robot needed)."""

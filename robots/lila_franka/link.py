@@ -8,13 +8,15 @@ process 2,600 with none lost (docs/franka.md). So the loop runs in a process: it
 cycle and publishes it, and moves the velocity it commands toward the session's latest target within the
 acceleration and jerk limits below, so the 20 Hz steps reach the arm as a smooth 1 kHz stream.
 
-Shared with the session (``multiprocessing`` arrays under one lock): the target (7), the state (q, dq, the
-command actually sent, the robot's time), a stop flag (ramp to rest and end the motion), a recover request, and
-the robot's own error text once a motion aborted (a reflex, a limit, a lost connection).
+Shared with the session (``multiprocessing`` arrays under one lock): the target (7) and when it was given, the
+state (q, dq, the command actually sent, the robot's time), a stop flag (ramp to rest and end the motion), a
+recover request, and the robot's own error text once a motion aborted (a reflex, a limit, a lost connection).
+A target older than ``STALE_S`` counts as zero, so an arm whose session stalls or dies ramps to rest by itself.
 """
 from __future__ import annotations
 
 import multiprocessing as mp
+import os
 import signal
 import time
 
@@ -26,23 +28,20 @@ ACCEL = 4.0
 JERK = 400.0
 #: the robot's cycle
 DT = 0.001
+#: a target older than this (the session stalled, or died) is zero: the arm ramps to rest on its own
+STALE_S = 0.2
 ERROR_BYTES = 600
 
 
 def limited(target: np.ndarray, v: np.ndarray, a: np.ndarray, dt: float) -> tuple[np.ndarray, np.ndarray]:
-    """The next command toward ``target`` from velocity ``v`` and acceleration ``a``: the acceleration moves by
-    at most JERK*dt, stays within ACCEL, and eases off in time to arrive without overshoot (the velocity left to
-    close is at least what braking the acceleration at JERK would add)."""
+    """The next command toward ``target`` from velocity ``v`` and acceleration ``a``, per joint: the acceleration
+    that would still let braking at JERK arrive exactly at the target (a*dt + a|a|/(2 JERK) = gap), moved by at
+    most JERK*dt from the last and held within ACCEL."""
     gap = target - v
-    # the acceleration that would close the gap while braking at JERK: a^2 / (2 JERK) = |gap|
-    want = np.sign(gap) * np.minimum(ACCEL, np.sqrt(2.0 * JERK * np.abs(gap)))
-    a_new = a + np.clip(want - a, -JERK * dt, JERK * dt)
-    v_new = v + a_new * dt
-    # never past the target in one cycle
-    past = np.sign(target - v_new) != np.sign(gap)
-    v_new = np.where(past & (gap != 0), target, v_new)
-    a_new = np.where(past & (gap != 0), (v_new - v) / dt, a_new)
-    return v_new, a_new
+    brake = JERK * (np.sqrt(dt * dt + 2.0 * np.abs(gap) / JERK) - dt)  # |a| that closes |gap| braking at JERK
+    want = np.sign(gap) * np.minimum(ACCEL, brake)
+    a_new = np.clip(want, a - JERK * dt, a + JERK * dt)
+    return v + a_new * dt, a_new
 
 
 class Shared:
@@ -54,7 +53,7 @@ class Shared:
         self.q = ctx.Array("d", 7, lock=False)
         self.dq = ctx.Array("d", 7, lock=False)
         self.sent = ctx.Array("d", 7, lock=False)
-        self.values = ctx.Array("d", 4, lock=False)  # robot time (s), cycles, cycles lost, success rate
+        self.values = ctx.Array("d", 4, lock=False)  # robot time (s), cycles, target's time, success rate
         self.error = ctx.Array("c", ERROR_BYTES, lock=False)
         self.ready = ctx.Event()
         self.stop = ctx.Event()  # ramp to rest, finish the motion and disconnect
@@ -89,7 +88,7 @@ def run(host: str, enforce_realtime: bool, shared: Shared) -> None:
         _fail(shared, f"cannot connect to the FR3 at {host}: {type(exc).__name__}: {exc}")
         shared.ready.set()
         return
-    cycles = 0
+    cycles, parent = 0, os.getppid()
     _publish(shared, state, np.zeros(7), cycles)
     shared.ready.set()
     while not shared.stop.is_set():
@@ -110,13 +109,18 @@ def run(host: str, enforce_realtime: bool, shared: Shared) -> None:
                 cycles += 1
                 dt = max(DT, period.to_sec()) if hasattr(period, "to_sec") else DT
                 with shared.lock:
-                    target = np.array(shared.target[:])
+                    target, given = np.array(shared.target[:]), shared.values[2]
                 stopping = shared.stop.is_set()
-                if stopping or not np.all(np.isfinite(target)):
+                stale = time.monotonic() - given > STALE_S or os.getppid() != parent
+                if stopping or stale or not np.all(np.isfinite(target)):
                     target = np.zeros(7)
+                if os.getppid() != parent:  # the session is gone: come to rest, then end
+                    shared.stop.set()
                 v, a = limited(target, v, a, dt)
+                done = stopping and np.abs(v).max() < 1e-6 and np.abs(a).max() < 1e-3  # at rest: finish
+                if done:
+                    v, a = np.zeros(7), np.zeros(7)
                 command = pf.JointVelocities(v.tolist())
-                done = stopping and not np.any(v) and not np.any(a)
                 if done:
                     command.motion_finished = True
                 control.writeOnce(command)
@@ -164,8 +168,10 @@ class ArmLink:
         return text
 
     def command(self, velocity: np.ndarray) -> None:
+        """The velocity the arm should approach; it holds for STALE_S, then the link brings the arm to rest."""
         with self.shared.lock:
             self.shared.target[:] = [float(x) for x in velocity]
+            self.shared.values[2] = time.monotonic()
 
     def read(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, float]:
         """(q, dq, the velocity last sent, the share of commands the robot received)."""
