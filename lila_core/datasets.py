@@ -33,6 +33,9 @@ class Demo:
 class Dataset:
     demos: list[Demo]
     data_hz: float
+    #: the joint limits (q_min, q_max) of the arm the demonstrations were recorded on, when known: a model
+    #: trained on them is for an arm with those limits (``index.json``'s ``joint_range``)
+    joint_range: tuple[list[float], list[float]] | None = None
 
     @property
     def tasks(self) -> list[str]:
@@ -64,6 +67,8 @@ class Dataset:
             np.savez_compressed(folder / name, **arrays)
             entries.append({"file": name, "task": demo.task, "utterances": demo.utterances, "style": demo.style})
         index = {"format": FORMAT, "data_hz": self.data_hz, "demos": entries}
+        if self.joint_range is not None:
+            index["joint_range"] = {"q_min": list(self.joint_range[0]), "q_max": list(self.joint_range[1])}
         (folder / "index.json").write_text(json.dumps(index, indent=1) + "\n")
         return folder
 
@@ -92,7 +97,21 @@ class Dataset:
         hz = index.get("data_hz")
         if not isinstance(hz, int | float) or not hz > 0:
             raise LilaError(f"{index_path}: data_hz must be a positive number")
-        return cls(demos=demos, data_hz=float(hz))
+        return cls(demos=demos, data_hz=float(hz), joint_range=read_joint_range(index, index_path, dofs.pop()))
+
+
+def read_joint_range(meta: dict, path: Path, dof: int) -> tuple[list[float], list[float]] | None:
+    """A file's optional ``joint_range`` ({"q_min": [...], "q_max": [...]}, one value per joint), checked."""
+    raw = meta.get("joint_range")
+    if raw is None:
+        return None
+    try:
+        lo, hi = [float(x) for x in raw["q_min"]], [float(x) for x in raw["q_max"]]
+    except (KeyError, TypeError, ValueError):
+        raise LilaError(f"{path}: joint_range must be {{\"q_min\": [...], \"q_max\": [...]}}") from None
+    if len(lo) != dof or len(hi) != dof or not all(a < b for a, b in zip(lo, hi)):
+        raise LilaError(f"{path}: joint_range needs {dof} increasing (q_min, q_max) pairs")
+    return lo, hi
 
 
 def _load_demo(folder: Path, entry: dict) -> Demo:
@@ -119,9 +138,11 @@ class DatasetWriter:
     (free-form, e.g. attempts per task) is kept in the index so a later run can resume where this one stopped.
     """
 
-    def __init__(self, folder: Path, data_hz: float, resume: bool = False):
+    def __init__(self, folder: Path, data_hz: float, resume: bool = False,
+                 joint_range: tuple[list[float], list[float]] | None = None):
         self.folder = Path(folder)
         self.data_hz = data_hz
+        self.joint_range = joint_range
         self.entries: list[dict] = []
         self.progress: dict = {}
         index_path = self.folder / "index.json"
@@ -157,6 +178,8 @@ class DatasetWriter:
         # in a fixed order (task, then seed when recorded), whichever demonstration finished first
         self.entries.sort(key=lambda e: (e["task"], e.get("seed", -1), e["file"]))
         index = {"format": FORMAT, "data_hz": self.data_hz, "demos": self.entries, "progress": self.progress}
+        if self.joint_range is not None:
+            index["joint_range"] = {"q_min": list(self.joint_range[0]), "q_max": list(self.joint_range[1])}
         tmp = self.folder / "index.json.tmp"
         tmp.write_text(json.dumps(index, indent=1) + "\n")
         tmp.replace(self.folder / "index.json")

@@ -23,6 +23,9 @@ class LatentActionModel(ABC):
     conditioned: bool  # whether the decoder reads the language embedding
     #: the exemplars the model was trained with, for grounding instructions against; None if it carries none
     bank: ExemplarBank | None = None
+    #: the joint limits (q_min, q_max) of the arm its training data was recorded on, or None when unknown: a
+    #: controller refuses the model on an arm with other limits (its motions were learned inside those)
+    joint_range: tuple[list[float], list[float]] | None = None
 
     @abstractmethod
     def decode(self, state: np.ndarray, z: np.ndarray, embedding: np.ndarray | None) -> np.ndarray:

@@ -13,6 +13,7 @@ from pathlib import Path
 import numpy as np
 
 from .bank import ExemplarBank
+from .datasets import read_joint_range
 from .errors import ConfigError, LilaError
 from .jsonfile import read_object
 from .model import LatentActionModel
@@ -83,6 +84,8 @@ class TrainedFolder:
     data_hz: float
     windows: int
     bank: ExemplarBank
+    #: the joint limits of the arm the training data came from, or None when the folder does not say
+    joint_range: tuple[list[float], list[float]] | None = None
 
     @classmethod
     def read(cls, folder: Path) -> "TrainedFolder":
@@ -110,8 +113,9 @@ class TrainedFolder:
         if bank.dim != dims["embedding_dim"]:
             raise LilaError(f"{meta_path}: bank embeddings have {bank.dim} dimensions, the model "
                             f"{dims['embedding_dim']}")
+        joint_range = read_joint_range(meta, meta_path, dims["state_dim"])
         return cls(folder, meta, read_tensors(weights), meta["arch"], dims["state_dim"], dims["latent_dim"],
-                   dims["hidden_dim"], dims["embedding_dim"], mean, std, scale, data_hz, windows, bank)
+                   dims["hidden_dim"], dims["embedding_dim"], mean, std, scale, data_hz, windows, bank, joint_range)
 
     def normalise(self, state: np.ndarray) -> np.ndarray:
         return ((np.atleast_2d(state) - self.state_mean) / self.state_std).astype(np.float32)

@@ -25,6 +25,10 @@ def test_cross_experiment(cli, tmp_path):
                   "--epochs", "4", "--seed", "0", "--out", str(out), "--json", timeout=300)
         assert res.returncode == 0, res.stderr
         models[label] = f"{label}:{arch}={out}"
+    # the arm the demonstrations were recorded on travels with them into every model trained from them
+    recorded = json.loads((tmp_path / "demos" / "index.json").read_text())["joint_range"]
+    assert len(recorded["q_min"]) == 2 and all(a < b for a, b in zip(recorded["q_min"], recorded["q_max"]))
+    assert json.loads((tmp_path / "lila-1" / "model.json").read_text())["joint_range"] == recorded
     study = cli("lila", "study", "--scene", "cross", *[a for m in models.values() for a in ("--method", m)],
                 "--users", "3", "--seed", "0", "--max-seconds", "8", "--out", str(tmp_path / "study"), "--json",
                 timeout=600)

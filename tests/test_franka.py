@@ -67,6 +67,35 @@ def test_the_1khz_stream_keeps_inside_its_acceleration_and_jerk_and_never_oversh
     assert out[1600:].max() <= 1e-12  # from -0.5 to zero without crossing it
 
 
+def test_a_panda_model_is_refused_on_the_fr3_unless_forced(caplog):
+    """The bundled LILA model was recorded on the Panda (its model.json's joint_range): on an arm with the FR3's
+    limits it is refused with the reason, on the Panda's accepted, and with controller.force driven anyway."""
+    from pathlib import Path
+
+    from lila_core import ConfigError, RobotLimits
+    from lila_franka import arm
+    from lila_latent.controller import LearnedConfig, LilaController
+
+    model = Path(__file__).resolve().parents[1] / "robots" / "lila_panda_bullet" / "models" / "lila"
+
+    class Arm:  # only what setup reads: the joint count and the limits
+        dof = 7
+
+        def __init__(self, q_min, q_max):  # type: ignore[no-untyped-def]
+            self.q_min, self.q_max = np.asarray(q_min), np.asarray(q_max)
+
+        def limits(self) -> RobotLimits:
+            return RobotLimits(self.q_min, self.q_max, arm.DQ_MAX)
+
+    with pytest.raises(ConfigError, match=r"joint limits differ from this robot's \(joint 1: \[-2.8973, 2.8973\] "
+                                          r"there, \[-2.7437, 2.7437\] here; 7 joint\(s\) differ\)"):
+        LilaController(LearnedConfig(model=model)).setup(Arm(arm.Q_MIN, arm.Q_MAX))
+    panda = LilaController(LearnedConfig(model=model)).model.joint_range
+    LilaController(LearnedConfig(model=model)).setup(Arm(*panda))  # the arm it was recorded on
+    LilaController(LearnedConfig(model=model, force=True)).setup(Arm(arm.Q_MIN, arm.Q_MAX))
+    assert "driven anyway (controller.force)" in caplog.text
+
+
 def test_the_generated_urdf_is_the_dh_table():
     """The end-effector baseline's placo model of the FR3 (a URDF generated from the DH table) has the tool
     where the backend's own kinematics put it (no robot needed)."""

@@ -10,6 +10,7 @@ releasing it stops the arm.
 """
 from __future__ import annotations
 
+import logging
 from pathlib import Path
 
 import numpy as np
@@ -18,11 +19,14 @@ from pydantic import BaseModel, ConfigDict, Field
 from lila_core import Command, ConfigError, Controller, Grounded, InputFrame, LilaError, RobotBackend, RobotState
 from lila_core.modelfolder import load_model
 
+log = logging.getLogger("lila.latent")
+
 
 class LearnedConfig(BaseModel):
     model_config = ConfigDict(extra="forbid")
     model: Path = Field(description="model folder (`lila train`, or any architecture a plugin registers)")
     speed: float = Field(1.0, gt=0, le=5, description="multiplies the decoded joint velocities")
+    force: bool = Field(False, description="drive a model recorded on an arm with other joint limits anyway")
 
 
 class LearnedController(Controller):
@@ -54,6 +58,21 @@ class LearnedController(Controller):
         if robot.dof != self.model.state_dim:
             raise LilaError(f"the model in {self.config.model} drives {self.model.state_dim} joints, the robot "
                             f"has {robot.dof}")
+        recorded = getattr(self.model, "joint_range", None)
+        if recorded is not None:
+            limits = robot.limits()
+            off = [j for j in range(robot.dof) if abs(recorded[0][j] - limits.q_min[j]) > 1e-3
+                   or abs(recorded[1][j] - limits.q_max[j]) > 1e-3]
+            if off:
+                j = off[0]
+                why = (f"the model in {self.config.model} was recorded on an arm whose joint limits differ from "
+                       f"this robot's (joint {j + 1}: [{recorded[0][j]:.4f}, {recorded[1][j]:.4f}] there, "
+                       f"[{limits.q_min[j]:.4f}, {limits.q_max[j]:.4f}] here; {len(off)} joint(s) differ): its "
+                       "motions were learned inside the other arm's range")
+                if not self.config.force:
+                    raise ConfigError(f"controller.model: {why}. Record demonstrations on this arm and train "
+                                      "a model for it, or set controller.force=true to drive it anyway")
+                log.warning("%s; driven anyway (controller.force)", why)
 
     def _embedding(self, grounded: Grounded | None) -> np.ndarray | None:
         if not self.model.conditioned:

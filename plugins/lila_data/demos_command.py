@@ -84,9 +84,11 @@ def demos(args: argparse.Namespace) -> int:
     try:
         tasks = list(scene_tasks(scene, args.tasks))
         utterances = _utterances(scene, tasks, args.annotations)
+        limits = robot.limits()
     finally:
         robot.close()
-    writer = DatasetWriter(Path(args.out), hz, resume=args.resume)
+    joint_range = ([float(x) for x in limits.q_min], [float(x) for x in limits.q_max])
+    writer = DatasetWriter(Path(args.out), hz, resume=args.resume, joint_range=joint_range)
     attempted = {t: int(writer.progress.get(t, {}).get("attempted", 0)) for t in tasks}
     wanted = {t: max(0, args.per_task - writer.count(t)) for t in tasks}
     limit = {t: attempted[t] + wanted[t] * args.max_attempts for t in tasks}

@@ -57,7 +57,7 @@ def train(args: argparse.Namespace) -> int:
     log.info("%d training samples per epoch from %d demonstrations (%d held out), built in %.1f s",
              len(trainer.train), trainer.n_train_demos, trainer.n_val_demos, trainer.build_s)
     trained = trainer.run(progress=True)
-    out = folder.save(trained, bank, dataset.data_hz, Path(args.out), dataset.tasks)
+    out = folder.save(trained, bank, dataset.data_hz, Path(args.out), dataset.tasks, dataset.joint_range)
     m = trained.metrics
     log.info("trained %s in %.1f s (%.0f samples/s): train %.3e, val %s -> %s", args.arch, m["seconds"],
              m["samples_per_s"], m["train_loss"], "-" if m["val_loss"] is None else f"{m['val_loss']:.3e}", out)

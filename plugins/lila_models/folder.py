@@ -14,8 +14,10 @@ from lila_core.modelfolder import TrainedFolder, write
 from .nets import ARCHS, build
 
 
-def save(trained, bank: ExemplarBank, data_hz: float, folder: Path, tasks: list[str]) -> Path:  # type: ignore[no-untyped-def]
-    """Write a trained network (any architecture's ``torch.nn.Module``) as a model folder."""
+def save(trained, bank: ExemplarBank, data_hz: float, folder: Path, tasks: list[str],  # type: ignore[no-untyped-def]
+         joint_range: tuple[list[float], list[float]] | None = None) -> Path:
+    """Write a trained network (any architecture's ``torch.nn.Module``) as a model folder; ``joint_range``: the
+    limits of the arm its data was recorded on, when known."""
     net, r = trained.net, trained.recipe
     tensors = {k: v.detach().cpu().contiguous().numpy() for k, v in net.state_dict().items()}
     meta = {
@@ -29,6 +31,8 @@ def save(trained, bank: ExemplarBank, data_hz: float, folder: Path, tasks: list[
         "history": trained.metrics.get("history", []),
         "bank": bank.to_json(),
     }
+    if joint_range is not None:
+        meta["joint_range"] = {"q_min": list(joint_range[0]), "q_max": list(joint_range[1])}
     return write(folder, tensors, meta)
 
 

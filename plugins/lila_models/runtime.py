@@ -24,6 +24,7 @@ class TrainedModel(LatentActionModel):
         self.state_dim, self.latent_dim = self.fields.state_dim, self.fields.latent_dim
         self.conditioned = loaded.arch in ("lila", "imitation")
         self.bank = self.fields.bank
+        self.joint_range = self.fields.joint_range
         self._film_key: bytes | None = None
         self._film = None
 
