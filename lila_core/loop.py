@@ -139,6 +139,7 @@ class ControlLoop:
         self.overruns = 0  # steps whose controller took longer than a period (a fault only in real time)
         self.homing: np.ndarray | None = None  # a robot that cannot teleport, going home after a reset
         self._homing_best: tuple[float, float] | None = None  # the closest it came, and when
+        self.robot_faults = 0  # stops the robot made itself (RobotBackend.fault), each said once
         self._posted: set[str] = set()  # core events a display sent, applied at the next step
         self._posted_lock = threading.Lock()  # guards them, and the start of the grounding worker
         self._interrupted = False  # Ctrl-C pressed: the session ends at the next step
@@ -265,9 +266,13 @@ class ControlLoop:
         posted = self._take_posted()
         self._safety.note_events(posted)
         events = (frame.events if frame is not None else frozenset()) | posted
+        recover = getattr(self.robot, "recover", None)
+        if "reset" in events and callable(recover):  # the robot's own recovery: on the person's reset only
+            recover()
         self._robot_fault()
         if "stop" in events:
             self.setting_up = None  # STOP is not the moment to lay out the scene
+            self.homing = None  # nor to go on driving home
         said_reset = None
         if "reset" in events:
             state, said_reset = self._reset(state)
@@ -339,17 +344,17 @@ class ControlLoop:
         fault = getattr(self.robot, "fault", None)
         text = fault() if callable(fault) else None
         if text:
+            if self._safety.latched != "robot_fault":  # a new fault (each one said, even with the same text)
+                self.robot_faults += 1
             self._safety.note_robot_fault()
-            self._warn(f"robot:{text}", f"the robot stopped the motion: {text}; press reset to recover")
+            self._warn(f"robot:{self.robot_faults}", f"the robot stopped the motion: {text}; press reset to "
+                                                     "recover")
 
     def _reset(self, state: RobotState) -> tuple[RobotState, str]:
         """The ``reset`` event: the task starts over. A simulator puts the arm home at once and the scene's
         objects back where the session laid them out (scored afresh); a real arm goes home through the filter
         and its objects stay where they are. The instruction is kept, and said: never a shown instruction
         the arm ignores. Returns the state to act on and what was done, in a person's words."""
-        recover = getattr(self.robot, "recover", None)
-        if callable(recover):  # the robot's own error recovery, on the person's reset and never by itself
-            recover()
         home = getattr(self.robot, "home", None)
         objects = ""
         if getattr(self.robot, "can_teleport", True):

@@ -32,6 +32,9 @@ class RobotLimits:
     q_max: np.ndarray
     dq_max: np.ndarray  # datasheet joint speed limits, rad/s (or m/s for prismatic joints)
     jacobian: Callable[[RobotState], np.ndarray] | None = None
+    #: the acceleration (rad/s^2) the arm follows the filter's commands with, when it is lower than the filter's
+    #: own limit (a real arm's driver that limits its own stream): the filter ramps and brakes within it
+    ddq_max: float | None = None
 
 
 @dataclass

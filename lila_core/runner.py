@@ -172,6 +172,9 @@ def run_session(setup: Setup) -> tuple[dict, Path]:
     """Build robot, scene, input, controller and grounding, run the loop, and return (summary, session folder)."""
     robot = _build(setup.robot, "robot")
     try:
+        if setup.session.fast and not getattr(robot, "can_teleport", True):
+            raise ConfigError(f"session.fast: simulated time needs a simulator; {setup.robot.component.name!r} "
+                              "is a real arm and runs in real time (drop --fast)")
         scene = _build(setup.scene, "scene") if setup.scene else None
         if scene is not None:
             scene.setup(robot)

@@ -52,7 +52,9 @@ class SafetyFilter:
         if config.max_joint_speed is not None:
             cap = np.minimum(cap, config.max_joint_speed)
         self.speed_cap = cap
-        self.dv_max = config.max_joint_accel * period
+        #: the filter's acceleration: its own limit, or the arm's when that is lower (RobotLimits.ddq_max)
+        self.accel = min(config.max_joint_accel, limits.ddq_max or config.max_joint_accel)
+        self.dv_max = self.accel * period
         self.previous = np.zeros(n)
         self.last_input_t: float | None = None
         self.latched: str | None = None  # "stop" or "nonfinite", until a reset event
@@ -180,7 +182,7 @@ class SafetyFilter:
         like the speed limit, so the direction of motion is kept.
         """
         margin = self.config.joint_limit_margin
-        a, dt = self.config.max_joint_accel, self.period
+        a, dt = self.accel, self.period
         room = np.where(v > 0, np.asarray(self.limits.q_max) - margin - q, q - np.asarray(self.limits.q_min) - margin)
         r = np.maximum(room, 0.0)
         # the largest speed from which decelerating by a·dt per step stops within the room left

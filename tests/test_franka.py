@@ -209,6 +209,24 @@ def test_stop_ramps_to_rest_and_bad_input_never_makes_the_robot_abort(cli, tmp_p
     assert summary["final_speed"] < 0.05  # read as the filter's ramp ends; the 1 kHz ramp finishes after it
 
 
+def test_a_stale_target_brings_the_arm_to_rest_by_itself(sim):
+    """The session stops sending (stalled, or gone): after the stale time the link ramps to zero on its own."""
+    import time
+
+    from lila_franka.link import ArmLink
+
+    link = ArmLink(sim)
+    try:
+        link.command(np.array([0.2, 0, 0, 0, 0, 0, 0]))
+        time.sleep(0.1)
+        assert link.read()[2][0] > 0.1  # moving, toward the one command it was given
+        time.sleep(0.6)
+        assert np.abs(link.read()[2]).max() < 1e-6 and not link.error()  # at rest, nothing aborted
+    finally:
+        link.close()
+    assert not link.process.is_alive()
+
+
 def test_the_hand_closes_as_a_grasp_and_opens(sim):
     import time
 

@@ -268,6 +268,56 @@ def test_an_arm_blocked_on_its_way_home_is_given_back_to_the_stick(tmp_path):
     assert steps[-1]["q"][1] > 0.2  # the stick's last push moved joint 2 again
 
 
+def test_a_robot_fault_latches_a_stop_that_one_reset_recovers(tmp_path):
+    """A robot that stops a motion itself (RobotBackend.fault) holds the arm with the filter's stop, said once
+    with its own words; one reset asks it to recover (never before), and the arm moves again."""
+    frames = [InputFrame(axes=(1.0, 0.0))] * 10 + [InputFrame(axes=(1.0, 0.0))] * 20 + \
+        [InputFrame(axes=(0.0, 0.0), events=frozenset({"reset"}))] + [InputFrame(axes=(1.0, 0.0))] * 19
+    lp, robot = loop(Scripted(frames), steps=50, folder=tmp_path)
+    robot.can_teleport, robot.home = False, None
+    steps_seen, recovered = [0], []
+    robot.fault = lambda: "cartesian_reflex: a collision" if steps_seen[0] >= 10 and not recovered else None
+    robot.recover = lambda: recovered.append(steps_seen[0])
+    lp.observers.append(lambda now: steps_seen.__setitem__(0, steps_seen[0] + 1))
+    summary = lp.run()
+    steps = read_steps(tmp_path)
+    assert recovered == [30]  # on the reset, once
+    held = steps[11:30]
+    assert all("robot_fault" in r["safety"] for r in held) and not np.any(held[-1]["cmd_safe"])
+    assert "robot_fault" not in steps[31]["safety"]  # one reset was enough
+    assert any(np.any(r["cmd_safe"]) for r in steps[31:])  # and the arm moves again
+    said = [w for w in summary["warnings"] if "cartesian_reflex" in w]
+    assert len(said) == 1 and "press reset to recover" in said[0]
+
+
+def test_a_real_arm_never_runs_in_simulated_time():
+    from lila_core.assemble import robot_and_scene
+    from lila_core.errors import ConfigError
+    from lila_core.plugins import Component, PluginManager
+
+    class RealArm(Cross2D):
+        can_teleport = False
+
+    registry = PluginManager().registry
+    registry.add(Component("robots", "real-arm", RealArm, Cross2DConfig, "a test"))
+    with pytest.raises(ConfigError, match="is a real arm; this tool runs simulated worlds"):
+        robot_and_scene(registry, None, "real-arm")
+
+
+def test_the_filter_ramps_within_what_the_arm_follows():
+    """RobotLimits.ddq_max below the filter's own acceleration (a real arm's driver limits its stream): the
+    filter's ramp and its braking before the joint limits use it."""
+    from lila_core import RobotLimits, RobotState
+    from lila_core.safety import SafetyFilter
+
+    limits = RobotLimits(np.array([-1.0, -1.0]), np.array([1.0, 1.0]), np.array([2.0, 2.0]), ddq_max=2.0)
+    flt = SafetyFilter(SafetyConfig(), limits, 0.05, lambda: 0.0)
+    flt.note_input(InputFrame(axes=(1.0, 0.0), t=0.0))
+    state = RobotState(q=np.zeros(2), dq=np.zeros(2), ee_pose=np.zeros(7), gripper=0.0, t=0.0)
+    first = flt.filter(Command(joint_velocity=np.array([1.0, 0.0])), state).command.joint_velocity
+    assert first[0] == pytest.approx(2.0 * 0.05)  # not the filter's default 5 rad/s^2
+
+
 class Grounds(Grounding):
     """Grounds every utterance to one task, as a mistaken retrieval would."""
 

@@ -27,7 +27,8 @@ def _grounding(registry, controller):  # type: ignore[no-untyped-def]
     problems: list[str] = []
     section = default_grounding(registry, controller, problems)
     if section is None:
-        raise ConfigError(problems)
+        raise ConfigError(problems or [f"--instruction: no grounding for controller {controller.component.name!r}"
+                                       " (it reads no instruction)"])
     share_model_folder(section, controller)
     return section.build()
 

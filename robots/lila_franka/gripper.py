@@ -41,7 +41,11 @@ class Hand:
         self.error = ctx.Array("c", 300)
         self.process = ctx.Process(target=run, args=(host, force, self.commands, self.width, self.error),
                                    daemon=True, name="lila-franka-hand")
-        self.process.start()
+        previous = signal.signal(signal.SIGINT, signal.SIG_IGN)  # the child starts with Ctrl-C ignored
+        try:
+            self.process.start()
+        finally:
+            signal.signal(signal.SIGINT, previous)
         self.closed: bool | None = None
 
     def set(self, closed: bool) -> None:
@@ -54,3 +58,4 @@ class Hand:
         self.process.join(3.0)
         if self.process.is_alive():
             self.process.terminate()
+            self.process.join(1.0)

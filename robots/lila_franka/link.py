@@ -45,7 +45,9 @@ def limited(target: np.ndarray, v: np.ndarray, a: np.ndarray, dt: float) -> tupl
 
 
 class Shared:
-    """The arrays both processes see (created by the session, handed to the link process)."""
+    """The arrays both processes see (created by the session, handed to the link process). The link never waits
+    for their lock: a session holding it (or stalled while holding it) costs the link one cycle's fresh target,
+    never a cycle."""
 
     def __init__(self, ctx) -> None:  # type: ignore[no-untyped-def]
         self.lock = ctx.Lock()
@@ -53,30 +55,36 @@ class Shared:
         self.q = ctx.Array("d", 7, lock=False)
         self.dq = ctx.Array("d", 7, lock=False)
         self.sent = ctx.Array("d", 7, lock=False)
-        self.values = ctx.Array("d", 4, lock=False)  # robot time (s), cycles, target's time, success rate
+        self.f_t_ee = ctx.Array("d", 16, lock=False)  # the arm's own tool frame past the flange (column-major)
+        #: robot time (s), cycles, the target's time, the share of commands received, faults so far, the fault
+        #: a recovery was asked for
+        self.values = ctx.Array("d", 6, lock=False)
         self.error = ctx.Array("c", ERROR_BYTES, lock=False)
         self.ready = ctx.Event()
         self.stop = ctx.Event()  # ramp to rest, finish the motion and disconnect
-        self.recover = ctx.Event()  # after an abort: automatic error recovery, then a new motion
 
 
 def _publish(shared: Shared, state, sent: np.ndarray, cycles: int) -> None:  # type: ignore[no-untyped-def]
-    with shared.lock:
-        shared.q[:] = list(state.q)
-        shared.dq[:] = list(state.dq)
-        shared.sent[:] = sent.tolist()
-        shared.values[0] = float(state.time.to_sec()) if hasattr(state.time, "to_sec") else 0.0
-        shared.values[1] = float(cycles)
-        shared.values[3] = float(state.control_command_success_rate)
+    q, dq, v = list(state.q), list(state.dq), sent.tolist()
+    rate = float(state.control_command_success_rate)
+    if shared.lock.acquire(False):  # busy: the session reads the previous state, a millisecond old
+        try:
+            shared.q[:], shared.dq[:], shared.sent[:] = q, dq, v
+            shared.values[1], shared.values[3] = float(cycles), rate
+        finally:
+            shared.lock.release()
 
 
-def _fail(shared: Shared, text: str) -> None:
+def _fail(shared: Shared, text: str, fault: bool = True) -> None:
     with shared.lock:
         shared.error.value = text.encode("utf-8", "replace")[: ERROR_BYTES - 1]
+        if fault:
+            shared.values[4] += 1
 
 
-def run(host: str, enforce_realtime: bool, shared: Shared) -> None:
-    """The link process: connect, publish the state, and run joint-velocity motions until told to stop."""
+def run(host: str, enforce_realtime: bool, stale_s: float, shared: Shared) -> None:
+    """The link process: connect, publish the state, and run joint-velocity motions until told to stop, the
+    robot is lost, or the session's process is gone."""
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl-C is the session's to handle: it ramps and closes us
     try:
         import pylibfranka as pf
@@ -84,39 +92,49 @@ def run(host: str, enforce_realtime: bool, shared: Shared) -> None:
         config = pf.RealtimeConfig.kEnforce if enforce_realtime else pf.RealtimeConfig.kIgnore
         robot = pf.Robot(host, config)
         state = robot.read_once()
+        shared.f_t_ee[:] = list(state.F_T_EE)
     except Exception as exc:  # the session reports it, with the robot library's own words
-        _fail(shared, f"cannot connect to the FR3 at {host}: {type(exc).__name__}: {exc}")
+        _fail(shared, f"cannot connect to the FR3 at {host}: {type(exc).__name__}: {exc}", fault=False)
         shared.ready.set()
         return
     cycles, parent = 0, os.getppid()
     _publish(shared, state, np.zeros(7), cycles)
     shared.ready.set()
-    while not shared.stop.is_set():
-        if shared.error.value:  # a motion aborted: hold until the person's reset asks for recovery
-            if shared.recover.wait(0.05):
-                shared.recover.clear()
-                try:
-                    robot.automatic_error_recovery()
-                    _fail(shared, "")
-                except Exception as exc:
-                    _fail(shared, f"recovery failed: {exc}")
+    fatal = (pf.NetworkException, pf.RealtimeException)  # the robot is gone, or cannot be run here at all
+    while not shared.stop.is_set() and os.getppid() == parent:
+        if shared.error.value:  # a motion aborted: hold until the person's reset asks to recover this fault
+            with shared.lock:
+                asked = shared.values[5] == shared.values[4]
+            if not asked:
+                time.sleep(0.02)
+                continue
+            try:
+                robot.automatic_error_recovery()
+                _fail(shared, "", fault=False)
+            except fatal as exc:
+                _fail(shared, f"{type(exc).__name__}: {exc}")
+                return
+            except Exception as exc:
+                _fail(shared, f"recovery failed: {exc}")
             continue
-        v, a = np.zeros(7), np.zeros(7)
+        v, a, target, given = np.zeros(7), np.zeros(7), np.zeros(7), 0.0
         try:
             control = robot.start_joint_velocity_control(pf.ControllerMode.JointImpedance)
             while True:
                 state, period = control.readOnce()
                 cycles += 1
                 dt = max(DT, period.to_sec()) if hasattr(period, "to_sec") else DT
-                with shared.lock:
-                    target, given = np.array(shared.target[:]), shared.values[2]
-                stopping = shared.stop.is_set()
-                stale = time.monotonic() - given > STALE_S or os.getppid() != parent
-                if stopping or stale or not np.all(np.isfinite(target)):
-                    target = np.zeros(7)
-                if os.getppid() != parent:  # the session is gone: come to rest, then end
-                    shared.stop.set()
-                v, a = limited(target, v, a, dt)
+                if shared.lock.acquire(False):  # busy: this cycle keeps the last target it read
+                    try:
+                        target, given = np.array(shared.target[:]), shared.values[2]
+                    finally:
+                        shared.lock.release()
+                orphaned = os.getppid() != parent
+                stopping = shared.stop.is_set() or orphaned  # the session is gone: come to rest, then end
+                aim = target
+                if stopping or time.monotonic() - given > stale_s or not np.all(np.isfinite(target)):
+                    aim = np.zeros(7)
+                v, a = limited(aim, v, a, dt)
                 done = stopping and np.abs(v).max() < 1e-6 and np.abs(a).max() < 1e-3  # at rest: finish
                 if done:
                     v, a = np.zeros(7), np.zeros(7)
@@ -127,7 +145,7 @@ def run(host: str, enforce_realtime: bool, shared: Shared) -> None:
                 _publish(shared, state, v, cycles)
                 if done:
                     break
-        except pf.NetworkException as exc:  # the robot is gone: this process ends, and the session with it
+        except fatal as exc:  # this process ends, and the session with it
             _fail(shared, f"{type(exc).__name__}: {exc}")
             return
         except Exception as exc:  # a reflex, a limit: the robot's own text, latched until a recovery
@@ -145,19 +163,30 @@ def run(host: str, enforce_realtime: bool, shared: Shared) -> None:
 class ArmLink:
     """The session's handle on the link process."""
 
-    def __init__(self, host: str, enforce_realtime: bool = False, connect_timeout_s: float = 10.0):
+    def __init__(self, host: str, enforce_realtime: bool = False, connect_timeout_s: float = 10.0,
+                 control_hz: float = 20.0):
         ctx = mp.get_context("spawn")  # a fresh interpreter: nothing of the session's threads or locks
         self.shared = Shared(ctx)
-        self.process = ctx.Process(target=run, args=(host, enforce_realtime, self.shared), daemon=True,
+        stale_s = max(STALE_S, 3.0 / control_hz)  # three of the session's periods at the least
+        self.process = ctx.Process(target=run, args=(host, enforce_realtime, stale_s, self.shared), daemon=True,
                                    name="lila-franka-1kHz")
-        self.process.start()
-        if not self.shared.ready.wait(connect_timeout_s):
+        previous = signal.signal(signal.SIGINT, signal.SIG_IGN)  # the child starts with Ctrl-C ignored
+        try:
+            self.process.start()
+        finally:
+            signal.signal(signal.SIGINT, previous)
+        try:
+            deadline = time.monotonic() + connect_timeout_s
+            while not self.shared.ready.wait(0.05):
+                if not self.process.is_alive():
+                    raise ConnectionError(f"the link to the FR3 at {host} ended before it connected")
+                if time.monotonic() > deadline:
+                    raise TimeoutError(f"no answer from an FR3 at {host} within {connect_timeout_s:g} s")
+            if self.error():
+                raise ConnectionError(self.error())
+        except BaseException:
             self.close()
-            raise TimeoutError(f"no answer from an FR3 at {host} within {connect_timeout_s:g} s")
-        if self.error():
-            error = self.error()
-            self.close()
-            raise ConnectionError(error)
+            raise
 
     def error(self) -> str:
         """The robot's latched error text ('' when none), or why the link process is gone."""
@@ -167,20 +196,36 @@ class ArmLink:
             return "the connection to the robot ended (its process exited)"
         return text
 
-    def command(self, velocity: np.ndarray) -> None:
-        """The velocity the arm should approach; it holds for STALE_S, then the link brings the arm to rest."""
+    def faults(self) -> int:
+        """How many motions the robot has aborted so far."""
         with self.shared.lock:
-            self.shared.target[:] = [float(x) for x in velocity]
+            return int(self.shared.values[4])
+
+    def tool_frame(self) -> np.ndarray:
+        """The arm's own F_T_EE (the tool past the flange), as it reported it at connection."""
+        with self.shared.lock:
+            values = list(self.shared.f_t_ee[:])
+        T = np.asarray(values).reshape(4, 4, order="F")
+        return T if abs(T[3, 3] - 1.0) < 1e-9 else np.eye(4)
+
+    def command(self, velocity: np.ndarray) -> None:
+        """The velocity the arm should approach; it holds for a few periods, then the link brings the arm to
+        rest by itself."""
+        values = [float(x) for x in velocity]
+        with self.shared.lock:
+            self.shared.target[:] = values
             self.shared.values[2] = time.monotonic()
 
     def read(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, float]:
         """(q, dq, the velocity last sent, the share of commands the robot received)."""
         with self.shared.lock:
-            return (np.array(self.shared.q[:]), np.array(self.shared.dq[:]), np.array(self.shared.sent[:]),
-                    float(self.shared.values[3]))
+            q, dq, sent, rate = self.shared.q[:], self.shared.dq[:], self.shared.sent[:], self.shared.values[3]
+        return np.array(q), np.array(dq), np.array(sent), float(rate)
 
     def recover(self) -> None:
-        self.shared.recover.set()
+        """Ask for the robot's error recovery of the fault latched now (never of a later one)."""
+        with self.shared.lock:
+            self.shared.values[5] = self.shared.values[4]
 
     def close(self, timeout_s: float = 3.0) -> None:
         """Ramp to rest (within the limits above), finish the motion and disconnect."""
@@ -190,4 +235,3 @@ class ArmLink:
         if self.process.is_alive():
             self.process.terminate()
             self.process.join(1.0)
-

@@ -2,6 +2,7 @@
 at the session's rate, handed to the 1 kHz link process (link.py); the hand through its own process."""
 from __future__ import annotations
 
+import logging
 import tempfile
 import time
 from pathlib import Path
@@ -13,7 +14,10 @@ from lila_core import (Command, ConfigError, LilaError, RobotBackend, RobotDescr
 from scipy.spatial.transform import Rotation
 
 from . import arm
+from .link import ACCEL
 from .config import FrankaConfig
+
+log = logging.getLogger("lila.franka")
 
 
 class FrankaRobot(RobotBackend):
@@ -35,21 +39,30 @@ class FrankaRobot(RobotBackend):
             raise ConfigError("robot franka needs pylibfranka: pip install 'lila[franka]'") from None
         self.config, self.control_hz = config, config.control_hz
         try:
-            self.link = ArmLink(config.host, config.realtime == "enforce", config.connect_timeout_s)
+            self.link = ArmLink(config.host, config.realtime == "enforce", config.connect_timeout_s,
+                                config.control_hz)
         except (TimeoutError, ConnectionError) as exc:
             raise ConfigError(f"robot.host: {exc}") from None
-        self.f_t_ee = np.eye(4)  # the tool frame past the flange (the arm's own F_T_EE; franka-sim has none)
+        self.f_t_ee = self.link.tool_frame()  # the arm's own F_T_EE (identity on franka-sim, which has no hand)
+        self.recovery_asked = 0  # the fault a reset asked the robot to recover from
         self.hand = None
+        self.hand_said = False
+        self.t0 = time.monotonic()
+        self.urdf: Path | None = None
         if config.gripper:
             from .gripper import Hand
 
-            self.hand = Hand(config.host, config.grasp_force)
-        self.t0 = time.monotonic()
-        self.urdf: Path | None = None
+            try:
+                self.hand = Hand(config.host, config.grasp_force)
+            except BaseException:
+                self.link.close()
+                raise
 
     def limits(self) -> RobotLimits:
+        # the filter ramps and brakes within what the 1 kHz link follows (its acceleration, less a share for the
+        # jerk phase's lag), so its braking before the joint limits holds on the arm
         return RobotLimits(q_min=arm.Q_MIN, q_max=arm.Q_MAX, dq_max=arm.DQ_MAX,
-                           jacobian=lambda st: self.jacobian(st.q))
+                           jacobian=lambda st: self.jacobian(st.q), ddq_max=0.85 * ACCEL)
 
     def reset(self, seed: int | None = None) -> RobotState:
         return self.state()  # never a teleport: the loop drives a real arm home through the filter
@@ -64,15 +77,22 @@ class FrankaRobot(RobotBackend):
         """The arm moves on its own 1 kHz clock; the loop's schedule paces the session. A lost robot ends it."""
         if not self.link.process.is_alive():
             raise LilaError(f"the connection to the FR3 is lost: {self.link.error()}")
+        if self.hand is not None and self.hand.error.value and not self.hand_said:
+            self.hand_said = True  # the arm goes on; the gripper key does nothing, and the person is told why
+            log.warning("the Franka Hand does not answer: %s (robot.gripper=false for an arm without one)",
+                        self.hand.error.value.decode("utf-8", "replace"))
 
     def fault(self) -> str | None:
-        """The robot's own error text while a motion is aborted, else None (a lost robot ends the session in
-        ``step`` instead)."""
-        return (self.link.error() or None) if self.link.process.is_alive() else None
+        """The robot's own error text while a motion is aborted and no recovery of it was asked for, else None
+        (a lost robot ends the session in ``step`` instead)."""
+        if not self.link.process.is_alive() or self.link.faults() <= self.recovery_asked:
+            return None
+        return self.link.error() or None
 
     def recover(self) -> None:
-        """libfranka's automatic error recovery: only on the person's reset, never by itself."""
+        """libfranka's automatic error recovery of the fault latched now: only on the person's reset."""
         if self.link.error():
+            self.recovery_asked = self.link.faults()
             self.link.recover()
 
     def state(self) -> RobotState:
