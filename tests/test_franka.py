@@ -201,7 +201,10 @@ def test_stop_ramps_to_rest_and_bad_input_never_makes_the_robot_abort(cli, tmp_p
     steps = read_steps(tmp_path / "s")
     stop = next(i for i, r in enumerate(steps) if "stop" in r["events"])
     speed = np.abs(np.asarray(steps[stop - 1]["cmd_safe"])).max()
-    ramp = int(np.ceil(speed / (5.0 * 0.05))) + 1  # the filter's deceleration: 5 rad/s^2 at 20 Hz
+    from lila_franka.link import ACCEL
+
+    # the filter's deceleration: its own 5 rad/s^2, or what the arm reports it follows (RobotLimits.ddq_max)
+    ramp = int(np.ceil(speed / (min(5.0, 0.85 * ACCEL) * 0.05))) + 1
     assert speed > 0.1 and not np.any(steps[stop + ramp]["cmd_safe"])
     reset = next(i for i, r in enumerate(steps) if "reset" in r["events"])
     q = np.array([r["q"] for r in steps[stop + ramp + 6:reset]])  # the 1 kHz ramp and the state's lag after it
