@@ -1,18 +1,23 @@
-"""The FR3 backend against franka-sim, the simulator that speaks the robot's own network protocol (started by
-.ci/run with --enforce-comm-constraints and --enforce-motion-limits; docs/franka.md). Skipped, with the reason,
-where pylibfranka or the simulator is missing."""
+"""The FR3 backend against franka-sim, the simulator that speaks the robot's own network protocol (docs/franka.md).
+
+.ci/run installs it in a virtual environment of its own and says where (``LILA_FRANKA_SIM``: its server command,
+``FR3_MJCF``: the arm model); these tests start it, with --enforce-comm-constraints and --enforce-motion-limits,
+for as long as they run (it costs a core while it runs). A server already listening on 127.0.0.1 is used as it
+is. Skipped, with the reason, where pylibfranka or the simulator is missing."""
 from __future__ import annotations
 
 import json
 import os
 import socket
+import subprocess
+import time
 
 import numpy as np
 import pytest
 
 from conftest import read_steps, write_trace
 
-HOST = os.environ.get("LILA_FRANKA_HOST", "127.0.0.1")
+HOST = "127.0.0.1"
 pytestmark = pytest.mark.slow
 #: each stick axis drives one joint at a tenth of its speed: joint-level tests
 JOINTS_SLOWLY = ("--controller", "direct", "--set", "controller.gain=0.1")
@@ -26,11 +31,48 @@ def _sim_running() -> bool:
         return False
 
 
+class Simulator:
+    """The franka-sim server these tests started (``process``), or one that was already there (None)."""
+
+    def __init__(self) -> None:
+        self.process: subprocess.Popen | None = None
+
+    def start(self) -> None:
+        self.process = subprocess.Popen([os.environ["LILA_FRANKA_SIM"], "--enforce-comm-constraints",
+                                         "--enforce-motion-limits"], stdout=subprocess.DEVNULL,
+                                        stderr=subprocess.DEVNULL)
+        deadline = time.monotonic() + 60
+        while not _sim_running():
+            if self.process.poll() is not None or time.monotonic() > deadline:
+                raise RuntimeError("franka-sim did not start")
+            time.sleep(0.2)
+
+    def stop(self) -> None:
+        if self.process is not None:
+            self.process.kill()
+            self.process.wait()
+            deadline = time.monotonic() + 10
+            while _sim_running() and time.monotonic() < deadline:
+                time.sleep(0.1)
+
+
 @pytest.fixture(scope="module")
-def sim():
+def simulator():
     pytest.importorskip("pylibfranka", reason="pylibfranka is not installed (pip install -e '.[franka]')")
+    server = Simulator()
     if not _sim_running():
-        pytest.skip(f"no franka-sim at {HOST}:1337 (.ci/run starts one; docs/franka.md says how)")
+        if not (os.environ.get("LILA_FRANKA_SIM") and os.environ.get("FR3_MJCF")):
+            pytest.skip("no franka-sim: .ci/run installs it (LILA_FRANKA_SIM, FR3_MJCF); docs/franka.md says how")
+        try:
+            server.start()
+        except RuntimeError as exc:
+            pytest.skip(str(exc))
+    yield server
+    server.stop()
+
+
+@pytest.fixture
+def sim(simulator) -> str:
     return HOST
 
 
@@ -214,8 +256,6 @@ def test_stop_ramps_to_rest_and_bad_input_never_makes_the_robot_abort(cli, tmp_p
 
 def test_a_stale_target_brings_the_arm_to_rest_by_itself(sim):
     """The session stops sending (stalled, or gone): after the stale time the link ramps to zero on its own."""
-    import time
-
     from lila_franka.link import ArmLink
 
     link = ArmLink(sim)
@@ -231,8 +271,6 @@ def test_a_stale_target_brings_the_arm_to_rest_by_itself(sim):
 
 
 def test_the_hand_closes_as_a_grasp_and_opens(sim):
-    import time
-
     from lila_franka.gripper import OPEN_WIDTH, Hand
 
     hand = Hand(sim, force=20.0)
@@ -258,8 +296,6 @@ def test_ctrl_c_ends_the_session_at_rest_not_the_robot_s_connection(tmp_path, si
     """Ctrl-C reaches every process of the terminal's group: the link and the hand ignore it, the session ramps
     the arm to rest and closes them."""
     import signal
-    import subprocess
-    import time
 
     from conftest import BIN
 
@@ -280,40 +316,29 @@ def test_ctrl_c_ends_the_session_at_rest_not_the_robot_s_connection(tmp_path, si
     assert summary["final_speed"] < 0.05 and "KeyboardInterrupt" not in err
 
 
-def test_losing_the_robot_mid_session_ends_it_with_a_clear_error_and_a_complete_log(tmp_path, sim):
-    """The simulator killed while the arm moves (last in this file: it stops the server .ci/run started and
-    runs one of its own for the session, stopped afterwards)."""
+def test_losing_the_robot_mid_session_ends_it_with_a_clear_error_and_a_complete_log(tmp_path, simulator):
+    """The simulator killed while the arm moves; it is started again for the tests after this one."""
     import signal
-    import subprocess
-    import time
 
     from conftest import BIN
 
-    server, pid = os.environ.get("LILA_FRANKA_SIM"), os.environ.get("LILA_FRANKA_SIM_PID")
-    if not (server and pid and os.environ.get("FR3_MJCF")):
-        pytest.skip("needs .ci/run's franka-sim (LILA_FRANKA_SIM, LILA_FRANKA_SIM_PID, FR3_MJCF) to stop and restart")
-    os.kill(int(pid), signal.SIGTERM)
-    deadline = time.monotonic() + 20
-    while _sim_running() and time.monotonic() < deadline:
-        time.sleep(0.2)
-    own = subprocess.Popen([server, "--enforce-comm-constraints", "--enforce-motion-limits"],
-                           stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    if simulator.process is None:
+        pytest.skip("only with a franka-sim these tests started themselves (they kill it and start it again)")
+    trace = write_trace(tmp_path / "t.jsonl", [{"t": round(i * 0.05, 2), "axes": [0.4, 0.0]} for i in range(400)])
+    session = subprocess.Popen([str(BIN / "lila-run"), "--robot", "franka", "--set", f"robot.host={HOST}",
+                                *JOINTS_SLOWLY, "--input", "replay", "--set", f"input.path={trace}", "--duration",
+                                "20", "--log", str(tmp_path / "s"), "--json"], stdout=subprocess.PIPE,
+                               stderr=subprocess.PIPE, text=True)
+    deadline = time.monotonic() + 90
+    while not (tmp_path / "s" / "steps.jsonl").exists() and time.monotonic() < deadline:
+        time.sleep(0.1)
+    time.sleep(2.0)
+    simulator.process.send_signal(signal.SIGKILL)  # the robot is gone
     try:
-        while not _sim_running() and time.monotonic() < deadline + 30:
-            time.sleep(0.2)
-        trace = write_trace(tmp_path / "t.jsonl", [{"t": round(i * 0.05, 2), "axes": [0.4, 0.0]} for i in range(400)])
-        session = subprocess.Popen([str(BIN / "lila-run"), "--robot", "franka", "--set", f"robot.host={sim}",
-                                    *JOINTS_SLOWLY, "--input", "replay", "--set", f"input.path={trace}", "--duration", "20",
-                                    "--log", str(tmp_path / "s"), "--json"], stdout=subprocess.PIPE,
-                                   stderr=subprocess.PIPE, text=True)
-        while not (tmp_path / "s" / "steps.jsonl").exists() and time.monotonic() < deadline + 90:
-            time.sleep(0.1)
-        time.sleep(2.0)
-        own.kill()  # the robot is gone
         _, err = session.communicate(timeout=60)
     finally:
-        own.kill()
-        own.wait()
+        simulator.stop()
+        simulator.start()
     assert session.returncode == 1, err
     assert "the connection to the FR3 is lost" in err and "Traceback" not in err
     steps = read_steps(tmp_path / "s")
