@@ -109,6 +109,7 @@ def _warm_up(grounding, hub: DisplayHub | None) -> None:  # type: ignore[no-unty
     except Exception as exc:  # the session's own grounding reports failures per instruction
         log.warning("the grounding failed to load: %s", exc)
         return
+    log.info("the language model is ready")
     if hub is not None:
         hub.notify("the language model is ready: say what the arm should do")
 

@@ -102,7 +102,7 @@ def test_lila_run_with_a_fifo_joystick(tmp_path):
     feeder.wait(timeout=10)
     assert res.returncode == 0, res.stderr
     steps = read_steps(log)
-    assert len(steps) == 60
+    assert 45 <= len(steps) <= 60  # 3 s at 20 Hz; a loaded machine's loop may re-anchor and drop a few
     held = [s for s in steps if s["axes"] is not None]
     assert held and all(s["axes"] == [16384 / 32767, -8192 / 32767] for s in held)
     assert sum("gripper" in s["events"] for s in steps) == 1

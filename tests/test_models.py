@@ -125,7 +125,7 @@ def test_lila_train_cli(cli, tmp_path):
     assert {"train_loss", "val_loss", "epochs", "samples_per_epoch", "seconds", "samples_per_s"} <= set(out)
     assert out["epochs"] == 2 and out["samples_per_epoch"] > 0
     bad = cli("lila", "train", "--data", str(tmp_path / "nothing"), "--out", str(tmp_path / "x"))
-    assert bad.returncode == 1 and "not a dataset" in bad.stderr
+    assert bad.returncode == 2 and "not a dataset" in bad.stderr  # a wrong argument: a usage error
 
 
 def test_learned_controller_holds_still_without_an_accepted_instruction(tmp_path):

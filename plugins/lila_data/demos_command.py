@@ -134,7 +134,7 @@ def demos(args: argparse.Namespace) -> int:
                         log.info("%s: %d/%d (seed %d)", task, writer.count(task), args.per_task, seed)
                 else:
                     writer.flush()
-                    log.info("%s: seed %d did not complete twice; not kept", task, seed)
+                    log.info("%s: seed %d failed its task on both tries; not kept", task, seed)
     except KeyboardInterrupt:
         for future in running:
             future.cancel()
@@ -150,6 +150,8 @@ def demos(args: argparse.Namespace) -> int:
         log.info("%s: kept %d of %d attempts", t, r["kept"], r["attempted"])
     if not writer.entries:
         raise ConfigError("no demonstration completed its task; nothing written")
+    log.info("%d demonstrations in %s (train on them with `lila train --data %s`)", len(writer.entries), args.out,
+             args.out)
     if args.json:
         print_json({"tasks": report, "out": str(args.out), "style": args.style, "workers": workers})
     return EXIT_OK

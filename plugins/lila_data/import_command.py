@@ -16,6 +16,9 @@ def import_lila(args: argparse.Namespace) -> int:
     src = Path(args.src)
     if args.out is None:
         raise ConfigError("--out: required (the dataset folder to write)")
+    if not src.is_dir():
+        raise ConfigError(f"SRC: {src} is not a folder (the release's lila-demonstrations-mturk/ or "
+                          "il-demonstrations-mturk/)")
     dataset = import_release(src, style=args.style, data_hz=args.data_hz)
     out = dataset.save(Path(args.out))
     counts = {task: len(demos) for task, demos in dataset.by_task().items()}

@@ -5,7 +5,7 @@ import argparse
 import logging
 from pathlib import Path
 
-from lila_core import ConfigError
+from lila_core import ConfigError, LilaError
 from lila_core.cli.common import EXIT_OK, print_json
 from lila_core.datasets import Dataset
 from lila_core.plugins import registry
@@ -51,7 +51,10 @@ def train(args: argparse.Namespace) -> int:
         raise ConfigError("--out: required (the model folder to write)")
     network = trainable_network(args.arch)
     grounding = embedding_grounding(args.grounding, args.embedding_model)
-    dataset = Dataset.load(Path(args.data))
+    try:
+        dataset = Dataset.load(Path(args.data))
+    except LilaError as exc:  # no dataset there, or one that cannot be read: the argument is wrong
+        raise ConfigError(f"--data: {exc}") from None
     bank = dataset_bank(dataset, grounding, args.embedding_model)
     trainer = Trainer(dataset, bank, recipe_from(args), network)
     log.info("%d training samples per epoch from %d demonstrations (%d held out), built in %.1f s",

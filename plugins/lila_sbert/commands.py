@@ -18,6 +18,8 @@ def ground(args: argparse.Namespace) -> int:
     utterances = args.utterances or [line.strip() for line in sys.stdin if line.strip()]
     if not utterances:
         raise ConfigError("no utterances: give them as arguments or one per line on stdin")
+    if not Path(args.model).exists():
+        raise ConfigError(f"--model: {args.model} does not exist (a model folder, or a dataset folder)")
     config = SbertConfig(model=args.embedding_model, bank=Path(args.model), min_similarity=args.min_similarity,
                          top_k=args.top_k)
     results = SbertGrounding(config).understand_many(utterances)
