@@ -140,20 +140,6 @@ def _practise(setup: Setup, robot, device, grounding) -> None:  # type: ignore[n
              time.perf_counter() - started)
 
 
-def _probe(device) -> None:  # type: ignore[no-untyped-def]
-    """Open a device and close it again: it is missing or refused now, before a session folder exists; the
-    loop opens it again at the start."""
-    try:
-        device.open()
-    except BaseException:
-        try:
-            device.close()
-        except Exception:
-            pass
-        raise
-    device.close()
-
-
 def _marks(scene, task: str | None) -> dict:  # type: ignore[no-untyped-def]
     """The objects where the session left them, and the task's object and target, for trajectory.png."""
     if scene is None:
@@ -204,10 +190,10 @@ def run_session(setup: Setup) -> tuple[dict, Path]:
         try:
             # a missing device is said before anything is asked or written: a device of its own is opened now
             # (the terminal, which the instruction prompt needs as it is, only checked: opened and closed)
-            if getattr(device, "reads_terminal", False):
-                _probe(device)
-            elif not getattr(device, "needs_session", False):
+            if not getattr(device, "needs_session", False):
                 loop.open_device()
+                if getattr(device, "reads_terminal", False):
+                    loop.close_device()  # the loop opens it again at the start
             if hub is not None:
                 hub.open()  # a page that cannot serve stops the session here, before anything moves
             person = getattr(device, "types_instructions", False)  # a simulated person types its own

@@ -9,7 +9,7 @@ cycle and publishes it, and moves the velocity it commands toward the session's 
 acceleration and jerk limits below, so the 20 Hz steps reach the arm as a smooth 1 kHz stream.
 
 Shared with the session (``multiprocessing`` arrays under one lock): the target (7) and when it was given, the
-state (q, dq, the command actually sent, the robot's time), a stop flag (ramp to rest and end the motion), a
+state (q, dq, the command actually sent), a stop flag (ramp to rest and end the motion), a
 recover request, and the robot's own error text once a motion aborted (a reflex, a limit, a lost connection).
 A target older than ``STALE_S`` counts as zero, so an arm whose session stalls or dies ramps to rest by itself.
 """
@@ -21,6 +21,8 @@ import signal
 import time
 
 import numpy as np
+
+from .arm import column_major
 
 #: what the 1 kHz loop lets the command do per second: a share of the FR3's datasheet acceleration and jerk
 #: (10 rad/s^2, 5000 rad/s^3), so that no command the session sends can reach the robot's own limits
@@ -56,21 +58,18 @@ class Shared:
         self.dq = ctx.Array("d", 7, lock=False)
         self.sent = ctx.Array("d", 7, lock=False)
         self.f_t_ee = ctx.Array("d", 16, lock=False)  # the arm's own tool frame past the flange (column-major)
-        #: robot time (s), cycles, the target's time, the share of commands received, faults so far, the fault
-        #: a recovery was asked for
-        self.values = ctx.Array("d", 6, lock=False)
+        #: the target's time (monotonic s), faults so far, the fault a recovery was asked for
+        self.values = ctx.Array("d", 3, lock=False)
         self.error = ctx.Array("c", ERROR_BYTES, lock=False)
         self.ready = ctx.Event()
         self.stop = ctx.Event()  # ramp to rest, finish the motion and disconnect
 
 
-def _publish(shared: Shared, state, sent: np.ndarray, cycles: int) -> None:  # type: ignore[no-untyped-def]
+def _publish(shared: Shared, state, sent: np.ndarray) -> None:  # type: ignore[no-untyped-def]
     q, dq, v = list(state.q), list(state.dq), sent.tolist()
-    rate = float(state.control_command_success_rate)
     if shared.lock.acquire(False):  # busy: the session reads the previous state, a millisecond old
         try:
             shared.q[:], shared.dq[:], shared.sent[:] = q, dq, v
-            shared.values[1], shared.values[3] = float(cycles), rate
         finally:
             shared.lock.release()
 
@@ -79,7 +78,7 @@ def _fail(shared: Shared, text: str, fault: bool = True) -> None:
     with shared.lock:
         shared.error.value = text.encode("utf-8", "replace")[: ERROR_BYTES - 1]
         if fault:
-            shared.values[4] += 1
+            shared.values[1] += 1
 
 
 def run(host: str, enforce_realtime: bool, stale_s: float, shared: Shared) -> None:
@@ -97,14 +96,14 @@ def run(host: str, enforce_realtime: bool, stale_s: float, shared: Shared) -> No
         _fail(shared, f"cannot connect to the FR3 at {host}: {type(exc).__name__}: {exc}", fault=False)
         shared.ready.set()
         return
-    cycles, parent = 0, os.getppid()
-    _publish(shared, state, np.zeros(7), cycles)
+    parent = os.getppid()
+    _publish(shared, state, np.zeros(7))
     shared.ready.set()
     fatal = (pf.NetworkException, pf.RealtimeException)  # the robot is gone, or cannot be run here at all
     while not shared.stop.is_set() and os.getppid() == parent:
         if shared.error.value:  # a motion aborted: hold until the person's reset asks to recover this fault
             with shared.lock:
-                asked = shared.values[5] == shared.values[4]
+                asked = shared.values[2] == shared.values[1]
             if not asked:
                 time.sleep(0.02)
                 continue
@@ -122,11 +121,10 @@ def run(host: str, enforce_realtime: bool, stale_s: float, shared: Shared) -> No
             control = robot.start_joint_velocity_control(pf.ControllerMode.JointImpedance)
             while True:
                 state, period = control.readOnce()
-                cycles += 1
                 dt = max(DT, period.to_sec()) if hasattr(period, "to_sec") else DT
                 if shared.lock.acquire(False):  # busy: this cycle keeps the last target it read
                     try:
-                        target, given = np.array(shared.target[:]), shared.values[2]
+                        target, given = np.array(shared.target[:]), shared.values[0]
                     finally:
                         shared.lock.release()
                 orphaned = os.getppid() != parent
@@ -142,7 +140,7 @@ def run(host: str, enforce_realtime: bool, stale_s: float, shared: Shared) -> No
                 if done:
                     command.motion_finished = True
                 control.writeOnce(command)
-                _publish(shared, state, v, cycles)
+                _publish(shared, state, v)
                 if done:
                     break
         except fatal as exc:  # this process ends, and the session with it
@@ -151,7 +149,7 @@ def run(host: str, enforce_realtime: bool, stale_s: float, shared: Shared) -> No
         except Exception as exc:  # a reflex, a limit: the robot's own text, latched until a recovery
             _fail(shared, f"{type(exc).__name__}: {exc}")
             try:
-                _publish(shared, robot.read_once(), np.zeros(7), cycles)
+                _publish(shared, robot.read_once(), np.zeros(7))
             except Exception:
                 pass
     try:
@@ -199,13 +197,13 @@ class ArmLink:
     def faults(self) -> int:
         """How many motions the robot has aborted so far."""
         with self.shared.lock:
-            return int(self.shared.values[4])
+            return int(self.shared.values[1])
 
     def tool_frame(self) -> np.ndarray:
         """The arm's own F_T_EE (the tool past the flange), as it reported it at connection."""
         with self.shared.lock:
             values = list(self.shared.f_t_ee[:])
-        T = np.asarray(values).reshape(4, 4, order="F")
+        T = column_major(values)
         return T if abs(T[3, 3] - 1.0) < 1e-9 else np.eye(4)
 
     def command(self, velocity: np.ndarray) -> None:
@@ -214,18 +212,18 @@ class ArmLink:
         values = [float(x) for x in velocity]
         with self.shared.lock:
             self.shared.target[:] = values
-            self.shared.values[2] = time.monotonic()
+            self.shared.values[0] = time.monotonic()
 
-    def read(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, float]:
-        """(q, dq, the velocity last sent, the share of commands the robot received)."""
+    def read(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(q, dq, the velocity last sent)."""
         with self.shared.lock:
-            q, dq, sent, rate = self.shared.q[:], self.shared.dq[:], self.shared.sent[:], self.shared.values[3]
-        return np.array(q), np.array(dq), np.array(sent), float(rate)
+            q, dq, sent = self.shared.q[:], self.shared.dq[:], self.shared.sent[:]
+        return np.array(q), np.array(dq), np.array(sent)
 
     def recover(self) -> None:
         """Ask for the robot's error recovery of the fault latched now (never of a later one)."""
         with self.shared.lock:
-            self.shared.values[5] = self.shared.values[4]
+            self.shared.values[2] = self.shared.values[1]
 
     def close(self, timeout_s: float = 3.0) -> None:
         """Ramp to rest (within the limits above), finish the motion and disconnect."""

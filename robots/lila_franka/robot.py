@@ -96,7 +96,7 @@ class FrankaRobot(RobotBackend):
             self.link.recover()
 
     def state(self) -> RobotState:
-        q, dq, _, _ = self.link.read()
+        q, dq, _ = self.link.read()
         width = float(self.hand.width.value) if self.hand is not None else 0.0
         return RobotState(q=q, dq=dq, ee_pose=self.forward(q), gripper=width, t=time.monotonic() - self.t0)
 
