@@ -183,7 +183,9 @@ def test_the_end_effector_baseline_drives_the_simulated_arm(cli, tmp_path, sim):
     ee = np.array([r["ee"] for r in read_steps(tmp_path / "s")])[80:]
     out = int(np.argmax(ee[:, 0]))
     assert ee[out, 0] - ee[0, 0] > 0.07  # 0.6 x 0.15 m/s for 1.5 s, at the simulator's pace
-    assert abs(ee[-1, 0] - ee[0, 0]) < 0.03 and np.abs(ee[:, 1:] - ee[0, 1:]).max() < 0.01
+    assert abs(ee[-1, 0] - ee[0, 0]) < 0.03 and np.abs(ee[:, 1] - ee[0, 1]).max() < 0.01
+    # z held within 2 cm: franka-sim's shoulder sags under gravity by about a centimetre (docs/franka.md)
+    assert np.abs(ee[:, 2] - ee[0, 2]).max() < 0.02
 
 
 def test_a_replayed_session_moves_the_simulated_arm_as_commanded(cli, tmp_path, sim):
