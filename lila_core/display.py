@@ -34,6 +34,42 @@ HOLDS = {"stop": "stopped (STOP): press reset to go on", "nonfinite": "stopped: 
          "kinematics_fault": "holding: the arm's kinematics failed this step",
          "robot_fault": "stopped by the robot (its error is in the log): press reset to recover"}
 
+#: a closed gripper narrower than this (m) holds nothing: its fingers met
+EMPTY_WIDTH = 0.003
+#: what a person is told when the controller has no modes and they asked for the next one
+NO_MODES = "this controller has no modes: the mode key does nothing here"
+#: what a person is told when a joint reaches its limit (the filter stops it at the margin)
+AT_LIMIT = "at its limit: the arm goes no further that way; move it back the way it came"
+
+
+class GraspCheck:
+    """Says once per closing when the gripper closed on nothing: a person at a screen cannot see that a grasp
+    missed (the fingers meet behind the object). Needs the record's ``gripper_width``, and a robot that reports
+    widths (an open width seen above 1 cm): a backend without a measured width never triggers it."""
+
+    def __init__(self, settle_s: float = 1.0):
+        self.settle_s = settle_s
+        self.measures = False
+        self.closed_at: float | None = None
+        self.said = False
+
+    def step(self, record: dict) -> str | None:
+        width = record.get("gripper_width")
+        if width is None:
+            return None
+        self.measures = self.measures or width > 0.01
+        if not record["gripper"]:
+            self.closed_at, self.said = None, False
+            return None
+        if self.closed_at is None:
+            self.closed_at = record["t"]
+        if (self.measures and not self.said and record["t"] - self.closed_at >= self.settle_s
+                and width < EMPTY_WIDTH):
+            self.said = True
+            return "the gripper closed on nothing: open it and try again"
+        return None
+
+
 _STOP = "\0stop"  # the worker's end of queue (not an event name a session can send)
 
 #: the longest instruction a display may submit

@@ -424,7 +424,8 @@ class ControlLoop:
             "exemplar": g.exemplar if g else None, "similarity": g.similarity if g else None,
             "accepted": g.accepted if g else None,
             "task": self.task, "cmd": None if command is None else command.joint_velocity,
-            "cmd_safe": safe.joint_velocity, "gripper": self.gripper_closed, "safety": safety_events,
+            "cmd_safe": safe.joint_velocity, "gripper": self.gripper_closed,
+            "gripper_width": float(state.gripper), "safety": safety_events,
             "ee": state.ee_pose[:3],
         }
         if ramp:

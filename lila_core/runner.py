@@ -11,7 +11,7 @@ import yaml
 
 from .errors import ConfigError, LilaError
 from .loop import ControlLoop, LoopOptions
-from .display import Display, DisplayHub
+from .display import NO_MODES, Display, DisplayHub
 from .pictures import PictureRecorder
 from .plugins import registry
 from .session import SessionLog, jsonable, read_steps, session_dir
@@ -33,11 +33,15 @@ def _at_terminal(fast: bool) -> bool:
     return not fast and sys.stdin is not None and sys.stdin.isatty() and sys.stderr.isatty()
 
 
-def _controls(device) -> list[str]:  # type: ignore[no-untyped-def]
+def _controls(device, controller) -> list[str]:  # type: ignore[no-untyped-def]
+    """The device's banner, and a word where the controller makes one of its keys do nothing."""
     try:
-        return list(device.controls())
+        lines = list(device.controls())
     except Exception:  # a banner is a courtesy
         return []
+    if lines and controller.mode is None:
+        lines.append(f"({NO_MODES})")
+    return lines
 
 
 def ask_instruction(grounding) -> str | None:  # type: ignore[no-untyped-def]
@@ -184,7 +188,7 @@ def run_session(setup: Setup) -> tuple[dict, Path]:
                               duration_s=s.duration_s, seed=s.seed, task=s.task, instruction=s.instruction,
                               stop_on_complete=s.stop_on_complete, console=console, safety=setup.safety)
         loop = ControlLoop(robot, device, controller, options, scene=scene, grounding=grounding)
-        hub = DisplayHub(loop, displays, _controls(device)) if displays else None
+        hub = DisplayHub(loop, displays, _controls(device, controller)) if displays else None
         summary: dict | None = None
         pictures: PictureRecorder | None = None
         try:

@@ -13,9 +13,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from conftest import BIN
+from conftest import BIN, read_steps, write_trace
 from lila_core import InputDevice, InputFrame
 from lila_core.assemble import robot_and_scene
+from lila_core.display import EMPTY_WIDTH, NO_MODES
 from lila_core.loop import ControlLoop, LoopOptions
 from lila_core.plugins import PluginManager
 from lila_core.session import MemoryLog
@@ -149,6 +150,7 @@ def test_the_keyboard_on_a_windowless_panda_opens_the_page_and_says_how_it_ended
     assert "no window shows the arm here: the operator's page does" in said
     assert re.search(r"operator page: http://127\.0\.0\.1:\d+/\?token=", said)  # on a free port
     assert "What should the arm do" not in said  # the page (or the keyboard's i) takes the instruction
+    assert f"({NO_MODES})" in said  # LILA: the banner's m does nothing
     assert "session over (its time is up)" in said and "stopped (STOP)" not in said
     assert (tmp_path / "a" / "summary.json").is_file()
 
@@ -221,3 +223,40 @@ def test_the_status_line_gives_way_to_typing_and_log_lines_clear_it_first():
     formatted = _LineFormatter("%(name)s: %(message)s").format(
         logging.LogRecord("lila.loop", logging.INFO, __file__, 1, "reset: the arm is home", None, None))
     assert formatted == "\r\033[Klila.loop: reset: the arm is home"
+
+
+@pytest.mark.slow
+def test_a_missed_grasp_and_a_mode_key_without_modes_are_said(cli, tmp_path):
+    """At home the Panda's hand is high above the table: closing it grasps nothing, and the terminal says so once
+    the fingers have met; the LILA controller has no modes, so the mode key is answered (the keyboard's banner says so too)."""
+    events = {0: ["gripper"], 40: ["mode"], 50: ["gripper"]}
+    trace = write_trace(tmp_path / "t.jsonl", [{"t": i * 0.05, "axes": [0.0, 0.0], "events": events.get(i, [])}
+                                               for i in range(61)])
+    res = cli("lila-run", "--robot", "panda-bullet", "--input", "replay", "--set", f"input.path={trace}",
+              "--instruction", "put the banana in the basket", "--fast", "--duration", "3", "--ui", "terminal",
+              "--log", str(tmp_path / "s"))
+    assert res.returncode == 0, res.stderr
+    assert res.stderr.count("the gripper closed on nothing: open it and try again") == 1, res.stderr
+    assert res.stderr.count(NO_MODES) == 1, res.stderr
+    steps = read_steps(tmp_path / "s")
+    closed = [r["gripper_width"] for r in steps if r["gripper"]]
+    assert closed and closed[-1] < EMPTY_WIDTH < max(r["gripper_width"] for r in steps)
+
+
+def test_the_page_shows_the_table_from_above_beside_the_camera():
+    """The Panda's frames: the angled view, and a square view from straight above to its right (off: one view)."""
+    from lila_core.plugins import registry
+
+    robot, scene, _ = robot_and_scene(registry(), "breakfast", None)
+    try:
+        robot.reset()
+        scene.reset(7)
+        both = robot.render(scale=0.25)
+        robot.config = robot.config.model_copy(update={"camera_top": False})
+        one = robot.render(scale=0.25)
+    finally:
+        robot.close()
+    assert one.shape == (120, 160, 3) and both.shape == (120, 160 + 120, 3)
+    top = both[:, 162:].astype(int)
+    banana = np.abs(top - (230, 200, 30)).sum(axis=2) < 120  # yellow: the banana (and the yellow cup) seen from above
+    assert banana.sum() > 10 and np.array_equal(both[:, :160], one)

@@ -64,7 +64,7 @@ def test_a_grasp_needs_both_fingers_on_the_object(breakfast):
     score = scene.score(robot.state(), "pick-banana")
     assert score == {"reach": False, "grasp": False, "bring": False, "complete": False}
     frame = robot.render()
-    assert frame.shape == (480, 640, 3) and frame.std() > 10
+    assert frame.shape == (480, 640 + 480, 3) and frame.std() > 10  # the angled view and the view from above
 
 
 def test_subgoals_are_published_for_every_task(breakfast):

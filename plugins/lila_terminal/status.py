@@ -16,7 +16,7 @@ import numpy as np
 from pydantic import BaseModel, ConfigDict, Field
 
 from lila_core import Display, DisplaySession
-from lila_core.display import HOLDS, TERMINAL, ending
+from lila_core.display import AT_LIMIT, HOLDS, NO_MODES, TERMINAL, GraspCheck, ending
 
 
 #: the status line's rate is measured over this many of the latest steps (not since the session began, which
@@ -43,6 +43,7 @@ class StatusLine(Display):
         self.recent: deque[float] = deque(maxlen=RATE_STEPS)  # when the last steps arrived
         self.shown: str | None = None  # the typed line last drawn in place of the status
         self.speed: str | None = None  # the device's speed setting, once it said one (``speed:NAME`` events)
+        self.grasp = GraspCheck()
 
     def start(self, session: DisplaySession) -> None:
         self.session = session
@@ -74,8 +75,12 @@ class StatusLine(Display):
             self._say(f"mode: {record['mode']}")
         if self._changed("gripper", record["gripper"]):
             self._say(f"gripper: {'closed' if record['gripper'] else 'open'}")
+        if (missed := self.grasp.step(record)) is not None:
+            self._say(missed)
         for event in record["events"]:
-            if str(event).startswith("speed:"):  # a device's speed setting (the keyboard's f)
+            if event == "mode" and record["mode"] is None:
+                self._say(NO_MODES)
+            elif str(event).startswith("speed:"):  # a device's speed setting (the keyboard's f)
                 self.speed = str(event).split(":", 1)[1]
                 self._say(f"speed: {self.speed}")
         self._holds(record)
@@ -106,7 +111,7 @@ class StatusLine(Display):
         for event in sorted(events - self.holding):
             if event.startswith("joint_limit:"):
                 joints = event.split(":", 1)[1]
-                self._say(f"joint {joints} at its limit: move away" if joints else "a joint is at its limit")
+                self._say(f"joint {joints} {AT_LIMIT}" if joints else f"a joint is {AT_LIMIT}")
             elif event in HOLDS:
                 self._say(HOLDS[event])
         self.holding = events

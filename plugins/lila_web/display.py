@@ -13,7 +13,7 @@ import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, SecretStr, field_validator, model_validator
 
 from lila_core import CORE_EVENTS, Display, DisplaySession
-from lila_core.display import MAX_INSTRUCTION, ending, holds
+from lila_core.display import AT_LIMIT, MAX_INSTRUCTION, NO_MODES, GraspCheck, ending, holds
 from lila_core.speech import screen
 
 from .server import OperatorPage, is_loopback
@@ -61,6 +61,7 @@ class WebDisplay(Display):
         self.config = config
         self.frame_hz, self.frame_scale = config.frame_hz, config.frame_scale
         self.page: OperatorPage | None = None
+        self.grasp = GraspCheck()
         self.session: DisplaySession | None = None
 
     def start(self, session: DisplaySession) -> None:
@@ -114,11 +115,15 @@ class WebDisplay(Display):
         safety = list(record.get("safety") or [])
         reasons = holds(safety)
         if "joint_limit" in safety:
-            reasons.append("a joint is at its limit: move away")
+            reasons.append(f"a joint is {AT_LIMIT}")
         if record.get("ramp"):  # the session's end: why it ended, never a STOP nobody pressed
             reasons = [ending(self.session.ended_by if self.session is not None else None)]
-        if record.get("reset"):  # what the reset did, as the session's current notice
-            self.page.publish({"type": "notice", "message": record["reset"]})  # type: ignore[union-attr]
+        notice = record.get("reset")  # what the reset did, as the session's current notice
+        if "mode" in record.get("events", ()) and record.get("mode") is None:
+            notice = NO_MODES
+        notice = self.grasp.step(record) or notice
+        if notice:
+            self.page.publish({"type": "notice", "message": notice})  # type: ignore[union-attr]
         cmd = record.get("cmd_safe") or []
         self.page.publish_status({  # type: ignore[union-attr]
             "type": "status", "t": record["t"], "mode": record.get("mode"), "gripper": bool(record["gripper"]),

@@ -21,6 +21,13 @@ from .config import PandaConfig
 log = logging.getLogger("lila.panda")
 from .kinematics import ARM, DQ_MAX, FINGERS, HOME, Q_MAX, Q_MIN, TOOL, PandaKinematics, urdf_path
 
+#: where the light comes from (a direction, world frame): nearly overhead, so the hand's
+#: shadow falls on the table under it
+LIGHT = (0.15, 0.25, 1.0)
+#: the view from above: (target, distance, yaw, field of view), far and narrow, nearly without perspective, the
+#: table's objects and the arm's reach in frame, the arm's base at the top as in the angled view
+TOP_VIEW = ((0.5, 0.0, 0.0), 2.0, 90.0, 30.0)
+
 ARM_JOINTS = list(range(7))
 FINGER_JOINTS = [9, 10]
 HAND_LINK = 8
@@ -193,10 +200,23 @@ class PandaBullet(RobotBackend):
 
     def render(self, target=(0.38, 0.0, 0.24), distance: float = 1.35, yaw: float = 55.0, pitch: float = -30.0,  # type: ignore[no-untyped-def]
                scale: float = 1.0):
-        """An RGB frame (H×W×3 uint8) from the headless renderer, ``scale`` × the configured camera size."""
-        s, c = self.sim, self.config
+        """An RGB frame (uint8) from the headless renderer, ``scale`` × the configured camera size: the angled
+        view with shadows (the hand's shadow on the table is how a person at a screen judges its height) and,
+        with ``camera_top``, a square view from straight above to its right (where the hand is over the table:
+        one angled camera hides left-right and front-back), so H × (W + H) × 3."""
+        c = self.config
         w, h = max(32, int(c.camera_width * scale)), max(32, int(c.camera_height * scale))
+        image = self._view(w, h, target, distance, yaw, pitch, fov=55.0)
+        if not c.camera_top:
+            return image
+        top = self._view(h, h, *TOP_VIEW[:3], -89.9, fov=TOP_VIEW[3])
+        top[:, :2] = 40  # a dark seam between the two views
+        return np.concatenate([image, top], axis=1)
+
+    def _view(self, w: int, h: int, target, distance: float, yaw: float, pitch: float, fov: float) -> np.ndarray:  # type: ignore[no-untyped-def]
+        s = self.sim
         view = s.computeViewMatrixFromYawPitchRoll(target, distance, yaw, pitch, 0, 2)
-        proj = s.computeProjectionMatrixFOV(55, w / h, 0.05, 5.0)
-        _, _, rgba, _, _ = s.getCameraImage(w, h, view, proj, renderer=s.ER_TINY_RENDERER)
-        return np.asarray(rgba, dtype=np.uint8).reshape(h, w, 4)[:, :, :3]
+        proj = s.computeProjectionMatrixFOV(fov, w / h, 0.05, 5.0)
+        _, _, rgba, _, _ = s.getCameraImage(w, h, view, proj, renderer=s.ER_TINY_RENDERER, shadow=1,
+                                            lightDirection=LIGHT)
+        return np.array(rgba, dtype=np.uint8).reshape(h, w, 4)[:, :, :3]
