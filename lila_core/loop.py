@@ -137,6 +137,8 @@ class ControlLoop:
         self.observer_s: list[float] = []
         self.ramp_steps = 0  # logged steps of the final ramp to rest
         self.overruns = 0  # steps whose controller took longer than a period (a fault only in real time)
+        #: the arm's joint limits (``q_min``, ``q_max``) once the session started (the summary's ``joint_range``)
+        self.joint_range: dict | None = None
         self.homing: np.ndarray | None = None  # a robot that cannot teleport, going home after a reset
         self._homing_best: tuple[float, float] | None = None  # the closest it came, and when
         self.robot_faults = 0  # stops the robot made itself (RobotBackend.fault), each said once
@@ -286,6 +288,7 @@ class ControlLoop:
             state = self.robot.state()  # the scene's physics ran (the arm held): the state it left
         t0 = time.perf_counter()
         command: Command | None
+        auto = "set-up" if self.setting_up is not None else "homing" if self.homing is not None else None
         try:
             if self.setting_up is not None:
                 command = Command.zero(self.robot.dof)
@@ -326,7 +329,7 @@ class ControlLoop:
         new_state = self.robot.state()
         self.safety_counts.update(filtered.events)
         self._score(new_state)
-        self._record(now, state, frame, events, command, safe, filtered.events, said_reset=said_reset)
+        self._record(now, state, frame, events, command, safe, filtered.events, said_reset=said_reset, auto=auto)
         self.steps += 1
         self._observe(now)
         return new_state
@@ -415,7 +418,7 @@ class ControlLoop:
 
     def _record(self, now: float, state: RobotState, frame: InputFrame | None, events: frozenset[str],
                 command: Command | None, safe: Command, safety_events: list[str], ramp: bool = False,
-                said_reset: str | None = None) -> None:
+                said_reset: str | None = None, auto: str | None = None) -> None:
         g = self.grounded
         self.last_record = {
             "t": now, "q": state.q, "axes": frame.axes if frame is not None else None,
@@ -432,6 +435,8 @@ class ControlLoop:
             self.last_record["ramp"] = True
         if said_reset is not None:  # what a reset did, for the log and the displays
             self.last_record["reset"] = said_reset
+        if auto is not None:  # the session moved or held the arm, not the person (a recording leaves it out)
+            self.last_record["auto"] = auto
         if self.log is not None:
             self.log.append(self.last_record)
 
@@ -550,7 +555,9 @@ class ControlLoop:
                     self.arranged_for = self.task
             self.controller.setup(self.robot)
             self.controller.reset(state)
-            self._safety = SafetyFilter(self.options.safety, self.robot.limits(), self.period, self.clock.now,
+            limits = self.robot.limits()
+            self.joint_range = {"q_min": [float(x) for x in limits.q_min], "q_max": [float(x) for x in limits.q_max]}
+            self._safety = SafetyFilter(self.options.safety, limits, self.period, self.clock.now,
                                         teleports=teleports)
             if self.options.instruction and self.grounding is not None:
                 log.info(describe(self.ground(self.options.instruction)))
@@ -629,6 +636,7 @@ class ControlLoop:
             "subtasks": dict(self.achieved) if self.scene is not None and self.task else None,
             "ended_by": reason,
             "started": self.started,
+            "joint_range": self.joint_range,
             "seed": self.seed,
             "final_speed": self.final_speed,
             "ramp_steps": self.ramp_steps,

@@ -49,3 +49,38 @@ def test_demos_to_the_expert_s_last_waypoint_and_from_varied_start_postures(cli,
         robot.close()
     bad = cli("lila", "demos", "--scene", "breakfast", "--set", "robot.type=cross2d", "--out", str(tmp_path / "x"))
     assert bad.returncode == 2 and "robot.KEY=VALUE" in bad.stderr
+
+
+def test_a_person_s_demonstrations_are_the_stretches_between_resets(cli, tmp_path):
+    """`lila demos --input`: a replayed person drives the end-effector baseline (the default controller); each
+    stretch between resets is one demonstration with the instruction as its words, the homing after a reset left
+    out, a stretch that barely moved not kept; the dataset carries the arm's joint range and trains."""
+    from conftest import write_trace
+
+    lines, t = [], 0.0
+    for k, axes in enumerate([[0.6, 0.3], [0.0, 0.0], [-0.5, 0.4]]):  # the middle stretch: the stick left alone
+        for i in range(40):
+            lines.append({"t": round(t, 2), "axes": axes, **({"events": ["reset"]} if k and not i else {})})
+            t += 0.05
+    trace = write_trace(tmp_path / "t.jsonl", lines)
+    args = ("lila", "demos", "--robot", "panda-bullet", "--input", "replay", "--set", f"input.path={trace}",
+            "--set", "session.fast=true", "--task", "pick-banana", "--instruction", "grab the banana",
+            "--duration", "6", "--out", str(tmp_path / "d"), "--json")
+    res = cli(*args, "--log", str(tmp_path / "s"))
+    assert res.returncode == 0, res.stderr
+    report = json.loads(res.stdout)
+    assert (report["kept"], report["skipped"]) == (2, 1) and report["session_dir"] == str(tmp_path / "s")
+    data = Dataset.load(tmp_path / "d")
+    assert [d.utterances for d in data.demos] == [["grab the banana"]] * 2
+    assert {d.style for d in data.demos} == {"person"} and data.joint_range is not None
+    steps = [json.loads(line) for line in (tmp_path / "s" / "steps.jsonl").read_text().splitlines()]
+    driven = [r for r in steps if not r.get("auto") and not r.get("ramp")]
+    assert sum(len(d.q) for d in data.demos) == len(driven) - 40  # all the person drove, but the still stretch
+    assert np.allclose(data.demos[0].q[0], steps[0]["q"])
+
+    again = cli(*args, "--log", str(tmp_path / "s2"))  # the folder holds a dataset: --resume adds to it
+    assert again.returncode == 2 and "--resume" in again.stderr
+    assert cli("lila", "demos", "--input", "replay", "--out", str(tmp_path / "e")).returncode == 2  # no --task
+    model = cli("lila", "train", "--data", str(tmp_path / "d"), "--epochs", "1", "--group-size", "32",
+                "--out", str(tmp_path / "m"))
+    assert model.returncode == 0, model.stderr

@@ -23,6 +23,16 @@ pytestmark = pytest.mark.slow
 JOINTS_SLOWLY = ("--controller", "direct", "--set", "controller.gain=0.1")
 
 
+def no_aborted_motion(summary: dict) -> None:
+    """No motion the robot stopped. Skips where the only ones were missed 1 kHz cycles: the simulator counts
+    them, and a two-core machine running the suite beside it cannot always give a non-real-time process every
+    cycle (a real FR3 needs a real-time kernel, docs/franka.md)."""
+    faults = [w for w in summary["warnings"] if "stopped the motion" in w]
+    if faults and all("communication_constraints_violation" in w for w in faults):
+        pytest.skip(f"franka-sim saw missed cycles on this loaded machine: {faults[0]}")
+    assert not faults, faults
+
+
 def _sim_running() -> bool:
     try:
         with socket.create_connection((HOST, 1337), timeout=1.0):
@@ -173,13 +183,7 @@ def test_the_end_effector_baseline_drives_the_simulated_arm(cli, tmp_path, sim):
     res = cli("lila-run", "--robot", "franka", "--set", f"robot.host={sim}", "--input", "replay", "--set",
               f"input.path={trace}", "--duration", "8", "--log", str(tmp_path / "s"), "--json", timeout=120)
     assert res.returncode == 0, res.stderr
-    summary = json.loads(res.stdout)
-    faults = [w for w in summary["warnings"] if "stopped the motion" in w]
-    if faults and all("communication_constraints_violation" in w for w in faults):
-        # the simulator counts missed 1 kHz cycles, which a two-core machine running the suite beside the
-        # simulator cannot always give a non-real-time process (a real FR3 needs a real-time kernel)
-        pytest.skip(f"franka-sim saw missed cycles on this loaded machine: {faults[0]}")
-    assert not faults, faults
+    no_aborted_motion(json.loads(res.stdout))
     ee = np.array([r["ee"] for r in read_steps(tmp_path / "s")])[80:]
     out = int(np.argmax(ee[:, 0]))
     assert ee[out, 0] - ee[0, 0] > 0.07  # 0.6 x 0.15 m/s for 1.5 s, at the simulator's pace
@@ -213,6 +217,59 @@ def test_a_replayed_session_moves_the_simulated_arm_as_commanded(cli, tmp_path, 
     assert 0.5 < out < 1.1, out
     assert abs((q[-1] - q[0])[0] - integral[-1, 0]) < 0.15 * integral[turn, 0] + 0.03
     assert np.abs(q[:, 1:] - q[0, 1:]).max() < 0.02  # the other joints held
+
+
+def test_demonstrations_recorded_on_the_arm_train_a_lila_model_that_drives_it(cli, tmp_path, sim):
+    """Build item 3 end to end on the simulated FR3: a person's demonstrations with the end-effector baseline
+    (`lila demos --robot franka --input ...`, three stretches between resets, the homing after each left out),
+    `lila train` on them (a model for the FR3's joint range, so no --force), and a LILA session on the arm with
+    it that grounds a second instruction while it moves: no motion aborted under both enforce flags, and the
+    arm moves by what passed the filter."""
+    lines, t = [{"t": 0.0, "axes": [0.0, 0.0], "events": ["reset"]}], 0.05
+    for k, axes in enumerate([[0.5, 0.0], [0.5, 0.2], [0.5, -0.2]]):
+        for i in range(60):  # homing (given up by franka-sim's shoulder within 1.5 s, docs/franka.md), then 2 s
+            lines.append({"t": round(t, 2), "axes": axes if i >= 20 else [0.0, 0.0],
+                          **({"events": ["reset"]} if k and not i else {})})
+            t += 0.05
+    trace = write_trace(tmp_path / "demo.jsonl", lines)
+    res = cli("lila", "demos", "--robot", "franka", "--set", f"robot.host={sim}", "--input", "replay", "--set",
+              f"input.path={trace}", "--task", "reach-out", "--instruction", "reach out in front",
+              "--duration", str(round(t, 1)), "--log", str(tmp_path / "s"), "--out", str(tmp_path / "d"),
+              "--json", timeout=180)
+    assert res.returncode == 0, res.stderr
+    assert json.loads(res.stdout)["kept"] == 3, res.stdout
+    no_aborted_motion(json.loads((tmp_path / "s" / "summary.json").read_text()))
+    assert any(r.get("auto") == "homing" for r in read_steps(tmp_path / "s"))
+    res = cli("lila", "train", "--data", str(tmp_path / "d"), "--epochs", "2", "--group-size", "64",
+              "--out", str(tmp_path / "m"), timeout=300)
+    assert res.returncode == 0, res.stderr
+    from lila_franka import arm
+
+    model = json.loads((tmp_path / "m" / "model.json").read_text())
+    assert np.allclose(model["joint_range"]["q_min"], arm.Q_MIN)  # recorded on the FR3
+
+    lines = [{"t": round(i * 0.05, 2), "axes": [0.8, 0.0] if i < 60 else [0.0, 0.0]} for i in range(80)]
+    lines[30]["instruction"] = "reach forward please"  # grounded in the background while the arm moves
+    trace = write_trace(tmp_path / "go.jsonl", lines)
+    res = cli("lila-run", "--robot", "franka", "--set", f"robot.host={sim}", "--controller", "lila", "--model",
+              str(tmp_path / "m"), "--instruction", "reach out in front", "--input", "replay", "--set",
+              f"input.path={trace}", "--duration", "4", "--log", str(tmp_path / "r"), "--json", timeout=180)
+    assert res.returncode == 0, res.stderr
+    summary = json.loads(res.stdout)
+    no_aborted_motion(summary)
+    assert "driven anyway" not in res.stderr and "robot_fault" not in summary["safety_events"]
+    steps = read_steps(tmp_path / "r")
+    assert steps[0]["accepted"] and steps[-1]["instruction"] == "reach forward please" and steps[-1]["accepted"]
+    q = np.array([r["q"] for r in steps])
+    v = np.array([r["cmd_safe"] for r in steps])
+    dt = np.diff([r["t"] for r in steps])
+    commanded = np.sum(v[:-1] * dt[:, None], axis=0)
+    assert np.abs(commanded).max() > 0.1  # the decoder moved the arm
+    moved = q[-1] - q[0]  # by what was commanded, at the simulator's pace (0.6-1x of real time under load)
+    big = np.abs(commanded) > 0.05
+    assert np.all(np.sign(moved[big]) == np.sign(commanded[big]))
+    assert np.all(np.abs(moved[big]) < 1.15 * np.abs(commanded[big]) + 0.02)
+    assert np.all(np.abs(moved[big]) > 0.5 * np.abs(commanded[big]) - 0.02)
 
 
 def test_no_host_or_a_robot_that_is_not_there_is_one_clear_line(cli, tmp_path, sim):
@@ -278,6 +335,40 @@ def test_a_stale_target_brings_the_arm_to_rest_by_itself(sim):
     assert not link.process.is_alive()
 
 
+def test_a_link_whose_session_died_brings_the_arm_to_rest_and_ends(tmp_path, sim):
+    """The session's process killed outright (no close, no ramp): its 1 kHz link sees itself orphaned, ramps
+    the arm to rest and ends; the robot is free for the next session."""
+    import signal
+    import sys
+
+    script = tmp_path / "session.py"
+    script.write_text(
+        "import sys, time\nimport numpy as np\nfrom lila_franka.link import ArmLink\n"
+        f"link = ArmLink({sim!r})\nprint(link.process.pid, flush=True)\n"
+        "while True:\n    link.command(np.array([0.3, 0, 0, 0, 0, 0, 0]))\n    time.sleep(0.05)\n")
+    session = subprocess.Popen([sys.executable, str(script)], stdout=subprocess.PIPE, text=True)
+    try:
+        link_pid = int(session.stdout.readline())
+        time.sleep(1.0)  # moving
+        session.send_signal(signal.SIGKILL)
+        session.wait(timeout=10)
+        deadline = time.monotonic() + 10
+        while time.monotonic() < deadline:
+            try:
+                os.kill(link_pid, 0)
+            except ProcessLookupError:
+                break
+            time.sleep(0.1)
+        else:
+            pytest.fail("the orphaned link process is still running")
+    finally:
+        session.kill()
+    import pylibfranka as pf
+
+    robot = pf.Robot(sim, pf.RealtimeConfig.kIgnore)  # free again, and the arm at rest
+    assert np.abs(np.asarray(robot.read_once().dq)).max() < 0.01
+
+
 def test_the_hand_closes_as_a_grasp_and_opens(sim):
     from lila_franka.gripper import OPEN_WIDTH, Hand
 
@@ -293,7 +384,13 @@ def test_the_hand_closes_as_a_grasp_and_opens(sim):
 
         hand.set(True)
         assert settles(lambda w: w < 0.01), hand.width.value  # nothing between the fingers: they meet
-        hand.set(False)
+        hand.close()
+        hand = Hand(sim, force=20.0)  # a new session finds the hand closed (on what it holds) ...
+        hand.set(False)  # ... and its first step, the gripper open as every session starts, leaves it so
+        time.sleep(1.5)
+        assert hand.width.value < 0.01
+        hand.set(True)
+        hand.set(False)  # the person's gripper key: open
         assert settles(lambda w: w > OPEN_WIDTH - 0.005), hand.width.value
         assert not hand.error.value
     finally:
@@ -344,9 +441,17 @@ def test_losing_the_robot_mid_session_ends_it_with_a_clear_error_and_a_complete_
     simulator.process.send_signal(signal.SIGKILL)  # the robot is gone
     try:
         _, err = session.communicate(timeout=60)
+        simulator.stop()
+        # and with nothing there now, a new session is refused its connection: one clear line, exit 2
+        refused = subprocess.run([str(BIN / "lila-run"), "--robot", "franka", "--set", f"robot.host={HOST}",
+                                  "--input", "replay", "--set", f"input.path={trace}", "--duration", "1", "--log",
+                                  str(tmp_path / "r")], capture_output=True, text=True, timeout=60)
     finally:
         simulator.stop()
         simulator.start()
+    said = [line for line in refused.stderr.splitlines() if line.strip()]
+    assert refused.returncode == 2 and len(said) == 1 and said[0].startswith("lila-run: error: robot.host:"), said
+    assert not (tmp_path / "r").exists()
     assert session.returncode == 1, err
     assert "the connection to the FR3 is lost" in err and "Traceback" not in err
     steps = read_steps(tmp_path / "s")

@@ -113,3 +113,17 @@ def test_replay_loops_when_asked(tmp_path):
             f = dev.read()
             seen.append(None if f is None else f.axes[0])
     assert seen.count(1.0) >= 2 and seen.count(-1.0) >= 2
+
+
+def test_an_instruction_in_the_trace_is_typed_into_the_session_when_it_plays(cli, tmp_path):
+    lines = [{"t": round(i * 0.05, 2), "axes": [0.0, 0.0]} for i in range(40)]
+    lines[20]["instruction"] = "pour the cereal into the bowl"
+    lines[30]["instruction"] = 7  # not a text: that line is no input, said with its number
+    trace = write_trace(tmp_path / "t.jsonl", lines)
+    res = cli("lila-run", "--robot", "panda-bullet", "--input", "replay", "--set", f"input.path={trace}",
+              "--instruction", "put the banana in the basket", "--fast", "--duration", "2", "--log",
+              str(tmp_path / "s"))
+    assert res.returncode == 0, res.stderr
+    assert "t.jsonl:31: malformed line" in res.stderr and "instruction is not a text" in res.stderr
+    said = [r["instruction"] for r in read_steps(tmp_path / "s")]
+    assert said[0] == "put the banana in the basket" and said[-1] == "pour the cereal into the bowl"

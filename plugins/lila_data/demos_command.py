@@ -17,11 +17,12 @@ from tqdm import tqdm
 from lila_core import ConfigError
 from lila_core import annotations as ann
 from lila_core.assemble import robot_and_scene
-from lila_core.cli.common import EXIT_OK, load_plugins, print_json, scene_tasks
+from lila_core.cli.common import EXIT_OK, EXIT_RUNTIME, load_plugins, print_json, scene_tasks
 from lila_core.datasets import DatasetWriter
 from lila_core.setups import parse_override
 
 from .demos import record, replays
+from .person_demos import DEFAULT_CONTROLLER, record_person
 
 log = logging.getLogger("lila.demos")
 _worker: dict = {}
@@ -74,9 +75,20 @@ def settings(pairs: list[str]) -> dict[str, dict]:
 
 
 def demos(args: argparse.Namespace) -> int:
-    registry = load_plugins(report=False).registry
     if args.out is None:
         raise ConfigError("--out: required (the dataset folder to write)")
+    if args.input is not None:  # a person at the arm, not a scripted expert
+        report = record_person(args)
+        if args.json:
+            print_json(report)
+        return EXIT_OK if report["kept"] else EXIT_RUNTIME
+    for flag in ("controller", "task", "instruction", "config", "duration", "log"):
+        if getattr(args, flag) is not None:
+            raise ConfigError(f"--{flag}: only with --input (a person's demonstrations)")
+    if args.scene is None:
+        raise ConfigError("--scene: required (whose scripted expert records), or --input DEVICE for a person's "
+                          "demonstrations")
+    registry = load_plugins(report=False).registry
     if args.per_task < 1 or args.workers is not None and args.workers < 1:
         raise ConfigError("--per-task and --workers must be ≥ 1")
     configs = settings(args.set)
@@ -158,12 +170,16 @@ def demos(args: argparse.Namespace) -> int:
 
 
 def add(cli) -> None:  # type: ignore[no-untyped-def]
-    p = cli.add_command("demos", help="record verified scripted demonstrations of a scene's tasks",
+    p = cli.add_command("demos", help="record demonstrations: a scene's scripted expert, or a person at the arm",
                         description="A scene's scripted expert drives the robot through the one control loop (and "
                                     "its safety filter); each demonstration is replayed from its seed and kept only "
                                     "if it completes the task. Each kept one is written as it is verified, attempts "
-                                    "run in parallel workers, and --resume continues an interrupted run.")
-    p.add_argument("--scene", required=True)
+                                    "run in parallel workers, and --resume continues an interrupted run. "
+                                    "With --input DEVICE a person records instead, on any arm (a real one "
+                                    "included): a live session with --controller (default endeff) in which each "
+                                    "stretch between resets is one demonstration of --task, with --instruction "
+                                    "as its words.")
+    p.add_argument("--scene", help="the scene (scripted: required; a person's: optional, it sets the task up)")
     p.add_argument("--robot", help="robot (default: the scene's own)")
     p.add_argument("--tasks", default="all", help="all, or a comma-separated list")
     p.add_argument("--style", choices=["lila", "il"], default="lila",
@@ -180,7 +196,21 @@ def add(cli) -> None:  # type: ignore[no-untyped-def]
                         "done every waypoint (pours turned upright again, the hand lifted away)")
     p.add_argument("--set", action="append", default=[], metavar="robot.KEY=VALUE",
                    help="the robot's or the scene's config for every demonstration, e.g. robot.reset_noise=0.1 "
-                        "(start postures varied about home) or scene.randomize=0.04 (layouts); repeatable")
+                        "(start postures varied about home) or scene.randomize=0.04 (layouts); with --input any "
+                        "setup key (e.g. robot.host=172.16.0.2); repeatable")
     p.add_argument("--out", metavar="DIR")
     p.add_argument("--json", action="store_true")
+    person = p.add_argument_group("a person's demonstrations (--input)")
+    person.add_argument("--input", metavar="I", help="the person's device, e.g. joystick or keyboard: a person "
+                                                     "records, in real time")
+    person.add_argument("--controller", metavar="C", help=f"what the device drives (default {DEFAULT_CONTROLLER}: "
+                                                          "the end-effector baseline, no model needed)")
+    person.add_argument("--task", help="the task's name, stored with each demonstration (with --scene, one of its "
+                                       "tasks, which the scene sets up)")
+    person.add_argument("--instruction", metavar="TEXT", help="the task in words: each demonstration's utterance")
+    person.add_argument("--config", metavar="FILE", help="a setup YAML for the session (as lila-run --config)")
+    person.add_argument("--duration", type=float, metavar="S", help="end the session after S seconds")
+    person.add_argument("--log", metavar="DIR", help="the session's folder (default runs/session-<time>)")
+    person.add_argument("--min-motion", type=float, default=0.1, metavar="RAD",
+                        help="a stretch whose joints moved less than this in all is not kept (default 0.1)")
     p.set_defaults(handler=demos)

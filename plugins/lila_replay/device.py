@@ -1,4 +1,5 @@
-"""Replays ``{"t": s, "axes": [...], "events": [...]}`` lines when the loop clock reaches ``t``.
+"""Replays ``{"t": s, "axes": [...], "events": [...]}`` lines when the loop clock reaches ``t``; a line may also
+carry ``"instruction": "text"``, typed into the session at that moment (as a person at the console would).
 
 A gap between lines is a silence (no frames, so the loop's stale-input stop applies). A malformed line or value
 is logged with its line number and counts as no input; it never raises out of ``read``. Non-finite axis values
@@ -30,6 +31,7 @@ class ReplayConfig(BaseModel):
 class Line:
     t: float
     frame: InputFrame | None  # None: a malformed line, replayed as no input
+    instruction: str | None = None
 
 
 def _number(value: object) -> float:
@@ -39,7 +41,7 @@ def _number(value: object) -> float:
 
 
 def parse_line(text: str) -> tuple[float, InputFrame]:
-    """One trace line; raises ValueError naming what is wrong."""
+    """One trace line's time and frame; raises ValueError naming what is wrong."""
     obj = json.loads(text)
     if not isinstance(obj, dict):
         raise ValueError("not a JSON object")
@@ -63,6 +65,16 @@ class ReplayInput(InputDevice):
         self.offset = 0.0
         self.malformed = 0
         self.start: float | None = None  # the session time of the first read
+        self.view = None  # the session's view, to type the trace's instructions into
+
+    def attach(self, view) -> None:  # type: ignore[no-untyped-def]
+        self.view = view
+
+    def _say(self, text: str) -> None:
+        if self.view is None:
+            log.warning("replay: an instruction in the trace, but no session to type it into: %r", text)
+            return
+        self.view.submit_instruction(text)
 
     def open(self) -> None:
         """Read the trace (once: a session may open its device twice, see InputDevice); it plays from the first
@@ -82,8 +94,11 @@ class ReplayInput(InputDevice):
                 continue
             try:
                 t, frame = parse_line(text)
+                said = json.loads(text).get("instruction")
+                if said is not None and not (isinstance(said, str) and said.strip()):
+                    raise ValueError("instruction is not a text")
                 last_t = t
-                self.lines.append(Line(t, frame))
+                self.lines.append(Line(t, frame, said))
             except (ValueError, TypeError) as exc:
                 self.malformed += 1
                 log.warning("%s:%d: malformed line, replayed as no input: %s", self.config.path.name, number, exc)
@@ -97,7 +112,10 @@ class ReplayInput(InputDevice):
         now = (lila_core.now() - self.start) * self.config.speed - self.offset
         due: list[InputFrame | None] = []
         while self.index < len(self.lines) and self.lines[self.index].t <= now + 1e-9:
-            due.append(self.lines[self.index].frame)
+            line = self.lines[self.index]
+            due.append(line.frame)
+            if line.instruction is not None:
+                self._say(line.instruction)
             self.index += 1
             if self.index == len(self.lines) and self.config.loop:
                 self.index = 0

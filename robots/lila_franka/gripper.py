@@ -46,7 +46,9 @@ class Hand:
             self.process.start()
         finally:
             signal.signal(signal.SIGINT, previous)
-        self.closed: bool | None = None
+        #: what the hand was last told; open to start with, as the session's gripper starts, so that a session
+        #: leaves the hand as it finds it (never drops what it holds) until the person uses the gripper key
+        self.closed = False
 
     def set(self, closed: bool) -> None:
         if closed != self.closed:

@@ -1,0 +1,116 @@
+"""Demonstrations a person records at the arm (``lila demos --input DEVICE``): on a real arm no scripted expert
+exists, so a person does the task with a controller (the end-effector baseline by default) in a live session,
+through the same loop and safety filter as ``lila-run``, and each stretch between resets becomes one
+demonstration of ``--task`` with ``--instruction`` as its utterance.
+
+The session folder is kept as it always is; the dataset is cut from its ``steps.jsonl``: the steps the session
+drove itself (``auto``: homing, a scene's set-up) and the final ramp to rest are left out, and a stretch in which
+the arm barely moved is not a demonstration.
+"""
+from __future__ import annotations
+
+import argparse
+import logging
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from lila_core import ConfigError, setups
+from lila_core.cli.common import load_plugins
+from lila_core.datasets import DatasetWriter, Demo
+from lila_core.runner import run_session
+from lila_core.session import read_steps
+
+log = logging.getLogger("lila.demos")
+
+#: the controller a person demonstrates with unless told otherwise: it needs no model of the task
+DEFAULT_CONTROLLER = "endeff"
+
+
+@dataclass
+class Stretch:
+    """The steps between two resets: the joint positions the person drove the arm through, and the gripper."""
+
+    q: np.ndarray
+    gripper: np.ndarray  # the step indices at which the gripper toggled
+    path: float  # joint-space path length (rad)
+
+
+def stretches(records: list[dict]) -> list[Stretch]:
+    """Cut a session's steps into stretches at its resets, leaving out what the person did not drive."""
+    groups: list[list[dict]] = [[]]
+    for r in records:
+        if "reset" in r and groups[-1]:
+            groups.append([])
+        if not r.get("auto") and not r.get("ramp") and r.get("q") is not None:
+            groups[-1].append(r)
+    out = []
+    for group in groups:
+        if len(group) < 2:
+            continue
+        q = np.asarray([r["q"] for r in group], dtype=float)
+        closed = np.asarray([bool(r["gripper"]) for r in group])
+        toggles = np.flatnonzero(closed[1:] != closed[:-1]) + 1
+        if closed[0]:
+            toggles = np.concatenate([[0], toggles])
+        out.append(Stretch(q=q, gripper=toggles.astype(np.int64),
+                           path=float(np.abs(np.diff(q, axis=0)).sum(axis=1).sum())))
+    return out
+
+
+def _setup(args: argparse.Namespace, registry) -> setups.Setup:  # type: ignore[no-untyped-def]
+    data = setups.load_file(args.config) if args.config else {}
+    over: list[tuple[list[str], object]] = []
+    for flag, path in (("robot", "robot.type"), ("scene", "scene.type"), ("input", "input.type"),
+                       ("task", "session.task"), ("duration", "session.duration_s"), ("seed", "session.seed"),
+                       ("log", "log.dir")):
+        if getattr(args, flag, None) is not None:
+            over.append((path.split("."), getattr(args, flag)))
+    over.append((["controller", "type"], args.controller or DEFAULT_CONTROLLER))
+    if args.instruction:
+        over.append((["session", "instruction"], args.instruction))
+    over.extend(setups.parse_override(s) for s in args.set)
+    return setups.build(setups.apply_overrides(data, over), registry)
+
+
+def record_person(args: argparse.Namespace) -> dict:
+    """Run the person's session, then write its stretches to ``--out``; returns the report ``--json`` prints."""
+    if not args.task:
+        raise ConfigError("--task: required with --input (the name of what the person demonstrates, e.g. "
+                          "pick-banana)")
+    if not args.instruction:
+        raise ConfigError("--instruction: required with --input (the words for the task, stored as the "
+                          "demonstrations' utterance and trained on)")
+    manager = load_plugins(report=False)
+    setup = _setup(args, manager.registry)
+    if setup.scene is not None and args.task not in (scene_tasks := _scene_tasks(setup)):
+        raise ConfigError(f"--task: unknown task {args.task!r} for scene {setup.scene.component.name!r}; "
+                          f"available: {', '.join(scene_tasks)}")
+    writer = DatasetWriter(Path(args.out), float(setup.robot.config.control_hz), resume=args.resume)
+    summary, folder = run_session(setup)
+    kept, skipped = 0, 0
+    for stretch in stretches(read_steps(folder)):
+        if stretch.path < args.min_motion:
+            skipped += 1
+            log.info("a stretch of %d steps moved the joints %.2f rad in all (< --min-motion %g): not kept",
+                     len(stretch.q), stretch.path, args.min_motion)
+            continue
+        writer.add(Demo(task=args.task, q=stretch.q, gripper=stretch.gripper, utterances=[args.instruction],
+                        style="person"), session=str(folder))
+        kept += 1
+    if summary.get("joint_range"):  # a model trained on these is for an arm with these limits
+        writer.joint_range = (summary["joint_range"]["q_min"], summary["joint_range"]["q_max"])
+    writer.flush()
+    log.info("%d demonstrations of %s kept from session %s (%d not: too little motion)", kept, args.task, folder,
+             skipped)
+    if kept:
+        log.info("train on them with `lila train --data %s`", args.out)
+    return {"task": args.task, "kept": kept, "skipped": skipped, "total": writer.count(args.task),
+            "out": str(args.out), "session_dir": str(folder), "ended_by": summary.get("ended_by")}
+
+
+def _scene_tasks(setup: setups.Setup) -> list[str]:
+    scene = setup.scene.build()  # type: ignore[union-attr]
+    return list(scene.tasks)
+
