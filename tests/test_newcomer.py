@@ -260,3 +260,27 @@ def test_the_page_shows_the_table_from_above_beside_the_camera():
     top = both[:, 162:].astype(int)
     banana = np.abs(top - (230, 200, 30)).sum(axis=2) < 120  # yellow: the banana (and the yellow cup) seen from above
     assert banana.sum() > 10 and np.array_equal(both[:, :160], one)
+
+
+def test_the_page_s_frames_after_a_reset_show_the_objects_where_they_are():
+    """The frames a display gets are drawn in a mirror of the world (another process). A reset removes the
+    objects and makes them again, and PyBullet hands their ids back in another order: a mirror that only
+    counted bodies drew the banana where the basket is, on every other reset (two newcomers saw the layout
+    alternate). Each frame is the world as the robot's own renderer draws it, reset after reset."""
+    from lila_core.plugins import registry
+
+    robot, scene, _ = robot_and_scene(registry(), "breakfast", None)
+    mirror = robot.renderer()
+    try:
+        for _ in range(3):
+            robot.reset()
+            scene.reset(7)
+            while not mirror.request(0.25):
+                time.sleep(0.01)
+            deadline = time.monotonic() + 30
+            while (frame := mirror.take()) is None and time.monotonic() < deadline:
+                time.sleep(0.02)
+            assert frame is not None and np.array_equal(frame, robot.render(scale=0.25))
+    finally:
+        mirror.close()
+        robot.close()

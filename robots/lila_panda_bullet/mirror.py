@@ -4,7 +4,8 @@
 The mirror is a fork of the session's process: it starts with an exact copy of the simulated world. For each
 frame the loop's thread sends a snapshot (every body's pose and joint positions, about 0.5 ms to take); the
 mirror poses its copy, renders and sends the pixels back, where a reader thread keeps the newest. When bodies
-are added or removed (marbles poured into a scene), the mirror is forked afresh. The mirror runs nothing but
+are added, removed or made again (marbles poured into a scene, a reset's new objects), the mirror is forked
+afresh. The mirror runs nothing but
 PyBullet and pipe I/O: none of the parent's threads exist in it.
 """
 from __future__ import annotations
@@ -53,6 +54,18 @@ def snapshot(sim: Any) -> list[tuple]:
     return out
 
 
+def bodies(sim: Any) -> tuple:
+    """Which bodies the world holds, each by its id and its look (its visual shapes' kind, size and colour).
+    PyBullet reuses the ids of removed bodies, in another order (a scene's reset that removes its objects and
+    makes them again gets them back reversed): the count and the ids alone would not show that the mirror's
+    body 4 is no longer the banana."""
+    out = []
+    for k in range(sim.getNumBodies()):
+        body = sim.getBodyUniqueId(k)
+        out.append((body, tuple((v[2], tuple(v[3]), tuple(v[7])) for v in sim.getVisualShapeData(body))))
+    return tuple(out)
+
+
 def _mirror(robot: Any, requests: int, frames: int) -> None:
     """The mirror's whole life: pose, render, send, until the parent closes the pipe."""
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl-C is the session's to handle
@@ -74,7 +87,7 @@ class MirrorRenderer(Renderer):
     def __init__(self, robot: Any):
         self.robot = robot
         self.pid: int | None = None
-        self.bodies = -1
+        self.bodies: tuple = ()
         self.requests = -1
         self.busy = False
         self.latest: np.ndarray | None = None
@@ -102,7 +115,7 @@ class MirrorRenderer(Renderer):
         os.close(req_r)
         os.close(img_w)
         self.pid, self.requests = pid, req_w
-        self.bodies = self.robot.sim.getNumBodies()
+        self.bodies = bodies(self.robot.sim)
         self.reader = threading.Thread(target=self._read, args=(img_r,), name="lila-panda-mirror", daemon=True)
         self.reader.start()
 
@@ -129,7 +142,7 @@ class MirrorRenderer(Renderer):
                 return False
             self.busy = True
         try:
-            if self.pid is None or self.robot.sim.getNumBodies() != self.bodies:
+            if self.pid is None or bodies(self.robot.sim) != self.bodies:
                 self._fork()
                 self.busy = True  # the old mirror's reader cleared it as it ended
             _send(self.requests, pickle.dumps((snapshot(self.robot.sim), float(scale))))
