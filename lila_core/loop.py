@@ -146,6 +146,8 @@ class ControlLoop:
         self._posted_lock = threading.Lock()  # guards them, and the start of the grounding worker
         self._interrupted = False  # Ctrl-C pressed: the session ends at the next step
         self.state: RobotState | None = None  # the robot's state this step acts on (what a person sees of it)
+        self._stepped: RobotState | None = None  # a stepped session's next state (begin / advance)
+        self._wall0 = 0.0  # when a stepped session began
         self.ended_by: str | None = None  # why the session ends, once its final ramp to rest begins
         self.device_open = False  # the input device is attached and open (see open_device)
         self.started = False  # the device opened and the control schedule began (summary: ``started``)
@@ -540,35 +542,84 @@ class ControlLoop:
         except Exception as exc:
             self._warn("close", f"input device close failed: {exc}")
 
+    def _prepare(self) -> RobotState:
+        """Everything before the first step: the robot, the scene, the controller and the filter, the first
+        instruction grounded (and its task set up), the console and the observers started."""
+        # a simulator starts from its home pose; an arm that cannot teleport is taken as it is
+        teleports = getattr(self.robot, "can_teleport", True)
+        state = self.robot.reset(self.seed) if teleports else self.robot.state()
+        if self.scene is not None:
+            self.scene.reset(self.seed)
+            if self.task is not None:
+                self.scene.arrange(self.task)
+                self.arranged_for = self.task
+        self.controller.setup(self.robot)
+        self.controller.reset(state)
+        limits = self.robot.limits()
+        self.joint_range = {"q_min": [float(x) for x in limits.q_min], "q_max": [float(x) for x in limits.q_max]}
+        self._safety = SafetyFilter(self.options.safety, limits, self.period, self.clock.now, teleports=teleports)
+        if self.options.instruction and self.grounding is not None:
+            log.info(describe(self.ground(self.options.instruction)))
+            if self.setting_up is not None and self._set_up(state, 0.0):  # at rest: set up before the clock
+                state = self.robot.state()
+        if self.options.console:
+            Console(self.submit_instruction).start()
+        for observer in self.observers:  # before the schedule starts: e.g. the start picture, full size
+            begin = getattr(observer, "begin", None)
+            if callable(begin):
+                begin()
+        return state
+
+    # -- a session its caller steps (simulated time: a gymnasium environment, a program of one's own) ---------
+    def begin(self) -> RobotState:
+        """Start a session that the caller steps with :meth:`advance` and ends with :meth:`finish`, in
+        simulated time (``options.fast``), every step through the same filter, records and scoring as ``run``.
+        Returns the state the first step acts on."""
+        if not self.options.fast:
+            raise LilaError("a stepped session runs in simulated time (options.fast); a real-time one uses run()")
+        self.clock = clock_mod.SimClock()
+        with clock_mod.use(self.clock):
+            state = self._prepare()
+            self.open_device()
+            self.clock.restart()
+            self.started = True
+        self._stepped, self._wall0 = state, time.perf_counter()
+        return state
+
+    def advance(self) -> RobotState:
+        """One control step of a session begun with :meth:`begin`; returns the state the next step acts on.
+        What ends a ``run`` (a bound, completion) is the caller's to check (:meth:`ending`)."""
+        with clock_mod.use(self.clock):
+            self._stepped = self._step(self._stepped)
+            self._tick(0.0, self.steps)
+        return self._stepped
+
+    def ending(self) -> str | None:
+        """Why ``run`` would end the session now (``steps``, ``duration``, ``complete``, ``done``), or None."""
+        return self._done()
+
+    def finish(self, reason: str = "ended") -> dict:
+        """End a stepped session: the ramp to rest, the device closed, the summary (written when logging)."""
+        with clock_mod.use(self.clock):
+            self.ended_by = reason
+            try:
+                self._ramp_down(self._stepped, 0.0)
+            finally:
+                self.close_device()
+                if self._worker is not None:
+                    self._worker.close()
+                summary = self.summary(time.perf_counter() - self._wall0, reason)
+                if self.log is not None:
+                    self.log.write_summary(summary)
+                    self.log.close()
+        return summary
+
     def run(self) -> dict:
         """Run until a bound, Ctrl-C or completion; always writes the summary. Returns it."""
         reason, error = "ended", None
         self.clock = clock_mod.SimClock() if self.options.fast else clock_mod.Clock()
         with clock_mod.use(self.clock):
-            # a simulator starts from its home pose; an arm that cannot teleport is taken as it is
-            teleports = getattr(self.robot, "can_teleport", True)
-            state = self.robot.reset(self.seed) if teleports else self.robot.state()
-            if self.scene is not None:
-                self.scene.reset(self.seed)
-                if self.task is not None:
-                    self.scene.arrange(self.task)
-                    self.arranged_for = self.task
-            self.controller.setup(self.robot)
-            self.controller.reset(state)
-            limits = self.robot.limits()
-            self.joint_range = {"q_min": [float(x) for x in limits.q_min], "q_max": [float(x) for x in limits.q_max]}
-            self._safety = SafetyFilter(self.options.safety, limits, self.period, self.clock.now,
-                                        teleports=teleports)
-            if self.options.instruction and self.grounding is not None:
-                log.info(describe(self.ground(self.options.instruction)))
-                if self.setting_up is not None and self._set_up(state, 0.0):  # at rest: set up before the clock
-                    state = self.robot.state()
-            if self.options.console:
-                Console(self.submit_instruction).start()
-            for observer in self.observers:  # before the schedule starts: e.g. the start picture, full size
-                begin = getattr(observer, "begin", None)
-                if callable(begin):
-                    begin()
+            state = self._prepare()
             wall0 = anchor = time.perf_counter()
             previous, installed = None, False
             # only where Python handles signals (the main thread), and never over an ignored SIGINT

@@ -68,8 +68,9 @@ def ask_instruction(grounding) -> str | None:  # type: ignore[no-untyped-def]
 def _no_window(robot, setup: Setup) -> bool:  # type: ignore[no-untyped-def]
     """A person's real-time session at a terminal, on a robot that can show a camera view but has no window
     of its own (a simulator run headless, or on a machine with no display)."""
-    return (_at_terminal(setup.session.fast) and callable(getattr(robot, "render", None))
-            and getattr(robot, "gui", True) is False)
+    # a person at the keyboard (stdin), whether or not the terminal's output is also logged (``2>&1 | tee``)
+    person = not setup.session.fast and sys.stdin is not None and sys.stdin.isatty()
+    return person and callable(getattr(robot, "render", None)) and getattr(robot, "gui", True) is False
 
 
 def _displays(setup: Setup, robot, device) -> dict[str, Display]:  # type: ignore[no-untyped-def]

@@ -4,6 +4,7 @@ recorded. A mismatch means the bundled models are stale: run `make models`."""
 from __future__ import annotations
 
 import json
+import os
 
 import pytest
 
@@ -29,4 +30,6 @@ def test_the_bundled_models_come_from_today_s_demonstrations(dataset):
         robot.close()
     assert rec.completed
     assert (len(rec.demo.q), fingerprint(rec.demo.q)) == (recorded["steps"], recorded["q_sha256"]), \
-        "the bundled models were made by an older pipeline: run `make models`"
+        ("the bundled models were made by an older pipeline: run `make models` (or this machine's OpenBLAS "
+         f"rounds otherwise: run with OPENBLAS_CORETYPE=Haswell, as `make test` does; here "
+         f"{os.environ.get('OPENBLAS_CORETYPE', 'unset')})")

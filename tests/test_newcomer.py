@@ -154,6 +154,16 @@ def test_the_keyboard_on_a_windowless_panda_opens_the_page_and_says_how_it_ended
     assert "session over (its time is up)" in said and "stopped (STOP)" not in said
     assert (tmp_path / "a" / "summary.json").is_file()
 
+    # the terminal's output logged as well (``lila-run ... 2>&1 | tee log``): the person is still at the keyboard
+    master, slave = os.openpty()
+    env = {k: v for k, v in os.environ.items() if k != "DISPLAY"}
+    logged = subprocess.run([str(BIN / "lila-run"), *args, "--duration", "2", "--log", str(tmp_path / "c")],
+                            stdin=slave, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True, env=env,
+                            timeout=90)
+    os.close(slave)
+    os.close(master)
+    assert logged.returncode == 0 and re.search(r"operator page: http://127\.0\.0\.1:\d+/", logged.stderr), logged.stderr
+
     status, said = at_terminal([*args, "--ui", "none", "--instruction", "put the banana in the basket",
                                 "--duration", "1", "--log", str(tmp_path / "b")])
     assert status == 0, said

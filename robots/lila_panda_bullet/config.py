@@ -27,6 +27,8 @@ class PandaConfig(RobotConfig):
     camera_width: int = Field(640, ge=32, le=1920, description="pictures: frame width (px)")
     camera_height: int = Field(480, ge=32, le=1080, description="pictures: frame height (px)")
     camera_top: bool = Field(True, description="pictures: a square view from above beside the angled one")
+    camera_plumb: bool = Field(True, description="pictures: a line drawn straight down from the hand (where it is, "
+                                                 "how high)")
 
 
 class BreakfastConfig(BaseModel):

@@ -26,7 +26,11 @@ from .kinematics import ARM, DQ_MAX, FINGERS, HOME, Q_MAX, Q_MIN, TOOL, PandaKin
 LIGHT = (0.15, 0.25, 1.0)
 #: the view from above: (target, distance, yaw, field of view), far and narrow, nearly without perspective, the
 #: table's objects and the arm's reach in frame, the arm's base at the top as in the angled view
-TOP_VIEW = ((0.5, 0.0, 0.0), 2.0, 90.0, 30.0)
+TOP_VIEW = ((0.5, 0.05, 0.0), 3.5, 90.0, 18.0)
+
+#: the plumb line's colour, and the table top's height (world z) where it ends
+PLUMB = (255, 128, 0)
+TABLE_TOP = 0.0
 
 ARM_JOINTS = list(range(7))
 FINGER_JOINTS = [9, 10]
@@ -57,6 +61,33 @@ def _quiet_stdout():
             os.dup2(old, fd)
             os.close(old)
         os.close(sink)
+
+
+def _pixel(point: np.ndarray, view, proj, w: int, h: int) -> np.ndarray | None:  # type: ignore[no-untyped-def]
+    """Where a world point falls in a frame drawn with PyBullet's (column-major) view and projection."""
+    clip = np.asarray(proj, dtype=float).reshape(4, 4).T @ np.asarray(view, dtype=float).reshape(4, 4).T \
+        @ np.append(point, 1.0)
+    if clip[3] <= 1e-9:
+        return None  # behind the camera
+    ndc = clip[:2] / clip[3]
+    return np.array([(ndc[0] + 1) * w / 2, (1 - ndc[1]) * h / 2])
+
+
+def draw_plumb(image: np.ndarray, tip: np.ndarray, view, proj) -> None:  # type: ignore[no-untyped-def]
+    """A line straight down from between the fingertips to the table, and a dot where it meets it, drawn onto
+    the frame (not into the world, whose physics it must not touch): how long it is and where it ends show a
+    person at a screen how high the hand is and over what, which one camera cannot."""
+    h, w = image.shape[:2]
+    top, foot = _pixel(tip, view, proj, w, h), _pixel(np.array([tip[0], tip[1], TABLE_TOP]), view, proj, w, h)
+    if top is None or foot is None:
+        return
+    r = max(1, round(min(w, h) / 160))  # the line's half width: about 3 px in a 480-px frame
+    n = int(np.hypot(*(foot - top))) + 1
+    for x, y in np.linspace(top, foot, n + 1):
+        image[max(0, int(y) - r + 1):max(0, int(y) + r), max(0, int(x) - r + 1):max(0, int(x) + r)] = PLUMB
+    x, y = foot.astype(int)
+    dot = 3 * r
+    image[max(0, y - dot):max(0, y + dot), max(0, x - dot):max(0, x + dot)] = PLUMB
 
 
 class PandaBullet(RobotBackend):
@@ -206,17 +237,23 @@ class PandaBullet(RobotBackend):
         one angled camera hides left-right and front-back), so H × (W + H) × 3."""
         c = self.config
         w, h = max(32, int(c.camera_width * scale)), max(32, int(c.camera_height * scale))
-        image = self._view(w, h, target, distance, yaw, pitch, fov=55.0)
+        # the hand as it is in this world (a mirror's joints are set, not stepped): the plumb line's top
+        tip = self.kin.pose(np.array([st[0] for st in self.sim.getJointStates(self.body, ARM_JOINTS)]))[:3]
+        image = self._view(w, h, target, distance, yaw, pitch, fov=55.0, plumb=tip if c.camera_plumb else None)
         if not c.camera_top:
             return image
-        top = self._view(h, h, *TOP_VIEW[:3], -89.9, fov=TOP_VIEW[3])
+        top = self._view(h, h, *TOP_VIEW[:3], -89.9, fov=TOP_VIEW[3], plumb=tip if c.camera_plumb else None)
         top[:, :2] = 40  # a dark seam between the two views
         return np.concatenate([image, top], axis=1)
 
-    def _view(self, w: int, h: int, target, distance: float, yaw: float, pitch: float, fov: float) -> np.ndarray:  # type: ignore[no-untyped-def]
+    def _view(self, w: int, h: int, target, distance: float, yaw: float, pitch: float, fov: float,  # type: ignore[no-untyped-def]
+              plumb=None) -> np.ndarray:
         s = self.sim
         view = s.computeViewMatrixFromYawPitchRoll(target, distance, yaw, pitch, 0, 2)
-        proj = s.computeProjectionMatrixFOV(fov, w / h, 0.05, 5.0)
+        proj = s.computeProjectionMatrixFOV(fov, w / h, 0.05, 8.0)
         _, _, rgba, _, _ = s.getCameraImage(w, h, view, proj, renderer=s.ER_TINY_RENDERER, shadow=1,
                                             lightDirection=LIGHT)
-        return np.array(rgba, dtype=np.uint8).reshape(h, w, 4)[:, :, :3]
+        image = np.array(rgba, dtype=np.uint8).reshape(h, w, 4)[:, :, :3]
+        if plumb is not None:
+            draw_plumb(image, np.asarray(plumb, dtype=float), view, proj)
+        return image
