@@ -179,7 +179,9 @@ class SafetyFilter:
         """Cap speed toward a limit so the ramp can stop the joint at the margin.
 
         A joint with no room left stops (the others keep moving); otherwise the vector is scaled uniformly,
-        like the speed limit, so the direction of motion is kept.
+        like the speed limit, so the direction of motion is kept. ``joint_limit`` is said only where a limit
+        holds the arm back: a joint stopped, or a cap tighter than the speed limit's own scaling (a fast
+        command far from every limit is the speed limit's, not a joint's at its limit).
         """
         margin = self.config.joint_limit_margin
         a, dt = self.accel, self.period
@@ -190,9 +192,11 @@ class SafetyFilter:
         out = np.where((cap <= 1e-12) & (v != 0), 0.0, v)
         moving = out != 0
         ratio = float(np.max(np.abs(out[moving]) / cap[moving])) if np.any(moving) else 0.0
+        stopped = bool(np.any(out != v))
+        speed = float(np.max(np.abs(out) / self.speed_cap)) if out.size else 0.0
         if ratio > 1.0:
             out = out / ratio
-        if ratio > 1.0 or np.any(out != v):
+        if stopped or ratio > max(1.0, speed):
             events.append("joint_limit")
         return out
 

@@ -19,6 +19,8 @@ from conftest import read_steps, write_trace
 
 HOST = "127.0.0.1"
 pytestmark = pytest.mark.slow
+#: franka-sim's shoulder (joint 2) goes no lower than this under velocity commands, whatever the arm's limits
+SHOULDER_FLOOR = -0.5
 #: each stick axis drives one joint at a tenth of its speed: joint-level tests
 JOINTS_SLOWLY = ("--controller", "direct", "--set", "controller.gain=0.1")
 
@@ -267,6 +269,9 @@ def test_demonstrations_recorded_on_the_arm_train_a_lila_model_that_drives_it(cl
     assert np.abs(commanded).max() > 0.1  # the decoder moved the arm
     moved = q[-1] - q[0]  # by what was commanded, at the simulator's pace (0.6-1x of real time under load)
     big = np.abs(commanded) > 0.05
+    if q[:, 1].min() < SHOULDER_FLOOR + 0.01:  # franka-sim holds the shoulder there (docs/franka.md)
+        big[1] = False
+    assert big.sum() >= 3
     assert np.all(np.sign(moved[big]) == np.sign(commanded[big]))
     assert np.all(np.abs(moved[big]) < 1.15 * np.abs(commanded[big]) + 0.02)
     assert np.all(np.abs(moved[big]) > 0.5 * np.abs(commanded[big]) - 0.02)
@@ -342,10 +347,11 @@ def test_a_link_whose_session_died_brings_the_arm_to_rest_and_ends(tmp_path, sim
     import sys
 
     script = tmp_path / "session.py"
-    script.write_text(
-        "import sys, time\nimport numpy as np\nfrom lila_franka.link import ArmLink\n"
-        f"link = ArmLink({sim!r})\nprint(link.process.pid, flush=True)\n"
-        "while True:\n    link.command(np.array([0.3, 0, 0, 0, 0, 0, 0]))\n    time.sleep(0.05)\n")
+    script.write_text(  # the link is a spawned process: it imports this script again, so the guard
+        "import time\nimport numpy as np\nfrom lila_franka.link import ArmLink\n"
+        "if __name__ == '__main__':\n"
+        f"    link = ArmLink({sim!r})\n    print(link.process.pid, flush=True)\n"
+        "    while True:\n        link.command(np.array([0.3, 0, 0, 0, 0, 0, 0]))\n        time.sleep(0.05)\n")
     session = subprocess.Popen([sys.executable, str(script)], stdout=subprocess.PIPE, text=True)
     try:
         link_pid = int(session.stdout.readline())

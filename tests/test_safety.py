@@ -149,6 +149,19 @@ def test_controller_fault_and_wrong_length_give_zero():
     assert not np.any(out.command.joint_velocity)
 
 
+def test_a_fast_command_far_from_the_limits_is_the_speed_limit_s_not_a_joint_limit():
+    """A decoder asking for several rad/s at home: the speed limit slows it; no joint is at a limit, and the
+    person must not be told one is. Near a limit, the same command is held back by that joint: said."""
+    f, clock = make()
+    fast = np.array([3.6, -3.0, 0.0, -1.2, -2.8, -0.8, 0.0])
+    out = settle(f, clock, fast)
+    assert "speed_limit" in out.events and "joint_limit" not in out.events
+    q = HOME.copy()
+    q[0] = PANDA_QMAX[0] - 0.3  # room for 0.2 rad before the margin: the brake is tighter than the speed cap
+    f, clock = make()
+    assert "joint_limit" in settle(f, clock, fast, n=1, q=q).events
+
+
 def test_joint_near_limit_moves_only_away():
     f, clock = make()
     q = HOME.copy()

@@ -104,8 +104,15 @@ def run(host: str, enforce_realtime: bool, stale_s: float, shared: Shared) -> No
         if shared.error.value:  # a motion aborted: hold until the person's reset asks to recover this fault
             with shared.lock:
                 asked = shared.values[2] == shared.values[1]
-            if not asked:
-                time.sleep(0.02)
+            if not asked:  # meanwhile the arm's state, read as it is held: and a robot that is gone is noticed
+                try:
+                    _publish(shared, robot.read_once(), np.zeros(7))
+                except fatal as exc:
+                    _fail(shared, f"{type(exc).__name__}: {exc}")
+                    return
+                except Exception:
+                    pass
+                time.sleep(0.05)
                 continue
             try:
                 robot.automatic_error_recovery()
