@@ -1,0 +1,170 @@
+"""``LilaEnv``: a session as a gymnasium environment, on the robot, scene, controller and safety filter that
+``lila-run`` builds from the same setup (robot presets, bundled models and the grounding included).
+
+Each episode is one session in simulated time, stepped by the agent (``ControlLoop.begin``/``advance``); every
+action goes through the control's input, the controller and the safety filter, exactly as a person's stick.
+
+- **action**: ``Box(-1, 1)`` of the control's input axes (2 for ``lila``, ``nolang`` and ``endeff``; one per
+  joint for ``joints``, each a fraction of that joint's datasheet speed), then ``gripper`` (> 0: closed), then,
+  for a control with modes (``endeff``), ``mode`` (> 0 steps to the next mode; once per rise above 0).
+- **observation**: ``Dict`` of ``q``, ``dq`` (rad, rad/s), ``tool`` (position and quaternion xyzw of the tool),
+  ``gripper`` (opening width in m, and 1 when closed), ``objects`` (one row of position and quaternion per
+  object in :attr:`LilaEnv.object_names`) and, with ``image=True``, ``image`` (the camera, uint8).
+- **reward**: 1 for each of the task's subtasks the scene scores for the first time in the episode (reach,
+  grasp, bring, complete on the breakfast scene: at most 4 an episode), else 0.
+- **terminated** when the scene scores the task complete; **truncated** at ``max_seconds`` of session time.
+- **reset(seed=..., options={"task": ..., "instruction": ...})**: a seed lays the same table out again.
+"""
+from __future__ import annotations
+
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+from gymnasium import spaces
+
+from lila_core import ConfigError, setups
+from lila_core.loop import ControlLoop, LoopOptions
+from lila_core.plugins import PluginManager
+
+from .device import ActionInput
+
+#: ``control`` names that are not a controller's own: raw joint velocities through the ``direct`` controller
+ALIASES = {"joints": ("direct", {"gain": 1.0})}
+
+
+class LilaEnv(gym.Env):
+    metadata = {"render_modes": ["rgb_array"], "render_fps": 20}
+
+    def __init__(self, robot: str = "panda-bullet", scene: str | None = None, task: str | None = None,
+                 control: str = "lila", instruction: str | None = None, max_seconds: float = 60.0,
+                 image: bool = False, image_scale: float = 0.25, setup: dict | None = None,
+                 render_mode: str | None = None):
+        controller, controller_config = ALIASES.get(control, (control, {}))
+        data: dict[str, Any] = {"robot": {"type": robot, "headless": True}, "input": {"type": "gym"},
+                                "controller": {"type": controller, **controller_config}}
+        if scene is not None:
+            data["scene"] = {"type": scene}
+        data = setups.deep_merge(data, setup or {})
+        self.setup = setups.build(data, PluginManager().registry)
+        if self.setup.scene is None:
+            raise ConfigError(f"robot {robot!r}: no scene (give scene=...); an episode is a scene's task")
+        self.robot = self.setup.robot.build()
+        try:
+            self.scene = self.setup.scene.build()
+            self.scene.setup(self.robot)
+            self.controller = self.setup.controller.build()
+            self.grounding = self.setup.grounding.build() if self.setup.grounding is not None else None
+        except Exception:
+            self.robot.close()
+            raise
+        self.device = ActionInput()
+        self.tasks = list(self.scene.tasks)
+        self.task = task or self.tasks[0]
+        if self.task not in self.tasks:
+            raise ConfigError(f"task: unknown task {self.task!r}; available: {', '.join(self.tasks)}")
+        self.instruction = instruction
+        self.control_hz = float(self.setup.robot.config.control_hz)
+        self.max_steps = int(round(max_seconds * self.control_hz))
+        self.image, self.image_scale, self.render_mode = image, image_scale, render_mode
+        self.loop: ControlLoop | None = None
+        self.state = None
+        self._mode_high = False
+        self._layout(None)  # the table once, to size the observation
+        self.object_names = sorted(n for n in self.scene.visible() if not n.startswith("marble-"))
+        dof = self.robot.dof
+        self.controller.setup(self.robot)
+        self.axes = int(getattr(self.controller, "input_axes", None) or 2)
+        self.modes = getattr(self.controller, "mode", None) is not None
+        self.action_space = spaces.Box(-1.0, 1.0, (self.axes + 1 + self.modes,), np.float32)
+        inf = np.float32(np.inf)
+        obs = {"q": spaces.Box(-inf, inf, (dof,), np.float32), "dq": spaces.Box(-inf, inf, (dof,), np.float32),
+               "tool": spaces.Box(-inf, inf, (7,), np.float32), "gripper": spaces.Box(-inf, inf, (2,), np.float32),
+               "objects": spaces.Box(-inf, inf, (len(self.object_names), 7), np.float32)}
+        if image:
+            frame = self.robot.render(scale=image_scale)
+            obs["image"] = spaces.Box(0, 255, frame.shape, np.uint8)
+        self.observation_space = spaces.Dict(obs)
+
+    def _layout(self, seed: int | None) -> None:
+        self.robot.reset(seed)
+        self.scene.reset(seed)
+
+    # -- gymnasium ---------------------------------------------------------------------------------------------
+    def reset(self, *, seed: int | None = None, options: dict | None = None):  # type: ignore[override]
+        super().reset(seed=seed)
+        options = options or {}
+        self._end()
+        task = options.get("task", self.task)
+        if task not in self.tasks:
+            raise ConfigError(f"options.task: unknown task {task!r}; available: {', '.join(self.tasks)}")
+        instruction = options.get("instruction", self.instruction)
+        if instruction is None and self.grounding is not None:
+            instruction = self.scene.requests(task)[0]  # the task in a person's words
+        layout = int(self.np_random.integers(2**31 - 1))  # from the episode's seed: the same seed, the same table
+        loop_options = LoopOptions(control_hz=self.control_hz, fast=True, seed=layout, task=task,
+                                   instruction=instruction, stop_on_complete=False, safety=self.setup.safety)
+        self.loop = ControlLoop(self.robot, self.device, self.controller, loop_options, scene=self.scene,
+                                grounding=self.grounding)
+        self.device.set((0.0,) * self.axes)
+        self.state = self.loop.begin()
+        self._mode_high, self._achieved = False, {}
+        return self._observe(), self._info()
+
+    def step(self, action):  # type: ignore[no-untyped-def]
+        if self.loop is None:
+            raise RuntimeError("step() before reset()")
+        a = np.clip(np.nan_to_num(np.asarray(action, dtype=np.float64).ravel(), nan=0.0), -1.0, 1.0)
+        if a.shape != self.action_space.shape:
+            raise ValueError(f"action of shape {a.shape}; expected {self.action_space.shape}")
+        events = set()
+        if (a[self.axes] > 0) != self.loop.gripper_closed:
+            events.add("gripper")
+        if self.modes:
+            high = bool(a[self.axes + 1] > 0)
+            if high and not self._mode_high:
+                events.add("mode")
+            self._mode_high = high
+        self.device.set(tuple(float(x) for x in a[:self.axes]), frozenset(events))
+        self.state = self.loop.advance()
+        achieved = {k: v for k, v in self.loop.achieved.items() if v}
+        reward = float(len(set(achieved) - set(self._achieved)))
+        self._achieved = achieved
+        terminated = bool(achieved.get("complete"))
+        truncated = not terminated and self.loop.steps >= self.max_steps
+        return self._observe(), reward, terminated, truncated, self._info()
+
+    def render(self):  # type: ignore[no-untyped-def]
+        if self.render_mode == "rgb_array":
+            return self.robot.render(scale=self.image_scale)
+        return None
+
+    def close(self) -> None:
+        self._end()
+        self.robot.close()
+
+    # -- what the agent sees -------------------------------------------------------------------------------------
+    def _observe(self) -> dict:
+        st, seen = self.state, self.scene.visible()
+        objects = np.array([[*seen[n].position, *seen[n].orientation] if n in seen else [0.0] * 7
+                            for n in self.object_names], dtype=np.float32).reshape(len(self.object_names), 7)
+        obs = {"q": np.asarray(st.q, dtype=np.float32), "dq": np.asarray(st.dq, dtype=np.float32),
+               "tool": np.asarray(st.ee_pose, dtype=np.float32),
+               "gripper": np.array([st.gripper, float(self.loop.gripper_closed)], dtype=np.float32),
+               "objects": objects}
+        if self.image:
+            obs["image"] = self.robot.render(scale=self.image_scale)
+        return obs
+
+    def _info(self) -> dict:
+        loop = self.loop
+        g = loop.grounded
+        record = loop.last_record or {}
+        return {"task": loop.task, "subtasks": dict(loop.achieved), "safety": list(record.get("safety", [])),
+                "instruction": loop.instruction, "understood": g.exemplar if g is not None and g.accepted else None,
+                "t": loop.steps / self.control_hz}
+
+    def _end(self) -> None:
+        if self.loop is not None:
+            self.loop.finish("ended")
+            self.loop = None
