@@ -71,3 +71,12 @@ def test_a_seed_lays_the_same_table_out_again_and_modes_have_their_action():
         assert env.unwrapped.loop.controller.mode == "z-roll"  # the mode element's rise: the next mode
     finally:
         env.close()
+
+
+def test_the_environment_s_speed_is_benchmarked_against_the_bare_loop(cli):
+    import json
+
+    res = cli("lila", "bench", "gym", "--control", "joints", "--steps", "60", "--json")
+    assert res.returncode == 0, res.stderr
+    result = json.loads(res.stdout)
+    assert result["env_steps_per_s"] > 0 and result["loop_hz"] > 0 and result["steps"] == 60

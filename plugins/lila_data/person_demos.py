@@ -62,7 +62,7 @@ def stretches(records: list[dict]) -> list[Stretch]:
 def _setup(args: argparse.Namespace, registry) -> setups.Setup:  # type: ignore[no-untyped-def]
     data = setups.load_file(args.config) if args.config else {}
     over: list[tuple[list[str], object]] = []
-    for flag, path in (("robot", "robot.type"), ("scene", "scene.type"), ("input", "input.type"),
+    for flag, path in (("robot", "robot.type"), ("scene", "robot.scene"), ("input", "input.type"),
                        ("task", "session.task"), ("duration", "session.duration_s"), ("seed", "session.seed"),
                        ("log", "log.dir")):
         if getattr(args, flag, None) is not None:

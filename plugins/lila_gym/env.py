@@ -29,6 +29,11 @@ from lila_core.plugins import PluginManager
 
 from .device import ActionInput
 
+#: how far past its limits a joint's observation may read (the filter stops it 0.1 rad short; physics may push)
+SLACK = 0.3
+#: positions are observed within this many metres of the world's origin (an object fallen off the table is
+#: observed at that bound, not below it)
+REACH = 5.0
 #: ``control`` names that are not a controller's own: raw joint velocities through the ``direct`` controller
 ALIASES = {"joints": ("direct", {"gain": 1.0})}
 
@@ -44,7 +49,7 @@ class LilaEnv(gym.Env):
         data: dict[str, Any] = {"robot": {"type": robot, "headless": True}, "input": {"type": "gym"},
                                 "controller": {"type": controller, **controller_config}}
         if scene is not None:
-            data["scene"] = {"type": scene}
+            data["robot"]["scene"] = scene
         data = setups.deep_merge(data, setup or {})
         self.setup = setups.build(data, PluginManager().registry)
         if self.setup.scene is None:
@@ -77,10 +82,16 @@ class LilaEnv(gym.Env):
         self.axes = int(getattr(self.controller, "input_axes", None) or 2)
         self.modes = getattr(self.controller, "mode", None) is not None
         self.action_space = spaces.Box(-1.0, 1.0, (self.axes + 1 + self.modes,), np.float32)
-        inf = np.float32(np.inf)
-        obs = {"q": spaces.Box(-inf, inf, (dof,), np.float32), "dq": spaces.Box(-inf, inf, (dof,), np.float32),
-               "tool": spaces.Box(-inf, inf, (7,), np.float32), "gripper": spaces.Box(-inf, inf, (2,), np.float32),
-               "objects": spaces.Box(-inf, inf, (len(self.object_names), 7), np.float32)}
+        limits = self.robot.limits()
+        q_lo, q_hi = np.asarray(limits.q_min) - SLACK, np.asarray(limits.q_max) + SLACK
+        dq_hi = 2.0 * np.asarray(limits.dq_max)
+        pose = np.array([REACH] * 3 + [1.0] * 4, dtype=np.float32)
+        obs = {"q": spaces.Box(q_lo.astype(np.float32), q_hi.astype(np.float32), dtype=np.float32),
+               "dq": spaces.Box((-dq_hi).astype(np.float32), dq_hi.astype(np.float32), dtype=np.float32),
+               "tool": spaces.Box(-pose, pose, dtype=np.float32),
+               "gripper": spaces.Box(0.0, np.array([0.2, 1.0], dtype=np.float32), dtype=np.float32),
+               "objects": spaces.Box(-np.tile(pose, (len(self.object_names), 1)),
+                                     np.tile(pose, (len(self.object_names), 1)), dtype=np.float32)}
         if image:
             frame = self.robot.render(scale=image_scale)
             obs["image"] = spaces.Box(0, 255, frame.shape, np.uint8)
@@ -148,10 +159,12 @@ class LilaEnv(gym.Env):
         st, seen = self.state, self.scene.visible()
         objects = np.array([[*seen[n].position, *seen[n].orientation] if n in seen else [0.0] * 7
                             for n in self.object_names], dtype=np.float32).reshape(len(self.object_names), 7)
+        space = self.observation_space
         obs = {"q": np.asarray(st.q, dtype=np.float32), "dq": np.asarray(st.dq, dtype=np.float32),
                "tool": np.asarray(st.ee_pose, dtype=np.float32),
                "gripper": np.array([st.gripper, float(self.loop.gripper_closed)], dtype=np.float32),
                "objects": objects}
+        obs = {k: np.clip(v, space[k].low, space[k].high) for k, v in obs.items()}
         if self.image:
             obs["image"] = self.robot.render(scale=self.image_scale)
         return obs

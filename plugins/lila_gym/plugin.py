@@ -7,3 +7,10 @@ from .device import ActionInput
 @lila_core.hookimpl
 def register_inputs(register):
     register("gym", ActionInput)
+
+
+@lila_core.hookimpl
+def register_commands(cli):
+    from . import bench
+
+    bench.add(cli)

@@ -113,7 +113,9 @@ class BreakfastScene(Scene):
 
     def _clear(self) -> None:
         self._release()
-        for body in [*self.bodies.values(), *self.marble_ids]:
+        # newest first: PyBullet hands removed ids back last-in first-out, so the next reset's bodies get the
+        # same ids in the same order (ids in another order step the same world slightly differently)
+        for body in reversed([*self.bodies.values(), *self.marble_ids]):
             self.sim.removeBody(body)
         self.bodies, self.marble_ids = {}, []
 
@@ -146,7 +148,7 @@ class BreakfastScene(Scene):
         cup = self.position("cup")
         upright = self._upright("cup") and not self.holding("cup")
         if task.startswith("pour") and upright and self._in_cup() * 2 < max(1, len(self.marble_ids)):
-            for m in self.marble_ids:
+            for m in reversed(self.marble_ids):  # newest first, as in _clear
                 self.sim.removeBody(m)
             # marbles only where they are poured: ten rolling spheres are most of the scene's physics cost;
             # placed in the cup where it stands (its frame is its floor's centre)

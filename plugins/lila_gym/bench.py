@@ -1,0 +1,67 @@
+"""``lila bench gym``: steps per second through the gymnasium environment against the bare loop
+(``lila bench loop``'s) on the same robot, scene and controller, in one process, one after the other."""
+from __future__ import annotations
+
+import argparse
+import math
+import time
+
+from lila_core.cli.common import EXIT_OK, print_json
+
+
+def _sweep(t: float) -> tuple[float, float]:
+    """``lila bench loop``'s input: two incommensurate sines."""
+    return math.sin(2 * math.pi * 0.4 * t), math.cos(2 * math.pi * 0.23 * t)
+
+
+def bench_gym(args: argparse.Namespace) -> int:
+    import numpy as np
+
+    from lila_core.cli.bench import SweepInput
+    from lila_core.loop import ControlLoop, LoopOptions
+
+    from .env import LilaEnv
+
+    env = LilaEnv(robot=args.robot, scene=args.scene, task=args.task, control=args.control,
+                  max_seconds=args.steps / 20.0 + 1.0)
+    try:
+        env.reset(seed=0)
+        action = np.zeros(env.action_space.shape, dtype=np.float32)
+        action[env.axes] = -1.0  # the gripper open, as the loop's sweep leaves it
+        t0 = time.perf_counter()
+        for k in range(args.steps):
+            action[:2] = _sweep(k / env.control_hz)[: min(2, env.axes)]
+            _, _, terminated, truncated, _ = env.step(action)
+            if terminated or truncated:
+                env.reset()
+        env_hz = args.steps / (time.perf_counter() - t0)
+        loop = env.loop
+        options = LoopOptions(control_hz=env.control_hz, fast=True, steps=args.steps, seed=0, task=loop.task,
+                              instruction=loop.instruction, safety=env.setup.safety)
+        env._end()
+        summary = ControlLoop(env.robot, SweepInput(), env.controller, options, scene=env.scene,
+                              grounding=env.grounding).run()
+    finally:
+        env.close()
+    result = {"env_steps_per_s": env_hz, "loop_hz": summary["loop_hz_mean"], "ratio": env_hz / summary["loop_hz_mean"],
+              "steps": args.steps, "robot": args.robot, "scene": args.scene, "control": args.control}
+    if args.json:
+        print_json(result)
+    else:
+        print(f"{args.robot} + {args.scene} + {args.control}: environment {env_hz:.0f} steps/s, loop "
+              f"{result['loop_hz']:.0f} steps/s ({result['ratio']:.2f}x)")
+    return EXIT_OK
+
+
+def add(cli) -> None:  # type: ignore[no-untyped-def]
+    b = cli.add_bench("gym", help="the gymnasium environment's steps/s against the bare loop's",
+                      description="Steps the gymnasium environment on the loop bench's input sweep, then runs the "
+                                  "bare loop (as `lila bench loop`) on the same robot, scene and controller, and "
+                                  "reports both rates and their ratio.")
+    b.add_argument("--robot", default="panda-bullet")
+    b.add_argument("--scene", default="breakfast")
+    b.add_argument("--task", default=None, help="the episode's task (default: the scene's first)")
+    b.add_argument("--control", default="lila", help="any controller, or joints (default lila)")
+    b.add_argument("--steps", type=int, default=2000)
+    b.add_argument("--json", action="store_true")
+    b.set_defaults(handler=bench_gym)
