@@ -35,6 +35,7 @@ class Stretch:
     q: np.ndarray
     gripper: np.ndarray  # the step indices at which the gripper toggled
     path: float  # joint-space path length (rad)
+    records: list[dict]  # the steps themselves
 
 
 def stretches(records: list[dict]) -> list[Stretch]:
@@ -55,7 +56,7 @@ def stretches(records: list[dict]) -> list[Stretch]:
         if closed[0]:
             toggles = np.concatenate([[0], toggles])
         out.append(Stretch(q=q, gripper=toggles.astype(np.int64),
-                           path=float(np.abs(np.diff(q, axis=0)).sum(axis=1).sum())))
+                           path=float(np.abs(np.diff(q, axis=0)).sum(axis=1).sum()), records=group))
     return out
 
 
