@@ -80,3 +80,18 @@ def test_the_environment_s_speed_is_benchmarked_against_the_bare_loop(cli):
     assert res.returncode == 0, res.stderr
     result = json.loads(res.stdout)
     assert result["env_steps_per_s"] > 0 and result["loop_hz"] > 0 and result["steps"] == 60
+
+
+def test_the_docs_gymnasium_loop_runs_as_written(tmp_path):
+    """docs/ecosystem.md's first Python block, run as a user would paste it."""
+    import re
+    import subprocess
+    import sys
+
+    from conftest import ROOT
+
+    text = (ROOT / "docs" / "ecosystem.md").read_text()
+    code = re.search(r"```python\n(.*?)```", text, re.S).group(1)
+    assert "gymnasium.make(\"lila/PandaBreakfast-v0\"" in code
+    res = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=300, cwd=tmp_path)
+    assert res.returncode == 0, res.stderr[-2000:]

@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import json
 import os
+import re
 import subprocess
 from pathlib import Path
 
@@ -89,10 +90,13 @@ def test_lerobot_s_own_reader_loads_an_export(cli, tmp_path):
                     "docs/ecosystem.md says how")
     _dataset(tmp_path / "d")
     assert cli("lila", "export", "--format", "lerobot", str(tmp_path / "d"), str(tmp_path / "lr")).returncode == 0
+    from conftest import ROOT
+
+    # docs/ecosystem.md's LeRobot snippet, as written, on this export; then what it loaded
+    snippet = re.findall(r"```python\n(.*?)```", (ROOT / "docs" / "ecosystem.md").read_text(), re.S)[1]
+    assert "LeRobotDataset(" in snippet
     script = (
-        "import json, sys\n"
-        "from lerobot.datasets.lerobot_dataset import LeRobotDataset\n"
-        "ds = LeRobotDataset('local/lila-export', root=sys.argv[1])\n"
+        "import sys\n" + snippet.replace('"out/breakfast-lerobot"', "sys.argv[1]") + "import json\n"
         "item = ds[31]\n"
         "print(json.dumps({'len': len(ds), 'episodes': ds.num_episodes, 'fps': ds.fps, 'task': item['task'],\n"
         "                  'episode': int(item['episode_index']), 'frame': int(item['frame_index']),\n"
@@ -104,6 +108,7 @@ def test_lerobot_s_own_reader_loads_an_export(cli, tmp_path):
                          timeout=300)
     assert res.returncode == 0, res.stderr[-3000:]
     got = json.loads(res.stdout.strip().splitlines()[-1])
+    assert res.stdout.startswith("105 3 20 put the banana in the basket")  # the snippet's line: episode 0's words
     assert (got["len"], got["episodes"], got["fps"]) == (105, 3, 20)
     assert (got["episode"], got["frame"], got["task"]) == (1, 1, "pour the coffee")
     demo = Dataset.load(tmp_path / "d").demos[1]
