@@ -19,7 +19,9 @@ run: $(VENV)/.installed
 # OpenBLAS picks its kernels by CPU, and its AVX-512 ones round differently from its AVX2 ones: the bundled models
 # (and the fingerprints that check them, tests/test_bundled_models.py) were made with the AVX2 (Haswell) kernels,
 # which every x86-64 machine here has, so tests and `make models` use those everywhere
+ifeq ($(shell uname -m),x86_64)
 export OPENBLAS_CORETYPE ?= Haswell
+endif
 
 test: $(VENV)/.installed
 	HF_HUB_OFFLINE=1 MPLBACKEND=Agg $(VENV)/bin/pytest -q $(PYTEST_ARGS)

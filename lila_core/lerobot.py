@@ -23,7 +23,7 @@ from typing import Any
 
 import numpy as np
 
-from .errors import LilaError
+from .errors import ConfigError, LilaError
 
 VERSION = "v3.0"
 CHUNK = 1000
@@ -117,10 +117,16 @@ def write(out: Path, episodes: list[Episode], fps: float, robot_type: str | None
     """Write ``episodes`` as a LeRobot dataset in ``out`` (which must not hold one); returns its info."""
     pa, pq = _pyarrow()
     out = Path(out)
-    if (out / "meta" / "info.json").exists():
-        raise LilaError(f"{out}: already holds a LeRobot dataset; give another folder")
+    if out.exists() and any(out.iterdir()):
+        raise ConfigError(f"OUT: {out} is not empty (a LeRobot dataset is a folder of its own; give a new one)")
     if not episodes:
         raise LilaError("nothing to export: no episodes")
+    if len({e.q.shape[1] for e in episodes}) != 1:
+        raise LilaError(f"the episodes mix joint counts {sorted({e.q.shape[1] for e in episodes})}; a LeRobot "
+                        "dataset has one state shape")
+    if any(e.frames for e in episodes) and not all(e.frames for e in episodes):
+        raise LilaError("some sessions recorded camera frames and some did not; export them separately (a LeRobot "
+                        "dataset's episodes all have the camera or none does)")
     rate = int(round(fps))
     if abs(rate - fps) > 1e-6:
         raise LilaError(f"LeRobot datasets have a whole number of frames per second; this data is at {fps:g} Hz")
@@ -203,16 +209,18 @@ def _slug(text: str) -> str:
     return re.sub(r"[^a-z0-9]+", "-", text.lower()).strip("-")[:60] or "task"
 
 
-def _task_names(pq, path: Path) -> list[str]:  # type: ignore[no-untyped-def]
-    """The task strings of ``meta/tasks.parquet``, in ``task_index`` order, from the pandas index LeRobot writes
-    (a column ``task``, or pandas' own ``__index_level_0__``)."""
-    table = pq.read_table(path)
+def _task_names(pq, path: Path) -> dict[int, str]:  # type: ignore[no-untyped-def]
+    """``task_index`` -> task string of ``meta/tasks.parquet``, from the pandas index LeRobot writes (a column
+    ``task``, or pandas' own ``__index_level_0__``)."""
+    try:
+        table = pq.read_table(path)
+    except (OSError, ValueError) as exc:
+        raise LilaError(f"{path}: cannot read the tasks ({exc})") from None
     names = table.column_names
     text = next((c for c in ("task", "__index_level_0__") if c in names), None)
     if text is None or "task_index" not in names:
         raise LilaError(f"{path}: no task strings (expected a 'task' index and a 'task_index' column)")
-    order = np.argsort(table.column("task_index").to_numpy())
-    return [str(table.column(text)[int(i)]) for i in order]
+    return {int(i): str(t) for i, t in zip(table.column("task_index").to_pylist(), table.column(text).to_pylist())}
 
 
 def read(folder: Path):  # type: ignore[no-untyped-def]
@@ -246,9 +254,17 @@ def read(folder: Path):  # type: ignore[no-untyped-def]
         raise LilaError(f"{folder}/data: no parquet files")
     wanted = ["observation.state", "episode_index", "frame_index", "task_index"]
     has_gripper = "observation.gripper" in features
-    tables = [pq.read_table(p, columns=wanted + (["observation.gripper"] if has_gripper else [])) for p in files]
+    try:
+        tables = [pq.read_table(p, columns=wanted + (["observation.gripper"] if has_gripper else [])) for p in files]
+    except (OSError, ValueError, KeyError) as exc:  # a missing column, a corrupt file
+        raise LilaError(f"{folder}/data: {exc}") from None
     table = pa.concat_tables(tables)
-    state = np.asarray(table.column("observation.state").to_pylist(), dtype=float)
+    try:
+        state = np.asarray(table.column("observation.state").to_pylist(), dtype=float)
+    except ValueError:
+        raise LilaError(f"{folder}/data: observation.state rows of different lengths") from None
+    if state.ndim != 2:
+        raise LilaError(f"{folder}/data: observation.state is not one vector of joint positions per row")
     episode = table.column("episode_index").to_numpy()
     frame = table.column("frame_index").to_numpy()
     task_index = table.column("task_index").to_numpy()
@@ -257,7 +273,12 @@ def read(folder: Path):  # type: ignore[no-untyped-def]
     for k in np.unique(episode):
         rows = np.flatnonzero(episode == k)
         rows = rows[np.argsort(frame[rows])]
+        if int(task_index[rows[0]]) not in texts:
+            raise LilaError(f"{folder}: episode {int(k)} has task_index {int(task_index[rows[0]])}, which "
+                            "meta/tasks.parquet does not hold")
         text = texts[int(task_index[rows[0]])]
+        if len(rows) < 2 or not np.all(np.isfinite(state[rows])):
+            raise LilaError(f"{folder}: episode {int(k)} needs at least 2 finite joint states ({len(rows)} rows)")
         meta = extra.get(int(k), {})
         utterances = list(meta.get("lila/utterances") or [text])
         toggles = np.zeros(0, dtype=np.int64)

@@ -577,6 +577,9 @@ class ControlLoop:
         Returns the state the first step acts on."""
         if not self.options.fast:
             raise LilaError("a stepped session runs in simulated time (options.fast); a real-time one uses run()")
+        if not getattr(self.robot, "can_teleport", True):  # its arm moves in real time, whatever the caller does
+            raise LilaError(f"a stepped session needs a simulator; {type(self.robot).__name__} is a real arm (use "
+                            "run(), in real time)")
         self.clock = clock_mod.SimClock()
         with clock_mod.use(self.clock):
             state = self._prepare()
@@ -588,15 +591,11 @@ class ControlLoop:
 
     def advance(self) -> RobotState:
         """One control step of a session begun with :meth:`begin`; returns the state the next step acts on.
-        What ends a ``run`` (a bound, completion) is the caller's to check (:meth:`ending`)."""
+        When to stop (a bound, completion) is the caller's to decide."""
         with clock_mod.use(self.clock):
             self._stepped = self._step(self._stepped)
             self._tick(0.0, self.steps)
         return self._stepped
-
-    def ending(self) -> str | None:
-        """Why ``run`` would end the session now (``steps``, ``duration``, ``complete``, ``done``), or None."""
-        return self._done()
 
     def finish(self, reason: str = "ended") -> dict:
         """End a stepped session: the ramp to rest, the device closed, the summary (written when logging)."""

@@ -3,12 +3,32 @@
 from the side, drawn from the session's own step records)."""
 from __future__ import annotations
 
+import json
 import logging
 from pathlib import Path
 
 import numpy as np
 
 log = logging.getLogger("lila.pictures")
+#: beside the frames: one line per frame, its file name and session time
+TIMES = "times.jsonl"
+
+
+def frame_times(folder: Path, every_s: float = 1.0) -> list[tuple[Path, float]]:
+    """A session folder's camera frames with their session times: from ``frames/times.jsonl``, or (a folder
+    written before it existed) frame k at k × ``every_s``."""
+    frames = sorted((Path(folder) / "frames").glob("frame-*.png"))
+    times = Path(folder) / "frames" / TIMES
+    if times.is_file():
+        at = {}
+        for line in times.read_text().splitlines():
+            try:
+                row = json.loads(line)
+                at[str(row["frame"])] = float(row["t"])
+            except (ValueError, KeyError, TypeError):
+                continue
+        return [(f, at[f.name]) for f in frames if f.name in at]
+    return [(f, k * every_s) for k, f in enumerate(frames)]
 
 
 def caption(image, lines: list[str]):  # type: ignore[no-untyped-def]
@@ -103,7 +123,7 @@ class PictureRecorder:
         if self.renderer is not None:
             image = self.renderer.take()
             if image is not None and (path := self.capture(self.requested_t, image=image)) is not None:
-                self.frames.append(path)
+                self._taken(path, self.requested_t)
             if t + 1e-9 >= self.next_t and self.renderer.request(self.frame_scale):
                 self.next_t, self.requested_t = t + self.every_s, t
             return
@@ -112,7 +132,14 @@ class PictureRecorder:
         self.next_t = t + self.every_s
         path = self.capture(t)
         if path is not None:
-            self.frames.append(path)
+            self._taken(path, t)
+
+    def _taken(self, path: Path, t: float) -> None:
+        """A frame of the running session, and when it was drawn (``frames/times.jsonl``: the session time of
+        each frame, which a real-time session's renderer does not keep to ``every_s``)."""
+        self.frames.append(path)
+        with open(self.folder / "frames" / TIMES, "a") as out:
+            out.write(json.dumps({"frame": path.name, "t": round(float(t), 4)}) + "\n")
 
     def stop(self) -> None:
         """Stop the robot's renderer, if one draws the frames (also when the session ended by an error)."""

@@ -25,14 +25,20 @@ SHOULDER_FLOOR = -0.5
 JOINTS_SLOWLY = ("--controller", "direct", "--set", "controller.gain=0.1")
 
 
-def no_aborted_motion(summary: dict) -> None:
-    """No motion the robot stopped. Skips where the only ones were missed 1 kHz cycles: the simulator counts
-    them, and a two-core machine running the suite beside it cannot always give a non-real-time process every
-    cycle (a real FR3 needs a real-time kernel, docs/franka.md)."""
+def missed_cycles(summary: dict) -> str | None:
+    """No motion the robot stopped, but for missed 1 kHz cycles: the simulator counts them, and a two-core
+    machine running the suite beside it cannot always give a non-real-time process every cycle (a real FR3
+    needs a real-time kernel, docs/franka.md). Returns the first such fault, for the test to skip on."""
     faults = [w for w in summary["warnings"] if "stopped the motion" in w]
     if faults and all("communication_constraints_violation" in w for w in faults):
-        pytest.skip(f"franka-sim saw missed cycles on this loaded machine: {faults[0]}")
+        return f"franka-sim saw missed cycles on this loaded machine: {faults[0]}"
     assert not faults, faults
+    return None
+
+
+def no_aborted_motion(summary: dict) -> None:
+    if (missed := missed_cycles(summary)) is not None:
+        pytest.skip(missed)
 
 
 def _sim_running() -> bool:
@@ -240,7 +246,8 @@ def test_demonstrations_recorded_on_the_arm_train_a_lila_model_that_drives_it(cl
               "--json", timeout=180)
     assert res.returncode == 0, res.stderr
     assert json.loads(res.stdout)["kept"] == 3, res.stdout
-    no_aborted_motion(json.loads((tmp_path / "s" / "summary.json").read_text()))
+    # missed cycles (a loaded machine) skip only the check of the motion, at the end: the rest runs regardless
+    missed = [missed_cycles(json.loads((tmp_path / "s" / "summary.json").read_text()))]
     assert any(r.get("auto") == "homing" for r in read_steps(tmp_path / "s"))
     res = cli("lila", "train", "--data", str(tmp_path / "d"), "--epochs", "2", "--group-size", "64",
               "--out", str(tmp_path / "m"), timeout=300)
@@ -258,10 +265,13 @@ def test_demonstrations_recorded_on_the_arm_train_a_lila_model_that_drives_it(cl
               f"input.path={trace}", "--duration", "4", "--log", str(tmp_path / "r"), "--json", timeout=180)
     assert res.returncode == 0, res.stderr
     summary = json.loads(res.stdout)
-    no_aborted_motion(summary)
-    assert "driven anyway" not in res.stderr and "robot_fault" not in summary["safety_events"]
+    missed.append(missed_cycles(summary))
+    assert "driven anyway" not in res.stderr
     steps = read_steps(tmp_path / "r")
     assert steps[0]["accepted"] and steps[-1]["instruction"] == "reach forward please" and steps[-1]["accepted"]
+    if any(missed):
+        pytest.skip(next(m for m in missed if m))
+    assert "robot_fault" not in summary["safety_events"]
     q = np.array([r["q"] for r in steps])
     v = np.array([r["cmd_safe"] for r in steps])
     dt = np.diff([r["t"] for r in steps])

@@ -79,7 +79,8 @@ def test_the_environment_s_speed_is_benchmarked_against_the_bare_loop(cli):
     res = cli("lila", "bench", "gym", "--control", "joints", "--steps", "60", "--json")
     assert res.returncode == 0, res.stderr
     result = json.loads(res.stdout)
-    assert result["env_steps_per_s"] > 0 and result["loop_hz"] > 0 and result["steps"] == 60
+    assert result["steps"] == 60 and result["loop_hz"] > 0
+    assert 0.3 < result["ratio"] < 3  # loosely: a short run on a busy machine (docs/benchmarks.md has the numbers)
 
 
 def test_the_docs_gymnasium_loop_runs_as_written(tmp_path):

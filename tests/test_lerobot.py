@@ -53,7 +53,7 @@ def test_a_dataset_round_trips_through_lerobot_and_trains(cli, tmp_path):
         assert (a.task, a.utterances, list(a.gripper)) == (b.task, b.utterances, list(b.gripper))
         assert np.abs(a.q - b.q).max() < 1e-6  # float32 in the parquet
     again = cli("lila", "export", "--format", "lerobot", str(tmp_path / "d"), str(tmp_path / "lr"))
-    assert again.returncode != 0 and "already holds a LeRobot dataset" in again.stderr
+    assert again.returncode == 2 and "is not empty" in again.stderr
     model = cli("lila", "train", "--data", str(tmp_path / "lr"), "--epochs", "1", "--group-size", "32",
                 "--out", str(tmp_path / "m"))
     assert model.returncode == 0, model.stderr
@@ -113,3 +113,31 @@ def test_lerobot_s_own_reader_loads_an_export(cli, tmp_path):
     assert (got["episode"], got["frame"], got["task"]) == (1, 1, "pour the coffee")
     demo = Dataset.load(tmp_path / "d").demos[1]
     assert np.allclose(got["state"], demo.q[1], atol=1e-6)
+
+
+def test_a_lerobot_dataset_from_elsewhere_reads_by_its_task_indices(tmp_path):
+    """Not written here: two episodes in one data file, task indices 7 and 3 (not 0..N-1), no lila columns."""
+    import pyarrow as pa
+
+    root = tmp_path / "lr"
+    (root / "data" / "chunk-000").mkdir(parents=True)
+    (root / "meta" / "episodes" / "chunk-000").mkdir(parents=True)
+    q = np.linspace(0, 1, 5 * 7).reshape(5, 7).astype(np.float32)
+    state = pa.FixedSizeListArray.from_arrays(pa.array(q.ravel()), 7)
+    pq.write_table(pa.table({"observation.state": state, "episode_index": pa.array([0, 0, 1, 1, 1], pa.int64()),
+                             "frame_index": pa.array([0, 1, 0, 1, 2], pa.int64()),
+                             "task_index": pa.array([7, 7, 3, 3, 3], pa.int64())}),
+                   root / "data" / "chunk-000" / "file-000.parquet")
+    pq.write_table(pa.table({"task_index": pa.array([3, 7], pa.int64()), "task": ["open the drawer", "wave"]}),
+                   root / "meta" / "tasks.parquet")
+    pq.write_table(pa.table({"episode_index": pa.array([0, 1], pa.int64())}),
+                   root / "meta" / "episodes" / "chunk-000" / "file-000.parquet")
+    (root / "meta" / "info.json").write_text(json.dumps({"codebase_version": "v3.0", "fps": 10, "features": {
+        "observation.state": {"dtype": "float32", "shape": [7], "names": None}}}))
+    data = Dataset.load(root)
+    assert [d.utterances for d in data.demos] == [["wave"], ["open the drawer"]]
+    assert [d.task for d in data.demos] == ["wave", "open-the-drawer"] and data.data_hz == 10.0
+    assert np.allclose(data.demos[1].q, q[2:]) and data.joint_range is None
+    (root / "meta" / "info.json").write_text(json.dumps({"codebase_version": "v2.1", "fps": 10, "features": {}}))
+    with pytest.raises(Exception, match="LeRobot format v2.1; this reads v3.x"):
+        Dataset.load(root)

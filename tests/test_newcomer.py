@@ -257,6 +257,8 @@ def test_the_page_shows_the_table_from_above_beside_the_camera():
     """The Panda's frames: the angled view, and a square view from straight above to its right (off: one view)."""
     from lila_core.plugins import registry
 
+    from lila_panda_bullet.robot import PLUMB
+
     robot, scene, _ = robot_and_scene(registry(), "breakfast", None)
     try:
         robot.reset()
@@ -270,6 +272,9 @@ def test_the_page_shows_the_table_from_above_beside_the_camera():
     top = both[:, 162:].astype(int)
     banana = np.abs(top - (230, 200, 30)).sum(axis=2) < 120  # yellow: the banana (and the yellow cup) seen from above
     assert banana.sum() > 10 and np.array_equal(both[:, :160], one)
+    orange = np.abs(one.astype(int) - PLUMB).sum(axis=2) < 30  # the plumb line below the hand, and its foot
+    rows = np.flatnonzero(orange.any(axis=1))
+    assert orange.sum() > 20 and rows.max() - rows.min() > 20  # a line, not a dot
 
 
 def test_the_page_s_frames_after_a_reset_show_the_objects_where_they_are():
@@ -278,13 +283,24 @@ def test_the_page_s_frames_after_a_reset_show_the_objects_where_they_are():
     counted bodies drew the banana where the basket is, on every other reset (two newcomers saw the layout
     alternate). Each frame is the world as the robot's own renderer draws it, reset after reset."""
     from lila_core.plugins import registry
+    from lila_panda_bullet import objects as obj
 
     robot, scene, _ = robot_and_scene(registry(), "breakfast", None)
     mirror = robot.renderer()
+    sim = robot.sim
     try:
-        for _ in range(3):
+        for k in range(3):
             robot.reset()
             scene.reset(7)
+            if k == 2:  # the same bodies where they were, their ids handed back in another order: the tray is
+                # made first and gets the basket's id (as another scene's reset might make them)
+                tray, basket = scene.bodies["tray"], scene.bodies["basket"]
+                at = {b: sim.getBasePositionAndOrientation(b)[0] for b in (tray, basket)}
+                sim.removeBody(tray)
+                sim.removeBody(basket)
+                scene.bodies["tray"] = obj.tray(sim, [*at[tray][:2], 0.0])
+                scene.bodies["basket"] = obj.basket(sim, [*at[basket][:2], 0.0])
+                assert scene.bodies["tray"] == basket
             while not mirror.request(0.25):
                 time.sleep(0.01)
             deadline = time.monotonic() + 30

@@ -3,7 +3,11 @@ headless, `lila view SESSION_DIR` turns a session folder into one; both read bac
 from __future__ import annotations
 
 import json
+import os
+import subprocess
+import sys
 from collections import Counter
+from pathlib import Path
 
 import pytest
 
@@ -41,6 +45,11 @@ def test_a_session_is_recorded_headless_and_a_session_folder_is_viewed(cli, tmp_
     assert rows["/input/axes"] > 0 and rows["/safety"] >= 1 and rows["/tool/path"] >= 1 and rows["/camera"] >= 1
     assert any("'put the banana in the basket'" in line and "accepted" in line for line in said), said
 
+    # and rerun's own loader, as its viewer opens a file, reads it without an error (headless: `rerun rrd verify`)
+    verify = subprocess.run([str(Path(sys.executable).parent / "rerun"), "rrd", "verify", str(tmp_path / "live.rrd")],
+                            capture_output=True, text=True, timeout=120, env={**os.environ, "HOME": str(tmp_path)})
+    assert verify.returncode == 0 and "verified without error" in verify.stdout + verify.stderr, verify.stderr
+
     res = cli("lila", "view", str(tmp_path / "s"), "--json")
     assert res.returncode == 0, res.stderr
     out = json.loads(res.stdout)
@@ -53,7 +62,8 @@ def test_a_session_is_recorded_headless_and_a_session_folder_is_viewed(cli, tmp_
 def test_the_viewer_without_a_display_is_one_clear_line(cli, tmp_path):
     trace = write_trace(tmp_path / "t.jsonl", [{"t": 0.0, "axes": [0.0, 0.0]}])
     res = cli("lila-run", "--robot", "cross2d", "--controller", "direct", "--input", "replay", "--set",
-              f"input.path={trace}", "--fast", "--duration", "1", "--ui", "rerun", "--log", str(tmp_path / "s"))
+              f"input.path={trace}", "--fast", "--duration", "1", "--ui", "rerun", "--log", str(tmp_path / "s"),
+              env={"DISPLAY": ""})
     assert res.returncode == 2 and "give --set ui.save=FILE.rrd" in res.stderr and "Traceback" not in res.stderr
     res = cli("lila", "view", str(tmp_path / "nothing"))
     assert res.returncode == 2 and "not a session folder" in res.stderr

@@ -116,7 +116,7 @@ def demos(args: argparse.Namespace) -> int:
         if not open_tasks:
             return None
         task = min(open_tasks, key=lambda t: kept[t] / max(1, wanted[t]))
-        seed = args.seed * 100_003 + scene.tasks.index(task) * 10_007 + attempted[task]
+        seed = (args.seed or 0) * 100_003 + scene.tasks.index(task) * 10_007 + attempted[task]
         attempted[task] += 1
         return task, seed
 
@@ -185,7 +185,8 @@ def add(cli) -> None:  # type: ignore[no-untyped-def]
     p.add_argument("--style", choices=["lila", "il"], default="lila",
                    help="lila: with back-and-forth segments; il: pure forward demonstrations")
     p.add_argument("--per-task", type=int, default=10, metavar="N")
-    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--seed", type=int, default=None, help="scripted: the attempts' seeds (default 0); a person's: "
+                                                          "the scene's layout (default: the setup's, or drawn)")
     p.add_argument("--annotations", metavar="FILE", help="utterances: JSON lines or the release's text format")
     p.add_argument("--max-attempts", type=int, default=3, help="attempts per wanted demonstration")
     p.add_argument("--max-seconds", type=float, default=60.0, help="longest demonstration")

@@ -17,6 +17,7 @@ from lila_core import lerobot
 from lila_core.cli.common import EXIT_OK, print_json
 from lila_core.datasets import Dataset
 from lila_core.jsonfile import read_object
+from lila_core.pictures import frame_times
 from lila_core.session import read_steps
 
 from .person_demos import stretches
@@ -43,8 +44,10 @@ def from_dataset(folder: Path) -> tuple[list[lerobot.Episode], float, tuple | No
 
 
 def _session_rate(folder: Path) -> tuple[float, float]:
-    """(control rate, seconds between camera frames) as the session's setup.yaml recorded them."""
-    setup = yaml.safe_load((folder / "setup.yaml").read_text()) or {}
+    """(control rate, seconds between camera frames) as the session's setup.yaml recorded them (the defaults
+    without one)."""
+    path = folder / "setup.yaml"
+    setup = (yaml.safe_load(path.read_text()) if path.is_file() else {}) or {}
     hz = float((setup.get("robot") or {}).get("control_hz", 20.0))
     every = float((setup.get("log") or {}).get("picture_every_s", 1.0))
     return hz, every
@@ -58,14 +61,17 @@ def from_sessions(folders: list[Path]) -> tuple[list[lerobot.Episode], float, tu
         summary = read_object(folder / "summary.json") if (folder / "summary.json").is_file() else {}
         if summary.get("joint_range"):
             joint_range = (summary["joint_range"]["q_min"], summary["joint_range"]["q_max"])
-        frames = sorted((folder / "frames").glob("frame-*.png"))
+        frames = frame_times(folder, every)
+        times = np.array([t for _, t in frames])
         for stretch in stretches(read_steps(folder)):
             records = stretch.records
             said = next((r["instruction"] for r in records if r.get("instruction") and r.get("accepted")), None)
             said = said or next((r["instruction"] for r in records if r.get("instruction")), None)
             task = next((r["task"] for r in records if r.get("task")), None) or "session"
             action = np.array([r["cmd_safe"] for r in records], dtype=float)
-            held = [frames[min(int(r["t"] / every), len(frames) - 1)] for r in records] if frames else []
+            # each step shows the newest frame taken at or before it (the first one before any was taken)
+            held = [frames[max(0, int(np.searchsorted(times, r["t"] + 1e-9, side="right")) - 1)][0]
+                    for r in records] if frames else []
             episodes.append(lerobot.Episode(q=stretch.q, action=action,
                                             gripper=np.array([float(r["gripper"]) for r in records]), task=task,
                                             utterances=[said or task], frames=held))

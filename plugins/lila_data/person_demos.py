@@ -16,11 +16,12 @@ from pathlib import Path
 
 import numpy as np
 
-from lila_core import ConfigError, setups
+from lila_core import ConfigError, LilaError, setups
 from lila_core.cli.common import load_plugins
 from lila_core.datasets import DatasetWriter, Demo
 from lila_core.runner import run_session
-from lila_core.session import read_steps
+from lila_core.jsonfile import read_object
+from lila_core.session import read_steps, session_dir
 
 log = logging.getLogger("lila.demos")
 
@@ -88,26 +89,53 @@ def record_person(args: argparse.Namespace) -> dict:
     if setup.scene is not None and args.task not in (scene_tasks := _scene_tasks(setup)):
         raise ConfigError(f"--task: unknown task {args.task!r} for scene {setup.scene.component.name!r}; "
                           f"available: {', '.join(scene_tasks)}")
-    writer = DatasetWriter(Path(args.out), float(setup.robot.config.control_hz), resume=args.resume)
-    summary, folder = run_session(setup)
-    kept, skipped = 0, 0
+    out = Path(args.out)
+    if (out / "index.json").is_file() and not args.resume:
+        raise ConfigError(f"--out: {out} already holds a dataset; give --resume to add to it, or another folder")
+    # the session's folder chosen now: a session that ends in an error (a robot lost) still leaves its steps, and
+    # the person's demonstrations in them are kept before the error is said
+    folder = session_dir(setup.log.dir)
+    setup.log = setup.log.model_copy(update={"dir": folder})
+    error: LilaError | None = None
+    try:
+        summary, folder = run_session(setup)
+    except LilaError as exc:
+        if not (folder / "steps.jsonl").is_file():
+            if folder.is_dir() and not any(folder.iterdir()):
+                folder.rmdir()  # a session that never started leaves no folder
+            raise
+        error, summary = exc, read_object(folder / "summary.json") if (folder / "summary.json").is_file() else {}
+    joint_range = summary.get("joint_range")
+    if args.resume and (out / "index.json").is_file() and joint_range:
+        before = read_object(out / "index.json").get("joint_range")
+        if before and not (np.allclose(before["q_min"], joint_range["q_min"])
+                           and np.allclose(before["q_max"], joint_range["q_max"])):
+            raise ConfigError(f"--resume: {out} holds demonstrations of an arm with other joint limits; record "
+                              "this arm's into another folder")
+    kept, skipped = [], 0
     for stretch in stretches(read_steps(folder)):
         if stretch.path < args.min_motion:
             skipped += 1
             log.info("a stretch of %d steps moved the joints %.2f rad in all (< --min-motion %g): not kept",
                      len(stretch.q), stretch.path, args.min_motion)
             continue
-        writer.add(Demo(task=args.task, q=stretch.q, gripper=stretch.gripper, utterances=[args.instruction],
-                        style="person"), session=str(folder))
-        kept += 1
-    if summary.get("joint_range"):  # a model trained on these is for an arm with these limits
-        writer.joint_range = (summary["joint_range"]["q_min"], summary["joint_range"]["q_max"])
-    writer.flush()
-    log.info("%d demonstrations of %s kept from session %s (%d not: too little motion)", kept, args.task, folder,
+        kept.append(Demo(task=args.task, q=stretch.q, gripper=stretch.gripper, utterances=[args.instruction],
+                         style="person"))
+    total = 0
+    if kept:  # nothing kept, nothing written: the folder stays free for the next try
+        writer = DatasetWriter(out, float(setup.robot.config.control_hz), resume=args.resume,
+                               joint_range=(joint_range["q_min"], joint_range["q_max"]) if joint_range else None)
+        for demo in kept:
+            writer.add(demo, session=str(folder))
+        total = writer.count(args.task)
+    kept_n = len(kept)
+    log.info("%d demonstrations of %s kept from session %s (%d not: too little motion)", kept_n, args.task, folder,
              skipped)
+    if error is not None:
+        raise error
     if kept:
         log.info("train on them with `lila train --data %s`", args.out)
-    return {"task": args.task, "kept": kept, "skipped": skipped, "total": writer.count(args.task),
+    return {"task": args.task, "kept": kept_n, "skipped": skipped, "total": total,
             "out": str(args.out), "session_dir": str(folder), "ended_by": summary.get("ended_by")}
 
 

@@ -3,34 +3,32 @@
 from __future__ import annotations
 
 import argparse
-import math
 import time
 
 from lila_core.cli.common import EXIT_OK, print_json
 
 
-def _sweep(t: float) -> tuple[float, float]:
-    """``lila bench loop``'s input: two incommensurate sines."""
-    return math.sin(2 * math.pi * 0.4 * t), math.cos(2 * math.pi * 0.23 * t)
-
-
 def bench_gym(args: argparse.Namespace) -> int:
     import numpy as np
 
+    from lila_core import clock
     from lila_core.cli.bench import SweepInput
     from lila_core.loop import ControlLoop, LoopOptions
 
     from .env import LilaEnv
 
     env = LilaEnv(robot=args.robot, scene=args.scene, task=args.task, control=args.control,
-                  max_seconds=args.steps / 20.0 + 1.0)
+                  max_seconds=1e6)  # never truncated within the bench
     try:
         env.reset(seed=0)
         action = np.zeros(env.action_space.shape, dtype=np.float32)
         action[env.axes] = -1.0  # the gripper open, as the loop's sweep leaves it
         t0 = time.perf_counter()
-        for k in range(args.steps):
-            action[:2] = _sweep(k / env.control_hz)[: min(2, env.axes)]
+        sweep = SweepInput()  # lila bench loop's input, read on the environment's session clock
+        for _ in range(args.steps):
+            with clock.use(env.loop.clock):
+                axes = sweep.read().axes
+            action[:2] = axes[: min(2, env.axes)]
             _, _, terminated, truncated, _ = env.step(action)
             if terminated or truncated:
                 env.reset()

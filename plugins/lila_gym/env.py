@@ -39,7 +39,7 @@ ALIASES = {"joints": ("direct", {"gain": 1.0})}
 
 
 class LilaEnv(gym.Env):
-    metadata = {"render_modes": ["rgb_array"], "render_fps": 20}
+    metadata = {"render_modes": ["rgb_array"], "render_fps": 20}  # the default control rate; see control_hz
 
     def __init__(self, robot: str = "panda-bullet", scene: str | None = None, task: str | None = None,
                  control: str = "lila", instruction: str | None = None, max_seconds: float = 60.0,
@@ -56,18 +56,21 @@ class LilaEnv(gym.Env):
             raise ConfigError(f"robot {robot!r}: no scene (give scene=...); an episode is a scene's task")
         self.robot = self.setup.robot.build()
         try:
+            if not getattr(self.robot, "can_teleport", True):
+                raise ConfigError(f"robot {robot!r} is a real arm: an environment steps a simulator, in "
+                                  "simulated time")
             self.scene = self.setup.scene.build()
             self.scene.setup(self.robot)
+            self.tasks = list(self.scene.tasks)
+            self.task = task or self.tasks[0]
+            if self.task not in self.tasks:
+                raise ConfigError(f"task: unknown task {self.task!r}; available: {', '.join(self.tasks)}")
             self.controller = self.setup.controller.build()
             self.grounding = self.setup.grounding.build() if self.setup.grounding is not None else None
         except Exception:
             self.robot.close()
             raise
         self.device = ActionInput()
-        self.tasks = list(self.scene.tasks)
-        self.task = task or self.tasks[0]
-        if self.task not in self.tasks:
-            raise ConfigError(f"task: unknown task {self.task!r}; available: {', '.join(self.tasks)}")
         self.instruction = instruction
         self.control_hz = float(self.setup.robot.config.control_hz)
         self.max_steps = int(round(max_seconds * self.control_hz))
@@ -113,12 +116,15 @@ class LilaEnv(gym.Env):
         if instruction is None and self.grounding is not None:
             instruction = self.scene.requests(task)[0]  # the task in a person's words
         layout = int(self.np_random.integers(2**31 - 1))  # from the episode's seed: the same seed, the same table
-        loop_options = LoopOptions(control_hz=self.control_hz, fast=True, seed=layout, task=task,
+        # the episode's task stays the one asked for, whatever the words are understood as: reward and
+        # termination follow it
+        loop_options = LoopOptions(control_hz=self.control_hz, fast=True, seed=layout, task=task, fixed_task=True,
                                    instruction=instruction, stop_on_complete=False, safety=self.setup.safety)
-        self.loop = ControlLoop(self.robot, self.device, self.controller, loop_options, scene=self.scene,
-                                grounding=self.grounding)
+        loop = ControlLoop(self.robot, self.device, self.controller, loop_options, scene=self.scene,
+                           grounding=self.grounding)
         self.device.set((0.0,) * self.axes)
-        self.state = self.loop.begin()
+        self.state = loop.begin()
+        self.loop = loop  # only a session that began is one to finish
         self._mode_high, self._achieved = False, {}
         return self._observe(), self._info()
 

@@ -11,6 +11,7 @@ import yaml
 
 from lila_core import ConfigError
 from lila_core.cli.common import EXIT_OK, print_json
+from lila_core.pictures import frame_times
 from lila_core.session import read_steps
 
 from .recording import SessionRecording
@@ -37,12 +38,12 @@ def view(args: argparse.Namespace) -> int:
                               if record.get("exemplar") else "")
                 recording.instruction(record["t"], f"{said!r}{understood}")
         recording.step(record)
-    frames = sorted((folder / "frames").glob("frame-*.png"))
+    frames = frame_times(folder, every)
     if frames:
         from PIL import Image
 
-        for k, path in enumerate(frames):
-            recording.frame(np.asarray(Image.open(path).convert("RGB")), k * every)
+        for path, t in frames:
+            recording.frame(np.asarray(Image.open(path).convert("RGB")), t)
     recording.close()
     if not args.spawn:
         log.info("%d steps and %d frames of %s in %s (open it with `rerun %s`)", len(steps), len(frames), folder,

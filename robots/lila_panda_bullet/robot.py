@@ -82,7 +82,7 @@ def draw_plumb(image: np.ndarray, tip: np.ndarray, view, proj) -> None:  # type:
     if top is None or foot is None:
         return
     r = max(1, round(min(w, h) / 160))  # the line's half width: about 3 px in a 480-px frame
-    n = int(np.hypot(*(foot - top))) + 1
+    n = int(min(np.hypot(*(foot - top)), 4 * (w + h))) + 1  # a point near the camera's plane: no longer
     for x, y in np.linspace(top, foot, n + 1):
         image[max(0, int(y) - r + 1):max(0, int(y) + r), max(0, int(x) - r + 1):max(0, int(x) + r)] = PLUMB
     x, y = foot.astype(int)
