@@ -96,3 +96,10 @@ def test_the_docs_gymnasium_loop_runs_as_written(tmp_path):
     assert "gymnasium.make(\"lila/PandaBreakfast-v0\"" in code
     res = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=300, cwd=tmp_path)
     assert res.returncode == 0, res.stderr[-2000:]
+
+
+def test_the_gym_input_is_refused_in_a_lila_run_session(cli, tmp_path):
+    res = cli("lila-run", "--robot", "cross2d", "--controller", "direct", "--input", "gym", "--fast",
+              "--duration", "1", "--log", str(tmp_path / "s"))
+    assert res.returncode != 0 and "a lila-run session has none: choose another --input" in res.stderr
+    assert "Traceback" not in res.stderr and not (tmp_path / "s").exists()

@@ -80,7 +80,7 @@ def _one_error_line(res, fragment: str) -> None:
 @pytest.mark.parametrize("args, fragment", [
     (["--set", "robot.control_hz=abc"], "robot.control_hz: Input should be a valid number, unable to parse string as a number (got 'abc')"),
     (["--set", "robot.wheels=4"], "robot.wheels: unknown key for robot 'cross2d'"),
-    (["--input", "joystik"], "input.type: unknown input 'joystik'; available: can, joystick, keyboard, replay, sim-user, sip-puff"),
+    (["--input", "joystik"], "input.type: unknown input 'joystik'; available: can, gym, joystick, keyboard, replay, sim-user, sip-puff"),
     (["--set", "safety.max_joint_accel=0"], "safety.max_joint_accel: Input should be greater than 0"),
     (["--set", "input.path=/nonexistent/trace.jsonl"], "input.path: Path does not point to a file"),
     (["--set", "session.task=diagonal"], "session.task: unknown task 'diagonal' for scene 'cross'"),

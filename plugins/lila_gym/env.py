@@ -70,7 +70,7 @@ class LilaEnv(gym.Env):
         except Exception:
             self.robot.close()
             raise
-        self.device = ActionInput()
+        self.device = ActionInput(fed=True)
         self.instruction = instruction
         self.control_hz = float(self.setup.robot.config.control_hz)
         self.max_steps = int(round(max_seconds * self.control_hz))

@@ -127,8 +127,7 @@ def run(host: str, enforce_realtime: bool, stale_s: float, shared: Shared) -> No
         try:
             control = robot.start_joint_velocity_control(pf.ControllerMode.JointImpedance)
             while True:
-                state, period = control.readOnce()
-                dt = max(DT, period.to_sec()) if hasattr(period, "to_sec") else DT
+                state, _ = control.readOnce()
                 if shared.lock.acquire(False):  # busy: this cycle keeps the last target it read
                     try:
                         target, given = np.array(shared.target[:]), shared.values[0]
@@ -139,7 +138,11 @@ def run(host: str, enforce_realtime: bool, stale_s: float, shared: Shared) -> No
                 aim = target
                 if stopping or time.monotonic() - given > stale_s or not np.all(np.isfinite(target)):
                     aim = np.zeros(7)
-                v, a = limited(aim, v, a, dt)
+                # one command's step is one cycle's, even after cycles were missed (a period of 2 ms or more):
+                # the robot checks each command against the last one it got, as if 1 ms apart, so a step sized
+                # to the period it waited breaks its acceleration and jerk limits (franka-sim's
+                # joint_motion_generator_acceleration_discontinuity, seen on a loaded machine)
+                v, a = limited(aim, v, a, DT)
                 done = stopping and np.abs(v).max() < 1e-6 and np.abs(a).max() < 1e-3  # at rest: finish
                 if done:
                     v, a = np.zeros(7), np.zeros(7)
