@@ -53,6 +53,13 @@ def _session_rate(folder: Path) -> tuple[float, float]:
     return hz, every
 
 
+def _robot_type(folder: Path) -> str | None:
+    """The robot a session ran on (its setup.yaml's ``robot.type``)."""
+    path = folder / "setup.yaml"
+    setup = (yaml.safe_load(path.read_text()) if path.is_file() else {}) or {}
+    return (setup.get("robot") or {}).get("type")
+
+
 def from_sessions(folders: list[Path]) -> tuple[list[lerobot.Episode], float, tuple | None]:
     episodes, rates, joint_range = [], set(), None
     for folder in folders:
@@ -88,6 +95,7 @@ def export(args: argparse.Namespace) -> int:
     if (source / "index.json").is_file() or lerobot.is_lerobot(source):
         episodes, hz, joint_range = from_dataset(source)
         kind = "dataset"
+        robot_type = args.robot_type
     else:
         sessions = [source] if (source / "steps.jsonl").is_file() else \
             sorted(p.parent for p in source.glob("*/steps.jsonl"))
@@ -95,10 +103,11 @@ def export(args: argparse.Namespace) -> int:
             raise ConfigError(f"SOURCE: {source} holds no dataset (index.json) and no session (steps.jsonl)")
         episodes, hz, joint_range = from_sessions(sessions)
         kind = f"{len(sessions)} session(s)"
-    info = lerobot.write(out, episodes, hz, robot_type=args.robot_type, joint_range=joint_range)
-    log.info("%d episodes (%d frames, %s) from %s written to %s as a LeRobot %s dataset", info["total_episodes"],
-             info["total_frames"], "with video" if info["video_path"] else "no video", kind, out,
-             info["codebase_version"])
+        robot_type = args.robot_type or _robot_type(sessions[0])
+    info = lerobot.write(out, episodes, hz, robot_type=robot_type, joint_range=joint_range)
+    log.info("LeRobot %s dataset in %s: %d episodes, %d frames, %s (from the %s in %s)", info["codebase_version"],
+             out, info["total_episodes"], info["total_frames"], "with video" if info["video_path"] else "no video",
+             kind, source)
     if args.json:
         print_json({"out": str(out), "episodes": info["total_episodes"], "frames": info["total_frames"],
                     "tasks": info["total_tasks"], "fps": info["fps"], "video": bool(info["video_path"])})
@@ -113,6 +122,7 @@ def add(cli) -> None:  # type: ignore[no-untyped-def]
     p.add_argument("--format", choices=["lerobot"], default="lerobot")
     p.add_argument("source", metavar="SOURCE", help="a dataset folder, a session folder, or a folder of sessions")
     p.add_argument("out", metavar="OUT", help="the LeRobot dataset folder to write")
-    p.add_argument("--robot-type", default=None, help="info.json's robot_type (e.g. panda, fr3)")
+    p.add_argument("--robot-type", default=None, help="info.json's robot_type (default: a session's robot, e.g. "
+                                                      "panda-bullet; none for a dataset)")
     p.add_argument("--json", action="store_true")
     p.set_defaults(handler=export)

@@ -2,6 +2,7 @@
 headless to ``ui.save`` (an .rrd file that ``rerun FILE.rrd`` opens later)."""
 from __future__ import annotations
 
+import logging
 import os
 from pathlib import Path
 
@@ -11,6 +12,8 @@ from pydantic import BaseModel, ConfigDict, Field
 from lila_core import ConfigError, Display, DisplaySession
 
 from .recording import SessionRecording
+
+log = logging.getLogger("lila.rerun")
 
 
 class RerunConfig(BaseModel):
@@ -36,6 +39,8 @@ class RerunDisplay(Display):
             raise ConfigError("ui: the rerun viewer needs a display; give --set ui.save=FILE.rrd to write the "
                             "recording instead (open it later with `rerun FILE.rrd`)")
         self.recording = SessionRecording("lila session", save=c.save, spawn=spawn)
+        if c.save is not None:
+            log.info("rerun recording: %s (open it with `rerun %s`)", c.save, c.save)
 
     def step(self, record: dict) -> None:
         self.t = float(record["t"])
