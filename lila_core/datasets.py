@@ -19,6 +19,23 @@ from .jsonfile import read_object
 FORMAT = "lila-dataset/1"
 
 
+def gripper_toggles(closed) -> np.ndarray:  # type: ignore[no-untyped-def]
+    """The step indices at which the gripper toggles (a demonstration's ``gripper``), from whether it is closed
+    at each step; closed from the first step is a toggle at 0."""
+    c = np.asarray(closed, dtype=bool)
+    toggles = np.flatnonzero(c[1:] != c[:-1]) + 1
+    return np.concatenate([[0], toggles]).astype(np.int64) if len(c) and c[0] else toggles.astype(np.int64)
+
+
+def gripper_closed(toggles, length: int) -> np.ndarray:  # type: ignore[no-untyped-def]
+    """Whether the gripper is closed at each of ``length`` steps (1.0 or 0.0), from its toggles."""
+    marks = np.zeros(length, dtype=int)
+    for i in np.asarray(toggles, dtype=int):
+        if 0 <= i < length:
+            marks[i] += 1
+    return (np.cumsum(marks) % 2).astype(float)
+
+
 @dataclass
 class Demo:
     task: str

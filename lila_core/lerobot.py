@@ -227,7 +227,7 @@ def read(folder: Path):  # type: ignore[no-untyped-def]
     """A LeRobot dataset of joint states and task texts as a lila :class:`~lila_core.datasets.Dataset`: each
     episode a demonstration, ``observation.state`` its joint path, its task text the utterance (lila's own task
     name and utterances when it was exported from here), ``observation.gripper`` (when present) the toggles."""
-    from .datasets import Dataset, Demo, read_joint_range
+    from .datasets import Dataset, Demo, gripper_toggles, read_joint_range
 
     pa, pq = _pyarrow()
     folder = Path(folder)
@@ -281,13 +281,8 @@ def read(folder: Path):  # type: ignore[no-untyped-def]
             raise LilaError(f"{folder}: episode {int(k)} needs at least 2 finite joint states ({len(rows)} rows)")
         meta = extra.get(int(k), {})
         utterances = list(meta.get("lila/utterances") or [text])
-        toggles = np.zeros(0, dtype=np.int64)
-        if closed is not None:
-            c = closed[rows]
-            toggles = np.flatnonzero(np.diff(c.astype(int)) != 0) + 1
-            if c[0]:
-                toggles = np.concatenate([[0], toggles])
+        toggles = gripper_toggles(closed[rows]) if closed is not None else np.zeros(0, dtype=np.int64)
         demos.append(Demo(task=str(meta.get("lila/task") or _slug(text)), q=state[rows], utterances=utterances,
-                          gripper=toggles.astype(np.int64), style="lerobot"))
+                          gripper=toggles, style="lerobot"))
     joint_range = read_joint_range(info.get("lila") or {}, info_path, state.shape[1])
     return Dataset(demos=demos, data_hz=fps, joint_range=joint_range)

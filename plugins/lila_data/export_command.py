@@ -15,7 +15,7 @@ import yaml
 from lila_core import ConfigError, LilaError
 from lila_core import lerobot
 from lila_core.cli.common import EXIT_OK, print_json
-from lila_core.datasets import Dataset
+from lila_core.datasets import Dataset, gripper_closed
 from lila_core.jsonfile import read_object
 from lila_core.pictures import frame_times
 from lila_core.session import read_steps
@@ -25,45 +25,28 @@ from .person_demos import stretches
 log = logging.getLogger("lila.export")
 
 
-def _closed(toggles: np.ndarray, length: int) -> np.ndarray:
-    state, out, marks = False, np.zeros(length), set(int(i) for i in toggles)
-    for i in range(length):
-        state = state != (i in marks)
-        out[i] = float(state)
-    return out
-
-
 def from_dataset(folder: Path) -> tuple[list[lerobot.Episode], float, tuple | None]:
     data = Dataset.load(folder)
     episodes = []
     for d in data.demos:
         action = d.dq if d.dq is not None else np.gradient(d.q, axis=0) * data.data_hz
-        episodes.append(lerobot.Episode(q=d.q, action=action, gripper=_closed(d.gripper, len(d.q)), task=d.task,
+        episodes.append(lerobot.Episode(q=d.q, action=action, gripper=gripper_closed(d.gripper, len(d.q)), task=d.task,
                                         utterances=list(d.utterances) or [d.task]))
     return episodes, data.data_hz, data.joint_range
 
 
-def _session_rate(folder: Path) -> tuple[float, float]:
-    """(control rate, seconds between camera frames) as the session's setup.yaml recorded them (the defaults
-    without one)."""
+def _setup_of(folder: Path) -> dict:
+    """A session's setup.yaml (empty without one): its rate, its pictures' interval, its robot."""
     path = folder / "setup.yaml"
-    setup = (yaml.safe_load(path.read_text()) if path.is_file() else {}) or {}
-    hz = float((setup.get("robot") or {}).get("control_hz", 20.0))
-    every = float((setup.get("log") or {}).get("picture_every_s", 1.0))
-    return hz, every
-
-
-def _robot_type(folder: Path) -> str | None:
-    """The robot a session ran on (its setup.yaml's ``robot.type``)."""
-    path = folder / "setup.yaml"
-    setup = (yaml.safe_load(path.read_text()) if path.is_file() else {}) or {}
-    return (setup.get("robot") or {}).get("type")
+    return (yaml.safe_load(path.read_text()) if path.is_file() else {}) or {}
 
 
 def from_sessions(folders: list[Path]) -> tuple[list[lerobot.Episode], float, tuple | None]:
     episodes, rates, joint_range = [], set(), None
     for folder in folders:
-        hz, every = _session_rate(folder)
+        setup = _setup_of(folder)
+        hz = float((setup.get("robot") or {}).get("control_hz", 20.0))
+        every = float((setup.get("log") or {}).get("picture_every_s", 1.0))
         rates.add(hz)
         summary = read_object(folder / "summary.json") if (folder / "summary.json").is_file() else {}
         if summary.get("joint_range"):
@@ -103,7 +86,7 @@ def export(args: argparse.Namespace) -> int:
             raise ConfigError(f"SOURCE: {source} holds no dataset (index.json) and no session (steps.jsonl)")
         episodes, hz, joint_range = from_sessions(sessions)
         kind = f"{len(sessions)} session(s)"
-        robot_type = args.robot_type or _robot_type(sessions[0])
+        robot_type = args.robot_type or (_setup_of(sessions[0]).get("robot") or {}).get("type")
     info = lerobot.write(out, episodes, hz, robot_type=robot_type, joint_range=joint_range)
     log.info("LeRobot %s dataset in %s: %d episodes, %d frames, %s (from the %s in %s)", info["codebase_version"],
              out, info["total_episodes"], info["total_frames"], "with video" if info["video_path"] else "no video",

@@ -18,7 +18,7 @@ import numpy as np
 
 from lila_core import ConfigError, LilaError, setups
 from lila_core.cli.common import load_plugins
-from lila_core.datasets import DatasetWriter, Demo
+from lila_core.datasets import DatasetWriter, Demo, gripper_toggles
 from lila_core.runner import run_session
 from lila_core.jsonfile import read_object
 from lila_core.session import read_steps, session_dir
@@ -52,11 +52,7 @@ def stretches(records: list[dict]) -> list[Stretch]:
         if len(group) < 2:
             continue
         q = np.asarray([r["q"] for r in group], dtype=float)
-        closed = np.asarray([bool(r["gripper"]) for r in group])
-        toggles = np.flatnonzero(closed[1:] != closed[:-1]) + 1
-        if closed[0]:
-            toggles = np.concatenate([[0], toggles])
-        out.append(Stretch(q=q, gripper=toggles.astype(np.int64),
+        out.append(Stretch(q=q, gripper=gripper_toggles([bool(r["gripper"]) for r in group]),
                            path=float(np.abs(np.diff(q, axis=0)).sum(axis=1).sum()), records=group))
     return out
 
