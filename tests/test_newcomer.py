@@ -310,3 +310,24 @@ def test_the_page_s_frames_after_a_reset_show_the_objects_where_they_are():
     finally:
         mirror.close()
         robot.close()
+
+
+def test_a_mirror_ends_at_once_beside_another():
+    """The page's and the pictures' mirrors are forks of one process: a mirror that kept the other's pipes open
+    kept that one's reader waiting past its end, and every re-fork (after a reset) held the loop for the
+    reader's join timeout (1 s steps, seen in the browser test's session)."""
+    from lila_core.plugins import registry
+
+    robot, scene, _ = robot_and_scene(registry(), "breakfast", None)
+    page, pictures = robot.renderer(), robot.renderer()
+    try:
+        robot.reset()
+        scene.reset(7)
+        assert page.request(0.25) and pictures.request(0.25)  # both forked, the second after the first
+        time.sleep(1.0)
+        started = time.monotonic()
+        page.close()  # its mirror reads the end of its request pipe and ends, its reader with it
+        assert time.monotonic() - started < 0.6  # not the reader's 1 s join timeout, then a kill
+    finally:
+        pictures.close()
+        robot.close()

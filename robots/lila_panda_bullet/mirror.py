@@ -66,6 +66,23 @@ def bodies(sim: Any) -> tuple:
     return tuple(out)
 
 
+def _close_all_but(*keep: int) -> None:
+    """In a new mirror: every descriptor it inherited but its own two pipes closed. Another mirror's pipes among
+    them (the page's and the pictures' mirrors are forks of the same process) would keep that mirror's frame
+    pipe open after it ends, and its reader, waiting for the end of it, would hold the loop's thread for the
+    whole of its join timeout at every re-fork (seen: 1 s steps after a reset)."""
+    try:
+        fds = [int(name) for name in os.listdir("/proc/self/fd")]
+    except OSError:
+        fds = list(range(3, 1024))
+    for fd in fds:
+        if fd > 2 and fd not in keep:
+            try:
+                os.close(fd)
+            except OSError:
+                pass
+
+
 def _mirror(robot: Any, requests: int, frames: int) -> None:
     """The mirror's whole life: pose, render, send, until the parent closes the pipe."""
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl-C is the session's to handle
@@ -105,8 +122,7 @@ class MirrorRenderer(Renderer):
         if pid == 0:  # the mirror
             code = 0
             try:
-                os.close(req_w)
-                os.close(img_r)
+                _close_all_but(req_r, img_w)
                 _mirror(self.robot, req_r, img_w)
             except BaseException:
                 code = 1
