@@ -33,10 +33,10 @@ def state(q=HOME) -> RobotState:
     return RobotState(q=q, dq=np.zeros_like(q), ee_pose=np.zeros(7), gripper=0.08, t=0.0)
 
 
-def make(jacobian=None, **cfg) -> tuple[SafetyFilter, FakeClock]:
+def make(jacobian=None, teleports: bool = True, **cfg) -> tuple[SafetyFilter, FakeClock]:
     clock = FakeClock()
     limits = RobotLimits(q_min=PANDA_QMIN, q_max=PANDA_QMAX, dq_max=PANDA_DQ, jacobian=jacobian)
-    return SafetyFilter(SafetyConfig(**cfg), limits, PERIOD, clock), clock
+    return SafetyFilter(SafetyConfig(**cfg), limits, PERIOD, clock, teleports=teleports), clock
 
 
 def fresh(f: SafetyFilter, clock: FakeClock, axes=(0.0, 0.0), events=()) -> None:
@@ -322,7 +322,9 @@ def test_every_output_meets_every_rule_at_once(commands, start, kind, twist):
     state-dependent Jacobian, on a trajectory where q integrates the output: every output meets the joint speed,
     end-effector speed, acceleration and position-margin rules together, and every stop is a ramp."""
     jac = _jacobian_family(kind)
-    f, clock = make(jacobian=jac)
+    # q integrates the output here, a reset included: a robot that cannot teleport (a simulator's reset puts
+    # the arm at rest at once, and the filter then starts from zero; hypothesis found that jump)
+    f, clock = make(jacobian=jac, teleports=False)
     u = np.asarray(start)
     q = np.where(u > 0, PANDA_QMAX - 0.1 * u, PANDA_QMIN - 0.1 * u)  # within 0.1 rad of a limit, either side
     prev = np.zeros(7)
