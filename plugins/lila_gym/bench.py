@@ -36,7 +36,7 @@ def bench_gym(args: argparse.Namespace) -> int:
         loop = env.loop
         options = LoopOptions(control_hz=env.control_hz, fast=True, steps=args.steps, seed=0, task=loop.task,
                               instruction=loop.instruction, safety=env.setup.safety)
-        env._end()
+        env.end_episode()
         summary = ControlLoop(env.robot, SweepInput(), env.controller, options, scene=env.scene,
                               grounding=env.grounding).run()
     finally:

@@ -108,7 +108,7 @@ class LilaEnv(gym.Env):
     def reset(self, *, seed: int | None = None, options: dict | None = None):  # type: ignore[override]
         super().reset(seed=seed)
         options = options or {}
-        self._end()
+        self.end_episode()
         task = options.get("task", self.task)
         if task not in self.tasks:
             raise ConfigError(f"options.task: unknown task {task!r}; available: {', '.join(self.tasks)}")
@@ -157,7 +157,7 @@ class LilaEnv(gym.Env):
         return None
 
     def close(self) -> None:
-        self._end()
+        self.end_episode()
         self.robot.close()
 
     # -- what the agent sees -------------------------------------------------------------------------------------
@@ -183,7 +183,8 @@ class LilaEnv(gym.Env):
                 "instruction": loop.instruction, "understood": g.exemplar if g is not None and g.accepted else None,
                 "t": loop.steps / self.control_hz}
 
-    def _end(self) -> None:
+    def end_episode(self) -> None:
+        """Finish the running episode's session (its ramp to rest, its summary), if one is running."""
         if self.loop is not None:
             self.loop.finish("ended")
             self.loop = None
