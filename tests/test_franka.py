@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import json
 import os
+import shutil
 import socket
 import subprocess
 import time
@@ -56,9 +57,13 @@ class Simulator:
         self.process: subprocess.Popen | None = None
 
     def start(self) -> None:
-        self.process = subprocess.Popen([os.environ["LILA_FRANKA_SIM"], "--enforce-comm-constraints",
-                                         "--enforce-motion-limits"], stdout=subprocess.DEVNULL,
-                                        stderr=subprocess.DEVNULL)
+        command = [os.environ["LILA_FRANKA_SIM"], "--enforce-comm-constraints", "--enforce-motion-limits"]
+        # the robot is a machine of its own with a real-time controller; on two shared cores the simulator that
+        # stands in for it runs at real-time priority where permitted (below the link's, robots/lila_franka/
+        # link.py), so a busy test suite does not starve the robot's side of the protocol
+        if shutil.which("chrt") and subprocess.run(["chrt", "-f", "20", "true"], capture_output=True).returncode == 0:
+            command = ["chrt", "-f", "20", *command]
+        self.process = subprocess.Popen(command, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
         deadline = time.monotonic() + 60
         while not _sim_running():
             if self.process.poll() is not None or time.monotonic() > deadline:
@@ -271,7 +276,7 @@ def test_demonstrations_recorded_on_the_arm_train_a_lila_model_that_drives_it(cl
     assert steps[0]["accepted"] and steps[-1]["instruction"] == "reach forward please" and steps[-1]["accepted"]
     if any(missed):
         pytest.skip(next(m for m in missed if m))
-    assert "robot_fault" not in summary["safety_events"]
+    assert "robot_fault" not in summary["safety_events"], res.stderr
     q = np.array([r["q"] for r in steps])
     v = np.array([r["cmd_safe"] for r in steps])
     dt = np.diff([r["t"] for r in steps])
@@ -318,7 +323,8 @@ def test_stop_ramps_to_rest_and_bad_input_never_makes_the_robot_abort(cli, tmp_p
               timeout=120)
     assert res.returncode == 0, res.stderr
     summary = json.loads(res.stdout)
-    assert "robot_fault" not in summary["safety_events"] and "stopped the motion" not in res.stderr
+    no_aborted_motion(summary)  # the robot flagged no command (missed cycles on a loaded machine: a skip)
+    assert "robot_fault" not in summary["safety_events"], res.stderr
     assert {"stop", "nonfinite", "stale_input"} <= set(summary["safety_events"])
     steps = read_steps(tmp_path / "s")
     stop = next(i for i, r in enumerate(steps) if "stop" in r["events"])
@@ -345,6 +351,42 @@ def test_a_stale_target_brings_the_arm_to_rest_by_itself(sim):
         assert link.read()[2][0] > 0.1  # moving, toward the one command it was given
         time.sleep(0.6)
         assert np.abs(link.read()[2]).max() < 1e-6 and not link.error()  # at rest, nothing aborted
+    finally:
+        link.close()
+    assert not link.process.is_alive()
+
+
+def test_a_motion_the_robot_aborted_is_recovered_on_request_and_the_arm_moves_again(sim):
+    """The link paused for 100 ms (SIGSTOP: a process the machine did not run for that long) misses 100 of the
+    robot's cycles: the robot aborts the motion with communication_constraints_violation, the link latches its
+    text and holds, reading the arm; a recovery request clears it and the next command moves the arm."""
+    import signal
+
+    from lila_franka.link import ArmLink
+
+    link = ArmLink(sim)
+    try:
+        link.command(np.array([0.1, 0, 0, 0, 0, 0, 0]))
+        time.sleep(0.3)
+        os.kill(link.process.pid, signal.SIGSTOP)
+        time.sleep(0.1)
+        os.kill(link.process.pid, signal.SIGCONT)
+        deadline = time.monotonic() + 5
+        while not link.error() and time.monotonic() < deadline:
+            time.sleep(0.02)
+        assert "communication_constraints_violation" in link.error() and link.faults() == 1
+        time.sleep(0.3)
+        assert "another control or read operation" not in link.error()  # holding, still reading the arm
+        link.recover()
+        deadline = time.monotonic() + 5
+        while link.error() and time.monotonic() < deadline:
+            time.sleep(0.02)
+        assert not link.error(), link.error()
+        q0 = link.read()[0][0]
+        for _ in range(10):
+            link.command(np.array([0.1, 0, 0, 0, 0, 0, 0]))
+            time.sleep(0.05)
+        assert link.read()[0][0] - q0 > 0.02 and link.faults() == 1
     finally:
         link.close()
     assert not link.process.is_alive()

@@ -58,8 +58,9 @@ class Shared:
         self.dq = ctx.Array("d", 7, lock=False)
         self.sent = ctx.Array("d", 7, lock=False)
         self.f_t_ee = ctx.Array("d", 16, lock=False)  # the arm's own tool frame past the flange (column-major)
-        #: the target's time (monotonic s), faults so far, the fault a recovery was asked for
-        self.values = ctx.Array("d", 3, lock=False)
+        #: the target's time (monotonic s), faults so far, the fault a recovery was asked for, 1 when the link
+        #: got real-time priority
+        self.values = ctx.Array("d", 4, lock=False)
         self.error = ctx.Array("c", ERROR_BYTES, lock=False)
         self.ready = ctx.Event()
         self.stop = ctx.Event()  # ramp to rest, finish the motion and disconnect
@@ -81,6 +82,18 @@ def _fail(shared: Shared, text: str, fault: bool = True) -> None:
             shared.values[1] += 1
 
 
+def _realtime_priority() -> bool:
+    """Real-time (FIFO) scheduling for this process where the system allows it (root, or an rtprio limit), as
+    libfranka sets for itself when it enforces a real-time kernel: then the session, a simulator or a build
+    beside the link wait for its cycle, not the other way round. Safe to ask: the loop blocks on the robot's
+    state every millisecond, so it never holds a core."""
+    try:
+        os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(os.sched_get_priority_max(os.SCHED_FIFO) // 2))
+        return True
+    except (OSError, AttributeError):  # not permitted here, or not Linux: the ordinary scheduler
+        return False
+
+
 def run(host: str, enforce_realtime: bool, stale_s: float, shared: Shared) -> None:
     """The link process: connect, publish the state, and run joint-velocity motions until told to stop, the
     robot is lost, or the session's process is gone."""
@@ -96,6 +109,8 @@ def run(host: str, enforce_realtime: bool, stale_s: float, shared: Shared) -> No
         _fail(shared, f"cannot connect to the FR3 at {host}: {type(exc).__name__}: {exc}", fault=False)
         shared.ready.set()
         return
+    # libfranka raises its own priority when it enforces a real-time kernel; elsewhere the link asks for it
+    shared.values[3] = 1.0 if enforce_realtime else float(_realtime_priority())
     parent = os.getppid()
     _publish(shared, state, np.zeros(7))
     shared.ready.set()
@@ -124,6 +139,7 @@ def run(host: str, enforce_realtime: bool, stale_s: float, shared: Shared) -> No
                 _fail(shared, f"recovery failed: {exc}")
             continue
         v, a, target, given = np.zeros(7), np.zeros(7), np.zeros(7), 0.0
+        control = None
         try:
             control = robot.start_joint_velocity_control(pf.ControllerMode.JointImpedance)
             while True:
@@ -158,6 +174,9 @@ def run(host: str, enforce_realtime: bool, stale_s: float, shared: Shared) -> No
             return
         except Exception as exc:  # a reflex, a limit: the robot's own text, latched until a recovery
             _fail(shared, f"{type(exc).__name__}: {exc}")
+            # the aborted motion's handle holds libfranka's control lock while it lives: without its release
+            # every later read and the recovery fail ("another control or read operation is running")
+            control = None
             try:
                 _publish(shared, robot.read_once(), np.zeros(7))
             except Exception:
@@ -203,6 +222,11 @@ class ArmLink:
         if not text and not self.process.is_alive():
             return "the connection to the robot ended (its process exited)"
         return text
+
+    def realtime(self) -> bool:
+        """Whether the 1 kHz loop runs at real-time priority (libfranka's own, or the one it was granted)."""
+        with self.shared.lock:
+            return self.shared.values[3] == 1.0
 
     def faults(self) -> int:
         """How many motions the robot has aborted so far."""

@@ -43,6 +43,9 @@ class FrankaRobot(RobotBackend):
                                 config.control_hz)
         except (TimeoutError, ConnectionError) as exc:
             raise ConfigError(f"robot.host: {exc}") from None
+        if not self.link.realtime():
+            log.warning("the FR3's 1 kHz link runs without real-time priority (not permitted for this user): a "
+                        "busy machine can miss the robot's cycles and stop its motion (docs/franka.md)")
         self.f_t_ee = self.link.tool_frame()  # the arm's own F_T_EE (identity on franka-sim, which has no hand)
         self.recovery_asked = 0  # the fault a reset asked the robot to recover from
         self.hand = None
