@@ -127,3 +127,28 @@ def test_an_instruction_in_the_trace_is_typed_into_the_session_when_it_plays(cli
     assert "t.jsonl:31: malformed line" in res.stderr and "instruction is not a text" in res.stderr
     said = [r["instruction"] for r in read_steps(tmp_path / "s")]
     assert said[0] == "put the banana in the basket" and said[-1] == "pour the cereal into the bowl"
+
+
+def test_a_session_s_steps_replay_as_they_were_played(cli, tmp_path):
+    """A session's steps.jsonl is a trace: the same axes and events at the same times, its silences kept, and
+    an instruction typed where it changed (the session's first one given again with --instruction)."""
+    lines = [{"t": round(i * 0.05, 2), "axes": [0.6, -0.3] if i < 20 else [0.0, 0.4]} for i in range(30)]
+    lines += [{"t": round(2.0 + i * 0.05, 2), "axes": [-0.5, 0.0]} for i in range(10)]  # after 0.5 s of silence
+    lines[5]["events"], lines[25]["events"] = ["gripper"], ["gripper"]
+    lines[12]["instruction"] = "pour the cereal into the bowl"
+    common = ("--robot", "panda-bullet", "--input", "replay", "--instruction", "put the banana in the basket",
+              "--fast", "--duration", "2.5")
+    first = cli("lila-run", *common, "--set", f"input.path={write_trace(tmp_path / 't.jsonl', lines)}",
+                "--log", str(tmp_path / "a"))
+    assert first.returncode == 0, first.stderr
+    again = cli("lila-run", *common, "--set", f"input.path={tmp_path / 'a' / 'steps.jsonl'}", "--log",
+                str(tmp_path / "b"))
+    assert again.returncode == 0, again.stderr
+    assert "malformed" not in again.stderr  # a step without a frame is a silence, not a bad line
+    grounded = [line for line in again.stderr.splitlines() if "instruction 'pour the cereal" in line]
+    assert len(grounded) == 1, again.stderr  # typed once, where it changed, not at every step after
+    a, b = read_steps(tmp_path / "a"), read_steps(tmp_path / "b")
+    assert any(r["axes"] is None for r in a)  # the silence
+    for key in ("t", "axes", "events", "instruction", "task"):
+        assert [r[key] for r in a] == [r[key] for r in b], key
+    assert np.abs(np.array([r["q"] for r in a]) - np.array([r["q"] for r in b])).max() < 1e-9

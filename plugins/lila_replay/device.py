@@ -3,7 +3,9 @@ carry ``"instruction": "text"``, typed into the session at that moment (as a per
 
 A gap between lines is a silence (no frames, so the loop's stale-input stop applies). A malformed line or value
 is logged with its line number and counts as no input; it never raises out of ``read``. Non-finite axis values
-are passed on as they are, so the safety filter sees what a faulty device would send.
+are passed on as they are, so the safety filter sees what a faulty device would send. A session's
+``steps.jsonl`` replays as it was played: its steps without a frame are silences, and an instruction is typed
+where it changed (the first one is the session's: give it with ``--instruction``).
 """
 from __future__ import annotations
 
@@ -89,12 +91,19 @@ class ReplayInput(InputDevice):
         except OSError as exc:
             raise LilaError(f"replay: cannot read {self.config.path}: {exc.strerror}") from None
         last_t = -math.inf
+        current: object = None  # a session's steps.jsonl: the instruction its records carried so far
         for number, text in enumerate(raw, 1):
             if not text.strip():
                 continue
             try:
+                obj = json.loads(text)
+                said = obj.get("instruction") if isinstance(obj, dict) else None
+                if isinstance(obj, dict) and "q" in obj:  # a step of a session (steps.jsonl), replayed as typed
+                    if obj.get("axes") is None:  # no frame that step: a silence
+                        continue
+                    # its instruction is typed where it changed; the first is the session's own (--instruction)
+                    said, current = (said if number > 1 and said != current else None), said
                 t, frame = parse_line(text)
-                said = json.loads(text).get("instruction")
                 if said is not None and not (isinstance(said, str) and said.strip()):
                     raise ValueError("instruction is not a text")
                 last_t = t
