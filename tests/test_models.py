@@ -47,6 +47,22 @@ def test_samples_recompute_actions_from_noisy_states():
     assert 0.005 < float((noisy - s.clean[s.src[idx]]).std()) < 0.015  # σ = 0.01 noise
 
 
+def test_reversed_windows_add_the_way_back_along_every_demonstration():
+    """--reverse: every (state, window) pair also run backwards, from q[i + w] to q[i]; without noise the two
+    sets of actions are each other's negatives, pair for pair."""
+    ds = synthetic()
+    bank = bank_for(ds)
+    forward = build_samples(ds.demos, bank, windows=3, rounds=1, noise_std=0.0, seed=0)
+    both = build_samples(ds.demos, bank, windows=3, rounds=1, noise_std=0.0, seed=0, reverse=True)
+    assert len(both) == 2 * len(forward)
+    pairs = lambda s: set(zip(s.src.tolist(), s.dst.tolist(), s.utt.tolist()))  # noqa: E731
+    assert pairs(both) == pairs(forward) | {(b, a, u) for a, b, u in pairs(forward)}
+    idx = torch.arange(len(both))
+    actions = both.actions(idx, both.states(idx))
+    by_pair = {k: actions[i] for i, k in enumerate(zip(both.src.tolist(), both.dst.tolist()))}
+    assert all(torch.allclose(by_pair[(a, b)], -by_pair[(b, a)]) for a, b in list(by_pair)[:200])
+
+
 def train_small(arch="lila", seed=3, epochs=2, latent=1):
     ds = synthetic()
     bank = bank_for(ds)

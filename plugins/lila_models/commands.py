@@ -23,7 +23,7 @@ def recipe_from(args: argparse.Namespace):  # type: ignore[no-untyped-def]
 
     r = Recipe(arch=args.arch, seed=args.seed, latent_dim=0 if args.arch == "imitation" else 2)
     for name in ("latent_dim", "epochs", "lr", "windows", "group_size", "groups_per_batch", "hidden", "schedule",
-                 "noise_std", "rounds"):
+                 "noise_std", "rounds", "reverse"):
         value = getattr(args, name, None)
         if value is not None:
             setattr(r, name, value)
@@ -79,6 +79,8 @@ def add_recipe_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--windows", type=int, help="window-consistency augmentation: w = 1..W (default 10)")
     p.add_argument("--hidden", type=int, help="hidden width (default 30)")
     p.add_argument("--noise-std", type=float, help="state-noise augmentation σ in rad (default 0.01, as in the paper)")
+    p.add_argument("--reverse", action="store_true", default=None,
+                   help="also train on every window run backwards, so an input's opposite undoes its motion")
     p.add_argument("--rounds", type=int, help="augmentation rounds, each with fresh noise (default 1; 3 for imitation)")
     p.add_argument("--group-size", type=int, help="samples per utterance group (default 512)")
     p.add_argument("--groups-per-batch", type=int, help="utterance groups per gradient step (default 16)")

@@ -1,7 +1,7 @@
 """The augmented training set as index tensors, built with numpy in one pass (never one call per sample).
 
 A sample is (state row, window w, noise draw, utterance): its input is the noisy state q[i] + ε, its target the
-recomputed action q[i + w] − (q[i] + ε). Each demonstration's noise (σ = 0.01 by default) is drawn once per
+recomputed action q[i + w] − (q[i] + ε) (and, with ``reverse``, q[i] − (q[i + w] + ε)). Each demonstration's noise (σ = 0.01 by default) is drawn once per
 augmentation round and shared by its windows and utterances, as in the original pipeline.
 """
 from __future__ import annotations
@@ -37,7 +37,9 @@ class Samples:
 
 
 def build_samples(demos: list[Demo], bank: ExemplarBank, windows: int, rounds: int, noise_std: float,
-                  seed: int) -> Samples:
+                  seed: int, reverse: bool = False) -> Samples:
+    """``reverse`` adds each window run backwards, q[i + w] + ε to q[i]: joint motion undone is motion too, so
+    the latent space gains the way back along every demonstration (one input's opposite then undoes it)."""
     rng = np.random.default_rng(seed)
     key = {(u, t): i for i, (u, t) in enumerate(zip(bank.utterances, bank.tasks))}
     clean = np.concatenate([d.q for d in demos]).astype(np.float32)
@@ -53,12 +55,14 @@ def build_samples(demos: list[Demo], bank: ExemplarBank, windows: int, rounds: i
             if t <= w:
                 break
             i = np.arange(t - w, dtype=np.int64) + offset
+            pairs = [(i, i + w), (i + w, i)] if reverse else [(i, i + w)]
             for r in range(rounds):
-                # every utterance slot of the demonstration repeats the same (state, window) pairs
-                src.append(np.tile(i, len(ids)))
-                dst.append(np.tile(i + w, len(ids)))
-                nrow.append(np.tile(i + r * m, len(ids)))
-                utt.append(np.repeat(ids, len(i)))
+                for a, b in pairs:
+                    # every utterance slot of the demonstration repeats the same (state, window) pairs
+                    src.append(np.tile(a, len(ids)))
+                    dst.append(np.tile(b, len(ids)))
+                    nrow.append(np.tile(a + r * m, len(ids)))
+                    utt.append(np.repeat(ids, len(a)))
         offset += t
     cat = lambda parts: torch.from_numpy(np.concatenate(parts))  # noqa: E731
     utt_t = cat(utt)

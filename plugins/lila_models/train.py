@@ -33,6 +33,7 @@ class Recipe:
     lr: float = 0.01
     windows: int = 10
     noise_std: float = 0.01
+    reverse: bool = False  # add every window run backwards (samples.build_samples)
     rounds: int | None = None  # augmentation rounds; None: 1, or 3 for a policy (imitation) as in the paper
     zaug_weight: float = 10.0
     group_size: int = 512
@@ -89,8 +90,8 @@ class Trainer:
         train, val = split_by_demo(dataset, recipe.val_fraction)
         self.n_train_demos, self.n_val_demos = len(train), len(val)
         w, r = recipe.effective_windows(), recipe.augmentation_rounds()
-        self.train = build_samples(train, bank, w, r, recipe.noise_std, recipe.seed)
-        self.val = build_samples(val, bank, w, 1, recipe.noise_std, recipe.seed + 1) if val else None
+        self.train = build_samples(train, bank, w, r, recipe.noise_std, recipe.seed, recipe.reverse)
+        self.val = build_samples(val, bank, w, 1, recipe.noise_std, recipe.seed + 1, recipe.reverse) if val else None
         states = self.train.clean
         self.mean = states.mean(0)
         self.std = states.std(0).clamp_min(1e-3)
