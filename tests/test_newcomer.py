@@ -275,6 +275,30 @@ def test_the_page_shows_the_table_from_above_beside_the_camera():
     orange = np.abs(one.astype(int) - PLUMB).sum(axis=2) < 30  # the plumb line below the hand, and its foot
     rows = np.flatnonzero(orange.any(axis=1))
     assert orange.sum() > 20 and rows.max() - rows.min() > 20  # a line, not a dot
+    corner = lambda frame: np.abs(frame[:20, 162:262].astype(int) - PLUMB).sum(axis=2) < 60  # noqa: E731
+    assert corner(both).sum() > 20  # the view from above says how high the hand is
+
+
+def test_the_view_from_above_says_the_hand_s_height_and_follows_it():
+    from lila_core.plugins import registry
+
+    from lila_panda_bullet.robot import draw_height
+
+    frames = []
+    for z in (0.49, 0.49, 0.06):
+        frame = np.full((480, 480, 3), 200, dtype=np.uint8)
+        draw_height(frame, np.array([0.5, 0.0, z]))
+        frames.append(frame)
+    assert np.array_equal(frames[0], frames[1]) and not np.array_equal(frames[0], frames[2])
+    assert (frames[0] != 200).any(axis=2)[:60, :].sum() > 500 and not (frames[0] != 200).any(axis=2)[80:].any()
+    robot, scene, _ = robot_and_scene(registry(), "breakfast", None, {"camera_plumb": False})
+    try:
+        robot.reset()
+        scene.reset(7)
+        plain = robot.render(scale=0.25)
+    finally:
+        robot.close()
+    assert not (np.abs(plain.astype(int) - (255, 128, 0)).sum(axis=2) < 60).any()  # no line, no height
 
 
 def test_the_page_s_frames_after_a_reset_show_the_objects_where_they_are():
@@ -331,3 +355,23 @@ def test_a_mirror_ends_at_once_beside_another():
     finally:
         pictures.close()
         robot.close()
+
+
+@pytest.mark.slow
+def test_opposite_keys_move_the_hand_opposite_ways_with_the_bundled_model(cli, tmp_path):
+    """A newcomer's first test of a key is its opposite: from home, with "put the banana in the basket", 2 s of
+    Up take the hand out and down, 2 s of Down back and up (the bundled model is trained with --reverse;
+    docs/lila.md). Before, both lowered the hand toward the basket (cosine +0.1 between their displacements)."""
+    moved = {}
+    for key, axes in {"up": [0.0, 1.0], "down": [0.0, -1.0]}.items():
+        trace = write_trace(tmp_path / f"{key}.jsonl", [{"t": round(i * 0.05, 2), "axes": axes if i < 40 else
+                                                          [0.0, 0.0]} for i in range(50)])
+        res = cli("lila-run", "--robot", "panda-bullet", "--input", "replay", "--set", f"input.path={trace}",
+                  "--instruction", "put the banana in the basket", "--fast", "--duration", "2.5", "--ui", "none",
+                  "--log", str(tmp_path / key), timeout=300)
+        assert res.returncode == 0, res.stderr
+        ee = np.array([r["ee"] for r in read_steps(tmp_path / key)])
+        moved[key] = ee[-1] - ee[0]
+    up, down = moved["up"], moved["down"]
+    assert up[0] > 0.15 and up[2] < -0.1 and down[0] < -0.15 and down[2] > 0.1, moved
+    assert float(up @ down) / (np.linalg.norm(up) * np.linalg.norm(down)) < -0.5, moved

@@ -28,7 +28,7 @@ class PandaConfig(RobotConfig):
     camera_height: int = Field(480, ge=32, le=1080, description="pictures: frame height (px)")
     camera_top: bool = Field(True, description="pictures: a square view from above beside the angled one")
     camera_plumb: bool = Field(True, description="pictures: a line drawn straight down from the hand (where it is, "
-                                                 "how high)")
+                                                 "how high), and the view from above saying the hand's height")
 
 
 class BreakfastConfig(BaseModel):

@@ -90,6 +90,24 @@ def draw_plumb(image: np.ndarray, tip: np.ndarray, view, proj) -> None:  # type:
     image[max(0, y - dot):max(0, y + dot), max(0, x - dot):max(0, x + dot)] = PLUMB
 
 
+def draw_height(image: np.ndarray, tip: np.ndarray) -> None:
+    """The hand's height above the table, written in the frame's top-left corner: the view from above shows
+    where the hand is over the table but not how high, and one angled camera shows it only roughly."""
+    from PIL import Image, ImageDraw, ImageFont
+
+    h = image.shape[0]
+    size = max(10, round(h / 22))
+    text = f"hand {max(0.0, (tip[2] - TABLE_TOP) * 100):.0f} cm above the table"
+    canvas = Image.fromarray(image)
+    draw = ImageDraw.Draw(canvas)
+    font = ImageFont.load_default(size=size)
+    left, top, right, bottom = draw.textbbox((size // 2, size // 2), text, font=font)
+    pad = size // 4
+    draw.rectangle((left - pad, top - pad, right + pad, bottom + pad), fill=(30, 30, 30))
+    draw.text((size // 2, size // 2), text, fill=PLUMB, font=font)
+    image[:] = np.asarray(canvas)
+
+
 class PandaBullet(RobotBackend):
     dof = 7
 
@@ -243,6 +261,8 @@ class PandaBullet(RobotBackend):
         if not c.camera_top:
             return image
         top = self._view(h, h, *TOP_VIEW[:3], -89.9, fov=TOP_VIEW[3], plumb=tip if c.camera_plumb else None)
+        if c.camera_plumb:
+            draw_height(top, tip)
         top[:, :2] = 40  # a dark seam between the two views
         return np.concatenate([image, top], axis=1)
 
