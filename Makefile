@@ -29,7 +29,8 @@ test: $(VENV)/.installed
 # The bundled breakfast models (package data of the Panda plugin), regenerated from scratch and seeded:
 # LILA and no-language from 15 LILA-style demonstrations per task, each from a start posture varied about home,
 # on layouts varied twice as much as a session's, recorded to the expert's last waypoint, state noise 0.03 rad
-# (docs/results.md); imitation from 30 pure ones with 3x noise.
+# (docs/results.md), and every window also run backwards (--reverse: an input's opposite undoes its motion);
+# imitation from 30 pure ones with 3x noise.
 # provenance.json fingerprints one demonstration of each dataset (tests/test_bundled_models.py re-records it).
 MODELS := robots/lila_panda_bullet/models
 DEMOS := build/models
@@ -41,7 +42,7 @@ models: $(VENV)/.installed
 	$(VENV)/bin/lila demos --scene breakfast --style il --per-task 30 --seed 1 --out $(DEMOS)/demos-il; \
 	for m in lila nolang; do \
 	  rm -rf $(MODELS)/$$m; \
-	  $(VENV)/bin/lila train --data $(DEMOS)/demos-lila --arch $$m --latent-dim 2 --noise-std 0.03 --seed 0 --out $(MODELS)/$$m; \
+	  $(VENV)/bin/lila train --data $(DEMOS)/demos-lila --arch $$m --latent-dim 2 --noise-std 0.03 --reverse --seed 0 --out $(MODELS)/$$m; \
 	done; \
 	rm -rf $(MODELS)/imitation; \
 	$(VENV)/bin/lila train --data $(DEMOS)/demos-il --arch imitation --seed 0 --out $(MODELS)/imitation; \
