@@ -255,3 +255,24 @@ def test_a_page_that_joins_later_sees_the_current_notice_not_its_history(page):
     port = display.page.port
     notices = [m["message"] for m in _talk(port, "sesame-street-1", []) if m["type"] == "notice"]
     assert notices == ["the language model is ready: say what the arm should do"]
+
+
+def test_a_missed_grasp_s_notice_ends_when_the_gripper_opens_and_the_speed_key_shows(page):
+    """The page's notice of a grasp that closed on nothing is taken down once the gripper opens (a newcomer saw
+    it stay up through the next try), and a device's speed key (the keyboard's f) shows in its state."""
+    display, _ = page
+    port = display.page.port
+    base = {"mode": None, "safety": [], "cmd_safe": [0.0] * 7, "axes": [0.0, 0.0], "progress": {}}
+    display.step({**base, "t": 0.0, "gripper": False, "gripper_width": 0.08, "events": []})
+    for k in range(1, 30):  # closed on nothing for 1.4 s
+        display.step({**base, "t": k * 0.05, "gripper": True, "gripper_width": 0.0, "events": []})
+    def seen() -> tuple[list[str], list[dict]]:  # what a page joining now is sent: the notice, the status
+        got = _talk(port, "sesame-street-1", [])
+        return [m["message"] for m in got if m["type"] == "notice"], [m for m in got if m["type"] == "status"]
+
+    notices, status = seen()
+    assert len(notices) == 1 and "closed on nothing" in notices[0] and status[-1]["speed"] is None
+    display.step({**base, "t": 1.5, "gripper": False, "gripper_width": 0.08, "events": ["gripper", "speed:slow"]})
+    time.sleep(0.2)
+    notices, status = seen()
+    assert notices == [""] and status[-1]["speed"] == "slow"

@@ -62,6 +62,7 @@ class WebDisplay(Display):
         self.frame_hz, self.frame_scale = config.frame_hz, config.frame_scale
         self.page: OperatorPage | None = None
         self.grasp = GraspCheck()
+        self.speed: str | None = None  # the device's speed (slow, normal) once it said one
         self.session: DisplaySession | None = None
 
     def start(self, session: DisplaySession) -> None:
@@ -121,15 +122,22 @@ class WebDisplay(Display):
         notice = record.get("reset")  # what the reset did, as the session's current notice
         if "mode" in record.get("events", ()) and record.get("mode") is None:
             notice = NO_MODES
+        missed = self.grasp.said
         notice = self.grasp.step(record) or notice
         if notice:
             self.page.publish({"type": "notice", "message": notice})  # type: ignore[union-attr]
+        elif missed and not self.grasp.said:  # the gripper opened again: "closed on nothing" is over
+            self.page.publish({"type": "notice", "message": ""})  # type: ignore[union-attr]
+        for event in record.get("events", ()):
+            if event.startswith("speed:"):  # a device's speed key (the keyboard's f)
+                self.speed = event.split(":", 1)[1]
         cmd = record.get("cmd_safe") or []
         self.page.publish_status({  # type: ignore[union-attr]
             "type": "status", "t": record["t"], "mode": record.get("mode"), "gripper": bool(record["gripper"]),
             "progress": record.get("progress", {}), "task": record.get("task"), "safety": safety,
             "holds": reasons, "moving": bool(cmd) and float(np.max(np.abs(cmd))) > 1e-3,
             "instruction": record.get("instruction"), "axes": record.get("axes"), "ramp": bool(record.get("ramp")),
+            "speed": self.speed,
         })
 
     def frame(self, image: np.ndarray, t: float) -> None:
