@@ -188,14 +188,15 @@ def test_the_trajectory_picture_marks_the_objects_and_the_target(tmp_path):
 
 
 @pytest.mark.slow
-def test_a_newcomer_s_keyboard_session_replayed_completes_pick_banana(cli, tmp_path):
-    """The keys of a real keyboard session (tests/data/keyboard-pick-banana.jsonl: the axes and events of its
-    steps.jsonl from the moment "put the banana in the basket" took effect, on --seed 7 with the bundled LILA
-    model; 14 s of key presses; docs/getting-started.md), replayed: the scene scores pick-banana complete."""
-    trace = Path(__file__).parent / "data" / "keyboard-pick-banana.jsonl"
+def test_a_recorded_session_replayed_completes_pick_banana(cli, tmp_path):
+    """A session's inputs replayed complete pick-banana with the bundled LILA model, on --seed 7
+    (tests/data/sim-person-pick-banana.jsonl: the axes and events of a practised simulated person's session,
+    `lila-run --input sim-user --instruction "put the banana in the basket" --seed 7 --fast`). Not a person at
+    the keyboard: no newcomer has yet completed the task with this model (docs/getting-started.md)."""
+    trace = Path(__file__).parent / "data" / "sim-person-pick-banana.jsonl"
     res = cli("lila-run", "--robot", "panda-bullet", "--input", "replay", "--set", f"input.path={trace}",
-              "--instruction", "put the banana in the basket", "--seed", "7", "--fast", "--duration", "47",
-              "--json", "--log", str(tmp_path / "s"), timeout=300)
+              "--instruction", "put the banana in the basket", "--seed", "7", "--fast", "--duration", "60",
+              "--ui", "none", "--json", "--log", str(tmp_path / "s"), timeout=300)
     assert res.returncode == 0, res.stderr
     summary = json.loads(res.stdout)
     assert summary["task"] == "pick-banana" and summary["subtasks"]["complete"], summary["subtasks"]
@@ -375,3 +376,31 @@ def test_opposite_keys_move_the_hand_opposite_ways_with_the_bundled_model(cli, t
     up, down = moved["up"], moved["down"]
     assert up[0] > 0.15 and up[2] < -0.1 and down[0] < -0.15 and down[2] > 0.1, moved
     assert float(up @ down) / (np.linalg.norm(up) * np.linalg.norm(down)) < -0.5, moved
+
+
+def test_the_pictures_show_which_way_the_fingers_close():
+    """A bar through the plumb line's foot along the fingers' closing axis: turning the wrist a quarter turn
+    turns the bar a quarter turn in the view from above (a newcomer's fingers kept closing along the banana)."""
+    from lila_core.plugins import registry
+
+    from lila_panda_bullet.robot import PLUMB
+
+    robot, scene, _ = robot_and_scene(registry(), "breakfast", None)
+    angles = []
+    try:
+        robot.reset()
+        scene.reset(7)
+        q = np.array([s[0] for s in robot.sim.getJointStates(robot.body, list(range(7)))])
+        for turn in (0.0, np.pi / 2):
+            robot.sim.resetJointState(robot.body, 6, q[6] - 0.6 + turn)
+            top = robot.render()[:, 642:].astype(int)
+            ys, xs = np.nonzero(np.abs(top - PLUMB).sum(axis=2) < 30)
+            keep = ys > 60  # not the height's words in the corner
+            cov = np.cov(np.stack([xs[keep], ys[keep]]))
+            w, v = np.linalg.eigh(cov)
+            assert w[1] > 4 * w[0]  # a bar, not a dot
+            angles.append(np.degrees(np.arctan2(v[1, 1], v[0, 1])) % 180)
+    finally:
+        robot.close()
+    turned = abs(angles[1] - angles[0])
+    assert 70 < min(turned, 180 - turned) < 110, angles

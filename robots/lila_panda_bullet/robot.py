@@ -73,21 +73,35 @@ def _pixel(point: np.ndarray, view, proj, w: int, h: int) -> np.ndarray | None: 
     return np.array([(ndc[0] + 1) * w / 2, (1 - ndc[1]) * h / 2])
 
 
-def draw_plumb(image: np.ndarray, tip: np.ndarray, view, proj) -> None:  # type: ignore[no-untyped-def]
+def _line(image: np.ndarray, a: np.ndarray, b: np.ndarray, r: int) -> None:
+    h, w = image.shape[:2]
+    n = int(min(np.hypot(*(b - a)), 4 * (w + h))) + 1  # a point near the camera's plane: no longer
+    for x, y in np.linspace(a, b, n + 1):
+        image[max(0, int(y) - r + 1):max(0, int(y) + r), max(0, int(x) - r + 1):max(0, int(x) + r)] = PLUMB
+
+
+def draw_plumb(image: np.ndarray, tip: np.ndarray, view, proj,  # type: ignore[no-untyped-def]
+               fingers: np.ndarray | None = None) -> None:
     """A line straight down from between the fingertips to the table, and a dot where it meets it, drawn onto
     the frame (not into the world, whose physics it must not touch): how long it is and where it ends show a
-    person at a screen how high the hand is and over what, which one camera cannot."""
+    person at a screen how high the hand is and over what, which one camera cannot. With ``fingers`` (the
+    direction the fingers close along), a bar through the dot as wide as the open fingers: which way they
+    close, so a grasp can be lined up across the object rather than along it."""
     h, w = image.shape[:2]
-    top, foot = _pixel(tip, view, proj, w, h), _pixel(np.array([tip[0], tip[1], TABLE_TOP]), view, proj, w, h)
+    foot_w = np.array([tip[0], tip[1], TABLE_TOP])
+    top, foot = _pixel(tip, view, proj, w, h), _pixel(foot_w, view, proj, w, h)
     if top is None or foot is None:
         return
     r = max(1, round(min(w, h) / 160))  # the line's half width: about 3 px in a 480-px frame
-    n = int(min(np.hypot(*(foot - top)), 4 * (w + h))) + 1  # a point near the camera's plane: no longer
-    for x, y in np.linspace(top, foot, n + 1):
-        image[max(0, int(y) - r + 1):max(0, int(y) + r), max(0, int(x) - r + 1):max(0, int(x) + r)] = PLUMB
+    _line(image, top, foot, r)
     x, y = foot.astype(int)
     dot = 3 * r
     image[max(0, y - dot):max(0, y + dot), max(0, x - dot):max(0, x + dot)] = PLUMB
+    if fingers is not None and np.hypot(fingers[0], fingers[1]) > 0.3:  # not for a hand turned on its side
+        across = np.array([fingers[0], fingers[1], 0.0]) / np.hypot(fingers[0], fingers[1]) * 2 * OPEN
+        ends = [_pixel(foot_w + sign * across, view, proj, w, h) for sign in (-1.0, 1.0)]
+        if ends[0] is not None and ends[1] is not None:
+            _line(image, ends[0], ends[1], max(1, r - 1))
 
 
 def draw_height(image: np.ndarray, tip: np.ndarray) -> None:
@@ -256,13 +270,14 @@ class PandaBullet(RobotBackend):
         c = self.config
         w, h = max(32, int(c.camera_width * scale)), max(32, int(c.camera_height * scale))
         # the hand as it is in this world (a mirror's joints are set, not stepped): the plumb line's top
-        tip = self.kin.pose(np.array([st[0] for st in self.sim.getJointStates(self.body, ARM_JOINTS)]))[:3]
-        image = self._view(w, h, target, distance, yaw, pitch, fov=55.0, plumb=tip if c.camera_plumb else None)
+        T = self.kin.tool_T(np.array([st[0] for st in self.sim.getJointStates(self.body, ARM_JOINTS)]))
+        plumb = (T[:3, 3], T[:3, 1]) if c.camera_plumb else None  # the tool's y: the fingers' closing axis
+        image = self._view(w, h, target, distance, yaw, pitch, fov=55.0, plumb=plumb)
         if not c.camera_top:
             return image
-        top = self._view(h, h, *TOP_VIEW[:3], -89.9, fov=TOP_VIEW[3], plumb=tip if c.camera_plumb else None)
-        if c.camera_plumb:
-            draw_height(top, tip)
+        top = self._view(h, h, *TOP_VIEW[:3], -89.9, fov=TOP_VIEW[3], plumb=plumb)
+        if plumb is not None:
+            draw_height(top, plumb[0])
         top[:, :2] = 40  # a dark seam between the two views
         return np.concatenate([image, top], axis=1)
 
@@ -275,5 +290,5 @@ class PandaBullet(RobotBackend):
                                             lightDirection=LIGHT)
         image = np.array(rgba, dtype=np.uint8).reshape(h, w, 4)[:, :, :3]
         if plumb is not None:
-            draw_plumb(image, np.asarray(plumb, dtype=float), view, proj)
+            draw_plumb(image, np.asarray(plumb[0], dtype=float), view, proj, np.asarray(plumb[1], dtype=float))
         return image
