@@ -479,8 +479,9 @@ class ControlLoop:
         if now < target:
             time.sleep(target - now)
         elif now - target > self.period:
-            self._warn("behind", f"control loop is falling behind: a step took {(now - target) * 1e3 + self.period * 1e3:.1f} "
-                                 f"ms at {self.options.control_hz:g} Hz")
+            if k > 1:  # the first step does the session's one-time work (the first frame, first decode): no alarm
+                self._warn("behind", f"control loop is falling behind: a step took "
+                                     f"{(now - target) * 1e3 + self.period * 1e3:.1f} ms at {self.options.control_hz:g} Hz")
             return now - k * self.period
         return started
 

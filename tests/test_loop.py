@@ -432,3 +432,29 @@ def test_an_ignored_ctrl_c_stays_ignored():
         assert signal.getsignal(signal.SIGINT) is signal.SIG_IGN
     finally:
         signal.signal(signal.SIGINT, before)
+
+
+class OnceSlow(Cross2D):
+    """A backend whose step ``slow_at`` (1-based) takes three control periods."""
+
+    def __init__(self, config, slow_at: int):
+        super().__init__(config)
+        self.slow_at, self.calls = slow_at, 0
+
+    def step(self, dt):
+        self.calls += 1
+        if self.calls == self.slow_at:
+            time.sleep(3 * dt)
+        super().step(dt)
+
+
+def test_only_a_late_step_after_the_first_says_the_loop_is_falling_behind():
+    """The first step does a session's one-time work (the first frame drawn, the first decode): its overrun is
+    absorbed without the alarm a newcomer's page opened with; a later one is said."""
+    said = {}
+    for slow_at in (1, 3):
+        lp = ControlLoop(OnceSlow(Cross2DConfig(), slow_at), Scripted([InputFrame(axes=(0.5, 0.0))]),
+                         DirectController(DirectConfig()), LoopOptions(fast=False, steps=6),
+                         scene=CrossScene(CrossConfig()))
+        said[slow_at] = any("falling behind" in w for w in lp.run()["warnings"])
+    assert said == {1: False, 3: True}
