@@ -42,6 +42,10 @@ NO_MODES = "this controller has no modes: the mode key does nothing here"
 AT_LIMIT = "at its limit: the arm goes no further that way; move it back the way it came"
 
 
+#: what a person is told when the gripper closed on nothing
+MISSED = "the gripper closed on nothing: open it and try again"
+
+
 class GraspCheck:
     """Says once per closing when the gripper closed on nothing: a person at a screen cannot see that a grasp
     missed (the fingers meet behind the object). Needs the record's ``gripper_width``, and a robot that reports
@@ -66,7 +70,7 @@ class GraspCheck:
         if (self.measures and not self.said and record["t"] - self.closed_at >= self.settle_s
                 and width < EMPTY_WIDTH):
             self.said = True
-            return "the gripper closed on nothing: open it and try again"
+            return MISSED
         return None
 
 

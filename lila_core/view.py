@@ -22,6 +22,7 @@ from typing import TYPE_CHECKING, Literal
 import numpy as np
 
 from .clock import now
+from .inputs import CORE_EVENTS
 
 if TYPE_CHECKING:
     from .loop import ControlLoop
@@ -132,3 +133,10 @@ class PersonView:
     def submit_instruction(self, text: str) -> None:
         """Type an instruction, as at the console."""
         self._loop.submit_instruction(text)
+
+    def press(self, name: str) -> None:
+        """Press one of the session's own buttons (the page's STOP, Reset, Gripper, Mode), applied at the next
+        step as a display's are. Raises ValueError for a name that is not a core event."""
+        if name not in CORE_EVENTS:
+            raise ValueError(f"unknown event {name!r}; the buttons are {', '.join(sorted(CORE_EVENTS))}")
+        self._loop.post_event(name)

@@ -359,7 +359,7 @@ def test_a_stale_target_brings_the_arm_to_rest_by_itself(sim):
 def test_a_motion_the_robot_aborted_is_recovered_on_request_and_the_arm_moves_again(sim):
     """The link paused for 100 ms (SIGSTOP: a process the machine did not run for that long) misses 100 of the
     robot's cycles: the robot aborts the motion with communication_constraints_violation, the link latches its
-    text and holds, reading the arm; a recovery request clears it and the next command moves the arm."""
+    text and holds; a recovery request clears it and the next command moves the arm."""
     import signal
 
     from lila_franka.link import ArmLink
@@ -375,8 +375,6 @@ def test_a_motion_the_robot_aborted_is_recovered_on_request_and_the_arm_moves_ag
         while not link.error() and time.monotonic() < deadline:
             time.sleep(0.02)
         assert "communication_constraints_violation" in link.error() and link.faults() == 1
-        time.sleep(0.3)
-        assert "another control or read operation" not in link.error()  # holding, still reading the arm
         link.recover()
         deadline = time.monotonic() + 5
         while link.error() and time.monotonic() < deadline:

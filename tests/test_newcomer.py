@@ -362,7 +362,7 @@ def test_a_mirror_ends_at_once_beside_another():
 def test_opposite_keys_move_the_hand_opposite_ways_with_the_bundled_model(cli, tmp_path):
     """A newcomer's first test of a key is its opposite: from home, with "put the banana in the basket", 2 s of
     Up take the hand out and down, 2 s of Down back and up (the bundled model is trained with --reverse;
-    docs/lila.md). Before, both lowered the hand toward the basket (cosine +0.1 between their displacements)."""
+    docs/lila.md). Before, both lowered the hand toward the basket (cosine +0.29 between their displacements)."""
     moved = {}
     for key, axes in {"up": [0.0, 1.0], "down": [0.0, -1.0]}.items():
         trace = write_trace(tmp_path / f"{key}.jsonl", [{"t": round(i * 0.05, 2), "axes": axes if i < 40 else
@@ -396,9 +396,12 @@ def test_the_pictures_show_which_way_the_fingers_close():
             top = robot.render()[:, 642:].astype(int)
             ys, xs = np.nonzero(np.abs(top - PLUMB).sum(axis=2) < 30)
             keep = ys > 60  # not the height's words in the corner
-            cov = np.cov(np.stack([xs[keep], ys[keep]]))
+            xs, ys = xs[keep], ys[keep]
+            cx, cy = np.median(xs), np.median(ys)
+            bar = np.maximum(np.abs(xs - cx), np.abs(ys - cy)) > 12  # the bar's arms, not the foot's square
+            cov = np.cov(np.stack([xs[bar], ys[bar]]))
             w, v = np.linalg.eigh(cov)
-            assert w[1] > 4 * w[0]  # a bar, not a dot
+            assert bar.sum() > 40 and w[1] > 4 * w[0]  # a bar through the square
             angles.append(np.degrees(np.arctan2(v[1, 1], v[0, 1])) % 180)
     finally:
         robot.close()

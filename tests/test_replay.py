@@ -5,6 +5,7 @@ import json
 import math
 
 import numpy as np
+import pytest
 
 from lila_core import clock
 from lila_replay.device import ReplayConfig, ReplayInput
@@ -152,3 +153,26 @@ def test_a_session_s_steps_replay_as_they_were_played(cli, tmp_path):
     for key in ("t", "axes", "events", "instruction", "task"):
         assert [r[key] for r in a] == [r[key] for r in b], key
     assert np.abs(np.array([r["q"] for r in a]) - np.array([r["q"] for r in b])).max() < 1e-9
+
+
+def test_a_session_s_buttons_and_words_between_frames_replay_too(cli, tmp_path):
+    """Steps of a session without a frame (the page's pad idle) still carry what was pressed on the page and
+    what was typed: both replay at their step; the first record's instruction (the session's own, even on a
+    step without a frame) is not typed again."""
+    said = "put the banana in the basket"
+    record = {"q": [0.0] * 7, "mode": None, "instruction": said}
+    steps = [{**record, "t": round(i * 0.05, 2), "axes": None, "events": []} for i in range(40)]
+    for i in range(5, 15):
+        steps[i]["axes"] = [0.0, 0.5]
+    steps[20]["events"] = ["gripper"]  # the page's Gripper button, the pad idle
+    for i in range(30, 40):
+        steps[i]["instruction"] = "pour the cereal into the bowl"  # typed in the page's box at step 30
+    trace = write_trace(tmp_path / "steps.jsonl", steps)
+    res = cli("lila-run", "--robot", "panda-bullet", "--input", "replay", "--set", f"input.path={trace}",
+              "--instruction", said, "--fast", "--duration", "2", "--ui", "none", "--log", str(tmp_path / "s"))
+    assert res.returncode == 0, res.stderr
+    replayed = read_steps(tmp_path / "s")
+    closed = [r["t"] for r in replayed if r["gripper"]]
+    assert closed and abs(closed[0] - 1.0) < 0.06  # pressed at its step
+    assert next(r["t"] for r in replayed if r["instruction"] != said) == pytest.approx(1.5, abs=0.06)
+    assert res.stderr.count(f"instruction {said!r}") == 1, res.stderr  # the session's own, grounded once

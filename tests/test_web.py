@@ -275,4 +275,4 @@ def test_a_missed_grasp_s_notice_ends_when_the_gripper_opens_and_the_speed_key_s
     display.step({**base, "t": 1.5, "gripper": False, "gripper_width": 0.08, "events": ["gripper", "speed:slow"]})
     time.sleep(0.2)
     notices, status = seen()
-    assert notices == [""] and status[-1]["speed"] == "slow"
+    assert notices == [""] and status[-1]["speed"] == "slow"  # the page takes down only that notice

@@ -4,8 +4,9 @@ carry ``"instruction": "text"``, typed into the session at that moment (as a per
 A gap between lines is a silence (no frames, so the loop's stale-input stop applies). A malformed line or value
 is logged with its line number and counts as no input; it never raises out of ``read``. Non-finite axis values
 are passed on as they are, so the safety filter sees what a faulty device would send. A session's
-``steps.jsonl`` replays as it was played: its steps without a frame are silences, and an instruction is typed
-where it changed (the first one is the session's: give it with ``--instruction``).
+``steps.jsonl`` replays as it was played: its steps without a frame are silences (the buttons pressed on them,
+the page's, pressed again), and an instruction is typed where it changed (the first record's is the session's:
+give it with ``--instruction``).
 """
 from __future__ import annotations
 
@@ -32,8 +33,9 @@ class ReplayConfig(BaseModel):
 @dataclass(frozen=True)
 class Line:
     t: float
-    frame: InputFrame | None  # None: a malformed line, replayed as no input
+    frame: InputFrame | None  # None: a malformed line, or a session's step without a frame: no input
     instruction: str | None = None
+    pressed: tuple[str, ...] = ()  # a session's step without a frame: the buttons pressed then (the page's)
 
 
 def _number(value: object) -> float:
@@ -78,6 +80,12 @@ class ReplayInput(InputDevice):
             return
         self.view.submit_instruction(text)
 
+    def _press(self, name: str) -> None:
+        if self.view is None:
+            log.warning("replay: a button pressed in the trace, but no session to press it in: %r", name)
+            return
+        self.view.press(name)
+
     def open(self) -> None:
         """Read the trace (once: a session may open its device twice, see InputDevice); it plays from the first
         ``read``, the session's first step."""
@@ -91,7 +99,7 @@ class ReplayInput(InputDevice):
         except OSError as exc:
             raise LilaError(f"replay: cannot read {self.config.path}: {exc.strerror}") from None
         last_t = -math.inf
-        current: object = None  # a session's steps.jsonl: the instruction its records carried so far
+        first_step, current = True, None  # a session's steps.jsonl: the instruction its records carried so far
         for number, text in enumerate(raw, 1):
             if not text.strip():
                 continue
@@ -99,10 +107,19 @@ class ReplayInput(InputDevice):
                 obj = json.loads(text)
                 said = obj.get("instruction") if isinstance(obj, dict) else None
                 if isinstance(obj, dict) and "q" in obj:  # a step of a session (steps.jsonl), replayed as typed
-                    if obj.get("axes") is None:  # no frame that step: a silence
-                        continue
                     # its instruction is typed where it changed; the first is the session's own (--instruction)
-                    said, current = (said if number > 1 and said != current else None), said
+                    said, current = (None if first_step or said == current else said), said
+                    first_step = False
+                    if obj.get("axes") is None:  # no frame that step: a silence, but what was typed or pressed
+                        t = _number(obj.get("t"))
+                        events = obj.get("events") or []
+                        if not isinstance(events, list) or not all(isinstance(e, str) for e in events):
+                            raise ValueError("events is not a list of names")
+                        pressed = tuple(e for e in events if e in lila_core.CORE_EVENTS)
+                        if said is not None or pressed:
+                            last_t = t
+                            self.lines.append(Line(t, None, said, pressed))
+                        continue
                 t, frame = parse_line(text)
                 if said is not None and not (isinstance(said, str) and said.strip()):
                     raise ValueError("instruction is not a text")
@@ -125,6 +142,8 @@ class ReplayInput(InputDevice):
             due.append(line.frame)
             if line.instruction is not None:
                 self._say(line.instruction)
+            for name in line.pressed:
+                self._press(name)
             self.index += 1
             if self.index == len(self.lines) and self.config.loop:
                 self.index = 0

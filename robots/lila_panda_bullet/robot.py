@@ -85,8 +85,9 @@ def draw_plumb(image: np.ndarray, tip: np.ndarray, view, proj,  # type: ignore[n
     """A line straight down from between the fingertips to the table, and a dot where it meets it, drawn onto
     the frame (not into the world, whose physics it must not touch): how long it is and where it ends show a
     person at a screen how high the hand is and over what, which one camera cannot. With ``fingers`` (the
-    direction the fingers close along), a bar through the dot as wide as the open fingers: which way they
-    close, so a grasp can be lined up across the object rather than along it."""
+    direction the fingers close along), a bar through the dot twice as wide as the open fingers (16 cm, so that it
+    shows beyond the dot from above): which way they close, so a grasp can be lined up across the object
+    rather than along it."""
     h, w = image.shape[:2]
     foot_w = np.array([tip[0], tip[1], TABLE_TOP])
     top, foot = _pixel(tip, view, proj, w, h), _pixel(foot_w, view, proj, w, h)
