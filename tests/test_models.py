@@ -142,6 +142,10 @@ def test_lila_train_cli(cli, tmp_path):
     assert out["epochs"] == 2 and out["samples_per_epoch"] > 0
     bad = cli("lila", "train", "--data", str(tmp_path / "nothing"), "--out", str(tmp_path / "x"))
     assert bad.returncode == 2 and "not a dataset" in bad.stderr  # a wrong argument: a usage error
+    policy = cli("lila", "train", "--data", str(tmp_path / "ds"), "--arch", "imitation", "--reverse", "--out",
+                 str(tmp_path / "p"))
+    assert policy.returncode == 2 and "--reverse is for latent-action models" in policy.stderr
+    assert not (tmp_path / "p").exists()
 
 
 def test_learned_controller_holds_still_without_an_accepted_instruction(tmp_path):

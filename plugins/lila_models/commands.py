@@ -27,6 +27,9 @@ def recipe_from(args: argparse.Namespace):  # type: ignore[no-untyped-def]
         value = getattr(args, name, None)
         if value is not None:
             setattr(r, name, value)
+    if r.reverse and not r.has_latent():  # a policy would learn a motion and its undoing from one state: zero
+        raise ConfigError("--reverse is for latent-action models (lila, nolang): a policy cannot tell a window "
+                          "from its reverse")
     if r.epochs < 1 or r.latent_dim < 0 or r.lr <= 0 or r.windows < 1 or r.group_size < 1:
         raise ConfigError("--epochs, --windows, --group-size must be ≥ 1, --latent-dim ≥ 0 and --lr > 0")
     return r
