@@ -308,6 +308,7 @@ def test_the_page_passes_axe_and_works_from_the_keyboard_alone(tmp_path):
     browser = _browser(tmp_path)
     from selenium.webdriver.common.action_chains import ActionChains
     from selenium.webdriver.common.by import By
+    from selenium.common.exceptions import TimeoutException
     from selenium.webdriver.common.keys import Keys
     from selenium.webdriver.support.ui import WebDriverWait
 
@@ -343,8 +344,14 @@ def test_the_page_passes_axe_and_works_from_the_keyboard_alone(tmp_path):
         wait.until(lambda b: b.find_element(By.ID, "gripper").text == "closed")
 
         # axe-core on the live page, the "did you mean" row shown: no serious or critical finding
-        browser.find_element(By.ID, "instruction").send_keys("make me a sandwich", Keys.ENTER)
-        wait.until(lambda b: b.find_element(By.ID, "answer").text.startswith("Not sure"))
+        box = browser.find_element(By.ID, "instruction")
+        box.clear()
+        box.send_keys("make me a sandwich", Keys.ENTER)
+        try:
+            wait.until(lambda b: b.find_element(By.ID, "answer").text.startswith("Not sure"))
+        except TimeoutException:  # say what the page showed and what the session said (once seen in CI)
+            raise AssertionError(f"the page's answer: {browser.find_element(By.ID, 'answer').text!r}; the "
+                                 "session said:\n" + "".join(session.err[-40:])) from None
         axe = axe_module.Axe(browser)
         axe.inject()
         results = axe.run(options={"runOnly": {"type": "tag", "values": AXE_TAGS}})
