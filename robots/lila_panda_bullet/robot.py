@@ -8,6 +8,7 @@ blames for imitation learning's failures on the real robot.
 from __future__ import annotations
 
 import ctypes
+import functools
 import logging
 import os
 import sys
@@ -105,17 +106,25 @@ def draw_plumb(image: np.ndarray, tip: np.ndarray, view, proj,  # type: ignore[n
             _line(image, ends[0], ends[1], max(1, r - 1))
 
 
+@functools.lru_cache(maxsize=4)
+def _font(size: int):  # type: ignore[no-untyped-def]
+    """Pillow's own font at ``size`` px, loaded once per size (not once per frame)."""
+    from PIL import ImageFont
+
+    return ImageFont.load_default(size=size)
+
+
 def draw_height(image: np.ndarray, tip: np.ndarray) -> None:
     """The hand's height above the table, written in the frame's top-left corner: the view from above shows
     where the hand is over the table but not how high, and one angled camera shows it only roughly."""
-    from PIL import Image, ImageDraw, ImageFont
+    from PIL import Image, ImageDraw
 
     h = image.shape[0]
     size = max(10, round(h / 22))
     text = f"hand {max(0.0, (tip[2] - TABLE_TOP) * 100):.0f} cm above the table"
     canvas = Image.fromarray(image)
     draw = ImageDraw.Draw(canvas)
-    font = ImageFont.load_default(size=size)
+    font = _font(size)
     left, top, right, bottom = draw.textbbox((size // 2, size // 2), text, font=font)
     pad = size // 4
     draw.rectangle((left - pad, top - pad, right + pad, bottom + pad), fill=(30, 30, 30))
