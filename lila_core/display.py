@@ -46,6 +46,11 @@ AT_LIMIT = "at its limit: the arm goes no further that way; move it back the way
 MISSED = "the gripper closed on nothing: open it and try again"
 
 
+def speed_of(event: str) -> str | None:
+    """The speed a device set with this event (``speed:NAME``, e.g. the keyboard's f: slow, normal), else None."""
+    return event.split(":", 1)[1] if event.startswith("speed:") else None
+
+
 class GraspCheck:
     """Says once per closing when the gripper closed on nothing: a person at a screen cannot see that a grasp
     missed (the fingers meet behind the object). Needs the record's ``gripper_width``, and a robot that reports

@@ -16,7 +16,7 @@ import numpy as np
 from pydantic import BaseModel, ConfigDict, Field
 
 from lila_core import Display, DisplaySession
-from lila_core.display import AT_LIMIT, HOLDS, NO_MODES, TERMINAL, GraspCheck, ending
+from lila_core.display import AT_LIMIT, HOLDS, NO_MODES, TERMINAL, GraspCheck, ending, speed_of
 
 
 #: the status line's rate is measured over this many of the latest steps (not since the session began, which
@@ -80,8 +80,8 @@ class StatusLine(Display):
         for event in record["events"]:
             if event == "mode" and record["mode"] is None:
                 self._say(NO_MODES)
-            elif str(event).startswith("speed:"):  # a device's speed setting (the keyboard's f)
-                self.speed = str(event).split(":", 1)[1]
+            elif (speed := speed_of(str(event))) is not None:  # a device's speed setting (the keyboard's f)
+                self.speed = speed
                 self._say(f"speed: {self.speed}")
         self._holds(record)
         wall = time.perf_counter()

@@ -13,7 +13,7 @@ import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, SecretStr, field_validator, model_validator
 
 from lila_core import CORE_EVENTS, Display, DisplaySession
-from lila_core.display import AT_LIMIT, MAX_INSTRUCTION, MISSED, NO_MODES, GraspCheck, ending, holds
+from lila_core.display import AT_LIMIT, MAX_INSTRUCTION, MISSED, NO_MODES, GraspCheck, ending, holds, speed_of
 from lila_core.speech import screen
 
 from .server import OperatorPage, is_loopback
@@ -129,8 +129,7 @@ class WebDisplay(Display):
         elif missed and not self.grasp.said:  # the gripper opened again: "closed on nothing" is over
             self.page.publish({"type": "notice", "message": "", "ends": MISSED})  # type: ignore[union-attr]
         for event in record.get("events", ()):
-            if event.startswith("speed:"):  # a device's speed key (the keyboard's f)
-                self.speed = event.split(":", 1)[1]
+            self.speed = speed_of(str(event)) or self.speed  # a device's speed key (the keyboard's f)
         cmd = record.get("cmd_safe") or []
         self.page.publish_status({  # type: ignore[union-attr]
             "type": "status", "t": record["t"], "mode": record.get("mode"), "gripper": bool(record["gripper"]),
