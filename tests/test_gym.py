@@ -35,6 +35,23 @@ def test_gymnasium_s_checker_passes_and_a_random_agent_runs():
         env.close()
 
 
+def test_a_seeded_episode_steps_the_same_whatever_ran_before_it():
+    """The same seed and action give the same step after any history: PyBullet's contact pairs are kept in a
+    deterministic order (without it, seeds 2, 6 and 7 here stepped the objects up to 4 cm apart)."""
+    env = gymnasium.make("lila/PandaBreakfast-v0", task="pick-banana", control="lila", max_seconds=5.0).unwrapped
+    try:
+        for seed in range(8):
+            env.action_space.seed(seed)
+            action = env.action_space.sample()
+            env.reset(seed=seed)
+            first = env.step(action)[0]
+            env.reset(seed=seed)
+            again = env.step(action)[0]
+            assert all(np.array_equal(first[k], again[k]) for k in first), seed
+    finally:
+        env.close()
+
+
 def test_the_scripted_expert_completes_pick_banana_through_raw_joint_velocities():
     env = gymnasium.make("lila/PandaBreakfast-v0", task="pick-banana", control="joints", max_seconds=40.0)
     try:

@@ -154,7 +154,8 @@ class PandaBullet(RobotBackend):
         self.sim.setAdditionalSearchPath(pybullet_data.getDataPath())
         self.sim.setGravity(0, 0, -9.81)
         self.sim.setTimeStep(1.0 / config.physics_hz)
-        self.sim.setPhysicsEngineParameter(numSolverIterations=20)
+        # contact pairs solved in a fixed order: a seeded reset then steps the same whatever ran before it
+        self.sim.setPhysicsEngineParameter(numSolverIterations=20, deterministicOverlappingPairs=1)
         self.table = self._table()
         self.body = self.sim.loadURDF(urdf_path(), [0, 0, 0], useFixedBase=True,
                                       flags=self.sim.URDF_USE_INERTIA_FROM_FILE)
