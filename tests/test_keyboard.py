@@ -61,10 +61,12 @@ def test_auto_repeat_is_a_held_key_and_events_fire_once(pty_keyboard):
 
 def test_diagonals_and_the_slow_key(pty_keyboard):
     """q/e/z/c move on both axes with one key (a terminal repeats only the last key held); f toggles slow
-    speed, said once per press as an event; a held key is at full speed once its repeats arrive."""
+    speed, said once per press as an event (and in the first frame); a held key is at full speed once its repeats
+    arrive."""
     dev, master, sim = pty_keyboard
     os.write(master, b"e")
-    assert dev.read().axes == (0.4, 0.4)
+    frame = dev.read()
+    assert frame.axes == (0.4, 0.4) and frame.events == {"speed:normal"}  # the first frame says the speed
     sim.t = 0.3
     os.write(master, b"e")  # a second press 0.3 s on: a person's second tap (or the repeat's first), a nudge
     assert dev.read().axes == (0.4, 0.4)

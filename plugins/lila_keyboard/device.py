@@ -72,6 +72,7 @@ class KeyboardInput(InputDevice):
         self.repeating: set[str] = set()  # keys whose auto-repeat has begun (held at full speed)
         self.pressed_at: dict[str, float] = {}  # when each key last arrived
         self.slow = False
+        self.said_speed = False  # the first frame says the speed, so the page and status line show it at once
 
     def attach(self, context) -> None:  # type: ignore[no-untyped-def]
         self.context = context
@@ -176,6 +177,9 @@ class KeyboardInput(InputDevice):
                 self.repeating.discard(key)
             self.pressed_at[key] = now
             self.held_until[key] = now + (self.config.repeat_hold_s if repeat else self.config.hold_s)
+        if not self.said_speed:
+            events.add(f"speed:{'slow' if self.slow else 'normal'}")
+            self.said_speed = True
         return InputFrame(axes=self._axes(now), events=frozenset(events))
 
     def _axes(self, now: float) -> tuple[float, ...]:
