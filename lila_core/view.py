@@ -135,8 +135,9 @@ class PersonView:
         self._loop.submit_instruction(text)
 
     def press(self, name: str) -> None:
-        """Press one of the session's own buttons (the page's STOP, Reset, Gripper, Mode), applied at the next
-        step as a display's are. Raises ValueError for a name that is not a core event."""
+        """Press one of the session's own buttons (the page's STOP, Reset, Gripper, Mode, or any core event),
+        taken with the next input the loop reads, as a display's are. Raises ValueError for a name that is not
+        a core event."""
         if name not in CORE_EVENTS:
             raise ValueError(f"unknown event {name!r}; the buttons are {', '.join(sorted(CORE_EVENTS))}")
         self._loop.post_event(name)

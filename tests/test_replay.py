@@ -173,6 +173,6 @@ def test_a_session_s_buttons_and_words_between_frames_replay_too(cli, tmp_path):
     assert res.returncode == 0, res.stderr
     replayed = read_steps(tmp_path / "s")
     closed = [r["t"] for r in replayed if r["gripper"]]
-    assert closed and abs(closed[0] - 1.0) < 0.06  # pressed at its step
+    assert closed and abs(closed[0] - 1.0) < 0.03  # pressed at its step (steps are 0.05 s apart)
     assert next(r["t"] for r in replayed if r["instruction"] != said) == pytest.approx(1.5, abs=0.06)
     assert res.stderr.count(f"instruction {said!r}") == 1, res.stderr  # the session's own, grounded once
