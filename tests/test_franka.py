@@ -240,8 +240,11 @@ def test_demonstrations_recorded_on_the_arm_train_a_lila_model_that_drives_it(cl
     arm moves by what passed the filter."""
     lines, t = [{"t": 0.0, "axes": [0.0, 0.0], "events": ["reset"]}], 0.05
     for k, axes in enumerate([[0.5, 0.0], [0.5, 0.2], [0.5, -0.2]]):
-        for i in range(60):  # homing (given up by franka-sim's shoulder within 1.5 s, docs/franka.md), then 2 s
-            lines.append({"t": round(t, 2), "axes": axes if i >= 20 else [0.0, 0.0],
+        # homing, then 2 s: homing took 2.8-2.9 s in CI, from franka-sim's start pose and after a stretch (given
+        # up by its shoulder, docs/franka.md), so each gets 5 s
+        wait = 100
+        for i in range(wait + 40):
+            lines.append({"t": round(t, 2), "axes": axes if i >= wait else [0.0, 0.0],
                           **({"events": ["reset"]} if k and not i else {})})
             t += 0.05
     trace = write_trace(tmp_path / "demo.jsonl", lines)
