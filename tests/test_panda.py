@@ -111,6 +111,26 @@ def test_dispatch_jitter_delays_commands_and_reads():
     assert 0 < speeds[0.04] < speeds[0.0]  # late dispatch and an early read: less motion seen after one step
 
 
+def test_a_zero_command_holds_the_pose_and_a_velocity_is_tracked(breakfast):
+    """A newcomer's hand sank 1-2 mm/s with every command zero, and closing the fingers pushed it up 3 cm: the
+    arm holds where it was left, through a close of the fingers, and still moves as fast as it is told."""
+    robot, scene, hz = breakfast
+    robot.reset()
+    scene.reset(7)
+    q0 = robot.state().q.copy()
+    for k in range(int(22 * hz)):
+        robot.apply(Command(joint_velocity=np.zeros(7), gripper=k >= 20 * hz))  # 20 s still, then a close
+        robot.step(1 / hz)
+    assert np.abs(robot.state().q - q0).max() < 1e-4
+    v = np.array([0.3, 0.2, -0.2, 0.3, 0.1, 0.2, 0.4])
+    q1 = robot.state().q.copy()
+    for _ in range(int(hz)):
+        robot.apply(Command(joint_velocity=v, gripper=True))
+        robot.step(1 / hz)
+    np.testing.assert_allclose(robot.state().q - q1, v, atol=0.01)
+    np.testing.assert_allclose(robot.state().dq, v, atol=0.01)
+
+
 def test_a_reset_starts_an_episode_over_time_and_jitter_included():
     """The same seed gives the same episode: the robot's time restarts and its jitter draws repeat."""
     from lila_core.assemble import robot_and_scene as build

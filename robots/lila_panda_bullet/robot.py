@@ -1,6 +1,10 @@
 """The ``panda-bullet`` robot: the Panda URDF of pybullet_data, joint-velocity commands at the control rate over
 240 Hz physics, a two-finger gripper, and placo kinematics for the pose and the Jacobian.
 
+A velocity command moves a joint reference (``q_ref += v dt`` every physics step) that position control tracks
+with the velocity as feed-forward, as a real arm's joint impedance does: a zero command holds the pose against
+gravity and against the fingers' own reaction, where a velocity motor holding "zero velocity" let it sag.
+
 PyBullet runs DIRECT when headless or without a display, GUI otherwise. ``dispatch_jitter_s`` delays command
 dispatch and state reads by random amounts within each control period, the uneven timing the paper's appendix
 blames for imitation learning's failures on the real robot.
@@ -37,6 +41,9 @@ ARM_JOINTS = list(range(7))
 FINGER_JOINTS = [9, 10]
 HAND_LINK = 8
 FORCES = [87.0] * 4 + [12.0] * 3
+#: how far the joint reference may lead the measured joints (rad): an arm pressed on the table pushes no harder
+#: than this error asks, and does not spring on when it is freed
+LEAD = 0.05
 OPEN, CLOSED = 0.04, 0.0
 
 
@@ -164,6 +171,7 @@ class PandaBullet(RobotBackend):
         self.kin = PandaKinematics()
         self.rng = np.random.default_rng(config.seed)
         self.velocity = np.zeros(7)
+        self.q_ref = HOME.copy()
         self.pending = (self.velocity, False)
         self.gripper_closed = False
         self.t = 0.0
@@ -190,6 +198,7 @@ class PandaBullet(RobotBackend):
         for j in FINGER_JOINTS:
             self.sim.resetJointState(self.body, j, OPEN, 0.0)
         self.velocity = np.zeros(7)
+        self.q_ref = q.copy()
         self.gripper_closed = False
         self.pending = (self.velocity, False)  # a command from before the reset is never applied after it
         self._drive(self.velocity, False)
@@ -202,9 +211,14 @@ class PandaBullet(RobotBackend):
         return self.state()
 
     def _drive(self, velocity: np.ndarray, closed: bool) -> None:
+        """One physics step's motor targets: the reference advanced by the velocity, kept within LEAD of the
+        measured joints (so a blocked arm winds nothing up) and within the joint limits."""
         s = self.sim
-        s.setJointMotorControlArray(self.body, ARM_JOINTS, s.VELOCITY_CONTROL, targetVelocities=velocity.tolist(),
-                                    forces=FORCES)
+        q = np.array([st[0] for st in s.getJointStates(self.body, ARM_JOINTS)])
+        self.q_ref = np.clip(np.clip(self.q_ref + velocity / self.config.physics_hz, q - LEAD, q + LEAD),
+                             Q_MIN, Q_MAX)
+        s.setJointMotorControlArray(self.body, ARM_JOINTS, s.POSITION_CONTROL, targetPositions=self.q_ref.tolist(),
+                                    targetVelocities=velocity.tolist(), forces=FORCES)
         s.setJointMotorControlArray(self.body, FINGER_JOINTS, s.POSITION_CONTROL,
                                     targetPositions=[CLOSED if closed else OPEN] * 2, forces=[40.0, 40.0])
 
@@ -224,12 +238,11 @@ class PandaBullet(RobotBackend):
         self.delayed_state = None
         for k in range(substeps):
             if k == min(late, substeps - 1):
-                self._drive(v, closed)
-                self.gripper_closed = closed
+                self.velocity, self.gripper_closed = v, closed
+            self._drive(self.velocity, self.gripper_closed)
             self.sim.stepSimulation()
             if jitter and k == max(0, read_at):
                 self.delayed_state = self._read()
-        self.velocity = v
         self.t += dt
         for hook in self._physics.after_step:  # a scene attaches what both fingers hold, lets go on opening
             hook(self.gripper_closed)
