@@ -90,11 +90,11 @@ def _line(image: np.ndarray, a: np.ndarray, b: np.ndarray, r: int) -> None:
 
 def draw_plumb(image: np.ndarray, tip: np.ndarray, view, proj,  # type: ignore[no-untyped-def]
                fingers: np.ndarray | None = None) -> None:
-    """A line straight down from between the fingertips to the table, and a dot where it meets it, drawn onto
+    """A line straight down from between the fingertips to the table, and a hollow square where it meets it, drawn onto
     the frame (not into the world, whose physics it must not touch): how long it is and where it ends show a
     person at a screen how high the hand is and over what, which one camera cannot. With ``fingers`` (the
-    direction the fingers close along), a bar through the dot twice as wide as the open fingers (16 cm, so that it
-    shows beyond the dot from above): which way they close, so a grasp can be lined up across the object
+    direction the fingers close along), a bar through the square twice as wide as the open fingers (16 cm, so that it
+    shows beyond the square from above): which way they close, so a grasp can be lined up across the object
     rather than along it."""
     h, w = image.shape[:2]
     foot_w = np.array([tip[0], tip[1], TABLE_TOP])
@@ -103,9 +103,10 @@ def draw_plumb(image: np.ndarray, tip: np.ndarray, view, proj,  # type: ignore[n
         return
     r = max(1, round(min(w, h) / 160))  # the line's half width: about 3 px in a 480-px frame
     _line(image, top, foot, r)
-    x, y = foot.astype(int)
     dot = 3 * r
-    image[max(0, y - dot):max(0, y + dot), max(0, x - dot):max(0, x + dot)] = PLUMB
+    for a, b in (((-dot, -dot), (dot, -dot)), ((dot, -dot), (dot, dot)), ((dot, dot), (-dot, dot)),
+                 ((-dot, dot), (-dot, -dot))):  # a hollow square: the fingers and the object show through it
+        _line(image, foot + a, foot + b, max(1, r - 1))
     if fingers is not None and np.hypot(fingers[0], fingers[1]) > 0.3:  # not for a hand turned on its side
         across = np.array([fingers[0], fingers[1], 0.0]) / np.hypot(fingers[0], fingers[1]) * 2 * OPEN
         ends = [_pixel(foot_w + sign * across, view, proj, w, h) for sign in (-1.0, 1.0)]
