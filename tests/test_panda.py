@@ -67,6 +67,34 @@ def test_a_grasp_needs_both_fingers_on_the_object(breakfast):
     assert frame.shape == (480, 640 + 480, 3) and frame.std() > 10  # the angled view and the view from above
 
 
+def test_a_grasp_holds_the_object_where_the_fingers_closed_on_it(breakfast):
+    """A newcomer's closes on the banana lifted the hand 3 cm and the banana slipped out: the grasp's constraint
+    took the hand's link frame for its centre of mass (4 cm apart), so it pulled the hand up off the table. The
+    hand stays where it closed, the fingers stop on the banana, and the banana stays put in the hand."""
+    robot, scene, hz = breakfast
+    robot.reset(0)
+    scene.reset(0)
+    scene.arrange("pick-banana")
+    expert = scene.expert(robot, "pick-banana", "il", np.random.default_rng(0))
+    expert.goals = expert.goals[:2]  # above the banana, then down to its grasp point
+    state = robot.state()
+    while (command := expert.act(state)) is not None:
+        robot.apply(command)
+        robot.step(1 / hz)
+        state = robot.state()
+    before = np.array(state.ee_pose[:3])
+    banana = np.array(scene.position("banana"))
+    heights = []
+    for _ in range(int(1.5 * hz)):
+        robot.apply(Command(joint_velocity=np.zeros(7), gripper=True))
+        robot.step(1 / hz)
+        heights.append(robot.state().ee_pose[2])
+    assert scene.holding("banana")
+    assert max(heights) - before[2] < 0.003, max(heights) - before[2]  # 3.1 cm before
+    assert robot.state().gripper > 0.02  # closed on the banana, not through it (0.000 before)
+    assert np.linalg.norm(np.array(scene.position("banana")) - banana) < 0.005
+
+
 def test_subgoals_are_published_for_every_task(breakfast):
     robot, scene, _ = breakfast
     robot.reset(1)
@@ -112,8 +140,8 @@ def test_dispatch_jitter_delays_commands_and_reads():
 
 
 def test_a_zero_command_holds_the_pose_and_a_velocity_is_tracked(breakfast):
-    """A newcomer's hand sank 1-2 mm/s with every command zero, and closing the fingers pushed it up 3 cm: the
-    arm holds where it was left, through a close of the fingers, and still moves as fast as it is told."""
+    """A newcomer's hand sank 1-2 mm/s with every command zero: the arm holds where it was left, through a close
+    of the fingers, and still moves as fast as it is told."""
     robot, scene, hz = breakfast
     robot.reset()
     scene.reset(7)

@@ -208,9 +208,11 @@ class BreakfastScene(Scene):
             body = self.bodies.get(name)
             if body is not None and self._touching(body):
                 s, panda = self.sim, self.arm
+                # a constraint's frames are relative to each body's centre of mass (the hand's lies 4 cm along
+                # its axis from its link frame): the object held where it is, not 4 cm further into the hand
                 hand = s.getLinkState(panda, self.hand, computeForwardKinematics=True)
                 ob = s.getBasePositionAndOrientation(body)
-                inv_p, inv_o = s.invertTransform(hand[4], hand[5])
+                inv_p, inv_o = s.invertTransform(hand[0], hand[1])
                 rel_p, rel_o = s.multiplyTransforms(inv_p, inv_o, ob[0], ob[1])
                 cid = s.createConstraint(panda, self.hand, body, -1, s.JOINT_FIXED, [0, 0, 0], rel_p, [0, 0, 0], rel_o)
                 s.changeConstraint(cid, maxForce=300)
