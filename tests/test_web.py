@@ -257,6 +257,19 @@ def test_a_page_that_joins_later_sees_the_current_notice_not_its_history(page):
     assert notices == ["the language model is ready: say what the arm should do"]
 
 
+def test_a_page_that_joins_later_gets_the_newest_message_last(page):
+    """A newcomer's page, opened after a close on nothing, showed a warning from minutes before instead: a late
+    page gets the last message of each kind in the order they were last sent, so the newest is the one shown."""
+    display, _ = page
+    display.event("notice", {"message": "loading the language model; the session starts in a few seconds"})
+    display.event("warning", {"message": "control loop is falling behind: a step took 103.9 ms at 20 Hz"})
+    display.event("notice", {"message": "the gripper closed on nothing: open it and try again"})
+    time.sleep(0.2)
+    shown = [m for m in _talk(display.page.port, "sesame-street-1", []) if m["type"] in ("notice", "warning")]
+    assert [m["type"] for m in shown] == ["warning", "notice"], shown
+    assert shown[-1]["message"] == "the gripper closed on nothing: open it and try again"
+
+
 def test_a_missed_grasp_s_notice_ends_when_the_gripper_opens_and_the_speed_key_shows(page):
     """The page's notice of a grasp that closed on nothing is taken down once the gripper opens (a newcomer saw
     it stay up through the next try), and a device's speed key (the keyboard's f) shows in its state."""

@@ -36,7 +36,8 @@ class WebConfig(BaseModel):
     allow_origins: list[str] = Field(default_factory=list, description="other origins (scheme://host:port) "
                                      "whose pages may open the session's WebSocket")
     frame_hz: float = Field(5.0, gt=0, le=20, description="camera frames per second sent to the page")
-    frame_scale: float = Field(0.5, ge=0.1, le=1.0, description="frame size, as a fraction of the camera's")
+    frame_scale: float = Field(1.0, ge=0.1, le=1.0, description="frame size, as a fraction of the camera's "
+                               "(the whole: a newcomer could not judge a 2 cm offset at half)")
     jpeg_quality: int = Field(75, ge=20, le=95)
 
     @field_validator("token")

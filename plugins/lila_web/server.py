@@ -305,7 +305,9 @@ class OperatorPage:
                 self._loop.call_soon_threadsafe(fn, *args)
 
     def publish(self, message: dict) -> None:
-        """An event for every open page (and for pages that join later)."""
+        """An event for every open page (and for pages that join later, in the order last published: a page
+        opened late shows the newest notice, not a warning from long before it)."""
+        self.last.pop(message["type"], None)
         self.last[message["type"]] = message
         self._later(self._deliver, "messages", message)
 
