@@ -248,7 +248,9 @@ def _validate_component(registry: Registry, section: str, kind: str, raw: Any,
     raw = dict(raw)
     name = raw.pop("type", None)
     if name is None:
-        problems.append(f"{section}.type: missing; available: {', '.join(registry.names(kind)) or 'none'}")
+        flag = f", or --{section} NAME" if section in ("robot", "input", "controller", "ui") else ""
+        problems.append(f"{section}.type: missing; available: {', '.join(registry.names(kind)) or 'none'} (its "
+                        f"settings need it chosen: --set {section}.type=NAME{flag})")
         return None
     try:
         component = registry.get(kind, str(name), where=f"{section}.type")

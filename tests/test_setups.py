@@ -70,6 +70,15 @@ def test_each_problem_names_its_field(registry, data, expected):
     assert any(p.startswith(expected) for p in err.value.problems), err.value.problems
 
 
+def test_settings_without_their_section_s_type_say_how_to_choose_it(registry):
+    """A newcomer's ``--set ui.frame_scale=1`` alone failed with "ui.type: missing" and no way on."""
+    base = {"robot": {"type": "cross2d"}, "input": {"type": "keyboard"}, "controller": {"type": "direct"}}
+    with pytest.raises(ConfigError) as err:
+        build({**base, "ui": {"frame_scale": 1}}, registry)
+    assert any(p.startswith("ui.type: missing") and p.endswith("--set ui.type=NAME, or --ui NAME)")
+               for p in err.value.problems), err.value.problems
+
+
 def _one_error_line(res, fragment: str) -> None:
     assert res.returncode == 2, (res.returncode, res.stderr)
     lines = [line for line in res.stderr.splitlines() if line.strip()]
