@@ -159,6 +159,37 @@ def test_a_zero_command_holds_the_pose_and_a_velocity_is_tracked(breakfast):
     np.testing.assert_allclose(robot.state().dq, v, atol=0.01)
 
 
+def test_an_arm_pressed_on_the_table_and_told_to_stop_winds_up_no_motion(breakfast):
+    """Position control chases its reference: one left leading the joints of an arm pressed on the table would
+    push on after a stop and spring on when freed (0.05 rad ahead, as this backend first had it). Told to stop,
+    the reference stays within HOLD of the joints, and the arm stays where it stopped."""
+    from lila_panda_bullet.robot import HOLD
+
+    robot, scene, hz = breakfast
+    robot.reset(0)
+    scene.reset(0)
+    scene.arrange("pick-banana")
+    expert = scene.expert(robot, "pick-banana", "il", np.random.default_rng(0))
+    expert.goals = expert.goals[:2]  # down to the banana
+    state = robot.state()
+    while (command := expert.act(state)) is not None:
+        robot.apply(command)
+        robot.step(1 / hz)
+        state = robot.state()
+    for _ in range(int(1.5 * hz)):  # on down at 5 cm/s: the fingertips meet the table
+        v = np.linalg.pinv(robot.jacobian(state.q)) @ np.array([0, 0, -0.05, 0, 0, 0])
+        robot.apply(Command(joint_velocity=v, gripper=False))
+        robot.step(1 / hz)
+        state = robot.state()
+    assert state.ee_pose[2] < 0.01 and robot.sim.getContactPoints(robot.body, robot.table)
+    stopped = state.q.copy()
+    for _ in range(int(hz)):
+        robot.apply(Command(joint_velocity=np.zeros(7), gripper=False))
+        robot.step(1 / hz)
+    assert np.abs(robot.q_ref - robot.state().q).max() <= HOLD
+    assert np.abs(robot.state().q - stopped).max() < 0.005
+
+
 def test_a_reset_starts_an_episode_over_time_and_jitter_included():
     """The same seed gives the same episode: the robot's time restarts and its jitter draws repeat."""
     from lila_core.assemble import robot_and_scene as build

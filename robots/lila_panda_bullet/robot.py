@@ -3,7 +3,8 @@
 
 A velocity command moves a joint reference (``q_ref += v dt`` every physics step) that position control tracks
 with the velocity as feed-forward, as a real arm's joint impedance does: a zero command holds the pose against
-gravity and against the fingers' own reaction, where a velocity motor holding "zero velocity" let it sag.
+gravity, where a velocity motor holding "zero velocity" let it sag. The reference leads the joints by at most a
+control period of the command's motion, so an arm pressed on the table and told to stop stops pushing.
 
 PyBullet runs DIRECT when headless or without a display, GUI otherwise. ``dispatch_jitter_s`` delays command
 dispatch and state reads by random amounts within each control period, the uneven timing the paper's appendix
@@ -41,9 +42,10 @@ ARM_JOINTS = list(range(7))
 FINGER_JOINTS = [9, 10]
 HAND_LINK = 8
 FORCES = [87.0] * 4 + [12.0] * 3
-#: how far the joint reference may lead the measured joints (rad): an arm pressed on the table pushes no harder
-#: than this error asks, and does not spring on when it is freed
-LEAD = 0.05
+#: how far a joint told to stand still may be from its reference (rad) before the reference moves to it: gravity
+#: alone bends the held arm by about 1e-10 rad; anything more is the arm pressed on something, where holding the
+#: old reference would push on with the motor's whole force and spring on when freed
+HOLD = 0.002
 OPEN, CLOSED = 0.04, 0.0
 
 
@@ -212,14 +214,20 @@ class PandaBullet(RobotBackend):
         return self.state()
 
     def _drive(self, velocity: np.ndarray, closed: bool) -> None:
-        """One physics step's motor targets: the reference advanced by the velocity, kept within LEAD of the
-        measured joints (so a blocked arm winds nothing up) and within the joint limits."""
+        """One physics step's motor targets: the reference advanced by the velocity and kept within one control
+        period of that velocity of the measured joints, so a blocked arm winds up no more motion than the
+        command's next period; a joint told to stand still more than HOLD from its reference is held where it
+        is; and within the joint limits, where the velocity's feed-forward stops too."""
         s = self.sim
         q = np.array([st[0] for st in s.getJointStates(self.body, ARM_JOINTS)])
-        self.q_ref = np.clip(np.clip(self.q_ref + velocity / self.config.physics_hz, q - LEAD, q + LEAD),
-                             Q_MIN, Q_MAX)
+        lead = np.abs(velocity) / self.control_hz
+        free = np.clip(self.q_ref + velocity / self.config.physics_hz, q - lead, q + lead)
+        pressed = (velocity == 0.0) & (np.abs(self.q_ref - q) > HOLD)
+        free = np.where(velocity == 0.0, np.where(pressed, q, self.q_ref), free)
+        self.q_ref = np.clip(free, Q_MIN, Q_MAX)
+        feed = np.where(self.q_ref == free, velocity, 0.0)
         s.setJointMotorControlArray(self.body, ARM_JOINTS, s.POSITION_CONTROL, targetPositions=self.q_ref.tolist(),
-                                    targetVelocities=velocity.tolist(), forces=FORCES)
+                                    targetVelocities=feed.tolist(), forces=FORCES)
         s.setJointMotorControlArray(self.body, FINGER_JOINTS, s.POSITION_CONTROL,
                                     targetPositions=[CLOSED if closed else OPEN] * 2, forces=[40.0, 40.0])
 
