@@ -77,14 +77,19 @@ def _displays(setup: Setup, robot, device) -> dict[str, Display]:  # type: ignor
     """The setup's display; without one, a person's real-time session is shown in the terminal (when the
     ``terminal`` display is installed and logging is not quieted), and a person who would not see the arm is
     sent to a view of it: a device that declares ``default_display`` (the keyboard: the page) brings it unless
-    ``ui.type: none``, and otherwise one line says that ``--ui web`` shows the arm."""
-    if setup.ui is not None:
-        return {setup.ui.component.name: _build(setup.ui, "display")}
+    ``ui.type: none``, and otherwise one line says that ``--ui web`` shows the arm. A person at the terminal keeps
+    its status line beside a display the setup chose (a newcomer with ``--ui web`` lost the gripper's messages)."""
     found = registry()
     terminal = found.find("displays", "terminal")
-    if setup.session.fast or not log.isEnabledFor(logging.INFO) or terminal is None:
+    at_terminal = not setup.session.fast and log.isEnabledFor(logging.INFO) and terminal is not None
+    if setup.ui is not None:
+        chosen = {setup.ui.component.name: _build(setup.ui, "display")}
+        if at_terminal and "terminal" not in chosen and sys.stdin is not None and sys.stdin.isatty():
+            chosen["terminal"] = terminal.build(terminal.config())  # type: ignore[union-attr]
+        return chosen
+    if not at_terminal:
         return {}
-    shown: dict[str, Display] = {"terminal": terminal.build(terminal.config())}
+    shown: dict[str, Display] = {"terminal": terminal.build(terminal.config())}  # type: ignore[union-attr]
     if _no_window(robot, setup):
         wanted = getattr(device, "default_display", None)
         view = found.find("displays", wanted) if wanted and not setup.ui_off else None

@@ -177,6 +177,12 @@ def test_the_keyboard_on_a_windowless_panda_opens_the_page_and_says_how_it_ended
                                 "--duration", "1", "--log", str(tmp_path / "b")])
     assert status == 0, said
     assert "operator page" not in said and "add --ui web to see it in a browser" in said
+    assert "no instruction yet" not in said and "put the banana in the basket' 1.00" in said  # the status line
+
+    # the page chosen by name (a port of one's choice, over SSH): the terminal keeps its status line beside it
+    status, said = at_terminal([*args, "--ui", "web", "--duration", "2", "--log", str(tmp_path / "d")])
+    assert status == 0, said
+    assert "operator page: http://" in said and "no instruction yet" in said, said
 
 
 def test_the_trajectory_picture_marks_the_objects_and_the_target(tmp_path):
