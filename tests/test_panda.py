@@ -67,11 +67,8 @@ def test_a_grasp_needs_both_fingers_on_the_object(breakfast):
     assert frame.shape == (480, 640 + 480, 3) and frame.std() > 10  # the angled view and the view from above
 
 
-def test_a_grasp_holds_the_object_where_the_fingers_closed_on_it(breakfast):
-    """A newcomer's closes on the banana lifted the hand 3 cm and the banana slipped out: the grasp's constraint
-    took the hand's link frame for its centre of mass (4 cm apart), so it pulled the hand up off the table. The
-    hand stays where it closed, the fingers stop on the banana, and the banana stays put in the hand."""
-    robot, scene, hz = breakfast
+def _at_the_banana(robot, scene, hz: float):  # type: ignore[no-untyped-def]
+    """The scripted expert's hand at the banana's grasp point, the fingers open; returns the robot's state."""
     robot.reset(0)
     scene.reset(0)
     scene.arrange("pick-banana")
@@ -82,6 +79,15 @@ def test_a_grasp_holds_the_object_where_the_fingers_closed_on_it(breakfast):
         robot.apply(command)
         robot.step(1 / hz)
         state = robot.state()
+    return state
+
+
+def test_a_grasp_holds_the_object_where_the_fingers_closed_on_it(breakfast):
+    """A newcomer's closes on the banana lifted the hand 3 cm and the banana slipped out: the grasp's constraint
+    took the hand's link frame for its centre of mass (4 cm apart), so it pulled the hand up off the table. The
+    hand stays where it closed, the fingers stop on the banana, and the banana stays put in the hand."""
+    robot, scene, hz = breakfast
+    state = _at_the_banana(robot, scene, hz)
     before = np.array(state.ee_pose[:3])
     banana = np.array(scene.position("banana"))
     heights = []
@@ -166,16 +172,7 @@ def test_an_arm_pressed_on_the_table_and_told_to_stop_winds_up_no_motion(breakfa
     from lila_panda_bullet.robot import HOLD
 
     robot, scene, hz = breakfast
-    robot.reset(0)
-    scene.reset(0)
-    scene.arrange("pick-banana")
-    expert = scene.expert(robot, "pick-banana", "il", np.random.default_rng(0))
-    expert.goals = expert.goals[:2]  # down to the banana
-    state = robot.state()
-    while (command := expert.act(state)) is not None:
-        robot.apply(command)
-        robot.step(1 / hz)
-        state = robot.state()
+    state = _at_the_banana(robot, scene, hz)
     for _ in range(int(1.5 * hz)):  # on down at 5 cm/s: the fingertips meet the table
         v = np.linalg.pinv(robot.jacobian(state.q)) @ np.array([0, 0, -0.05, 0, 0, 0])
         robot.apply(Command(joint_velocity=v, gripper=False))
