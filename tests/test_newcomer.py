@@ -206,11 +206,27 @@ def test_the_trajectory_picture_marks_the_objects_and_the_target(tmp_path):
 def test_a_recorded_session_replayed_completes_pick_banana(cli, tmp_path):
     """A session's inputs replayed complete pick-banana with the bundled LILA model, on --seed 0
     (tests/data/sim-person-pick-banana.jsonl: the axes and events of a practised simulated person's session,
-    `lila-run --input sim-user --instruction "put the banana in the basket" --seed 0 --fast`). Not a person at
-    the keyboard: no newcomer has yet completed the task with this model (docs/getting-started.md)."""
+    `lila-run --input sim-user --instruction "put the banana in the basket" --seed 0 --fast`)."""
     trace = Path(__file__).parent / "data" / "sim-person-pick-banana.jsonl"
     res = cli("lila-run", "--robot", "panda-bullet", "--input", "replay", "--set", f"input.path={trace}",
               "--instruction", "put the banana in the basket", "--seed", "0", "--fast", "--duration", "60",
+              "--ui", "none", "--json", "--log", str(tmp_path / "s"), timeout=300)
+    assert res.returncode == 0, res.stderr
+    summary = json.loads(res.stdout)
+    assert summary["task"] == "pick-banana" and summary["subtasks"]["complete"], summary["subtasks"]
+
+
+@pytest.mark.slow
+def test_a_newcomer_s_keys_replayed_complete_pick_banana(cli, tmp_path):
+    """A newcomer's keyboard session (docs/getting-started.md: the fifth try, from the page's camera and the
+    terminal alone), from its reset to the banana let go in the basket: its axes and events as its steps.jsonl
+    recorded them, with each pause longer than 2 s (screenshots, looking) cut to 2 s. Replayed on the session's
+    layout (its seed) with the bundled LILA model, the scene scores it complete, with 12 s of keys moving the arm."""
+    trace = Path(__file__).parent / "data" / "newcomer-pick-banana.jsonl"
+    lines = [json.loads(line) for line in trace.read_text().splitlines()]
+    assert 0.05 * sum(any(a != 0 for a in line["axes"]) for line in lines) < 120  # within two minutes of keys
+    res = cli("lila-run", "--robot", "panda-bullet", "--input", "replay", "--set", f"input.path={trace}",
+              "--instruction", "put the banana in the basket", "--seed", "224480656", "--fast", "--duration", "55",
               "--ui", "none", "--json", "--log", str(tmp_path / "s"), timeout=300)
     assert res.returncode == 0, res.stderr
     summary = json.loads(res.stdout)

@@ -133,8 +133,8 @@ def test_the_operator_page_in_a_real_browser(tmp_path):
         wait.until(lambda b: int(b.find_element(By.ID, "camera").get_attribute("data-frames") or 0) >= 2)
         size = browser.execute_script("const c = document.getElementById('camera');"
                                       "return [c.naturalWidth, c.naturalHeight, c.clientWidth / c.clientHeight]")
-        assert size[:2] == [320 + 240, 240]  # a real frame of the Panda's cameras at half size: angled, from above
-        assert abs(size[2] - 560 / 240) < 0.05  # shown in its own proportions
+        assert size[:2] == [640 + 480, 480]  # a real frame of the Panda's cameras, whole: angled, from above
+        assert abs(size[2] - 1120 / 480) < 0.05  # shown in its own proportions
         assert browser.find_element(By.ID, "pad-section").is_displayed()  # --input web: the pad is shown
 
         # say what you want: refused with "did you mean" buttons, one of which is taken at a click ...
