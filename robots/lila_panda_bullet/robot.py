@@ -4,7 +4,8 @@
 A velocity command moves a joint reference (``q_ref += v dt`` every physics step) that position control tracks
 with the velocity as feed-forward, as a real arm's joint impedance does: a zero command holds the pose against
 gravity, where a velocity motor holding "zero velocity" let it sag. The reference leads the joints by at most a
-control period of the command's motion, so an arm pressed on the table and told to stop stops pushing.
+control period of the command's motion, so an arm pressed on the table and told to stop has no motion wound up
+to spring on with when freed.
 
 PyBullet runs DIRECT when headless or without a display, GUI otherwise. ``dispatch_jitter_s`` delays command
 dispatch and state reads by random amounts within each control period, the uneven timing the paper's appendix
@@ -43,8 +44,8 @@ FINGER_JOINTS = [9, 10]
 HAND_LINK = 8
 FORCES = [87.0] * 4 + [12.0] * 3
 #: how far a joint told to stand still may be from its reference (rad) before the reference moves to it: gravity
-#: alone bends the held arm by about 1e-10 rad; anything more is the arm pressed on something, where holding the
-#: old reference would push on with the motor's whole force and spring on when freed
+#: alone bends the held arm by about 1e-10 rad; anything more is the arm pressed on something, where the old
+#: reference would spring it on when freed
 HOLD = 0.002
 OPEN, CLOSED = 0.04, 0.0
 
@@ -92,11 +93,11 @@ def _line(image: np.ndarray, a: np.ndarray, b: np.ndarray, r: int) -> None:
 
 def draw_plumb(image: np.ndarray, tip: np.ndarray, view, proj,  # type: ignore[no-untyped-def]
                fingers: np.ndarray | None = None) -> None:
-    """A line straight down from between the fingertips to the table, and a hollow square where it meets it, drawn onto
-    the frame (not into the world, whose physics it must not touch): how long it is and where it ends show a
+    """A line straight down from between the fingertips to the table, and a hollow square where it meets it,
+    drawn onto the frame (not into the world, whose physics it must not touch): how long it is and where it ends show a
     person at a screen how high the hand is and over what, which one camera cannot. With ``fingers`` (the
-    direction the fingers close along), a bar through the square twice as wide as the open fingers (16 cm, so that it
-    shows beyond the square from above): which way they close, so a grasp can be lined up across the object
+    direction the fingers close along), a bar through the square twice as wide as the open fingers (16 cm, so that
+    it shows beyond the square from above): which way they close, so a grasp can be lined up across the object
     rather than along it."""
     h, w = image.shape[:2]
     foot_w = np.array([tip[0], tip[1], TABLE_TOP])
