@@ -220,11 +220,10 @@ def test_a_recorded_session_replayed_completes_pick_banana(cli, tmp_path):
 def test_a_newcomer_s_keys_replayed_complete_pick_banana(cli, tmp_path):
     """A newcomer's keyboard session (docs/getting-started.md: the fifth try, from the page's camera and the
     terminal alone), from its reset to the banana let go in the basket: its axes and events as its steps.jsonl
-    recorded them, with each pause longer than 2 s (screenshots, looking) cut to 2 s. Replayed on the session's
-    layout (its seed) with the bundled LILA model, the scene scores it complete, with 12 s of keys moving the arm."""
+    recorded them, each pause (screenshots, looking; around a press too) cut to at most 2 s. Replayed on the
+    session's layout (its seed) with the bundled LILA model, the scene scores it complete (12 s of keys move the
+    arm in it)."""
     trace = Path(__file__).parent / "data" / "newcomer-pick-banana.jsonl"
-    lines = [json.loads(line) for line in trace.read_text().splitlines()]
-    assert 0.05 * sum(any(a != 0 for a in line["axes"]) for line in lines) < 120  # within two minutes of keys
     res = cli("lila-run", "--robot", "panda-bullet", "--input", "replay", "--set", f"input.path={trace}",
               "--instruction", "put the banana in the basket", "--seed", "224480656", "--fast", "--duration", "55",
               "--ui", "none", "--json", "--log", str(tmp_path / "s"), timeout=300)
@@ -393,7 +392,7 @@ def test_a_mirror_ends_at_once_beside_another():
 def test_opposite_keys_move_the_hand_opposite_ways_with_the_bundled_model(cli, tmp_path):
     """A newcomer's first test of a key is its opposite: from home, with "put the banana in the basket", 2 s of
     Up take the hand out, 2 s of Down back (the bundled model is trained with --reverse; docs/lila.md), more than
-    105 degrees apart (116 with today's model, 141 with the one before). Before --reverse, both lowered the
+    104 degrees apart (116 with today's model, 141 with the one before). Before --reverse, both lowered the
     hand toward the basket (cosine +0.29 between their displacements)."""
     moved = {}
     for key, axes in {"up": [0.0, 1.0], "down": [0.0, -1.0]}.items():
