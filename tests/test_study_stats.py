@@ -1,12 +1,14 @@
 """The study's statistics against values worked by hand: Wilson intervals, Holm's correction, the rank-biserial
-effect size, and time to complete with failures at the limit."""
+effect size, and time to complete with failures at the limit; and how a study says its progress."""
 from __future__ import annotations
+
+import logging
 
 import numpy as np
 import pytest
 
 from lila_study.metrics import holm, rank_biserial, wilson_interval
-from lila_study.study import Episode, aggregate
+from lila_study.study import Episode, _map, aggregate
 
 
 def test_wilson_intervals_hold_at_the_ends():
@@ -37,3 +39,14 @@ def test_time_to_complete_counts_failures_at_the_limit():
     assert out["time_s"] == pytest.approx(30.0) and out["time_s_completed_only"] == pytest.approx(15.0)
     assert out["time_s_median_per_task"] == {"t": pytest.approx(35.0), "u": pytest.approx(20.0)}
     assert out["complete_ci95"][0] < 2 / 3 < out["complete_ci95"][1]
+
+
+def test_a_study_away_from_a_terminal_logs_its_progress_by_tenths(caplog):
+    """In the background (stderr not a terminal, as under pytest) the progress bar is off, so each tenth of the
+    jobs is a log line instead; the results keep the jobs' order."""
+    with caplog.at_level(logging.INFO, logger="lila.study"):
+        out = _map(lambda x: x * x, [(i,) for i in range(25)], None, "episodes", "ep")
+    assert out == [i * i for i in range(25)]
+    lines = [r.getMessage() for r in caplog.records if r.name == "lila.study"]
+    assert lines[0] == "episodes: 2 of 25 done" and lines[-1] == "episodes: 25 of 25 done"
+    assert len(lines) == 13  # every second job of 25, and the last

@@ -239,22 +239,29 @@ def _episode(registry: Registry, plan: Plan, prepared: Prepared, robot, scene, h
 
 
 def _map(fn, jobs: list[tuple], pool, desc: str, unit: str) -> list:  # type: ignore[no-untyped-def]
-    """``fn(*job)`` for every job, in ``pool`` (an executor; None: in this process), with a progress bar;
+    """``fn(*job)`` for every job, in ``pool`` (an executor; None: in this process), with a progress bar (on
+    a terminal; elsewhere, a log line at each tenth, so a study run in the background says how far it is);
     results come back in the jobs' order whatever the workers did."""
     bar = tqdm(total=len(jobs), desc=desc, unit=unit, file=sys.stderr, disable=not sys.stderr.isatty())
     results: dict[int, object] = {}
+    every = max(1, len(jobs) // 10)
+
+    def done(i: int, result: object) -> None:
+        results[i] = result
+        bar.update(1)
+        if bar.disable and (len(results) % every == 0 or len(results) == len(jobs)):
+            log.info("%s: %d of %d done", desc, len(results), len(jobs))
+
     try:
         if pool is None:
             for i, job in enumerate(jobs):
-                results[i] = fn(*job)
-                bar.update(1)
+                done(i, fn(*job))
         else:
             from concurrent.futures import as_completed
 
             futures = {pool.submit(fn, *job): i for i, job in enumerate(jobs)}
             for future in as_completed(futures):
-                results[futures[future]] = future.result()
-                bar.update(1)
+                done(futures[future], future.result())
     finally:
         bar.close()
     return [results[i] for i in range(len(jobs))]

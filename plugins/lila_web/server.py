@@ -203,6 +203,7 @@ class OperatorPage:
         self.clients: set[_Client] = set()
         self.hello: dict = {"type": "hello", "pad": False}
         self.last: dict[str, dict] = {}  # the newest status and event of each kind, for a page that joins late
+        self.last_lock = threading.Lock()  # written by the display's thread, read by the server's as a page joins
         self.pad_axes: tuple[float, ...] = (0.0, 0.0)
         self.pad_t: float | None = None  # perf_counter of the newest pad message
         self.pad_lock = threading.Lock()
@@ -245,7 +246,8 @@ class OperatorPage:
         await websocket.accept()
         client = _Client()
         client.messages.append(self.hello)
-        client.messages.extend(self.last.values())
+        with self.last_lock:
+            client.messages.extend(self.last.values())
         client.wake.set()
         self.clients.add(client)
         sender = asyncio.create_task(self._send(websocket, client))
@@ -307,12 +309,14 @@ class OperatorPage:
     def publish(self, message: dict) -> None:
         """An event for every open page (and for pages that join later, in the order last published: a page
         opened late shows the newest notice, not a warning from long before it)."""
-        self.last.pop(message["type"], None)
-        self.last[message["type"]] = message
+        with self.last_lock:
+            self.last.pop(message["type"], None)
+            self.last[message["type"]] = message
         self._later(self._deliver, "messages", message)
 
     def publish_status(self, status: dict) -> None:
-        self.last["status"] = status
+        with self.last_lock:
+            self.last["status"] = status
         self._later(self._deliver, "status", status)
 
     def publish_frame(self, jpeg: bytes) -> None:
