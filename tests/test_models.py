@@ -140,6 +140,7 @@ def test_lila_train_cli(cli, tmp_path):
     out = json.loads(res.stdout)
     assert {"train_loss", "val_loss", "epochs", "samples_per_epoch", "seconds", "samples_per_s"} <= set(out)
     assert out["epochs"] == 2 and out["samples_per_epoch"] > 0
+    assert f"{out['samples_per_epoch']} of them per epoch" in res.stderr  # the log and the JSON count alike
     bad = cli("lila", "train", "--data", str(tmp_path / "nothing"), "--out", str(tmp_path / "x"))
     assert bad.returncode == 2 and "not a dataset" in bad.stderr  # a wrong argument: a usage error
     policy = cli("lila", "train", "--data", str(tmp_path / "ds"), "--arch", "imitation", "--reverse", "--out",

@@ -60,8 +60,9 @@ def train(args: argparse.Namespace) -> int:
         raise ConfigError(f"--data: {exc}") from None
     bank = dataset_bank(dataset, grounding, args.embedding_model)
     trainer = Trainer(dataset, bank, recipe_from(args), network)
-    log.info("%d training samples per epoch from %d demonstrations (%d held out), built in %.1f s",
-             len(trainer.train), trainer.n_train_demos, trainer.n_val_demos, trainer.build_s)
+    log.info("%d training samples from %d demonstrations (%d held out), %d of them per epoch in whole groups of "
+             "one utterance, built in %.1f s", len(trainer.train), trainer.n_train_demos, trainer.n_val_demos,
+             trainer.samples_per_epoch, trainer.build_s)
     trained = trainer.run(progress=True)
     out = folder.save(trained, bank, dataset.data_hz, Path(args.out), dataset.tasks, dataset.joint_range)
     m = trained.metrics

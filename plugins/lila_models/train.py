@@ -171,10 +171,15 @@ class Trainer:
         z = self.net.latents(s.unsqueeze(1), a_in.unsqueeze(1), self.embeddings[self.train.utt[idx]]).squeeze(1)
         return np.maximum(torch.quantile(z.abs(), 0.95, dim=0).numpy(), 1e-3)
 
+    @property
+    def samples_per_epoch(self) -> int:
+        """The samples an epoch trains on: each utterance's in whole groups (the rest of a group is left out)."""
+        return sum(((hi - lo) // self.group) * self.group for lo, hi in self.train.bounds.values())
+
     def run(self, progress: bool = True) -> Trained:
         torch.set_num_threads(max(1, torch.get_num_threads()))
         gen = torch.Generator().manual_seed(self.recipe.seed)
-        per_epoch = sum(((hi - lo) // self.group) * self.group for lo, hi in self.train.bounds.values())
+        per_epoch = self.samples_per_epoch
         if self.recipe.schedule == "cosine":
             steps = self.recipe.epochs * math.ceil(per_epoch / self.group / self.recipe.groups_per_batch)
             self.sched = torch.optim.lr_scheduler.CosineAnnealingLR(self.opt, T_max=max(1, steps))
