@@ -180,3 +180,21 @@ def test_the_status_line_s_rate_is_the_loop_s_not_since_the_display_was_made():
     hz = float(line.line(record, time.perf_counter()).rsplit("|", 1)[1].split()[0])
     stepping = 11 / (at[-1] - at[0])  # how fast the steps came
     assert abs(hz - stepping) < 0.15 * stepping and hz > 1.2 * 12 / (at[-1] - made)  # not since it was made
+
+
+def test_a_joint_flickering_at_its_limit_is_said_once_in_a_while_not_every_step():
+    """An arm pressed against a joint limit goes in and out of it step by step; its message came each time."""
+    import io
+
+    import numpy as np
+
+    from lila_terminal.status import LIMIT_REPEAT_S, StatusLine
+
+    out = io.StringIO()
+    line = StatusLine(stream=out)
+    line.q_lo, line.q_hi = np.array([-1.0, -1.0]), np.array([1.0, 1.0])
+    for i in range(int(2 * LIMIT_REPEAT_S / 0.05) + 1):  # 10 s, the limit flag on every other step
+        line.step({"t": i * 0.05, "mode": None, "gripper": False, "events": [], "q": [1.0, 0.0],
+                   "safety": ["joint_limit"] if i % 2 == 0 else []})
+    said = [s for s in out.getvalue().splitlines() if "at its limit" in s]
+    assert len(said) == 3 and said[0].startswith("joint 1 at its limit"), said  # at 0, 5 and 10 s

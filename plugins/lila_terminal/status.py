@@ -22,6 +22,9 @@ from lila_core.display import AT_LIMIT, HOLDS, NO_MODES, TERMINAL, GraspCheck, e
 #: the status line's rate is measured over this many of the latest steps (not since the session began, which
 #: counts the loading and the practice before the first step)
 RATE_STEPS = 40
+#: a joint's limit message is not said again within this many seconds (session time): an arm pressed against a
+#: limit flickers in and out of it step by step, and the same line every few steps buried the others
+LIMIT_REPEAT_S = 5.0
 
 
 class TerminalConfig(BaseModel):
@@ -44,6 +47,7 @@ class StatusLine(Display):
         self.shown: str | None = None  # the typed line last drawn in place of the status
         self.speed: str | None = None  # the device's speed setting, once it said one (``speed:NAME`` events)
         self.grasp = GraspCheck()
+        self.limit_said: dict[str, float] = {}  # each joint-limit message, when (session time) it was last said
 
     def start(self, session: DisplaySession) -> None:
         self.session = session
@@ -110,8 +114,11 @@ class StatusLine(Display):
             events.add(f"joint_limit:{','.join(str(j + 1) for j in self._at_limit(record['q']))}")
         for event in sorted(events - self.holding):
             if event.startswith("joint_limit:"):
-                joints = event.split(":", 1)[1]
-                self._say(f"joint {joints} {AT_LIMIT}" if joints else f"a joint is {AT_LIMIT}")
+                t = float(record.get("t", 0.0))
+                if t - self.limit_said.get(event, -LIMIT_REPEAT_S) >= LIMIT_REPEAT_S:
+                    self.limit_said[event] = t
+                    joints = event.split(":", 1)[1]
+                    self._say(f"joint {joints} {AT_LIMIT}" if joints else f"a joint is {AT_LIMIT}")
             elif event in HOLDS:
                 self._say(HOLDS[event])
         self.holding = events
