@@ -367,17 +367,13 @@ def build(data: dict, registry: Registry) -> Setup:
         _display_for_input(registry, data, problems)
     sections: dict[str, Section | None] = {}
     scene: Section | None = None
-    robot = data.get("robot")
-    robot_unknown = isinstance(robot, dict) and isinstance(robot.get("type"), str) and \
-        registry.find("robots", robot["type"]) is None  # then its preset's sections are not missing: it is
     for section, kind in SECTIONS.items():
         raw = None if section == "ui" and ui_off else data.get(section)  # kept as given, for setup.yaml
         if raw is None and section in OPTIONAL:
             sections[section] = None
             continue
         if raw is None:
-            if not robot_unknown:
-                problems.append(f"{section}: missing; available: {', '.join(registry.names(kind)) or 'none'}")
+            problems.append(f"{section}: missing; available: {', '.join(registry.names(kind)) or 'none'}")
             sections[section] = None
             continue
         if section == "robot" and isinstance(raw, dict) and "scene" in raw:

@@ -79,18 +79,6 @@ def test_settings_without_their_section_s_type_say_how_to_choose_it(registry):
                for p in err.value.problems), err.value.problems
 
 
-def test_an_unknown_robot_is_the_one_problem_said_when_its_preset_would_fill_the_rest(registry):
-    """``--robot nosuch`` said, besides the robot, that input and controller were missing: a robot's preset
-    chooses those, so with the robot unknown the robot's line is the one to act on."""
-    with pytest.raises(ConfigError) as err:
-        build({"robot": {"type": "nosuch"}}, registry)
-    problems = err.value.problems
-    assert len(problems) == 1 and problems[0].startswith("robot.type: unknown robot 'nosuch'"), problems
-    with pytest.raises(ConfigError) as err:
-        build({"robot": {"type": "cross2d"}}, registry)  # a known robot without a preset: the rest is missing
-    assert any(p.startswith("input: missing") for p in err.value.problems), err.value.problems
-
-
 def _one_error_line(res, fragment: str) -> None:
     assert res.returncode == 2, (res.returncode, res.stderr)
     lines = [line for line in res.stderr.splitlines() if line.strip()]
