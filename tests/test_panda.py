@@ -168,7 +168,8 @@ def test_a_zero_command_holds_the_pose_and_a_velocity_is_tracked(breakfast):
 def test_an_arm_pressed_on_the_table_and_told_to_stop_winds_up_no_motion(breakfast):
     """Position control chases its reference: one left leading the joints of an arm pressed on the table would
     push on after a stop and spring on when freed (0.05 rad ahead, as this backend first had it). Told to stop,
-    the reference stays within HOLD of the joints, and the arm stays where it stopped."""
+    the reference stays within HOLD of the joints, the arm stays where it stopped, and it stays there when the
+    table is taken away from under it."""
     from lila_panda_bullet.robot import HOLD
 
     robot, scene, hz = breakfast
@@ -185,6 +186,34 @@ def test_an_arm_pressed_on_the_table_and_told_to_stop_winds_up_no_motion(breakfa
         robot.step(1 / hz)
     assert np.abs(robot.q_ref - robot.state().q).max() <= HOLD
     assert np.abs(robot.state().q - stopped).max() < 0.005
+    robot.sim.resetBasePositionAndOrientation(robot.table, [0, 0, -5], [0, 0, 0, 1])  # freed
+    for _ in range(int(hz)):
+        robot.apply(Command(joint_velocity=np.zeros(7), gripper=False))
+        robot.step(1 / hz)
+    assert np.abs(robot.state().q - stopped).max() < 0.005
+
+
+def test_a_joint_held_still_is_not_moved_for_good_by_another_joint_s_motion(breakfast):
+    """Joint 4 swung out at 1 rad/s and back, every other joint told to stand still: the swing jolts joint 6 by
+    more than HOLD for a moment. A reference that followed every joint standing still more than HOLD from it
+    kept that jolt (13 mrad on joint 6); held at its reference, every joint ends where it started."""
+    robot, scene, hz = breakfast
+    robot.reset(0)
+    scene.reset(0)
+    still = Command(joint_velocity=np.zeros(7), gripper=False)
+    for _ in range(int(hz)):
+        robot.apply(still)
+        robot.step(1 / hz)
+    start = robot.state().q.copy()
+    ramp = [5.0 * (k + 1) / hz for k in range(int(0.2 * hz))]  # 5 rad/s² up to 1 rad/s, held, and down
+    swing = ramp + [1.0] * int(0.3 * hz) + [1.0 - r for r in ramp]
+    for v4 in swing + [-v for v in swing]:
+        robot.apply(Command(joint_velocity=np.array([0, 0, 0, v4, 0, 0, 0]), gripper=False))
+        robot.step(1 / hz)
+    for _ in range(int(hz)):
+        robot.apply(still)
+        robot.step(1 / hz)
+    assert np.abs(robot.state().q - start).max() < 0.001
 
 
 def test_a_reset_starts_an_episode_over_time_and_jitter_included():

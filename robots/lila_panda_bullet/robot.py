@@ -43,9 +43,10 @@ ARM_JOINTS = list(range(7))
 FINGER_JOINTS = [9, 10]
 HAND_LINK = 8
 FORCES = [87.0] * 4 + [12.0] * 3
-#: how far a joint told to stand still may be from its reference (rad) before the reference moves to it: gravity
-#: alone bends the held arm by about 1e-10 rad; anything more is the arm pressed on something, where the old
-#: reference would spring it on when freed
+#: how far a joint may be from its reference (rad) as it comes to a stop before the reference moves to it: the
+#: command's last period of motion, wound up in an arm pressed on something, would spring it on when freed. Only
+#: while it stops (a control period): a joint held still is then held at its reference, as a real arm's is, so a
+#: jolt from another joint's motion or a push is undone, not kept
 HOLD = 0.002
 OPEN, CLOSED = 0.04, 0.0
 
@@ -176,6 +177,7 @@ class PandaBullet(RobotBackend):
         self.rng = np.random.default_rng(config.seed)
         self.velocity = np.zeros(7)
         self.q_ref = HOME.copy()
+        self.settling = np.zeros(7, dtype=int)  # physics steps left in which a stopping joint's reference follows it
         self.pending = (self.velocity, False)
         self.gripper_closed = False
         self.t = 0.0
@@ -203,6 +205,7 @@ class PandaBullet(RobotBackend):
             self.sim.resetJointState(self.body, j, OPEN, 0.0)
         self.velocity = np.zeros(7)
         self.q_ref = q.copy()
+        self.settling[:] = 0
         self.gripper_closed = False
         self.pending = (self.velocity, False)  # a command from before the reset is never applied after it
         self._drive(self.velocity, False)
@@ -217,14 +220,18 @@ class PandaBullet(RobotBackend):
     def _drive(self, velocity: np.ndarray, closed: bool) -> None:
         """One physics step's motor targets: the reference advanced by the velocity and kept within one control
         period of that velocity of the measured joints, so a blocked arm winds up no more motion than the
-        command's next period; a joint told to stand still more than HOLD from its reference is held where it
-        is; and within the joint limits, where the velocity's feed-forward stops too."""
+        command's next period; a joint coming to a stop more than HOLD from its reference is held where it is
+        (for a control period; after that its reference holds); and within the joint limits, where the
+        velocity's feed-forward stops too."""
         s = self.sim
         q = np.array([st[0] for st in s.getJointStates(self.body, ARM_JOINTS)])
+        still = velocity == 0.0
+        self.settling = np.where(still, np.maximum(self.settling - 1, 0),
+                                 int(round(self.config.physics_hz / self.control_hz)))
         lead = np.abs(velocity) / self.control_hz
         free = np.clip(self.q_ref + velocity / self.config.physics_hz, q - lead, q + lead)
-        pressed = (velocity == 0.0) & (np.abs(self.q_ref - q) > HOLD)
-        free = np.where(velocity == 0.0, np.where(pressed, q, self.q_ref), free)
+        pressed = still & (self.settling > 0) & (np.abs(self.q_ref - q) > HOLD)
+        free = np.where(still, np.where(pressed, q, self.q_ref), free)
         self.q_ref = np.clip(free, Q_MIN, Q_MAX)
         feed = np.where(self.q_ref == free, velocity, 0.0)
         s.setJointMotorControlArray(self.body, ARM_JOINTS, s.POSITION_CONTROL, targetPositions=self.q_ref.tolist(),
