@@ -41,9 +41,13 @@ def test_time_to_complete_counts_failures_at_the_limit():
     assert out["complete_ci95"][0] < 2 / 3 < out["complete_ci95"][1]
 
 
-def test_a_study_away_from_a_terminal_logs_its_progress_by_tenths(caplog):
-    """In the background (stderr not a terminal, as under pytest) the progress bar is off, so each tenth of the
-    jobs is a log line instead; the results keep the jobs' order."""
+def test_a_study_away_from_a_terminal_logs_its_progress_by_tenths(caplog, monkeypatch):
+    """In the background (stderr not a terminal) the progress bar is off, so every tenth of the jobs (rounded
+    down: 2 of 25) and the last is a log line instead; the results keep the jobs' order."""
+    import io
+    import sys
+
+    monkeypatch.setattr(sys, "stderr", io.StringIO())
     with caplog.at_level(logging.INFO, logger="lila.study"):
         out = _map(lambda x: x * x, [(i,) for i in range(25)], None, "episodes", "ep")
     assert out == [i * i for i in range(25)]

@@ -184,7 +184,8 @@ def add(cli) -> None:  # type: ignore[no-untyped-def]
     p.add_argument("--tasks", default="all", help="all, or a comma-separated list")
     p.add_argument("--style", choices=["lila", "il"], default="lila",
                    help="lila: with back-and-forth segments; il: pure forward demonstrations")
-    p.add_argument("--per-task", type=int, default=10, metavar="N")
+    p.add_argument("--per-task", type=int, default=10, metavar="N",
+                   help="demonstrations wanted per task (default 10; each tried up to --max-attempts times)")
     p.add_argument("--seed", type=int, default=None, help="scripted: the attempts' seeds (default 0); a person's: "
                                                           "the scene's layout (default: the setup's, or drawn)")
     p.add_argument("--annotations", metavar="FILE", help="utterances: JSON lines or the release's text format")
@@ -199,8 +200,8 @@ def add(cli) -> None:  # type: ignore[no-untyped-def]
                    help="the robot's or the scene's config for every demonstration, e.g. robot.reset_noise=0.1 "
                         "(start postures varied about home) or scene.randomize=0.04 (layouts); with --input any "
                         "setup key (e.g. robot.host=172.16.0.2); repeatable")
-    p.add_argument("--out", metavar="DIR")
-    p.add_argument("--json", action="store_true")
+    p.add_argument("--out", metavar="DIR", help="the dataset folder to write (required)")
+    p.add_argument("--json", action="store_true", help="print the summary (per task: kept and attempted) as JSON on stdout")
     person = p.add_argument_group("a person's demonstrations (--input)")
     person.add_argument("--input", metavar="I", help="the person's device, e.g. joystick or keyboard: a person "
                                                      "records, in real time")

@@ -100,7 +100,7 @@ def study(args: argparse.Namespace) -> int:
             rates = ", ".join(f"{k} {v:.0%}" for k, v in r["subtasks"].items())
             time_s = f"{r['time_s']:.1f} s (failures at the limit)"
             print(f"{label}: {rates}; time {time_s}; jerk input {r['jerk_input']:.2f}, ee {r['jerk_ee']:.2f} "
-                  f"({r['episodes']} episodes)")
+                  f"({r['episodes']} episode{'' if r['episodes'] == 1 else 's'})")
     return EXIT_OK
 
 

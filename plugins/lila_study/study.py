@@ -240,7 +240,8 @@ def _episode(registry: Registry, plan: Plan, prepared: Prepared, robot, scene, h
 
 def _map(fn, jobs: list[tuple], pool, desc: str, unit: str) -> list:  # type: ignore[no-untyped-def]
     """``fn(*job)`` for every job, in ``pool`` (an executor; None: in this process), with a progress bar (on
-    a terminal; elsewhere, a log line at each tenth, so a study run in the background says how far it is);
+    a terminal; elsewhere, a log line every tenth of the jobs, rounded down, and at the last, so a study run
+    in the background says how far it is);
     results come back in the jobs' order whatever the workers did."""
     bar = tqdm(total=len(jobs), desc=desc, unit=unit, file=sys.stderr, disable=not sys.stderr.isatty())
     results: dict[int, object] = {}
