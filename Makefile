@@ -13,8 +13,9 @@ $(VENV)/.installed: pyproject.toml
 	$(PIP) install -e '.[dev]'
 	touch $@
 
+# not echoed: `make run ARGS=--json` prints the summary alone on stdout
 run: $(VENV)/.installed
-	$(VENV)/bin/lila-run $(ARGS)
+	@$(VENV)/bin/lila-run $(ARGS)
 
 # OpenBLAS picks its kernels by CPU, and its AVX-512 ones round differently from its AVX2 ones: the bundled models
 # (and the fingerprints that check them, tests/test_bundled_models.py) were made with the AVX2 (Haswell) kernels,
