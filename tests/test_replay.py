@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 import json
+import logging
 import math
 
 import numpy as np
@@ -100,6 +101,25 @@ def test_replay_emits_on_the_loop_clock_and_merges_events(tmp_path):
         assert dev.read() is None  # each line once: a gap is silence
         sim.t = 2.5
         assert dev.read().events == {"mode"}
+
+
+def test_the_end_of_a_trace_is_said_once(tmp_path, caplog):
+    """After its last line a trace sends nothing and the loop holds the arm ("no fresh input"): the replay says
+    why, once, and a trace that loops never ends."""
+    trace = write_trace(tmp_path / "t.jsonl", [{"t": 0.0, "axes": [1.0]}, {"t": 0.1, "axes": [0.0]}])
+    said = {}
+    for loop in (False, True):
+        caplog.clear()
+        sim = clock.SimClock()
+        with clock.use(sim), caplog.at_level(logging.INFO, logger="lila.replay"):
+            dev = ReplayInput(ReplayConfig(path=trace, loop=loop))
+            dev.open()
+            for k in range(10):
+                sim.t = k * 0.06
+                dev.read()
+        said[loop] = [r.getMessage() for r in caplog.records if "the trace ended" in r.getMessage()]
+    assert said[False] == ["the trace ended at 0.10 s; no input after it, so the arm is held"]
+    assert said[True] == []
 
 
 def test_replay_loops_when_asked(tmp_path):

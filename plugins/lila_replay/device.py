@@ -68,6 +68,7 @@ class ReplayInput(InputDevice):
         self.index = 0
         self.offset = 0.0
         self.malformed = 0
+        self.ended = False
         self.start: float | None = None  # the session time of the first read
         self.view = None  # the session's view, to type the trace's instructions into
 
@@ -92,6 +93,7 @@ class ReplayInput(InputDevice):
         if not self.lines:
             self._load()
         self.index, self.offset, self.start = 0, 0.0, None
+        self.ended = False  # the trace's end said (a person sees "no fresh input" next and should know why)
 
     def _load(self) -> None:
         try:
@@ -149,6 +151,10 @@ class ReplayInput(InputDevice):
                 self.index = 0
                 self.offset += self.lines[-1].t + 1e-3
                 break
+        if self.index == len(self.lines) and not self.ended:
+            self.ended = True
+            log.info("the trace ended at %.2f s; no input after it, so the arm is held",
+                     self.lines[-1].t)
         frames = [f for f in due if f is not None]
         if not frames:
             return None
