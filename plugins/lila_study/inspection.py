@@ -8,19 +8,21 @@ actually takes the arm.
 from __future__ import annotations
 
 import json
+import logging
 import math
-import sys
 import zipfile
 from pathlib import Path
 
 import numpy as np
-from tqdm import tqdm
 
 from lila_core import ConfigError, InputFrame, LilaError, RobotState, Scene
 from lila_core.datasets import Dataset
 from lila_core.safety import SafetyConfig, SafetyFilter
 
 from .controlspace import HORIZON_S, Measured, Progress, inputs, measure, phases, summarise
+from .progress import JobsProgress
+
+log = logging.getLogger("lila.study")
 
 EVERY_S = 0.5  # one state measured per half second of an episode
 EXPERT_MAX_S = 60.0
@@ -173,13 +175,14 @@ def inspect(robot, scene, controller, grounding, tasks: tuple[str, ...], hz: flo
         jobs = [("demos", t, seed, path) for t, seed, path in demos if t in tasks]
     jobs += [("study", t, seed, path) for t, seed, path in (study or []) if t in tasks]
     rows: dict[str, list[tuple[str, Measured]]] = {}
-    bar = tqdm(jobs, desc="inspect", unit="path", file=sys.stderr, disable=not sys.stderr.isatty())
-    for source, task, seed, path in bar:
+    shown = JobsProgress(len(jobs), "inspect", "path", log)
+    for source, task, seed, path in jobs:
         if path is None:
             path = expert_path(robot, scene, task, seed, hz)
         for m in measure_path(robot, scene, controller, grounded[task], task, seed, path, hz, every_s):
             rows.setdefault(source, []).append((task, m))
-    bar.close()
+        shown.update()
+    shown.close()
     return {source: summarise(r) for source, r in rows.items()}
 
 

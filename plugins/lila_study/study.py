@@ -10,12 +10,10 @@ import hashlib
 import json
 import logging
 import math
-import sys
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
-from tqdm import tqdm
 
 from lila_core import ConfigError
 from lila_core.loop import ControlLoop, LoopOptions
@@ -24,6 +22,7 @@ from lila_core.session import MemoryLog, jsonable
 from lila_core.setups import build_section
 
 from .metrics import log_dimensionless_jerk, mean_jerk, wilson_interval
+from .progress import JobsProgress
 
 log = logging.getLogger("lila.study")
 
@@ -239,19 +238,14 @@ def _episode(registry: Registry, plan: Plan, prepared: Prepared, robot, scene, h
 
 
 def _map(fn, jobs: list[tuple], pool, desc: str, unit: str) -> list:  # type: ignore[no-untyped-def]
-    """``fn(*job)`` for every job, in ``pool`` (an executor; None: in this process), with a progress bar (on
-    a terminal; elsewhere, a log line every tenth of the jobs, rounded down, and at the last, so a study run
-    in the background says how far it is);
-    results come back in the jobs' order whatever the workers did."""
-    bar = tqdm(total=len(jobs), desc=desc, unit=unit, file=sys.stderr, disable=not sys.stderr.isatty())
+    """``fn(*job)`` for every job, in ``pool`` (an executor; None: in this process), with its progress shown
+    (progress.JobsProgress); results come back in the jobs' order whatever the workers did."""
+    progress = JobsProgress(len(jobs), desc, unit, log)
     results: dict[int, object] = {}
-    every = max(1, len(jobs) // 10)
 
     def done(i: int, result: object) -> None:
         results[i] = result
-        bar.update(1)
-        if bar.disable and (len(results) % every == 0 or len(results) == len(jobs)):
-            log.info("%s: %d of %d done", desc, len(results), len(jobs))
+        progress.update()
 
     try:
         if pool is None:
@@ -264,7 +258,7 @@ def _map(fn, jobs: list[tuple], pool, desc: str, unit: str) -> list:  # type: ig
             for future in as_completed(futures):
                 done(futures[future], future.result())
     finally:
-        bar.close()
+        progress.close()
     return [results[i] for i in range(len(jobs))]
 
 
