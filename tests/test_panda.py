@@ -193,6 +193,32 @@ def test_an_arm_pressed_on_the_table_and_told_to_stop_winds_up_no_motion(breakfa
     assert np.abs(robot.state().q - stopped).max() < 0.005
 
 
+def test_a_joint_held_still_and_pushed_by_the_table_does_not_spring_back_when_freed(breakfast):
+    """Joint 4 alone drives the hand into the table, every other joint told to stand still: the table pushes
+    joint 6 off its reference. Held there at any cost, it stored 1.2 rad and snapped back at 5.5 rad/s when
+    the table went, a motion the safety filter never saw; its reference gives way past GIVE, so it comes back
+    no further than that, slowly."""
+    from lila_panda_bullet.robot import GIVE
+
+    robot, scene, hz = breakfast
+    _at_the_banana(robot, scene, hz)
+    push = np.array([0, 0, 0, -0.3, 0, 0, 0])
+    lowest = np.inf
+    for v in [push] * int(2 * hz) + [np.zeros(7)] * int(0.5 * hz):
+        robot.apply(Command(joint_velocity=v, gripper=False))
+        robot.step(1 / hz)
+        lowest = min(lowest, float(robot.state().ee_pose[2]))
+    assert lowest < 0.01  # the fingertips were on the table
+    pressed = robot.state().q.copy()
+    robot.sim.resetBasePositionAndOrientation(robot.table, [0, 0, -5], [0, 0, 0, 1])  # freed
+    fastest = 0.0
+    for _ in range(int(hz)):
+        robot.apply(Command(joint_velocity=np.zeros(7), gripper=False))
+        robot.step(1 / hz)
+        fastest = max(fastest, float(np.abs(robot.state().dq).max()))
+    assert np.abs(robot.state().q - pressed).max() <= GIVE and fastest < 0.2
+
+
 def test_a_joint_held_still_is_not_moved_for_good_by_another_joint_s_motion(breakfast):
     """Joint 4 swung out at 1 rad/s and back, every other joint told to stand still: the swing jolts joint 6 by
     more than HOLD for a moment. A reference that followed every joint standing still more than HOLD from it

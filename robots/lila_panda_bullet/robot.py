@@ -5,7 +5,8 @@ A velocity command moves a joint reference (``q_ref += v dt`` every physics step
 with the velocity as feed-forward, as a real arm's joint impedance does: a zero command holds the pose against
 gravity, where a velocity motor holding "zero velocity" let it sag. The reference leads the joints by at most a
 control period of the command's motion, so an arm pressed on the table and told to stop has no motion wound up
-to spring on with when freed.
+to spring on with when freed; a joint held still that the table pushes gives way past ``GIVE``, for the same
+reason.
 
 PyBullet runs DIRECT when headless or without a display, GUI otherwise. ``dispatch_jitter_s`` delays command
 dispatch and state reads by random amounts within each control period, the uneven timing the paper's appendix
@@ -48,6 +49,10 @@ FORCES = [87.0] * 4 + [12.0] * 3
 #: while it stops (a control period): a joint held still is then held at its reference, as a real arm's is, so a
 #: jolt from another joint's motion or a push is undone, not kept
 HOLD = 0.002
+#: the most a joint held still may be pushed from its reference before the reference gives way with it (rad): a
+#: jolt from another joint's motion is undone, and a joint pushed further (by the table, as other joints drive
+#: the hand into it) springs back no more than this when freed, a motion the safety filter never saw
+GIVE = 0.01
 OPEN, CLOSED = 0.04, 0.0
 
 
@@ -221,17 +226,18 @@ class PandaBullet(RobotBackend):
         """One physics step's motor targets: the reference advanced by the velocity and kept within one control
         period of that velocity of the measured joints, so a blocked arm winds up no more motion than the
         command's next period; a joint coming to a stop more than HOLD from its reference is held where it is
-        (for a control period; after that its reference holds); and within the joint limits, where the
-        velocity's feed-forward stops too."""
+        (for a control period; after that its reference holds, giving way only past GIVE); and within the joint
+        limits, where the velocity's feed-forward stops too."""
         s = self.sim
         q = np.array([st[0] for st in s.getJointStates(self.body, ARM_JOINTS)])
         still = velocity == 0.0
+        stopping = still & (self.settling > 0)  # the control period (all of it) after a joint's last motion
         self.settling = np.where(still, np.maximum(self.settling - 1, 0),
                                  int(round(self.config.physics_hz / self.control_hz)))
         lead = np.abs(velocity) / self.control_hz
         free = np.clip(self.q_ref + velocity / self.config.physics_hz, q - lead, q + lead)
-        pressed = still & (self.settling > 0) & (np.abs(self.q_ref - q) > HOLD)
-        free = np.where(still, np.where(pressed, q, self.q_ref), free)
+        held = np.where(stopping & (np.abs(self.q_ref - q) > HOLD), q, np.clip(self.q_ref, q - GIVE, q + GIVE))
+        free = np.where(still, held, free)
         self.q_ref = np.clip(free, Q_MIN, Q_MAX)
         feed = np.where(self.q_ref == free, velocity, 0.0)
         s.setJointMotorControlArray(self.body, ARM_JOINTS, s.POSITION_CONTROL, targetPositions=self.q_ref.tolist(),
