@@ -7,13 +7,14 @@ TORCH ?= torch==2.13.0
 
 .PHONY: run test clean models
 
+# quiet on stdout (the steps said on stderr): `make run ARGS=--json` prints the summary alone there, first run too
 $(VENV)/.installed: pyproject.toml
-	test -x $(PY) || python3 -m venv $(VENV)
-	$(PIP) install $(TORCH)
-	$(PIP) install -e '.[dev]'
-	touch $@
+	@echo "installing into $(VENV)" >&2
+	@test -x $(PY) || python3 -m venv $(VENV) >&2
+	@$(PIP) install $(TORCH) >&2
+	@$(PIP) install -e '.[dev]' >&2
+	@touch $@
 
-# not echoed: `make run ARGS=--json` prints the summary alone on stdout
 run: $(VENV)/.installed
 	@$(VENV)/bin/lila-run $(ARGS)
 
