@@ -29,8 +29,14 @@ def _build(section, what: str):  # type: ignore[no-untyped-def]
         raise LilaError(f"cannot start {what} {section.component.name!r}: {type(exc).__name__}: {exc}") from exc
 
 
+def _at_keyboard(fast: bool) -> bool:
+    """A person at the keyboard (stdin) of a real-time session, whether or not the terminal's output is also
+    logged (``2>&1 | tee``)."""
+    return not fast and sys.stdin is not None and sys.stdin.isatty()
+
+
 def _at_terminal(fast: bool) -> bool:
-    return not fast and sys.stdin is not None and sys.stdin.isatty() and sys.stderr.isatty()
+    return _at_keyboard(fast) and sys.stderr.isatty()
 
 
 def _controls(device, controller) -> list[str]:  # type: ignore[no-untyped-def]
@@ -68,9 +74,8 @@ def ask_instruction(grounding) -> str | None:  # type: ignore[no-untyped-def]
 def _no_window(robot, setup: Setup) -> bool:  # type: ignore[no-untyped-def]
     """A person's real-time session at a terminal, on a robot that can show a camera view but has no window
     of its own (a simulator run headless, or on a machine with no display)."""
-    # a person at the keyboard (stdin), whether or not the terminal's output is also logged (``2>&1 | tee``)
-    person = not setup.session.fast and sys.stdin is not None and sys.stdin.isatty()
-    return person and callable(getattr(robot, "render", None)) and getattr(robot, "gui", True) is False
+    camera = callable(getattr(robot, "render", None)) and getattr(robot, "gui", True) is False
+    return _at_keyboard(setup.session.fast) and camera
 
 
 def _displays(setup: Setup, robot, device) -> dict[str, Display]:  # type: ignore[no-untyped-def]
@@ -84,7 +89,7 @@ def _displays(setup: Setup, robot, device) -> dict[str, Display]:  # type: ignor
     at_terminal = not setup.session.fast and log.isEnabledFor(logging.INFO) and terminal is not None
     if setup.ui is not None:
         chosen = {setup.ui.component.name: _build(setup.ui, "display")}
-        if at_terminal and "terminal" not in chosen and sys.stdin is not None and sys.stdin.isatty():
+        if at_terminal and "terminal" not in chosen and _at_keyboard(setup.session.fast):
             chosen["terminal"] = terminal.build(terminal.config())  # type: ignore[union-attr]
         return chosen
     if not at_terminal:
@@ -188,8 +193,8 @@ def run_session(setup: Setup) -> tuple[dict, Path]:
         s = setup.session
         console = s.console
         if console is None:  # a person at a terminal, with a device that does not read the terminal itself
-            console = (not s.fast and grounding is not None and sys.stdin is not None and sys.stdin.isatty()
-                       and not getattr(device, "reads_terminal", False) and not at_page)
+            console = (grounding is not None and _at_keyboard(s.fast) and not getattr(device, "reads_terminal", False)
+                       and not at_page)
         options = LoopOptions(control_hz=setup.robot.config.control_hz, fast=s.fast, steps=s.steps,
                               duration_s=s.duration_s, seed=s.seed, task=s.task, instruction=s.instruction,
                               stop_on_complete=s.stop_on_complete, console=console, safety=setup.safety)

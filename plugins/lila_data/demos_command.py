@@ -201,7 +201,8 @@ def add(cli) -> None:  # type: ignore[no-untyped-def]
                         "(start postures varied about home) or scene.randomize=0.04 (layouts); with --input any "
                         "setup key (e.g. robot.host=172.16.0.2); repeatable")
     p.add_argument("--out", metavar="DIR", help="the dataset folder to write (required)")
-    p.add_argument("--json", action="store_true", help="print the summary (per task: kept and attempted) as JSON on stdout")
+    p.add_argument("--json", action="store_true",
+                   help="print the summary (per task: kept and attempted) as JSON on stdout")
     person = p.add_argument_group("a person's demonstrations (--input)")
     person.add_argument("--input", metavar="I", help="the person's device, e.g. joystick or keyboard: a person "
                                                      "records, in real time")

@@ -47,7 +47,7 @@ FORCES = [87.0] * 4 + [12.0] * 3
 #: how far a joint may be from its reference (rad) as it comes to a stop before the reference moves to it: the
 #: command's last period of motion, wound up in an arm pressed on something, would spring it on when freed. Only
 #: while it stops (a control period): a joint held still is then held at its reference, as a real arm's is, so a
-#: jolt from another joint's motion or a push is undone, not kept
+#: jolt from another joint's motion is undone, not kept (up to GIVE)
 HOLD = 0.002
 #: the most a joint held still may be pushed from its reference before the reference gives way with it (rad): a
 #: jolt from another joint's motion is undone, and a joint pushed further (by the table, as other joints drive
@@ -100,8 +100,8 @@ def _line(image: np.ndarray, a: np.ndarray, b: np.ndarray, r: int) -> None:
 def draw_plumb(image: np.ndarray, tip: np.ndarray, view, proj,  # type: ignore[no-untyped-def]
                fingers: np.ndarray | None = None) -> None:
     """A line straight down from between the fingertips to the table, and a hollow square where it meets it,
-    drawn onto the frame (not into the world, whose physics it must not touch): how long it is and where it ends show a
-    person at a screen how high the hand is and over what, which one camera cannot. With ``fingers`` (the
+    drawn onto the frame (not into the world, whose physics it must not touch): how long it is and where it ends
+    show a person at a screen how high the hand is and over what, which one camera cannot. With ``fingers`` (the
     direction the fingers close along), a bar through the square twice as wide as the open fingers (16 cm, so that
     it shows beyond the square from above): which way they close, so a grasp can be lined up across the object
     rather than along it."""
@@ -167,6 +167,7 @@ class PandaBullet(RobotBackend):
             log.debug("no display: PyBullet runs headless (the session says where to see the arm)")
         self.config = config
         self.control_hz = config.control_hz
+        self.period_steps = int(round(config.physics_hz / config.control_hz))  # physics steps per control period
         self.p = pybullet
         self.sim.setAdditionalSearchPath(pybullet_data.getDataPath())
         self.sim.setGravity(0, 0, -9.81)
@@ -232,8 +233,7 @@ class PandaBullet(RobotBackend):
         q = np.array([st[0] for st in s.getJointStates(self.body, ARM_JOINTS)])
         still = velocity == 0.0
         stopping = still & (self.settling > 0)  # the control period (all of it) after a joint's last motion
-        self.settling = np.where(still, np.maximum(self.settling - 1, 0),
-                                 int(round(self.config.physics_hz / self.control_hz)))
+        self.settling = np.where(still, np.maximum(self.settling - 1, 0), self.period_steps)
         lead = np.abs(velocity) / self.control_hz
         free = np.clip(self.q_ref + velocity / self.config.physics_hz, q - lead, q + lead)
         held = np.where(stopping & (np.abs(self.q_ref - q) > HOLD), q, np.clip(self.q_ref, q - GIVE, q + GIVE))
