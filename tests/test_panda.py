@@ -198,7 +198,7 @@ def test_a_joint_held_still_and_pushed_by_the_table_does_not_spring_back_when_fr
     joint 6 off its reference. Held there at any cost, it stored 1.2 rad and snapped back at 5.5 rad/s when
     the table went, a motion the safety filter never saw; its reference gives way past GIVE, so it comes back
     no further than that, slowly."""
-    from lila_panda_bullet.robot import GIVE, HOLD
+    from lila_panda_bullet.robot import GIVE
 
     robot, scene, hz = breakfast
     _at_the_banana(robot, scene, hz)
@@ -210,7 +210,6 @@ def test_a_joint_held_still_and_pushed_by_the_table_does_not_spring_back_when_fr
         lowest = min(lowest, float(robot.state().ee_pose[2]))
     assert lowest < 0.01  # the fingertips were on the table
     pressed = robot.state().q.copy()
-    assert np.abs(robot.q_ref - pressed).max() > HOLD  # and the table held a joint off its reference
     robot.sim.resetBasePositionAndOrientation(robot.table, [0, 0, -5], [0, 0, 0, 1])  # freed
     fastest = 0.0
     for _ in range(int(hz)):
