@@ -42,6 +42,12 @@ NO_MODES = "this controller has no modes: the mode key does nothing here"
 AT_LIMIT = "at its limit: the arm goes no further that way; move it back the way it came"
 
 
+def completed(task: str) -> str:
+    """What the person is told when the task scores complete (the terminal's log line, a display's notice)."""
+    return (f"task complete: {task}; reset to try it again, give a new instruction, or end the session "
+            "(Ctrl-C)")
+
+
 #: what a person is told when the gripper closed on nothing
 MISSED = "the gripper closed on nothing: open it and try again"
 
@@ -273,6 +279,7 @@ class DisplayHub:
         self.next_frame = 0.0
         self.grounded: Grounded | None = None
         self.warnings_seen = 0
+        self.complete_said = False  # the task's completion was said (once per attempt: a reset scores afresh)
         self.render_failed = False
         self.opened = False
 
@@ -316,6 +323,10 @@ class DisplayHub:
             self.grounded = loop.grounded
             if self.grounded is not None:
                 self._broadcast("grounded", grounded_info(self.grounded))
+        complete = bool(loop.achieved.get("complete"))
+        if complete and not self.complete_said and loop.task is not None:
+            self.notify(completed(loop.task))
+        self.complete_said = complete
         while self.warnings_seen < len(loop.warnings):
             self._broadcast("warning", {"message": loop.warnings[self.warnings_seen]})
             self.warnings_seen += 1

@@ -18,6 +18,7 @@ import numpy as np
 
 from . import clock as clock_mod
 from .controller import Controller
+from .display import completed
 from .errors import LilaError
 from .grounding import Grounded, Grounding
 from .instructions import Console, InstructionWorker, describe
@@ -38,6 +39,10 @@ REST_SPEED = 0.02
 SET_UP_PATIENCE_S = 3.0
 #: how long a real arm driving home may go without getting closer before homing is given up
 HOMING_PATIENCE_S = 1.5
+#: what a display's reset says on an arm that cannot teleport: recovering and homing a real arm are the
+#: person's own act at the arm
+RESET_AT_THE_ARM = ("reset not done: on a real arm, reset from your input device (its reset button), or type "
+                    "reset at the terminal and press Enter; a display may only STOP")
 
 
 class SessionContext:
@@ -143,12 +148,17 @@ class ControlLoop:
         self._homing_best: tuple[float, float] | None = None  # the closest it came, and when
         self.robot_faults = 0  # stops the robot made itself (RobotBackend.fault), each said once
         self._posted: set[str] = set()  # core events a display sent, applied at the next step
+        self._confirmed = False  # a reset typed at the terminal, which counts as the person's own at the arm
+        #: the hand is commanded only once the person (or the controller) asked for it: a session never opens a
+        #: real hand at its start, which would drop what it holds
+        self._hand_told = False
         self._posted_lock = threading.Lock()  # guards them, and the start of the grounding worker
         self._interrupted = False  # Ctrl-C pressed: the session ends at the next step
         self.state: RobotState | None = None  # the robot's state this step acts on (what a person sees of it)
         self._stepped: RobotState | None = None  # a stepped session's next state (begin / advance)
         self._wall0 = 0.0  # when a stepped session began
         self.ended_by: str | None = None  # why the session ends, once its final ramp to rest begins
+        self.teleports = True  # the robot's can_teleport, read once the session is prepared
         self.device_open = False  # the input device is attached and open (see open_device)
         self.started = False  # the device opened and the control schedule began (summary: ``started``)
         #: the seed of the session's layout and start posture: the one given, or one drawn for the session, so
@@ -193,14 +203,33 @@ class ControlLoop:
 
     def post_event(self, name: str) -> None:
         """A core event from outside the input device (a display's STOP button); thread-safe, applied at the
-        next step together with the device's events."""
+        next step together with the device's events. A display's ``enable`` is never the dead-man switch, and
+        its ``reset`` does not recover or home an arm that cannot teleport (see :meth:`confirm_reset`)."""
         with self._posted_lock:
             self._posted.add(name)
 
-    def _take_posted(self) -> frozenset[str]:
+    def confirm_reset(self) -> None:
+        """A reset typed at the terminal (the console's ``reset`` line): the person's own, like the device's,
+        so on a real arm it clears a robot fault, recovers and homes. Thread-safe."""
+        with self._posted_lock:
+            self._posted.add("reset")
+            self._confirmed = True
+
+    def _console_line(self, text: str) -> None:
+        if text.strip().lower() == "reset":
+            self.confirm_reset()
+        else:
+            self.submit_instruction(text)
+
+    def _take_posted(self) -> tuple[frozenset[str], bool]:
         with self._posted_lock:
             posted, self._posted = frozenset(self._posted), set()
-        return posted
+            confirmed, self._confirmed = self._confirmed, False
+        return posted, confirmed
+
+    def _hand(self) -> bool | None:
+        """The gripper command this step: the loop's gripper state once the hand was asked for, else None."""
+        return self.gripper_closed if self._hand_told else None
 
     def set_grounded(self, result: Grounded) -> None:
         if self.setting_up is not None and not (result.accepted and result.task == self.setting_up):
@@ -266,20 +295,27 @@ class ControlLoop:
         frame, disconnected = self._read()
         if frame is not None and frame.t is None:
             frame = replace(frame, t=now)
-        self._safety.note_input(frame, disconnected)
-        posted = self._take_posted()
-        self._safety.note_events(posted)
-        events = (frame.events if frame is not None else frozenset()) | posted
+        posted, confirmed = self._take_posted()
+        said_reset = None
+        device_events = frame.events if frame is not None else frozenset()
+        if "reset" in posted and not (self.teleports or confirmed or "reset" in device_events):
+            posted = posted - {"reset"}  # a display's reset on a real arm: the person's act at the arm is needed
+            said_reset = RESET_AT_THE_ARM
+            log.warning(RESET_AT_THE_ARM)
+        events = device_events | posted
         recover = getattr(self.robot, "recover", None)
         if "reset" in events and callable(recover):  # the robot's own recovery: on the person's reset only
             recover()
-        self._robot_fault()
         if "stop" in events:
             self.setting_up = None  # STOP is not the moment to lay out the scene
             self.homing = None  # nor to go on driving home
-        said_reset = None
         if "reset" in events:
             state, said_reset = self._reset(state)
+        # the device's freshness is noted after the reset: laying the scene out again takes time in a real-time
+        # session that is the session's, not the device's silence
+        self._safety.note_input(frame, disconnected)
+        self._safety.note_events(posted)
+        self._robot_fault()
         if frame is not None:
             self._last_frame, self._last_fresh = frame, now
         fresh = self._last_fresh is not None and now - self._last_fresh <= self.options.safety.input_timeout_s
@@ -322,10 +358,10 @@ class ControlLoop:
         self.safety_s.append(t2 - t1)
 
         if "gripper" in events and not self._safety.latched:
-            self.gripper_closed = not self.gripper_closed
+            self.gripper_closed, self._hand_told = not self.gripper_closed, True
         if filtered.command.gripper is not None:
-            self.gripper_closed = filtered.command.gripper
-        safe = replace(filtered.command, gripper=self.gripper_closed)
+            self.gripper_closed, self._hand_told = filtered.command.gripper, True
+        safe = replace(filtered.command, gripper=self._hand())
         self.robot.apply(safe)
         self.robot.step(self.period)
         new_state = self.robot.state()
@@ -362,7 +398,7 @@ class ControlLoop:
         the arm ignores. Returns the state to act on and what was done, in a person's words."""
         home = getattr(self.robot, "home", None)
         objects = ""
-        if getattr(self.robot, "can_teleport", True):
+        if self.teleports:
             state = self.robot.reset(self.seed)
             arm = "the arm is home"
             if self.scene is not None:
@@ -387,14 +423,16 @@ class ControlLoop:
         if self.scene is not None and not objects:
             objects = ", the objects stay where they are"
         self.controller.reset(state)
-        self.gripper_closed = False
+        if self.teleports:  # a simulator's reset opened its hand
+            self.gripper_closed, self._hand_told = False, False
+        hand = "gripper open" if self.teleports else "the hand as it was"
         g = self.grounded
         if g is not None and g.accepted:
             told = f"still: {g.utterance!r} (a new instruction changes it)"
         elif self.grounding is not None:
             told = "no instruction: give one to start"
         else:
-            told = "gripper open"
+            told = hand
         said = f"reset: {arm}{objects}; {told}"
         log.info(said)
         return state, said
@@ -445,8 +483,11 @@ class ControlLoop:
     def _score(self, state: RobotState) -> None:
         if self.scene is None or self.task is None:
             return
+        done = self.achieved.get("complete", False)
         for name, ok in self.scene.score(state, self.task).items():
             self.achieved[name] = self.achieved.get(name, False) or bool(ok)
+        if self.achieved.get("complete") and not done:  # said once per attempt: the session itself runs on
+            log.info(completed(self.task))
 
     def _done(self) -> str | None:
         o = self.options
@@ -496,7 +537,7 @@ class ControlLoop:
                 break
             now = self.clock.now()
             filtered = self._safety.filter(zero, state)
-            safe = replace(filtered.command, gripper=self.gripper_closed)
+            safe = replace(filtered.command, gripper=self._hand())
             self.robot.apply(safe)
             self.robot.step(self.period)
             self._record(now, state, None, frozenset(), zero, safe, filtered.events, ramp=True)
@@ -508,7 +549,7 @@ class ControlLoop:
             self.safety_counts.update(filtered.events)
             state = self.robot.state()
             anchor = self._tick(anchor, self.steps + self.ramp_steps)
-        self.robot.apply(replace(zero, gripper=self.gripper_closed))
+        self.robot.apply(replace(zero, gripper=self._hand()))
         self._safety.previous = np.zeros(self.robot.dof)
         self.final_speed = float(np.max(np.abs(self.robot.state().dq), initial=0.0))
 
@@ -547,7 +588,7 @@ class ControlLoop:
         """Everything before the first step: the robot, the scene, the controller and the filter, the first
         instruction grounded (and its task set up), the console and the observers started."""
         # a simulator starts from its home pose; an arm that cannot teleport is taken as it is
-        teleports = getattr(self.robot, "can_teleport", True)
+        teleports = self.teleports = getattr(self.robot, "can_teleport", True)
         state = self.robot.reset(self.seed) if teleports else self.robot.state()
         if self.scene is not None:
             self.scene.reset(self.seed)
@@ -564,7 +605,7 @@ class ControlLoop:
             if self.setting_up is not None and self._set_up(state, 0.0):  # at rest: set up before the clock
                 state = self.robot.state()
         if self.options.console:
-            Console(self.submit_instruction).start()
+            Console(self._console_line).start()
         for observer in self.observers:  # before the schedule starts: e.g. the start picture, full size
             begin = getattr(observer, "begin", None)
             if callable(begin):
@@ -650,7 +691,7 @@ class ControlLoop:
                     self._ramp_down(state, anchor)  # an error stops the arm like any other end: a ramp
                 except Exception:
                     try:  # the robot itself is failing: the last resort is to command zero
-                        self.robot.apply(replace(Command.zero(self.robot.dof), gripper=self.gripper_closed))
+                        self.robot.apply(replace(Command.zero(self.robot.dof), gripper=self._hand()))
                     except Exception:
                         pass
             finally:

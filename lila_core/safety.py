@@ -10,11 +10,15 @@ from __future__ import annotations
 from collections.abc import Callable
 from dataclasses import dataclass
 
+import logging
+
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field
 
 from .inputs import InputFrame
 from .robot import Command, RobotLimits, RobotState
+
+log = logging.getLogger("lila.safety")
 
 
 class SafetyConfig(BaseModel):
@@ -60,6 +64,7 @@ class SafetyFilter:
         self.latched: str | None = None  # "stop" or "nonfinite", until a reset event
         self.disconnected = False
         self.enabled = not config.require_enable
+        self._display_enable_said = False  # a display's 'enable' is ignored, and said once
         self.teleports = teleports  # a reset puts the robot at rest at once (a simulator), or it does not
 
     def reset(self) -> None:
@@ -84,14 +89,18 @@ class SafetyFilter:
         self.last_input_t = self.clock()
 
     def note_events(self, events: frozenset[str]) -> None:
-        """Events that came without a frame (a display's buttons): ``reset`` and ``stop`` act as from a device,
-        ``enable`` enables this step; they say nothing about the device's freshness."""
+        """Events that came without a frame (a display's buttons): ``reset`` and ``stop`` act as from a device;
+        they say nothing about the device's freshness. ``enable`` is ignored (logged once): the dead-man switch
+        is the person's hand on their own device, and a page left open, or a script holding its link, must never
+        hold it down for them."""
         if "reset" in events:
             self.reset()
         if "stop" in events:
             self.latched = "stop"
-        if "enable" in events:
-            self.enabled = True
+        if "enable" in events and not self._display_enable_said:
+            self._display_enable_said = True
+            log.warning("a display sent 'enable': ignored, only the input device's own frames release the "
+                        "dead-man switch (safety.require_enable)")
 
     def note_nonfinite(self) -> None:
         """Latch on a non-finite value found upstream (an embedding, a model output)."""

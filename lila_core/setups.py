@@ -345,6 +345,21 @@ def with_preset(data: dict, registry: Registry) -> dict:
     return merged
 
 
+def _unknown_robots_presets(data: dict, registry: Registry) -> set[str]:
+    """With an unknown robot type, the sections some known robot's preset would supply: their absence is a
+    knock-on of the misspelled robot (already said), not a problem of its own. Sections no preset supplies (the
+    input) are still reported."""
+    robot = data.get("robot")
+    if not (isinstance(robot, dict) and isinstance(robot.get("type"), str)) or \
+            registry.find("robots", robot["type"]) is not None:
+        return set()
+    supplied: set[str] = set()
+    for name in registry.names("robots"):
+        component = registry.find("robots", name)
+        supplied.update((component.extras.get("preset") or {}) if component is not None else {})
+    return supplied - {"robot", "models"}
+
+
 def build(data: dict, registry: Registry) -> Setup:
     """Validate a merged setup against the installed components; raises ConfigError with every problem."""
     problems: list[str] = []
@@ -367,9 +382,10 @@ def build(data: dict, registry: Registry) -> Setup:
         _display_for_input(registry, data, problems)
     sections: dict[str, Section | None] = {}
     scene: Section | None = None
+    presets = _unknown_robots_presets(data, registry)
     for section, kind in SECTIONS.items():
         raw = None if section == "ui" and ui_off else data.get(section)  # kept as given, for setup.yaml
-        if raw is None and section in OPTIONAL:
+        if raw is None and (section in OPTIONAL or section in presets):
             sections[section] = None
             continue
         if raw is None:

@@ -2,6 +2,7 @@
 their own thread, can stop the arm through their session, and can neither slow nor crash the loop."""
 from __future__ import annotations
 
+import logging
 import threading
 import time
 
@@ -39,6 +40,8 @@ class Recorder(lila_core.Display):
             time.sleep(self.config.sleep_s)
         if self.config.fail_step:
             raise RuntimeError("a display bug")
+        if self.config.send_every:  # a page left open, or a script holding its link, pressing on every step
+            self.session.send_event(self.config.send_every)
         if len(self.records) == self.config.stop_at:
             self.session.send_event("stop")
             try:
@@ -55,6 +58,7 @@ class RecorderConfig(BaseModel):
     fail_step: bool = False
     fail_start: bool = False
     stop_at: int = 0
+    send_every: str = ""
 
 
 class Plugin:
@@ -63,14 +67,44 @@ class Plugin:
         register("recorder", Recorder, config=RecorderConfig)
 
 
-def _session(tmp_path, steps: int = 60, fast: bool = True, **ui):  # type: ignore[no-untyped-def]
+def _session(tmp_path, steps: int = 60, fast: bool = True, trace=None, extra=None, **ui):  # type: ignore[no-untyped-def]
     manager = PluginManager()
     manager.add_plugin(Plugin(), "recorder-plugin")
-    trace = write_trace(tmp_path / "push.jsonl", [{"t": k * 0.05, "axes": [0.5, 0.0]} for k in range(steps)])
-    data = {"robot": {"type": "cross2d", "scene": "cross"}, "input": {"type": "replay", "path": str(trace)},
+    trace = trace or [{"t": k * 0.05, "axes": [0.5, 0.0]} for k in range(steps)]
+    path = write_trace(tmp_path / "push.jsonl", trace)
+    data = {"robot": {"type": "cross2d", "scene": "cross"}, "input": {"type": "replay", "path": str(path)},
             "controller": {"type": "direct"}, "ui": {"type": "recorder", **ui},
-            "session": {"steps": steps, "fast": fast}, "log": {"dir": str(tmp_path / "session")}}
+            "session": {"steps": steps, "fast": fast}, "log": {"dir": str(tmp_path / "session")}, **(extra or {})}
     return run_session(setups.build(data, manager.registry))
+
+
+def test_a_display_s_enable_never_releases_the_dead_man_switch(tmp_path, caplog):
+    """With safety.require_enable, a display that sends 'enable' on every step moves nothing (logged once);
+    only the device's own frames carrying 'enable' move the arm."""
+    summary, folder = _session(tmp_path, steps=60, fast=False, send_every="enable",  # real time: it keeps up
+                               extra={"safety": {"require_enable": True}})
+    steps = read_steps(folder)
+    assert sum("enable" in s["events"] for s in steps) >= 40  # the display's presses reached the loop
+    assert all(not any(s["cmd_safe"]) for s in steps) and max(abs(q) for q in steps[-1]["q"]) == 0.0
+    assert summary["safety_events"]["not_enabled"] == 60
+    assert caplog.text.count("a display sent 'enable': ignored") == 1
+
+    held = [{"t": k * 0.05, "axes": [0.5, 0.0], "events": ["enable"]} for k in range(60)]
+    (tmp_path / "held").mkdir()
+    _, folder = _session(tmp_path / "held", steps=60, trace=held, extra={"safety": {"require_enable": True}})
+    assert read_steps(folder)[-1]["q"][0] > 0.2  # the device's own dead-man button moves it
+
+
+def test_the_task_s_completion_is_said_once_on_the_displays_and_the_terminal(tmp_path, caplog):
+    """The session runs on after the task completes (no stop_on_complete): the person is told, once."""
+    caplog.set_level(logging.INFO, logger="lila")
+    up = [{"t": k * 0.05, "axes": [0.0, 1.0]} for k in range(120)]
+    summary, _ = _session(tmp_path, steps=120, trace=up, extra={"session": {"steps": 120, "fast": True, "task": "up"}})
+    assert summary["subtasks"]["complete"] and summary["ended_by"] == "steps"
+    notices = [info["message"] for name, info in Recorder.last.events if name == "notice"]
+    said = [m for m in notices if m.startswith("task complete: up")]
+    assert len(said) == 1 and "reset to try it again" in said[0]
+    assert caplog.text.count("task complete: up") == 1
 
 
 def test_a_display_sees_every_step_and_the_session_events_on_its_own_thread(tmp_path):

@@ -92,7 +92,7 @@ def test_ctrl_c_ends_cleanly_with_the_robot_stopped(tmp_path):
     proc, folder = _real_time_session(tmp_path)
     proc.send_signal(signal.SIGINT)
     out, err = proc.communicate(timeout=20)
-    assert proc.returncode == 0, err
+    assert proc.returncode == 130, err  # interrupted, not a success: what shells expect of Ctrl-C
     summary = json.loads((folder / "summary.json").read_text())
     assert summary["ended_by"] == "interrupted" and summary["final_speed"] == 0.0
     steps = read_steps(folder)
@@ -458,3 +458,95 @@ def test_only_a_late_step_after_the_first_says_the_loop_is_falling_behind():
                          scene=CrossScene(CrossConfig()))
         said[slow_at] = any("falling behind" in w for w in lp.run()["warnings"])
     assert said == {1: False, 3: True}
+
+
+def test_a_display_s_reset_on_a_real_arm_neither_recovers_nor_homes_and_says_what_to_press(tmp_path):
+    """On an arm that cannot teleport, a display's reset (a page's button, any script on its link) clears
+    nothing: the fault stays latched, libfranka-style recovery is not run, the arm is not driven home, and the
+    record says what to press. A reset typed at the terminal (the console) is the person's own, and does."""
+    from lila_core.loop import RESET_AT_THE_ARM
+
+    frames = [InputFrame(axes=(1.0, 0.0))] * 10 + [InputFrame(axes=(0.0, 0.0))]
+    lp, robot = loop(Scripted(frames), steps=80, folder=tmp_path)
+    robot.can_teleport, robot.home = False, np.zeros(2)
+    count, recovered = [0], []
+    robot.fault = lambda: "joint_position_limits_violation" if count[0] >= 12 and not recovered else None
+    robot.recover = lambda: recovered.append(count[0])
+
+    def presses(now):  # type: ignore[no-untyped-def]
+        count[0] += 1
+        if count[0] in (20, 25):
+            lp.post_event("reset")  # a display's Reset
+        if count[0] == 40:
+            lp._console_line(" Reset ")  # typed at the terminal, as the console hands it over
+    lp.observers.append(presses)
+    summary = lp.run()
+    steps = read_steps(tmp_path)
+    assert recovered == [40]  # never on the display's resets; once on the terminal's
+    refused = [i for i, r in enumerate(steps) if r.get("reset") == RESET_AT_THE_ARM]
+    assert refused == [20, 25] and all("robot_fault" in steps[i]["safety"] for i in range(13, 40))
+    assert steps[39]["q"][0] > 0.2 and steps[39]["q"] == steps[15]["q"]  # the display's reset drove it nowhere
+    assert steps[40]["reset"].startswith("reset: the arm goes home")
+    assert max(abs(q) for q in steps[-1]["q"]) < 0.02 and "robot_fault" not in steps[-1]["safety"]
+    assert summary["ended_by"] == "steps"
+
+
+def test_a_display_s_reset_on_a_simulator_still_resets(tmp_path):
+    frames = [InputFrame(axes=(1.0, 0.0))] * 10 + [InputFrame(axes=(0.0, 0.0))]
+    lp, robot = loop(Scripted(frames), steps=20, folder=tmp_path)
+    lp.observers.append(lambda now: lp.post_event("reset") if abs(now - 0.6) < 1e-9 else None)
+    lp.run()
+    steps = read_steps(tmp_path)
+    assert steps[12]["q"][0] > 0.2 and steps[13]["reset"].startswith("reset: the arm is home")
+    assert steps[13]["q"] == [0.0, 0.0]
+
+
+class HandWatcher(Cross2D):
+    """Keeps the gripper command of every apply(): None means the hand is left as it is."""
+
+    def __init__(self, config):  # type: ignore[no-untyped-def]
+        super().__init__(config)
+        self.hand: list[bool | None] = []
+
+    def apply(self, command):  # type: ignore[no-untyped-def]
+        self.hand.append(command.gripper)
+        super().apply(command)
+
+
+@pytest.mark.parametrize("teleports", [True, False])
+def test_a_session_never_commands_the_hand_until_the_person_does(teleports):
+    """A real hand holding something at the start keeps it: no 'open' is sent at the first step, nor at the
+    end, until the gripper key is pressed; from then on the loop's gripper state is sent every step."""
+    frames = [InputFrame(axes=(0.5, 0.0))] * 10 + [InputFrame(axes=(0.0, 0.0), events=frozenset({"gripper"}))] + \
+        [InputFrame(axes=(0.0, 0.0))]
+    robot = HandWatcher(Cross2DConfig())
+    robot.can_teleport, robot.home = teleports, np.zeros(2)
+    lp = ControlLoop(robot, Scripted(frames), DirectController(DirectConfig()), LoopOptions(fast=True, steps=20))
+    lp.run()
+    assert robot.hand[:10] == [None] * 10 and robot.hand[10:20] == [True] * 10
+
+    robot = HandWatcher(Cross2DConfig())
+    robot.can_teleport, robot.home = teleports, np.zeros(2)
+    lp = ControlLoop(robot, Scripted([InputFrame(axes=(0.5, 0.0))]), DirectController(DirectConfig()),
+                     LoopOptions(fast=True, steps=10))
+    lp.run()
+    assert robot.hand and set(robot.hand) == {None}  # the ramp to rest and the final hold included
+
+
+class SlowReset(Cross2D):
+    """A simulator whose reset takes longer than the input timeout (a scene laid out again in real time)."""
+
+    def reset(self, seed=None):  # type: ignore[no-untyped-def]
+        time.sleep(0.25)
+        return super().reset(seed)
+
+
+def test_a_slow_reset_is_not_read_as_the_device_s_silence():
+    """In real time, the step of a reset that took 0.25 s is not 'no fresh input from the device': the device
+    gave its frame that step; the time was the session's own."""
+    frames = [InputFrame(axes=(0.5, 0.0))] * 5 + [InputFrame(axes=(0.0, 0.0), events=frozenset({"reset"}))] + \
+        [InputFrame(axes=(0.0, 0.0))]
+    robot = SlowReset(Cross2DConfig())
+    lp = ControlLoop(robot, Scripted(frames), DirectController(DirectConfig()), LoopOptions(fast=False, steps=12))
+    summary = lp.run()
+    assert "stale_input" not in summary["safety_events"], summary["safety_events"]

@@ -79,6 +79,25 @@ def test_settings_without_their_section_s_type_say_how_to_choose_it(registry):
                for p in err.value.problems), err.value.problems
 
 
+def test_a_misspelled_robot_is_said_once_not_the_sections_its_preset_would_supply(cli, tmp_path):
+    """``--robot panda-bulet`` printed a knock-on "controller: missing" (a known robot's preset chooses it);
+    a section no preset chooses, the input, is still a problem of its own."""
+    res = cli("lila-run", "--robot", "panda-bulet", "--input", "keyboard", "--log", str(tmp_path / "s"))
+    _one_error_line(res, "robot.type: unknown robot 'panda-bulet'")
+    res = cli("lila-run", "--robot", "panda-bulet", "--log", str(tmp_path / "s"))
+    assert res.returncode == 2 and "controller: missing" not in res.stderr
+    assert "input: missing" in res.stderr and "unknown robot 'panda-bulet'" in res.stderr
+
+
+def test_a_folder_without_a_model_is_a_usage_error_everywhere(cli, tmp_path):
+    empty = tmp_path / "empty"
+    empty.mkdir()
+    ground = cli("lila", "ground", "--model", str(empty), "put the banana in the basket")
+    assert ground.returncode == 2 and "--model:" in ground.stderr and "Traceback" not in ground.stderr
+    run = cli("lila-run", "--model", str(empty), "--fast", "--steps", "2", "--log", str(tmp_path / "s"))
+    assert run.returncode == 2 and "controller.model:" in run.stderr
+
+
 def _one_error_line(res, fragment: str) -> None:
     assert res.returncode == 2, (res.returncode, res.stderr)
     lines = [line for line in res.stderr.splitlines() if line.strip()]

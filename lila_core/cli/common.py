@@ -12,7 +12,7 @@ from ..errors import ConfigError, LilaError
 from ..plugins import PluginManager
 from ..session import jsonable
 
-EXIT_OK, EXIT_RUNTIME, EXIT_USAGE = 0, 1, 2
+EXIT_OK, EXIT_RUNTIME, EXIT_USAGE, EXIT_INTERRUPTED = 0, 1, 2, 130
 
 
 class _LineFormatter(logging.Formatter):
@@ -61,7 +61,7 @@ def guarded(prog: str, body: Callable[[], int]) -> int:
         return EXIT_RUNTIME
     except KeyboardInterrupt:
         print(f"{prog}: interrupted", file=sys.stderr)
-        return 130
+        return EXIT_INTERRUPTED
     except Exception as exc:  # the last line of defence: one line, not a traceback
         if os.environ.get("LILA_DEBUG"):
             traceback.print_exc()

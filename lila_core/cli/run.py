@@ -8,7 +8,7 @@ import sys
 from .. import setups
 from ..defaults import default_setup
 from ..runner import run_session
-from .common import EXIT_OK, guarded, load_plugins, print_json, setup_logging
+from .common import EXIT_INTERRUPTED, EXIT_OK, guarded, load_plugins, print_json, setup_logging
 
 log = logging.getLogger("lila.run")
 
@@ -22,7 +22,9 @@ def parser() -> argparse.ArgumentParser:
                     "is your own session: type an instruction, move the stick; add --ui web to see the arm and stop it "
                     "from a browser. Setups are YAML (see "
                     "docs/setups.md); every field can be overridden with --set.",
-        epilog="Exit status: 0 success, 2 configuration or usage error, 1 runtime failure.")
+        epilog="Exit status: 0 the session ran to its end (a bound, completion, or the end of its input), 2 "
+               "configuration or usage error, 1 runtime failure (the arm was stopped through the ramp and the "
+               "session folder kept), 130 interrupted by Ctrl-C (the session folder is kept too).")
     p.add_argument("--config", metavar="FILE", help="setup YAML (may 'extends' others)")
     p.add_argument("--set", metavar="KEY=VALUE", action="append", default=[], dest="sets",
                    help="override a field, e.g. --set robot.control_hz=30 (repeatable; values read as YAML)")
@@ -90,7 +92,8 @@ def main(argv: list[str] | None = None) -> int:
                  summary["ended_by"], folder)
         if args.json:
             print_json({**summary, "session_dir": str(folder)})
-        return EXIT_OK
+        # an interrupted session is not a success: shells expect 128 + SIGINT
+        return EXIT_INTERRUPTED if summary["ended_by"] == "interrupted" else EXIT_OK
 
     return guarded("lila-run", body)
 

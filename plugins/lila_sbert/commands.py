@@ -6,11 +6,12 @@ import json
 import sys
 from pathlib import Path
 
-from lila_core import ConfigError
+from lila_core import ConfigError, LilaError
 from lila_core import annotations as ann
 from lila_core.cli.common import EXIT_OK, print_json
 
 from .filtering import select_workers, worker_scores
+from .bankio import load_bank
 from .grounding import SbertConfig, SbertGrounding
 
 
@@ -20,9 +21,15 @@ def ground(args: argparse.Namespace) -> int:
         raise ConfigError("no utterances: give them as arguments or one per line on stdin")
     if not Path(args.model).exists():
         raise ConfigError(f"--model: {args.model} does not exist (a model folder, or a dataset folder)")
+    try:
+        bank = load_bank(Path(args.model), args.embedding_model)
+    except ConfigError:
+        raise
+    except LilaError as exc:  # the folder given holds no bank: a usage error, as it is for lila-run
+        raise ConfigError(f"--model: {exc}") from None
     config = SbertConfig(model=args.embedding_model, bank=Path(args.model), min_similarity=args.min_similarity,
                          top_k=args.top_k)
-    results = SbertGrounding(config).understand_many(utterances)
+    results = SbertGrounding(config, bank=bank).understand_many(utterances)
     rows = [{"utterance": r.utterance, "exemplar": r.exemplar, "task": r.task, "similarity": round(r.similarity, 4),
              "accepted": r.accepted, "kind": r.kind, "reason": r.reason,
              "alternatives": [{"exemplar": e, "task": t, "similarity": round(s, 4)} for e, t, s in r.alternatives]}
