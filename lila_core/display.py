@@ -149,6 +149,9 @@ class DisplaySession:
         self.tasks: list[str] = list(scene.tasks) if scene is not None else []
         self.control_hz = float(loop.options.control_hz)
         self.has_grounding = loop.grounding is not None
+        #: the dead-man switch must be held on the input device (``safety.require_enable``): a display with a
+        #: pad of its own shows its hold-to-move control
+        self.require_enable = bool(loop.options.safety.require_enable)
         limits = loop.robot.limits()
         self.joints = JointRange(tuple(map(float, limits.q_min)), tuple(map(float, limits.q_max)),
                                  float(loop.options.safety.joint_limit_margin))

@@ -4,7 +4,9 @@ Selenium against a real `lila-run --robot panda-bullet --input web --ui web` ses
 The page loads with its token and shows camera frames; the pad held with the arrow keys moves the arm; an
 instruction typed there is grounded and logged in steps.jsonl; STOP latches `stop`; a wrong token is refused.
 axe-core (WCAG 2.0/2.1 A and AA, best practice) finds nothing serious or critical on the live page, and every
-control is reached and worked from the keyboard alone, in the order a switch user steps through them.
+control is reached and worked from the keyboard alone, in the order a switch user steps through them. With the
+page's own server in this process: one page drives the pad while another watches and takes over, the
+hold-to-move control (the dead-man switch), and a warning that never hides the session's notice.
 Set LILA_SCREENSHOT=path.png to keep a screenshot of the page (docs/operator-page.md's picture).
 """
 from __future__ import annotations
@@ -25,6 +27,8 @@ import numpy as np
 import pytest
 
 from conftest import BIN, http_status, read_steps
+from lila_core.cli.common import EXIT_INTERRUPTED
+from lila_core.display import completed
 
 CHROMIUM = shutil.which("chromium") or "/usr/bin/chromium"
 DRIVER = shutil.which("chromedriver") or "/usr/bin/chromedriver"
@@ -78,7 +82,7 @@ class Session:
     def stop(self) -> dict:
         self.proc.send_signal(signal.SIGINT)  # Ctrl-C: the session ramps down and writes its summary
         out, _ = self.proc.communicate(timeout=60)
-        assert self.proc.returncode == 0, "".join(self.err)
+        assert self.proc.returncode == EXIT_INTERRUPTED, "".join(self.err)  # 130, as shells expect of Ctrl-C
         return json.loads(out)
 
 
@@ -289,7 +293,7 @@ def test_keyboard_in_the_terminal_and_the_page_in_a_browser_window(tmp_path):
         while proc.poll() is None and time.time() < end:
             drain()
         os.close(master)
-    assert proc.returncode == 0, bytes(seen).decode(errors="replace")[-2000:]
+    assert proc.returncode == EXIT_INTERRUPTED, bytes(seen).decode(errors="replace")[-2000:]
     steps = read_steps(log)
     assert any(r["exemplar"] == "put the banana in the basket" for r in steps)
     assert any(r["axes"] and r["axes"][1] > 0 for r in steps)  # the keys reached the loop
@@ -366,3 +370,114 @@ def test_the_page_passes_axe_and_works_from_the_keyboard_alone(tmp_path):
         session.stop()
     steps = read_steps(tmp_path / "session")
     assert any("gripper" in r["events"] for r in steps) and any("mode" in r["events"] for r in steps)
+
+
+class _EnableSession:
+    """What the web display is given, as in a session with ``safety.require_enable``."""
+
+    controls = ["web pad: drag the pad on the page to move"]
+    tasks: list = []
+    has_grounding = False
+    require_enable = True
+
+    def __init__(self) -> None:
+        self.events: list[str] = []
+
+    def submit_instruction(self, text: str) -> None:
+        raise AssertionError("no instruction is sent in this test")
+
+    def send_event(self, name: str) -> None:
+        self.events.append(name)
+
+
+def test_one_pad_hold_to_move_and_the_notice_in_a_real_browser(tmp_path):
+    """The page in Chromium against its real server (in this process, so the pad's frames can be read as the
+    loop reads them): it drives the pad as the first page to send a position; its Hold-to-move control puts
+    ``enable`` in the pad's frames only while held (the mouse, or Space on the pad); another page takes over and
+    this one watches, can STOP, and takes the pad back with its button; a warning after the task's completion
+    notice has a line of its own, and neither moves the camera. axe-core passes with the new controls shown."""
+    axe_module = pytest.importorskip("selenium_axe_python", reason="selenium-axe-python is not installed (dev extra)")
+    browser = _browser(tmp_path)
+    from selenium.webdriver.common.action_chains import ActionChains
+    from selenium.webdriver.common.by import By
+    from selenium.webdriver.common.keys import Keys
+    from selenium.webdriver.support.ui import WebDriverWait
+    from websockets.sync.client import connect
+
+    from lila_web.display import WebConfig, WebDisplay
+    from lila_web.pad import PadConfig, WebPad
+
+    display, session = WebDisplay(WebConfig(port=0, token=TOKEN)), _EnableSession()
+    display.start(session)
+    pad = WebPad(PadConfig(fresh_s=2.0))  # the other page's one position stays fresh while the browser acts
+    pad.open()
+    sockets = contextlib.ExitStack()
+
+    def frame(axes: tuple[float, float], events: frozenset = frozenset()) -> bool:
+        got = pad.read()
+        return got is not None and got.axes == axes and got.events == events
+
+    def told(ws) -> dict:  # type: ignore[no-untyped-def]
+        while (m := json.loads(ws.recv(timeout=10)))["type"] != "driver":
+            pass
+        return m
+
+    try:
+        browser.get(display.page.url)
+        wait = WebDriverWait(browser, 30, poll_frequency=0.05)
+        by_id = browser.find_element
+        wait.until(lambda b: by_id(By.ID, "connection").text == "connected")
+        enable = by_id(By.ID, "enable")
+        assert enable.is_displayed() and by_id(By.ID, "enable-hint").is_displayed()
+        wait.until(lambda b: frame((0.0, 0.0)))  # the first page to send a position drives; not held: no enable
+
+        ActionChains(browser).click_and_hold(enable).perform()  # held with the mouse
+        wait.until(lambda b: frame((0.0, 0.0), frozenset({"enable"})))
+        assert enable.get_attribute("aria-pressed") == "true"
+        ActionChains(browser).release(enable).perform()
+        wait.until(lambda b: frame((0.0, 0.0)))
+        browser.execute_script("document.getElementById('pad').focus()")  # Space on the pad, with an arrow
+        ActionChains(browser).key_down(Keys.SPACE).key_down(Keys.ARROW_UP).perform()
+        wait.until(lambda b: frame((0.0, 1.0), frozenset({"enable"})))
+        ActionChains(browser).key_up(Keys.ARROW_UP).key_up(Keys.SPACE).perform()
+        wait.until(lambda b: frame((0.0, 0.0)))
+
+        # another page takes the pad: this one is told it watches; its STOP still works
+        other = sockets.enter_context(connect(f"ws://127.0.0.1:{display.page.port}/ws?token={TOKEN}"))
+        assert told(other) == {"type": "driver", "yours": False, "free": False}
+        other.send(json.dumps({"type": "take_over"}))
+        assert told(other)["yours"] is True
+        wait.until(lambda b: by_id(By.ID, "take-over").is_displayed())
+        assert by_id(By.ID, "driver").text.startswith("Another page is driving the arm: you are watching.")
+        other.send(json.dumps({"type": "pad", "axes": [0.5, 0]}))
+        wait.until(lambda b: frame((0.5, 0.0)))
+        ActionChains(browser).click_and_hold(enable).pause(0.3).release(enable).perform()
+        assert frame((0.5, 0.0))  # the watching page's pad and its hold-to-move move nothing
+        by_id(By.ID, "stop").click()
+        wait.until(lambda b: session.events == ["stop"])
+
+        axe = axe_module.Axe(browser)  # the watcher's band, Take over and Hold to move shown
+        axe.inject()
+        results = axe.run(options={"runOnly": {"type": "tag", "values": AXE_TAGS}})
+        bad = [v for v in results["violations"] + results["incomplete"] if v["impact"] in ("serious", "critical")]
+        assert not bad, axe.report(bad)
+
+        by_id(By.ID, "take-over").click()  # its person asks: the pad is this page's again
+        wait.until(lambda b: not by_id(By.ID, "take-over").is_displayed())
+        assert told(other) == {"type": "driver", "yours": False, "free": False}
+        wait.until(lambda b: frame((0.0, 0.0)))
+
+        # the task's completion stays in view when the loop's warning comes after it
+        camera_top = "return document.getElementById('camera').getBoundingClientRect().top"
+        top = browser.execute_script(camera_top)
+        display.event("notice", {"message": completed("pick-banana")})  # as the session says it
+        display.event("warning", {"message": "control loop is falling behind: a step took 103.9 ms at 20 Hz"})
+        wait.until(lambda b: "falling behind" in by_id(By.ID, "warning").text)
+        assert by_id(By.ID, "notice").text == completed("pick-banana")
+        assert by_id(By.ID, "notice").get_attribute("role") == "alert"
+        assert browser.execute_script(camera_top) == top  # the band keeps its height
+    finally:
+        browser.quit()
+        sockets.close()
+        pad.close()
+        display.close()

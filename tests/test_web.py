@@ -1,20 +1,35 @@
 """The web display's server without a browser: the token gate on pages and WebSockets, what the page may send
-(and what it is refused), the pad's stale-input rule, and a clear error for a port in use."""
+(and what it is refused), the allowances kept per client across reconnects, the one page that drives the pad,
+the pad's stale-input rule and its dead-man switch, TLS, and a clear error for a port in use."""
 from __future__ import annotations
 
 import asyncio
+import http.client
 import json
+import shutil
 import socket
+import ssl
+import subprocess
+import threading
 import time
+import urllib.error
+import urllib.request
+from pathlib import Path
 
 import pytest
 import websockets
+from websockets.sync.client import connect
 
-from lila_core import LilaError
-from conftest import http_status
+from lila_core import LilaError, setups
+from lila_core.plugins import PluginManager
+from lila_core.runner import run_session
+from conftest import http_status, read_steps
+from lila_web import server
 from lila_web.display import WebConfig, WebDisplay
 from lila_web.pad import PadConfig, WebPad
-from lila_web.server import is_loopback
+from lila_web.server import EVENT_BURST, EVENTS_PER_S, INSTRUCTION_BURST, INSTRUCTIONS_PER_S, is_loopback
+
+TOKEN = "sesame-street-1"
 
 
 class Session:
@@ -23,6 +38,7 @@ class Session:
     controls: list = []
     tasks: list = []
     has_grounding = True
+    require_enable = False
 
     def __init__(self) -> None:
         self.instructions: list[str] = []
@@ -75,7 +91,7 @@ def test_every_request_and_websocket_needs_the_token(page):
     with pytest.raises(websockets.exceptions.InvalidStatus) as refused:
         _talk(port, "wrong-one-99", [])
     assert refused.value.response.status_code == 401
-    assert _talk(port, "sesame-street-1", [])[0] == {"type": "hello", "pad": False}
+    assert _talk(port, "sesame-street-1", [])[0] == {"type": "hello", "pad": False, "enable": False}
 
 
 def test_the_page_may_send_instructions_and_core_events_only(page):
@@ -88,6 +104,8 @@ def test_the_page_may_send_instructions_and_core_events_only(page):
         json.dumps({"type": "run", "code": "import os"}),
         '{"type": "pad", "axes": [NaN, 0]}',
         json.dumps({"type": "pad", "axes": [3, 0]}),
+        json.dumps({"type": "pad", "axes": [0, 0], "enable": "yes"}),
+        json.dumps({"type": "event", "name": "enable"}),
         json.dumps(["event", "stop"]),
         "not json at all",
         json.dumps({"type": "instruction", "text": "x" * 5000}),
@@ -97,6 +115,9 @@ def test_the_page_may_send_instructions_and_core_events_only(page):
     reasons = [m["reason"] for m in answers if m["type"] == "refused"]
     assert reasons == ["unknown event 'self-destruct'", "ValueError: an instruction is a non-empty text",
                        "unknown message type 'run'", "not JSON", "pad axes must be two numbers in [-1, 1]",
+                       "pad enable must be true or false",
+                       "'enable' is not a button: the dead-man switch is the input device's own (with the page's "
+                       "pad, hold its Hold-to-move control)",
                        "a message is a JSON object", "not JSON", "message longer than 2048 characters",
                        "binary messages are not accepted"]
 
@@ -128,10 +149,13 @@ def test_the_pad_needs_the_page():
         WebPad(PadConfig()).open()
 
 
-def test_beyond_loopback_a_token_is_generated_and_required():
+def test_beyond_loopback_a_token_is_generated_and_required_and_no_tls_is_warned_of(caplog):
     assert is_loopback("127.0.0.1") and is_loopback("::1") and is_loopback("localhost")
     assert not is_loopback("0.0.0.0") and not is_loopback("192.168.1.20")
     _a_token_is_generated_and_required(WebConfig(host="0.0.0.0", port=0))
+    warned = [r.getMessage() for r in caplog.records if r.name == "lila.web" and r.levelname == "WARNING"]
+    assert any("0.0.0.0 is reachable from other machines and the page is served without TLS" in m and
+               "ui.tls_cert and ui.tls_key" in m for m in warned), warned
 
 
 def _a_token_is_generated_and_required(config: WebConfig) -> None:
@@ -213,6 +237,7 @@ def test_allowed_hosts_and_origins_are_the_setup_s_to_add():
 
 def test_loopback_needs_a_token_too_unless_it_is_turned_off(caplog):
     _a_token_is_generated_and_required(WebConfig(port=0))
+    assert "without TLS" not in caplog.text  # loopback never leaves the machine
     caplog.clear()
     display = WebDisplay(WebConfig(port=0, token="none"))
     display.start(Session())
@@ -244,7 +269,7 @@ def test_a_flood_of_instructions_is_cut(page):
     time.sleep(0.6)
     assert len(_talk(display.page.port, "sesame-street-1", [json.dumps(
         {"type": "instruction", "text": "put the bowl on the tray"})], wait_s=0.2)) >= 1
-    assert session.instructions[-1] == "put the bowl on the tray"  # a new page, a new allowance
+    assert session.instructions[-1] == "put the bowl on the tray"  # the allowance refills with time
 
 
 def test_a_page_that_joins_later_sees_the_current_notice_not_its_history(page):
@@ -289,3 +314,185 @@ def test_a_missed_grasp_s_notice_ends_when_the_gripper_opens_and_the_speed_key_s
     time.sleep(0.2)
     notices, status = seen()
     assert notices == [""] and status[-1]["speed"] == "slow"  # the page takes down only that notice
+
+
+def _flood(port: int, messages: list[dict]) -> list[str]:
+    """Send ``messages`` on a new connection; return the reasons of those refused, once every one was handled
+    (one connection's messages are handled in order: the refusal of a last unknown one marks the end)."""
+    with connect(f"ws://127.0.0.1:{port}/ws?token={TOKEN}") as ws:
+        for m in [*messages, {"type": "end-of-flood"}]:
+            ws.send(json.dumps(m))
+        reasons: list[str] = []
+        while True:
+            got = ws.recv(timeout=10)
+            if isinstance(got, str) and (m := json.loads(got))["type"] == "refused":
+                if m["reason"] == "unknown message type 'end-of-flood'":
+                    return reasons
+                reasons.append(m["reason"])
+
+
+def test_the_allowances_hold_per_client_across_reconnects(page):
+    """A page (or a script with its link) that reconnects gets no new allowance: they are kept per client
+    address. Events but STOP are rate-limited like instructions; STOP, pressed or typed, never is."""
+    display, session = page
+    port = display.page.port
+    begun = time.monotonic()
+    for _ in range(3):  # one client, three connections one after another
+        _flood(port, [{"type": "instruction", "text": "put the bowl on the tray"}] * 5)
+    took = time.monotonic() - begun
+    # one allowance for the three (a fresh one per connection would have let 3 x 2 through)
+    assert 1 <= len(session.instructions) <= INSTRUCTION_BURST + INSTRUCTIONS_PER_S * took, (session.instructions, took)
+
+    begun = time.monotonic()
+    refused = [_flood(port, [{"type": "event", "name": n} for n in ("gripper", "mode", "reset") * 2] +
+                      [{"type": "event", "name": "stop"}] * 3) for _ in range(3)]
+    took = time.monotonic() - begun
+    pressed = [e for e in session.events if e != "stop"]
+    assert 1 <= len(pressed) <= EVENT_BURST + EVENTS_PER_S * took, (pressed, took)
+    assert set(sum(refused, [])) == {"too many button presses: at most 4 a second (STOP always works)"}
+    assert len(sum(refused, [])) == 3 * 6 - len(pressed)
+    assert session.events.count("stop") == 9  # every STOP, the allowance long spent
+    assert _flood(port, [{"type": "instruction", "text": "stop!"}]) == []  # a typed STOP too
+    assert session.instructions[-1] == "stop!"
+
+
+def _until(ws, kind: str) -> dict:  # type: ignore[no-untyped-def]
+    """The next JSON message of type ``kind`` on a sync WebSocket."""
+    while True:
+        got = ws.recv(timeout=10)
+        if isinstance(got, str) and (m := json.loads(got))["type"] == kind:
+            return m
+
+
+def _eventually(check, timeout: float = 5.0) -> bool:  # type: ignore[no-untyped-def]
+    end = time.monotonic() + timeout
+    while time.monotonic() < end:
+        if check():
+            return True
+        time.sleep(0.01)
+    return False
+
+
+def test_one_page_drives_the_pad_the_others_watch_until_they_take_over(page):
+    display, session = page
+    pad = WebPad(PadConfig(fresh_s=1.0))
+    pad.open()
+
+    def axes() -> tuple[float, ...] | None:
+        frame = pad.read()
+        return None if frame is None else frame.axes
+
+    url = f"ws://127.0.0.1:{display.page.port}/ws?token={TOKEN}"
+    with connect(url) as a, connect(url) as b:
+        assert _until(a, "driver") == _until(b, "driver") == {"type": "driver", "yours": False, "free": True}
+        a.send(json.dumps({"type": "pad", "axes": [0.5, 0]}))  # the first to send a position drives
+        assert _until(a, "driver")["yours"] is True
+        assert _until(b, "driver") == {"type": "driver", "yours": False, "free": False}  # told it watches
+        assert _eventually(lambda: axes() == (0.5, 0.0))
+        b.send(json.dumps({"type": "pad", "axes": [-1, 0]}))
+        b.send(json.dumps({"type": "event", "name": "stop"}))
+        assert _eventually(lambda: session.events == ["stop"])  # a watcher may always STOP ...
+        assert axes() == (0.5, 0.0)  # ... but its pad moves nothing
+        b.send(json.dumps({"type": "take_over"}))  # until its person asks
+        assert _until(b, "driver")["yours"] is True
+        assert _until(a, "driver") == {"type": "driver", "yours": False, "free": False}
+        assert pad.read() is None  # the old driver's last position is dropped, never used for the new one
+        a.send(json.dumps({"type": "pad", "axes": [0.5, 0]}))
+        b.send(json.dumps({"type": "pad", "axes": [-1, 0.25]}))
+        assert _eventually(lambda: axes() == (-1.0, 0.25))
+        a.send(json.dumps({"type": "pad", "axes": [0.5, 0]}))
+        time.sleep(0.2)
+        assert axes() == (-1.0, 0.25)
+        b.close()  # the driver leaves: the pad is free, and the next page to send a position drives it
+        assert _until(a, "driver") == {"type": "driver", "yours": False, "free": True}
+        a.send(json.dumps({"type": "pad", "axes": [0.5, 0]}))
+        assert _until(a, "driver")["yours"] is True and _eventually(lambda: axes() == (0.5, 0.0))
+    pad.close()
+
+
+def test_with_require_enable_the_pad_s_frames_carry_enable_only_while_held(tmp_path):
+    """A real session (cross2d, the page's pad, ``safety.require_enable``): the page is told to show its
+    hold-to-move control; the arm moves only while the positions say it is held, and a display's ``enable``
+    event is refused (the dead-man switch is the device's own)."""
+    said: dict = {}
+
+    def operate() -> None:
+        assert _eventually(lambda: server.current() is not None and server.current().hello["pad"], 30)
+        with connect(f"ws://127.0.0.1:{server.current().port}/ws?token={TOKEN}") as ws:
+            said["hello"] = _until(ws, "hello")
+            begun = time.monotonic()
+            while (now := time.monotonic() - begun) < 2.0:
+                ws.send(json.dumps({"type": "pad", "axes": [1.0, 0.0], "enable": now < 1.0}))
+                if now >= 1.0 and "refused" not in said:
+                    ws.send(json.dumps({"type": "event", "name": "enable"}))
+                    said["refused"] = _until(ws, "refused")["reason"]
+                time.sleep(0.05)
+
+    data = {"robot": {"type": "cross2d", "scene": "cross"}, "input": {"type": "web"},
+            "controller": {"type": "direct"}, "ui": {"type": "web", "port": 0, "token": TOKEN},
+            "safety": {"require_enable": True}, "session": {"duration_s": 2.6}, "log": {"dir": str(tmp_path / "s")}}
+    operator = threading.Thread(target=operate, daemon=True)
+    operator.start()
+    _, folder = run_session(setups.build(data, PluginManager().registry))
+    operator.join(5)
+    assert said["hello"]["enable"] is True and said["hello"]["pad"] is True
+    assert "dead-man switch is the input device's own" in said["refused"]
+    steps = [r for r in read_steps(folder) if r["axes"] and not r.get("ramp")]  # the pad's fresh positions
+    held = [i for i, r in enumerate(steps) if "enable" in r["events"]]
+    released = [i for i, r in enumerate(steps) if "enable" not in r["events"]]
+    assert len(held) >= 10 and len(released) >= 10 and max(held) < min(released)
+    assert not any("not_enabled" in steps[i]["safety"] for i in held)
+    assert all("not_enabled" in steps[i]["safety"] for i in released)
+    assert steps[max(held)]["q"][0] > steps[min(held)]["q"][0] + 0.1  # held: it moved
+    # released (or "enabled" by a display), it holds: from the step after the last held command on, never moves
+    assert len({tuple(steps[i]["q"]) for i in released[1:]}) == 1
+
+
+def _certificate(folder: Path) -> tuple[Path, Path]:
+    """A self-signed certificate for 127.0.0.1 and localhost, made with the openssl command."""
+    openssl = shutil.which("openssl")
+    if openssl is None:
+        pytest.skip("the openssl command is not installed (Debian: apt-get install openssl)")
+    cert, key = folder / "cert.pem", folder / "key.pem"
+    subprocess.run([openssl, "req", "-x509", "-newkey", "ec", "-pkeyopt", "ec_paramgen_curve:prime256v1", "-nodes",
+                    "-days", "1", "-subj", "/CN=127.0.0.1", "-addext", "subjectAltName=IP:127.0.0.1,DNS:localhost",
+                    "-keyout", str(key), "-out", str(cert)], check=True, capture_output=True, timeout=60)
+    return cert, key
+
+
+def test_with_a_certificate_the_page_is_served_over_tls(tmp_path, caplog):
+    cert, key = _certificate(tmp_path)
+    display = WebDisplay(WebConfig(host="0.0.0.0", port=0, token=TOKEN, tls_cert=cert, tls_key=key))
+    display.start(Session())
+    try:
+        port = display.page.port
+        assert display.page.url == f"https://0.0.0.0:{port}/?token={TOKEN}"
+        trusted = ssl.create_default_context(cafile=str(cert))  # a client that trusts this certificate only
+        with urllib.request.urlopen(f"https://127.0.0.1:{port}/?token={TOKEN}", context=trusted, timeout=10) as r:
+            assert r.status == 200 and b"operator's page" in r.read()
+        with pytest.raises(urllib.error.URLError, match="CERTIFICATE_VERIFY_FAILED"):  # it is the one given
+            urllib.request.urlopen(f"https://127.0.0.1:{port}/?token={TOKEN}", timeout=10)
+        with pytest.raises((OSError, http.client.HTTPException)):  # no page in clear text
+            urllib.request.urlopen(f"http://127.0.0.1:{port}/?token={TOKEN}", timeout=10)
+        with connect(f"wss://127.0.0.1:{port}/ws?token={TOKEN}", ssl=trusted, origin=f"https://127.0.0.1:{port}") as ws:
+            assert _until(ws, "hello")["type"] == "hello"
+            ws.send(json.dumps({"type": "event", "name": "stop"}))
+            time.sleep(0.2)
+        with pytest.raises(websockets.exceptions.InvalidStatus):  # the token still gates it
+            connect(f"wss://127.0.0.1:{port}/ws?token=wrong-one-99", ssl=trusted)
+    finally:
+        display.close()
+    assert "without TLS" not in caplog.text
+
+
+def test_tls_needs_a_certificate_and_its_key_that_load(tmp_path):
+    cert, key = _certificate(tmp_path)
+    with pytest.raises(ValueError, match="tls_cert and tls_key go together"):
+        WebConfig(tls_cert=cert)
+    with pytest.raises(ValueError, match="does not point to a file"):
+        WebConfig(tls_cert=tmp_path / "missing.pem", tls_key=key)
+    bad = tmp_path / "bad.pem"
+    bad.write_text("not a certificate\n")
+    display = WebDisplay(WebConfig(port=0, tls_cert=bad, tls_key=key))
+    with pytest.raises(LilaError, match=r"cannot serve the page over TLS with ui\.tls_cert=.*bad\.pem"):
+        display.start(Session())

@@ -10,7 +10,7 @@ import sys
 import time
 
 import numpy as np
-from pydantic import BaseModel, ConfigDict, Field, SecretStr, field_validator, model_validator
+from pydantic import BaseModel, ConfigDict, Field, FilePath, SecretStr, field_validator, model_validator
 
 from lila_core import CORE_EVENTS, Display, DisplaySession
 from lila_core.display import AT_LIMIT, MAX_INSTRUCTION, MISSED, NO_MODES, GraspCheck, ending, holds, speed_of
@@ -39,6 +39,9 @@ class WebConfig(BaseModel):
     frame_scale: float = Field(1.0, ge=0.1, le=1.0, description="frame size, as a fraction of the camera's "
                                "(the whole: a newcomer could not judge a 2 cm offset at half)")
     jpeg_quality: int = Field(75, ge=20, le=95)
+    tls_cert: FilePath | None = Field(None, description="certificate (PEM) to serve the page over HTTPS/WSS with; "
+                                      "with tls_key")
+    tls_key: FilePath | None = Field(None, description="the certificate's private key (PEM)")
 
     @field_validator("token")
     @classmethod
@@ -52,6 +55,8 @@ class WebConfig(BaseModel):
         if self.token is not None and self.token.get_secret_value() == NO_TOKEN and not is_loopback(self.host):
             raise ValueError(f"token: {NO_TOKEN!r} is allowed on loopback only; {self.host} is reachable from "
                              "other machines")
+        if (self.tls_cert is None) != (self.tls_key is None):
+            raise ValueError("tls_cert and tls_key go together: the certificate and its private key")
         return self
 
 
@@ -71,12 +76,18 @@ class WebDisplay(Display):
         given = c.token.get_secret_value() if c.token is not None else None
         token = None if given == NO_TOKEN else given or secrets.token_urlsafe(18)
         self.session = session
-        self.page = OperatorPage(c.host, c.port, token, self.handle, tuple(c.allow_hosts), tuple(c.allow_origins))
+        tls = (str(c.tls_cert), str(c.tls_key)) if c.tls_cert is not None and c.tls_key is not None else None
+        self.page = OperatorPage(c.host, c.port, token, self.handle, tuple(c.allow_hosts), tuple(c.allow_origins),
+                                 tls=tls, require_enable=session.require_enable)
         self.page.start()
         print(f"operator page: {self.page.url}", file=sys.stderr, flush=True)  # the one place the token is shown
         if token is None:
             log.warning("ui.token is 'none': any program on this machine may drive the arm through the page "
                         "(other web pages are still refused by the Origin and Host checks)")
+        if tls is None and not is_loopback(c.host):
+            log.warning("ui.host %s is reachable from other machines and the page is served without TLS: its token, "
+                        "instructions and camera cross the network readable by anyone on it; give ui.tls_cert and "
+                        "ui.tls_key to serve it over HTTPS", c.host)
 
     # -- what the page may do ------------------------------------------------------------------------------
     def handle(self, message: dict) -> str | None:
@@ -98,6 +109,9 @@ class WebDisplay(Display):
             name = message.get("name")
             if name not in CORE_EVENTS:
                 return f"unknown event {name!r}"
+            if name == "enable":  # the core ignores a display's enable; the page says so rather than pretend
+                return ("'enable' is not a button: the dead-man switch is the input device's own (with the page's "
+                        "pad, hold its Hold-to-move control)")
             self.session.send_event(name)
             if name == "stop":
                 log.warning("STOP from the operator's page")
@@ -108,7 +122,10 @@ class WebDisplay(Display):
                     isinstance(a, int | float) and not isinstance(a, bool) and math.isfinite(a) and -1 <= a <= 1
                     for a in axes)):
                 return "pad axes must be two numbers in [-1, 1]"
-            self.page.set_pad((float(axes[0]), float(axes[1])), time.perf_counter())
+            enable = message.get("enable", False)
+            if not isinstance(enable, bool):
+                return "pad enable must be true or false"
+            self.page.set_pad((float(axes[0]), float(axes[1])), time.perf_counter(), enable)
             return None
         return f"unknown message type {kind!r}"
 

@@ -2,7 +2,9 @@
 
 The page sends the pad's position about 20 times a second while it is open and visible, also when the pad is
 at rest; a position older than ``fresh_s`` is no data, so a page that stops sending (closed, hidden, its
-connection lost) stops the arm through the loop's stale-input rule like any other device.
+connection lost) stops the arm through the loop's stale-input rule like any other device. Only the page that
+drives the pad is read (see :class:`lila_web.server.OperatorPage`); with ``safety.require_enable`` its frames
+carry ``enable`` only while that page's hold-to-move control is held, as a joystick's dead-man button would.
 """
 from __future__ import annotations
 
@@ -46,10 +48,10 @@ class WebPad(InputDevice):
     def read(self) -> InputFrame | None:
         if self.page is None:
             return None
-        axes, t = self.page.pad()
+        axes, t, enable = self.page.pad()
         if t is None or time.perf_counter() - t > self.config.fresh_s:
             return None
-        return InputFrame(axes=axes)
+        return InputFrame(axes=axes, events=frozenset({"enable"}) if enable else frozenset())
 
     def close(self) -> None:
         self.page = None

@@ -3,6 +3,8 @@ uvicorn in a background thread (its own asyncio loop), so the control loop never
 
 The page's JSON messages go to ``on_message`` (which answers None, or why it refuses); status and events go out
 as JSON text, camera frames as binary JPEG. A slow browser gets the newest status and frame, never a backlog.
+What the server itself decides, before ``on_message``: the allowances of instructions and events (kept per
+client address, so a reconnect does not refill them), and which one page drives the pad.
 """
 from __future__ import annotations
 
@@ -13,6 +15,7 @@ import ipaddress
 import json
 import logging
 import socket
+import ssl
 import threading
 import time
 from collections import deque
@@ -28,9 +31,14 @@ log = logging.getLogger("lila.web")
 
 #: the largest message the page may send (an instruction is at most 300 characters)
 MAX_MESSAGE = 2048
-#: instructions one page may send: this many per second, and this many at once
+#: instructions one client may send: this many per second, and this many at once
 INSTRUCTIONS_PER_S = 2.0
 INSTRUCTION_BURST = 2
+#: core events but STOP (reset, gripper, mode) and "take over" one client may send: per second, and at once
+EVENTS_PER_S = 4.0
+EVENT_BURST = 4
+#: client addresses whose allowances are kept; beyond it, those refilled to the full are forgotten
+MAX_CLIENTS_KEPT = 256
 
 _current: "OperatorPage | None" = None
 
@@ -58,25 +66,51 @@ def _no_constants(name: str) -> Any:
     raise ValueError(f"{name} is not a number a page may send")
 
 
-class _Client:
-    """One open page: what is waiting to be sent to it, and its allowance of instructions (a token bucket:
-    ``INSTRUCTION_BURST`` at once, refilled at ``INSTRUCTIONS_PER_S``)."""
+class _Bucket:
+    """A token bucket: ``burst`` at once, refilled at ``rate`` a second."""
+
+    def __init__(self, rate: float, burst: int) -> None:
+        self.rate, self.burst = rate, float(burst)
+        self.tokens, self.checked = self.burst, time.monotonic()
+
+    def _refill(self) -> None:
+        now = time.monotonic()
+        self.tokens = min(self.burst, self.tokens + (now - self.checked) * self.rate)
+        self.checked = now
+
+    def take(self) -> bool:
+        self._refill()
+        if self.tokens < 1.0:
+            return False
+        self.tokens -= 1.0
+        return True
+
+    @property
+    def full(self) -> bool:
+        self._refill()
+        return self.tokens >= self.burst
+
+
+class _Allowance:
+    """What one client (one remote address) may still send. Kept by address, not by connection: a page, or a
+    script with its link, that reconnects must not start a fresh allowance each time."""
 
     def __init__(self) -> None:
+        self.instructions = _Bucket(INSTRUCTIONS_PER_S, INSTRUCTION_BURST)
+        self.events = _Bucket(EVENTS_PER_S, EVENT_BURST)
+
+
+class _Client:
+    """One open page (one WebSocket connection): what is waiting to be sent to it, where it comes from, and
+    what it was last told of the pad (so a watching page is told once, not at 20 Hz)."""
+
+    def __init__(self, address: str) -> None:
+        self.address = address
         self.wake = asyncio.Event()
         self.messages: deque[dict] = deque(maxlen=64)
         self.status: dict | None = None
         self.frame: bytes | None = None
-        self.allowance, self.checked = float(INSTRUCTION_BURST), time.monotonic()
-
-    def may_instruct(self) -> bool:
-        now = time.monotonic()
-        self.allowance = min(INSTRUCTION_BURST, self.allowance + (now - self.checked) * INSTRUCTIONS_PER_S)
-        self.checked = now
-        if self.allowance < 1.0:
-            return False
-        self.allowance -= 1.0
-        return True
+        self.told: dict | None = None  # the last "driver" message sent to it
 
 
 def _header(scope: dict, name: bytes) -> str | None:
@@ -196,16 +230,23 @@ class Guard:
 
 
 class OperatorPage:
+    """The server of one session's page. ``tls`` (certificate file, key file) serves it over HTTPS and WSS."""
+
     def __init__(self, host: str, port: int, token: str | None, on_message: Callable[[dict], str | None],
-                 allow_hosts: tuple[str, ...] = (), allow_origins: tuple[str, ...] = ()):
+                 allow_hosts: tuple[str, ...] = (), allow_origins: tuple[str, ...] = (),
+                 tls: tuple[str, str] | None = None, require_enable: bool = False):
         self.host, self.port, self.token, self.on_message = host, port, token, on_message
-        self.allow_hosts, self.allow_origins = allow_hosts, allow_origins
+        self.allow_hosts, self.allow_origins, self.tls = allow_hosts, allow_origins, tls
         self.clients: set[_Client] = set()
-        self.hello: dict = {"type": "hello", "pad": False}
+        self.allowances: dict[str, _Allowance] = {}  # by client address; touched on the server's thread only
+        self.driver: _Client | None = None  # the one page whose pad positions are used
+        #: ``enable``: the session's dead-man switch must be held (safety.require_enable), so pages show theirs
+        self.hello: dict = {"type": "hello", "pad": False, "enable": require_enable}
         self.last: dict[str, dict] = {}  # the newest status and event of each kind, for a page that joins late
         self.last_lock = threading.Lock()  # written by the display's thread, read by the server's as a page joins
         self.pad_axes: tuple[float, ...] = (0.0, 0.0)
         self.pad_t: float | None = None  # perf_counter of the newest pad message
+        self.pad_enable = False  # the newest pad message had the page's hold-to-move control held
         self.pad_lock = threading.Lock()
         self.refusals = 0
         self._loop: asyncio.AbstractEventLoop | None = None
@@ -217,7 +258,8 @@ class OperatorPage:
     @property
     def url(self) -> str:
         host = f"[{self.host}]" if ":" in self.host else self.host
-        return f"http://{host}:{self.port}/" + (f"?token={self.token}" if self.token else "")
+        scheme = "https" if self.tls else "http"
+        return f"{scheme}://{host}:{self.port}/" + (f"?token={self.token}" if self.token else "")
 
     # -- the app -----------------------------------------------------------------------------------------
     def _app(self) -> Any:
@@ -244,10 +286,12 @@ class OperatorPage:
 
     async def _socket(self, websocket: Any) -> None:
         await websocket.accept()
-        client = _Client()
+        client = _Client(websocket.client.host if websocket.client else "?")
         client.messages.append(self.hello)
         with self.last_lock:
             client.messages.extend(self.last.values())
+        if self.hello["pad"]:  # who drives the pad: a page that was watching stays so until its person asks
+            self._tell(client)
         client.wake.set()
         self.clients.add(client)
         sender = asyncio.create_task(self._send(websocket, client))
@@ -266,6 +310,8 @@ class OperatorPage:
         finally:
             self.clients.discard(client)
             sender.cancel()
+            if self.driver is client:  # the pad is free: the next page to send a position drives it
+                self._drive(None)
 
     def _handle(self, text: str | None, client: _Client) -> str | None:
         if text is None:
@@ -278,12 +324,55 @@ class OperatorPage:
             return "not JSON"
         if not isinstance(data, dict):
             return "a message is a JSON object"
-        if data.get("type") == "instruction" and not _is_stop(data.get("text")) and not client.may_instruct():
+        kind = data.get("type")
+        allowance = self._allowance(client)  # STOP, pressed or typed, never waits for one
+        if kind == "instruction" and not _is_stop(data.get("text")) and not allowance.instructions.take():
             return f"too many instructions: at most {INSTRUCTIONS_PER_S:g} a second"
+        if (kind == "take_over" or (kind == "event" and data.get("name") != "stop")) and not allowance.events.take():
+            return f"too many button presses: at most {EVENTS_PER_S:g} a second (STOP always works)"
+        if kind == "take_over":
+            if not self.hello["pad"]:
+                return "this session's input is not the page's pad: there is nothing to take over"
+            if self.driver is not client:
+                log.info("web page: the pad is taken over by a page from %s", client.address)
+                self._drive(client)
+            return None
+        if kind == "pad" and self.hello["pad"]:
+            if self.driver is None:  # the first page to send a position drives the pad
+                self._drive(client)
+            elif self.driver is not client:  # another page drives it: this one watches, until its person asks
+                self._tell(client)
+                return None
         try:
             return self.on_message(data)
         except Exception as exc:  # the session's answer to a bad message is a refusal, never a crash
             return f"{type(exc).__name__}: {exc}"
+
+    def _allowance(self, client: _Client) -> _Allowance:
+        allowance = self.allowances.get(client.address)
+        if allowance is None:
+            if len(self.allowances) >= MAX_CLIENTS_KEPT:  # forget only those with nothing left to hold against
+                for address in [a for a, kept in self.allowances.items()
+                                if kept.instructions.full and kept.events.full]:
+                    del self.allowances[address]
+            allowance = self.allowances[client.address] = _Allowance()
+        return allowance
+
+    def _drive(self, client: _Client | None) -> None:
+        """Make ``client`` (None: nobody) the page that drives the pad, and tell every page. The old driver's
+        last position is dropped, so the arm never moves on a position its new driver did not send."""
+        self.driver = client
+        self.set_pad((0.0, 0.0), None)
+        for each in self.clients:
+            self._tell(each)
+
+    def _tell(self, client: _Client) -> None:
+        """Tell one page whether it drives the pad (``yours``) and, if not, whether another page does."""
+        message = {"type": "driver", "yours": self.driver is client, "free": self.driver is None}
+        if client.told != message:
+            client.told = message
+            client.messages.append(message)
+            client.wake.set()
 
     @staticmethod
     async def _send(websocket: Any, client: _Client) -> None:
@@ -335,13 +424,16 @@ class OperatorPage:
         self.hello = {**self.hello, "pad": True}
         self._later(self._deliver, "messages", self.hello)
 
-    def set_pad(self, axes: tuple[float, ...], t: float) -> None:
+    def set_pad(self, axes: tuple[float, ...], t: float | None, enable: bool = False) -> None:
+        """The driving page's newest position (``t``: its perf_counter; None: no position), and whether its
+        hold-to-move control was held as it was sent."""
         with self.pad_lock:
-            self.pad_axes, self.pad_t = axes, t
+            self.pad_axes, self.pad_t, self.pad_enable = axes, t, enable
 
-    def pad(self) -> tuple[tuple[float, ...], float | None]:
+    def pad(self) -> tuple[tuple[float, ...], float | None, bool]:
+        """The pad's axes, when they were sent (None: never), and whether enable was held (the loop's thread)."""
         with self.pad_lock:
-            return self.pad_axes, self.pad_t
+            return self.pad_axes, self.pad_t, self.pad_enable
 
     # -- life ----------------------------------------------------------------------------------------------
     def start(self, timeout: float = 15.0) -> None:
@@ -359,9 +451,18 @@ class OperatorPage:
             raise LilaError(f"ui: cannot serve the page on {self.host}:{self.port}: {exc.strerror or exc}; "
                             "choose another with --set ui.port=N (0 picks a free one)") from None
         self.port = sock.getsockname()[1]
+        tls: dict[str, str] = {}
+        if self.tls is not None:
+            try:  # a wrong file is said here, not as a server thread that never answers
+                ssl.create_default_context(ssl.Purpose.CLIENT_AUTH).load_cert_chain(*self.tls)
+            except (OSError, ssl.SSLError) as exc:
+                sock.close()
+                raise LilaError(f"ui: cannot serve the page over TLS with ui.tls_cert={self.tls[0]} and "
+                                f"ui.tls_key={self.tls[1]}: {exc}") from None
+            tls = {"ssl_certfile": self.tls[0], "ssl_keyfile": self.tls[1]}
         config = uvicorn.Config(self._app(), log_level="warning", access_log=False, lifespan="on",
-                                ws="websockets-sansio",
-                                timeout_graceful_shutdown=1, ws_max_size=MAX_MESSAGE * 4)
+                                ws="websockets-sansio", timeout_graceful_shutdown=1, ws_max_size=MAX_MESSAGE * 4,
+                                **tls)  # type: ignore[arg-type]
         self._server = uvicorn.Server(config)
         self._thread = threading.Thread(target=self._server.run, kwargs={"sockets": [sock]}, name="lila-web",
                                         daemon=True)
