@@ -154,6 +154,7 @@ class ControlLoop:
         self._hand_told = False
         self._posted_lock = threading.Lock()  # guards them, and the start of the grounding worker
         self._interrupted = False  # Ctrl-C pressed: the session ends at the next step
+        self._reset_step = False  # this step did a reset (its time is the session's own work, see _tick)
         self.state: RobotState | None = None  # the robot's state this step acts on (what a person sees of it)
         self._stepped: RobotState | None = None  # a stepped session's next state (begin / advance)
         self._wall0 = 0.0  # when a stepped session began
@@ -311,6 +312,7 @@ class ControlLoop:
             self.homing = None  # nor to go on driving home
         if "reset" in events:
             state, said_reset = self._reset(state)
+            self._reset_step = True  # laying the scene out again may take longer than a period: not "behind"
         # the device's freshness is noted after the reset: laying the scene out again takes time in a real-time
         # session that is the session's, not the device's silence
         self._safety.note_input(frame, disconnected)
@@ -515,12 +517,15 @@ class ControlLoop:
         if self.options.fast:
             self.clock.t = k * self.period  # type: ignore[attr-defined]  # no accumulated rounding
             return started
+        excused, self._reset_step = self._reset_step, False
         target = started + k * self.period
         now = time.perf_counter()
         if now < target:
             time.sleep(target - now)
         elif now - target > self.period:
-            if k > 1:  # the first step does the session's one-time work (the first frame, first decode): no alarm
+            # the first step does the session's one-time work (the first frame, first decode), a reset's step lays
+            # the scene out again: neither is the loop falling behind
+            if k > 1 and not excused:
                 self._warn("behind", f"control loop is falling behind: a step took "
                                      f"{(now - target) * 1e3 + self.period * 1e3:.1f} ms at {self.options.control_hz:g} Hz")
             return now - k * self.period

@@ -543,10 +543,11 @@ class SlowReset(Cross2D):
 
 def test_a_slow_reset_is_not_read_as_the_device_s_silence():
     """In real time, the step of a reset that took 0.25 s is not 'no fresh input from the device': the device
-    gave its frame that step; the time was the session's own."""
+    gave its frame that step; the time was the session's own, and the loop is not "falling behind" for it."""
     frames = [InputFrame(axes=(0.5, 0.0))] * 5 + [InputFrame(axes=(0.0, 0.0), events=frozenset({"reset"}))] + \
         [InputFrame(axes=(0.0, 0.0))]
     robot = SlowReset(Cross2DConfig())
     lp = ControlLoop(robot, Scripted(frames), DirectController(DirectConfig()), LoopOptions(fast=False, steps=12))
     summary = lp.run()
     assert "stale_input" not in summary["safety_events"], summary["safety_events"]
+    assert not any("falling behind" in w for w in summary["warnings"]), summary["warnings"]
