@@ -24,6 +24,9 @@ pytestmark = pytest.mark.slow
 SHOULDER_FLOOR = -0.5
 #: each stick axis drives one joint at a tenth of its speed: joint-level tests
 JOINTS_SLOWLY = ("--controller", "direct", "--set", "controller.gain=0.1")
+#: the end-effector speed rules at their widest, so a joint alone is held by the filter's joint-speed cap (half
+#: the datasheet's) and its braking before the limits (the default 0.5 rad/s of tool rotation would hold it first)
+AT_THE_JOINT_CAP = ("--set", "safety.max_ee_speed=1.0", "--set", "safety.max_ee_angular_speed=3.0")
 
 
 def missed_cycles(summary: dict) -> str | None:
@@ -311,7 +314,8 @@ def test_no_host_or_a_robot_that_is_not_there_is_one_clear_line(cli, tmp_path, s
 def test_stop_ramps_to_rest_and_bad_input_never_makes_the_robot_abort(cli, tmp_path, sim):
     """STOP while the base turns: the filter's ramp brings the command to zero within its steps and the arm to
     rest; a replay of non-finite values, a spike and a silence after that never gets a command the simulator
-    (both enforce flags on) flags: no motion aborted."""
+    (both enforce flags on) flags: no motion aborted. The session's side (its events, the ramp and the rest in
+    steps.jsonl) is checked always; missed 1 kHz cycles on a loaded machine skip only the simulator's check."""
     lines = [{"t": round(i * 0.05, 2), "axes": [1.0, 0.0]} for i in range(20)]
     lines.append({"t": 1.0, "axes": [1.0, 0.0], "events": ["stop"]})
     lines += [{"t": round(1.05 + i * 0.05, 2), "axes": [1.0, 0.0]} for i in range(19)]
@@ -326,21 +330,29 @@ def test_stop_ramps_to_rest_and_bad_input_never_makes_the_robot_abort(cli, tmp_p
               timeout=120)
     assert res.returncode == 0, res.stderr
     summary = json.loads(res.stdout)
-    no_aborted_motion(summary)  # the robot flagged no command (missed cycles on a loaded machine: a skip)
-    assert "robot_fault" not in summary["safety_events"], res.stderr
+    missed = missed_cycles(summary)  # a fault other than missed cycles fails here; those skip at the end
     assert {"stop", "nonfinite", "stale_input"} <= set(summary["safety_events"])
     steps = read_steps(tmp_path / "s")
     stop = next(i for i, r in enumerate(steps) if "stop" in r["events"])
-    speed = np.abs(np.asarray(steps[stop - 1]["cmd_safe"])).max()
+    reset = next(i for i, r in enumerate(steps) if "reset" in r["events"])
     from lila_franka.link import ACCEL
 
     # the filter's deceleration: its own 5 rad/s^2, or what the arm reports it follows (RobotLimits.ddq_max)
-    ramp = int(np.ceil(speed / (min(5.0, 0.85 * ACCEL) * 0.05))) + 1
-    assert speed > 0.1 and not np.any(steps[stop + ramp]["cmd_safe"])
-    reset = next(i for i, r in enumerate(steps) if "reset" in r["events"])
+    accel = min(5.0, 0.85 * ACCEL)
+    speeds = np.array([np.abs(np.asarray(r["cmd_safe"])).max() for r in steps[stop - 1:reset]])
+    ramp = int(np.ceil(speeds[0] / (accel * 0.05))) + 1
+    # the base was turning when STOP came (unless the robot had already stopped it: a fault before STOP latched
+    # the filter's own ramp, and only missed cycles get that far)
+    assert speeds[0] > 0.1 or any("robot_fault" in r["safety"] for r in steps[:stop]), speeds[0]
+    # a ramp, never a jump: each step's speed no higher than the last and lower by at most the deceleration's
+    assert np.all(np.diff(speeds) <= 1e-9) and np.all(np.diff(speeds) >= -accel * 0.05 - 1e-9), speeds
+    assert not np.any(speeds[ramp + 1:])  # zero within the ramp's steps, and while STOP holds
     q = np.array([r["q"] for r in steps[stop + ramp + 6:reset]])  # the 1 kHz ramp and the state's lag after it
     assert np.abs(np.diff(q, axis=0)).max() < 0.002  # at rest while STOP holds
     assert summary["final_speed"] < 0.05  # read as the filter's ramp ends; the 1 kHz ramp finishes after it
+    if missed is not None:  # the robot's own side: it flagged no command
+        pytest.skip(missed)
+    assert "robot_fault" not in summary["safety_events"], res.stderr
 
 
 def test_a_stale_target_brings_the_arm_to_rest_by_itself(sim):
@@ -357,6 +369,131 @@ def test_a_stale_target_brings_the_arm_to_rest_by_itself(sim):
     finally:
         link.close()
     assert not link.process.is_alive()
+
+
+def test_the_link_s_clamp_stops_a_stalled_joint_inside_the_margin_and_under_the_robot_s_speed_limits():
+    """The link's 1 kHz loop alone (no robot: the position integrated from what it sends), fed by the session's
+    own safety filter at 20 Hz driving a joint at its joint-speed cap toward a limit, for every joint and both
+    limits: a session that goes silent once the joint is 0.2 rad from the margin (the filter's 0.91 rad/s
+    there, for joints 1-4), and one that never does; and joints 1 and 2 stalled on a robot whose cycles come
+    1.5 ms apart. Each joint stops inside the margin, never faster than the FR3's position-based velocity limit
+    (arm.DQ_OFFSET, arm.DQ_DECEL: past it the robot aborts the motion), within the link's acceleration and jerk.
+    Without the clamp the stall carries joint 1 0.29 rad, past the margin."""
+    from lila_core import Command, InputFrame, RobotLimits, RobotState
+    from lila_core.safety import SafetyConfig, SafetyFilter
+    from lila_franka import arm
+    from lila_franka.link import ACCEL, DT, JERK, STALE_S, limited, toward_limits
+
+    margin = SafetyConfig().joint_limit_margin
+    # one lane per case (joint, direction, stalled, the robot's cycle in ms, clamped)
+    cases = [(j, toward, stall, 1.0, True) for stall in (True, False) for toward in (1.0, -1.0) for j in range(7)]
+    cases += [(0, 1.0, True, 1.5, True), (1, -1.0, True, 1.5, True), (0, 1.0, True, 1.0, False)]
+    n, lanes = len(cases), np.arange(len(cases))
+    joint, toward, stalls, pace, clamped = (np.array(column) for column in zip(*cases))
+    limit = np.where(toward > 0, arm.Q_MAX[joint], arm.Q_MIN[joint])
+    backend = RobotLimits(arm.Q_MIN, arm.Q_MAX, arm.DQ_MAX, ddq_max=0.85 * ACCEL)  # the backend's, no Jacobian
+    clocks = np.zeros(n)  # each lane's session time: its robot's cycles, pace ms each
+    filters = [SafetyFilter(SafetyConfig(), backend, 0.05, lambda i=i: clocks[i], teleports=False) for i in lanes]
+    q, v, a = np.tile(arm.HOME, (n, 1)), np.zeros((n, 7)), np.zeros((n, 7))
+    q[lanes, joint] = limit - toward * (margin + 0.8)
+    stick = np.zeros((n, 7))
+    stick[lanes, joint] = toward * 10.0
+    target, given, sent = np.zeros((n, 7)), np.zeros(n), np.full(n, -1)
+    for k in range(3000):
+        clocks[:] = k * DT * pace
+        room = toward * (limit - q[lanes, joint]) - margin
+        due = (clocks // 0.05 > sent) & (~stalls | (room > 0.2) | (k == 0))  # a stalled session sends no more
+        for i in np.flatnonzero(due):
+            filters[i].note_input(InputFrame(axes=(1.0,), t=clocks[i]))
+            state = RobotState(q[i], v[i], np.zeros(7), 0.0, clocks[i])
+            target[i] = filters[i].filter(Command(joint_velocity=stick[i]), state).command.joint_velocity
+            given[i], sent[i] = clocks[i], clocks[i] // 0.05
+        aim = np.where((clocks - given <= STALE_S)[:, None], target, 0.0)
+        aim = np.where(clamped[:, None], toward_limits(aim, q, margin, pace[:, None]), aim)
+        v_new, a_new = limited(aim, v, a, DT)  # one step a cycle, however long the cycle
+        assert np.abs(a_new).max() <= ACCEL + 1e-9 and np.abs(a_new - a).max() <= JERK * DT + 1e-9
+        v, a = v_new, a_new
+        q = q + v * DT * pace[:, None]
+        # the robot's limit on the speed it is sent, at the position it reports (its tolerance: 1e-3 rad/s)
+        robot = np.sqrt(2.0 * arm.DQ_DECEL[joint] * np.maximum(toward * (limit - q[lanes, joint]), 0.0))
+        over = toward * v[lanes, joint] - np.maximum(robot - arm.DQ_OFFSET[joint], 0.0)
+        assert np.all(over[clamped] <= 1e-3), [cases[i] for i in np.flatnonzero(clamped & (over > 1e-3))]
+    assert np.abs(v).max() < 1e-9  # all at rest
+    past = toward * (q[lanes, joint] - limit) + margin  # how far past the margin each joint came to rest
+    assert past[-1] > 0.08, past[-1]  # the case the clamp is for: 0.29 rad of travel in 0.2 rad of room
+    wrong = [(cases[i], round(float(past[i]), 4)) for i in np.flatnonzero(clamped & ((past <= -0.04) | (past > 0)))]
+    assert not wrong  # inside the margin, and close to it (the stall's braking; else the filter's own stop)
+    at = arm.Q_MAX - 0.05  # inside the margin (the arm started there): nothing further, away at full speed
+    assert np.all(toward_limits(np.ones(7), at, margin) == 0.0)
+    assert np.all(toward_limits(-np.ones(7), at, margin) == -1.0)
+    assert np.all(toward_limits(np.ones(7), np.full(7, np.nan), margin) == 0.0)
+
+
+def test_a_session_that_stalls_driving_a_joint_at_its_cap_toward_its_limit_stops_inside_the_margin(tmp_path, sim):
+    """A real session drives the base joint at the filter's joint-speed cap toward its nearer limit; when its log
+    shows the joint braking in the filter's rule, under 0.25 rad from the margin, the session's process is
+    frozen (SIGSTOP: no command for 0.6 s, its link still running), then let go. The link held the last target
+    for its stale time, and its clamp stopped the joint inside the margin: the joint positions franka-sim
+    reported, in the session's log, never pass the limit less the safety filter's margin (2 mm of tolerance),
+    and no motion aborted (without the clamp franka-sim aborts it: the FR3's position-based velocity limit)."""
+    import signal
+
+    import pylibfranka as pf
+
+    from conftest import BIN
+    from lila_core.safety import SafetyConfig
+    from lila_franka import arm
+
+    margin = SafetyConfig().joint_limit_margin
+    robot = pf.Robot(sim, pf.RealtimeConfig.kIgnore)
+    q0 = float(robot.read_once().q[0])
+    del robot  # the session's link connects next
+    toward = 1.0 if q0 >= 0 else -1.0  # the nearer limit
+    edge = arm.Q_MAX[0] - margin if toward > 0 else arm.Q_MIN[0] + margin
+    travel = abs(edge - q0) / 1.31  # s at the filter's cap (half the datasheet's 2.62 rad/s)
+    out, back = travel + 1.5, travel + 0.2  # the stall within the first leg; the second brings the joint back
+    lines = [{"t": round(i * 0.05, 2), "axes": [toward if i * 0.05 < out else -toward, 0.0]}
+             for i in range(int((out + back) / 0.05))]
+    lines.append({"t": round(out + back + 0.3, 2), "axes": [0.0, 0.0]})
+    trace = write_trace(tmp_path / "t.jsonl", lines)
+    session = subprocess.Popen([str(BIN / "lila-run"), "--robot", "franka", "--set", f"robot.host={sim}",
+                                "--set", "robot.gripper=false", "--controller", "direct", *AT_THE_JOINT_CAP,
+                                "--input", "replay", "--set", f"input.path={trace}",
+                                "--duration", str(round(out + back + 0.5, 1)), "--log", str(tmp_path / "s"),
+                                "--json"], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    log, stalled = tmp_path / "s" / "steps.jsonl", False
+    try:
+        deadline = time.monotonic() + 60
+        while not stalled and session.poll() is None and time.monotonic() < deadline:
+            with open(log, "rb") if log.exists() else open(os.devnull, "rb") as steps_file:
+                steps_file.seek(max(0, steps_file.seek(0, os.SEEK_END) - 4096))  # its last lines
+                rows = steps_file.read().decode().splitlines()
+            last = json.loads(rows[-1]) if rows and rows[-1].endswith("}") else None
+            if last is not None and toward * (edge - last["q"][0]) < 0.25:
+                session.send_signal(signal.SIGSTOP)  # the session stalls; its link does not
+                stalled = True
+                time.sleep(0.6)  # the link's stale time (0.2 s), then its ramp to rest
+                session.send_signal(signal.SIGCONT)
+            time.sleep(0.01)
+        res_out, err = session.communicate(timeout=60)
+    finally:
+        if session.poll() is None:
+            session.send_signal(signal.SIGCONT)
+            session.kill()
+    assert session.returncode == 0, err
+    steps = read_steps(tmp_path / "s")
+    q = np.array([r["q"][0] for r in steps])
+    past = float(np.max(toward * (q - edge)))  # how far past the margin the joint ever was (< 0: never)
+    assert past < 0.002, past
+    no_aborted_motion(json.loads(res_out))  # missed cycles (a loaded machine) stop the arm early: a skip
+    assert stalled, err
+    t = np.array([r["t"] for r in steps])
+    gap = int(np.argmax(np.diff(t)))  # the last step before the stall
+    assert t[gap + 1] - t[gap] > 0.5
+    # stalled while driving hard toward the limit, where the held target would carry the joint past the margin
+    before = steps[gap]
+    assert toward * before["cmd_safe"][0] > 0.5 and 0.08 < toward * (edge - before["q"][0]) < 0.3, before
+    assert toward * (q[-1] - q0) < 0.4  # driven back (the tests after this one need the base joint's range)
 
 
 def test_a_motion_the_robot_aborted_is_recovered_on_request_and_the_arm_moves_again(sim):
@@ -474,7 +611,7 @@ def test_ctrl_c_ends_the_session_at_rest_not_the_robot_s_connection(tmp_path, si
     time.sleep(1.5)
     os.killpg(proc.pid, signal.SIGINT)  # as the terminal's Ctrl-C does: the whole process group
     out, err = proc.communicate(timeout=60)
-    assert proc.returncode == 0, err
+    assert proc.returncode == 130, err  # interrupted, as shells count it (docs/getting-started.md)
     summary = json.loads(out)
     assert summary["ended_by"] == "interrupted" and "connection to the FR3 is lost" not in err
     assert summary["final_speed"] < 0.05 and "KeyboardInterrupt" not in err
@@ -517,3 +654,58 @@ def test_losing_the_robot_mid_session_ends_it_with_a_clear_error_and_a_complete_
     summary = json.loads((tmp_path / "s" / "summary.json").read_text())
     assert summary["ended_by"] == "error" and summary["steps"] == len([r for r in steps if not r.get("ramp")])
     assert len(steps) > 30  # the log holds the session up to its last step
+
+
+def test_a_page_s_reset_never_recovers_the_fr3(tmp_path, sim):
+    """A motion the FR3 aborted (100 missed cycles: the link paused) stays latched through a display's resets:
+    libfranka's recovery is not run and the arm is not driven home, and the step says what to press. The input
+    device's own reset recovers it, and the arm is driven home through the filter."""
+    import signal
+
+    from lila_core import InputDevice, InputFrame
+    from lila_core.loop import RESET_AT_THE_ARM, ControlLoop, LoopOptions
+    from lila_core.session import SessionLog
+    from lila_direct.controller import DirectConfig, DirectController
+    from lila_franka.config import FrankaConfig
+    from lila_franka.robot import FrankaRobot
+
+    class Person(InputDevice):
+        """Pushes the base joint, then holds still; presses its own reset at read 60."""
+
+        def __init__(self) -> None:
+            self.reads = 0
+
+        def read(self):  # type: ignore[no-untyped-def]
+            self.reads += 1
+            return InputFrame(axes=(1.0 if self.reads <= 10 else 0.0, 0.0),
+                              events=frozenset({"reset"}) if self.reads == 60 else frozenset())
+
+    robot = FrankaRobot(FrankaConfig(host=sim, gripper=False))
+    recovered: list[int] = []
+    original = robot.recover
+    robot.recover = lambda: recovered.append(steps[0]) or original()  # type: ignore[method-assign]
+    steps = [0]
+    lp = ControlLoop(robot, Person(), DirectController(DirectConfig(gain=0.1)),
+                     LoopOptions(control_hz=20, steps=110), session_log=SessionLog(tmp_path))
+
+    def at_the_arm(now):  # type: ignore[no-untyped-def]
+        steps[0] += 1
+        if steps[0] == 12:  # the link not run for 100 ms: the robot aborts the motion
+            os.kill(robot.link.process.pid, signal.SIGSTOP)
+            time.sleep(0.1)
+            os.kill(robot.link.process.pid, signal.SIGCONT)
+        if steps[0] in (30, 40):
+            lp.post_event("reset")  # the page's Reset button
+    lp.observers.append(at_the_arm)
+    try:
+        lp.run()
+        faulted = robot.link.error()
+    finally:
+        robot.close()
+    records = read_steps(tmp_path)
+    assert [i for i, r in enumerate(records) if r.get("reset") == RESET_AT_THE_ARM] == [30, 40]
+    assert all("robot_fault" in r["safety"] for r in records[25:59])  # still latched after the page's resets
+    assert recovered == [59] and not faulted  # once, on the device's own reset, and it took
+    assert records[59]["reset"].startswith("reset: the arm goes home")
+    assert any(r.get("auto") == "homing" and np.any(r["cmd_safe"]) for r in records[60:])  # driven home
+    assert "robot_fault" not in records[-1]["safety"]

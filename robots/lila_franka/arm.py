@@ -20,6 +20,11 @@ Q_MAX = np.array([2.7437, 1.7837, 2.9007, -0.1518, 2.8065, 4.5169, 3.0159])
 DQ_MAX = np.array([2.62, 2.62, 2.62, 2.62, 5.26, 4.18, 5.26])
 DDQ_MAX = np.full(7, 10.0)
 DDDQ_MAX = np.full(7, 5000.0)
+#: the FR3's position-based joint velocity limits (libfranka's, from Franka's FR3 description; franka-sim enforces
+#: them): toward q_max a joint moves at most min(DQ_MAX, sqrt(2 DQ_DECEL (q_max - q)) - DQ_OFFSET), mirrored
+#: toward q_min. Past them the robot aborts the motion (joint_motion_generator_velocity_limits_violation)
+DQ_OFFSET = np.array([0.30, 0.20, 0.20, 0.30, 0.35, 0.35, 0.35])
+DQ_DECEL = np.array([6.0, 2.585, 3.5, 4.0, 17.0, 5.5, 17.0])
 #: the pose a reset drives the arm to (through the safety filter: a real arm never teleports)
 HOME = np.array([0.0, -math.pi / 4, 0.0, -3 * math.pi / 4, 0.0, math.pi / 2, math.pi / 4])
 

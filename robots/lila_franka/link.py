@@ -8,6 +8,13 @@ process 2,600 with none lost (docs/franka.md). So the loop runs in a process: it
 cycle and publishes it, and moves the velocity it commands toward the session's latest target within the
 acceleration and jerk limits below, so the 20 Hz steps reach the arm as a smooth 1 kHz stream.
 
+The session's filter brakes before the joint limits assuming a fresh command every 50 ms; the link holds a
+target for ``STALE_S`` before it ramps down, so a session stalled at the filter's speed near a limit would carry
+the joint past the margin (0.2 rad of room at 0.91 rad/s travels 0.29 rad) and into the robot's own
+position-based velocity limit (an aborted motion). So every cycle the link caps each joint's speed toward its
+limits from the position it just read (``toward_limits``): the speed from which its own braking stops the joint
+at the limit less the margin, and below the robot's limit.
+
 Shared with the session (``multiprocessing`` arrays under one lock): the target (7) and when it was given, the
 state (q, dq, the command actually sent), a stop flag (ramp to rest and end the motion), a
 recover request, and the robot's own error text once a motion aborted (a reflex, a limit, a lost connection).
@@ -22,7 +29,7 @@ import time
 
 import numpy as np
 
-from .arm import column_major
+from .arm import DQ_DECEL, DQ_OFFSET, Q_MAX, Q_MIN, column_major
 
 #: what the 1 kHz loop lets the command do per second: a share of the FR3's datasheet acceleration and jerk
 #: (10 rad/s^2, 5000 rad/s^3), so that no command the session sends can reach the robot's own limits
@@ -33,6 +40,42 @@ DT = 0.001
 #: a target older than this (the session stalled, or died) is zero: the arm ramps to rest on its own
 STALE_S = 0.2
 ERROR_BYTES = 600
+#: the limit clamp (``toward_limits``): the time its jerk limit takes to turn a full acceleration toward a
+#: limit into full braking (2 ACCEL / JERK, 20 ms), and how far the arm runs on past its commands when it brakes,
+#: as time at its speed (franka-sim's joint 1 came to rest 9 mm past their integral, braking from 1 rad/s)
+BRAKE_LAG_S = 2.0 * ACCEL / JERK
+TRACKING_S = 0.01
+#: how far under the robot's position-based velocity limit the clamp keeps (rad/s): the limiter's lag in
+#: following it (DQ_DECEL^2 / 2 JERK + DQ_DECEL * DT, under 0.02), with room
+ROBOT_SLACK = 0.05
+#: the time over which the link averages the robot's cycle (s), and how fast the clamp's ``pace`` comes down
+#: from the slowest average (per s): a machine that gets slower while the arm brakes lengthens the braking
+PACE_S = 0.05
+PACE_DECAY = 0.5
+
+
+def toward_limits(aim: np.ndarray, q: np.ndarray, margin: float, pace: float | np.ndarray = 1.0) -> np.ndarray:
+    """``aim`` with each joint's speed toward either limit capped from its position ``q``, so that braking at
+    ACCEL (after BRAKE_LAG_S + TRACKING_S at that speed) stops it ``margin`` short of the limit, and kept
+    ROBOT_SLACK under the FR3's own position-based velocity limit (arm.DQ_OFFSET, arm.DQ_DECEL: the lower of
+    the two for the shoulder, joint 2, at speed). Away from a limit it is free; with no room (or a position
+    that is not finite) nothing moves toward it. On time, the filter's commands stay below the braking cap (it
+    plans with 0.85 ACCEL and a 50 ms step): the cap binds when the session's commands stop coming.
+
+    ``pace``: the robot's cycles in milliseconds (1 on time). The link changes its command once a cycle, and
+    the arm moves on it for as long as the cycle lasts, so with cycles late (missed ones; a simulator whose
+    physics outruns its stream on a loaded machine) the same braking covers ``pace`` times the distance: the
+    cap plans with ACCEL / pace and a jerk lag ``pace`` times as long."""
+    pace = np.maximum(pace, 1.0)
+    brake, lag = ACCEL / pace, BRAKE_LAG_S * pace + TRACKING_S
+
+    def cap(room: np.ndarray) -> np.ndarray:  # room to the limit itself
+        r = np.where(np.isfinite(room), np.maximum(room, 0.0), 0.0)
+        stop = brake * (np.sqrt(lag ** 2 + 2.0 * np.maximum(r - margin, 0.0) / brake) - lag)
+        robot = np.sqrt(2.0 * DQ_DECEL * r) - DQ_OFFSET - ROBOT_SLACK
+        return np.maximum(np.minimum(stop, robot), 0.0)
+
+    return np.clip(aim, -cap(q - Q_MIN), cap(Q_MAX - q))
 
 
 def limited(target: np.ndarray, v: np.ndarray, a: np.ndarray, dt: float) -> tuple[np.ndarray, np.ndarray]:
@@ -94,9 +137,9 @@ def _realtime_priority() -> bool:
         return False
 
 
-def run(host: str, enforce_realtime: bool, stale_s: float, shared: Shared) -> None:
+def run(host: str, enforce_realtime: bool, stale_s: float, shared: Shared, margin: float) -> None:
     """The link process: connect, publish the state, and run joint-velocity motions until told to stop, the
-    robot is lost, or the session's process is gone."""
+    robot is lost, or the session's process is gone; no joint driven closer than ``margin`` to its limits."""
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl-C is the session's to handle: it ramps and closes us
     try:
         import pylibfranka as pf
@@ -139,11 +182,16 @@ def run(host: str, enforce_realtime: bool, stale_s: float, shared: Shared) -> No
                 _fail(shared, f"recovery failed: {exc}")
             continue
         v, a, target, given = np.zeros(7), np.zeros(7), np.zeros(7), 0.0
-        control = None
+        control, cycle, pace, last = None, 1.0, 1.0, None
         try:
             control = robot.start_joint_velocity_control(pf.ControllerMode.JointImpedance)
             while True:
                 state, _ = control.readOnce()
+                now = time.monotonic()
+                if last is not None:  # the robot's cycle, averaged: what one command's step lasts on the arm
+                    cycle += (min(now - last, 0.02) / DT - cycle) * DT / PACE_S
+                    pace = max(cycle, pace - PACE_DECAY * DT)
+                last = now
                 if shared.lock.acquire(False):  # busy: this cycle keeps the last target it read
                     try:
                         target, given = np.array(shared.target[:]), shared.values[0]
@@ -152,8 +200,10 @@ def run(host: str, enforce_realtime: bool, stale_s: float, shared: Shared) -> No
                 orphaned = os.getppid() != parent
                 stopping = shared.stop.is_set() or orphaned  # the session is gone: come to rest, then end
                 aim = target
-                if stopping or time.monotonic() - given > stale_s or not np.all(np.isfinite(target)):
+                if stopping or now - given > stale_s or not np.all(np.isfinite(target)):
                     aim = np.zeros(7)
+                # braking before the limits from the position the robot reports now, whatever the target's age
+                aim = toward_limits(aim, np.asarray(state.q), margin, pace)
                 # one command's step is one cycle's, even after cycles were missed (a period of 2 ms or more):
                 # the robot checks each command against the last one it got, as if 1 ms apart, so a step sized
                 # to the period it waited breaks its acceleration and jerk limits (franka-sim's
@@ -191,12 +241,18 @@ class ArmLink:
     """The session's handle on the link process."""
 
     def __init__(self, host: str, enforce_realtime: bool = False, connect_timeout_s: float = 10.0,
-                 control_hz: float = 20.0):
+                 control_hz: float = 20.0, margin: float | None = None):
+        """``margin``: how close to its limits the link lets a joint go (rad); by default the safety filter's
+        default ``joint_limit_margin``, since the backend is built without the session's safety settings."""
+        if margin is None:
+            from lila_core.safety import SafetyConfig
+
+            margin = float(SafetyConfig.model_fields["joint_limit_margin"].default)
         ctx = mp.get_context("spawn")  # a fresh interpreter: nothing of the session's threads or locks
         self.shared = Shared(ctx)
         stale_s = max(STALE_S, 3.0 / control_hz)  # three of the session's periods at the least
-        self.process = ctx.Process(target=run, args=(host, enforce_realtime, stale_s, self.shared), daemon=True,
-                                   name="lila-franka-1kHz")
+        self.process = ctx.Process(target=run, args=(host, enforce_realtime, stale_s, self.shared, margin),
+                                   daemon=True, name="lila-franka-1kHz")
         previous = signal.signal(signal.SIGINT, signal.SIG_IGN)  # the child starts with Ctrl-C ignored
         try:
             self.process.start()
