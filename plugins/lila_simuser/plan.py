@@ -120,15 +120,36 @@ class TaskPlan:
             self.closed_at = (rel, *self.closed_at[1:])
         return bool(np.linalg.norm(rel - self.closed_at[0]) < 0.03)
 
-    def inside(self, look: Look, p: np.ndarray, margin: float = 0.0) -> bool:
-        """Whether a point is within the target's opening (walls, floor to rim), as seen."""
+    def _in_target(self, look: Look, p: np.ndarray) -> np.ndarray:
+        """A seen point in the target's own frame, from the centre of its opening's floor: a turned basket's walls
+        are where it is turned to."""
         c, r = self._target(look)
+        return r.T @ (np.asarray(p) - c) - np.asarray(self.sheet.opening.floor)
+
+    def _within(self, d: np.ndarray) -> bool:
+        """Whether a point (in the target's frame, from its floor's centre) is inside the opening's walls."""
+        inside = self.sheet.opening.inside
+        return bool(np.linalg.norm(d[:2]) < inside[0] if len(inside) == 1 else np.all(np.abs(d[:2]) < inside))
+
+    def inside(self, look: Look, p: np.ndarray) -> bool:
+        """Whether a point is within the target's opening (inside its walls, from just under its floor to a little
+        over its rim), as seen, in the target's frame."""
         o = self.sheet.opening
-        floor, rim = c + r @ np.asarray(o.floor), c + r @ np.asarray(o.rim)
-        d = p[:2] - floor[:2]
-        within = (np.linalg.norm(d) < o.inside[0] - margin if len(o.inside) == 1
-                  else bool(np.all(np.abs(d) < np.asarray(o.inside) - margin)))
-        return bool(within and floor[2] - 0.01 < p[2] < rim[2] + 0.03)
+        d = self._in_target(look, p)
+        return self._within(d) and -0.01 < d[2] < o.rim[2] - o.floor[2] + 0.03
+
+    def placed(self, look: Look) -> bool:
+        """Whether the object lies in (or on) the target, as seen from the shapes the sheet gives, in the target's
+        frame: in a container (upright), its centre inside the walls and all of its height below the rim; on a
+        surface, upright, its centre where it fits and its bottom on the top."""
+        o = self.sheet.opening
+        p, r = self._object(look)
+        d = self._in_target(look, p)
+        up = self._target(look)[1][:, 2]
+        depth = o.rim[2] - o.floor[2]
+        if depth > 0:  # a container: it lies inside it, not on its walls, nor under it upturned
+            return bool(self._within(d) and up[2] > 0.9 and -0.01 < d[2] < depth - self.sheet.height)
+        return bool(self._within(d) and float(r[:, 2] @ up) > 0.9 and abs(d[2] - self.sheet.bottom) < 0.01)
 
     # -- the plan ----------------------------------------------------------------------------------------------
     def _go(self, phase: str, now: float) -> None:
@@ -158,8 +179,8 @@ class TaskPlan:
         return np.column_stack([x, across, DOWN])
 
     def _spot(self, look: Look) -> np.ndarray:
-        """The target's centre; on a tray (a surface wider than what is put on it), the spot furthest from what
-        already stands there."""
+        """The centre of the target's opening (on a tray, of the part of it the sheet shows the object fits on);
+        on a tray where something already stands, the spot of that part furthest from it."""
         c, r = self._target(look)
         o = self.sheet.opening
         floor = c + r @ np.asarray(o.floor)
@@ -170,7 +191,7 @@ class TaskPlan:
         if not others:
             return floor
         hx, hy = o.inside
-        grid = [floor + [x, y, 0.0] for x in np.linspace(-hx, hx, 7) for y in np.linspace(-hy, hy, 7)]
+        grid = [floor + r @ [x, y, 0.0] for x in np.linspace(-hx, hx, 7) for y in np.linspace(-hy, hy, 7)]
         return max(grid, key=lambda p: min(float(np.linalg.norm(p[:2] - q)) for q in others))
 
     def goal(self, look: Look, now: float) -> Goal | str | None:
@@ -281,8 +302,7 @@ class TaskPlan:
                 else:
                     self.advance(now)
         if ph == "watch" and not self.moving(look, [self.sheet.object], now):
-            p = self._object(look)[0]
-            if self.inside(look, p):
+            if self.placed(look):
                 self._go("done", now)
             else:
                 return "recover"

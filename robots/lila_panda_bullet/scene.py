@@ -6,12 +6,15 @@ from the blue cup into the bowl standing on the tray), ``pour-coffee`` (the marb
 Subtasks: ``reach`` (the tool at the object's grasp region), ``grasp`` (lifted and held between the fingers),
 ``bring`` (the object at its target), ``complete``. A grasp needs both fingers touching the object when the
 gripper closes; a fixed constraint then holds it until the gripper opens — never an object at a distance.
-``complete`` is scored only once it has held for a second: the object resting inside the target's real volume
-(within its walls, between floor and rim; on the tray) with the gripper open, or at least half the marbles
-resting inside the cup or bowl — never a banana still falling, never marbles in flight.
+``bring`` and ``complete`` need the object grasped since the task was set up. ``complete`` is scored only once it
+has held for a second: the object resting wholly inside the target's real volume, judged in the target's own frame
+(every corner of its boxes within the walls and above the top of the floor, its centre below the rim; on the tray:
+upright, all of it over the tray's top) with the gripper open, or at least half the marbles resting inside the cup
+or bowl — never a banana still falling, never marbles in flight, never an object the gripper did not bring.
 """
 from __future__ import annotations
 
+import itertools
 import math
 
 import numpy as np
@@ -29,10 +32,9 @@ R_Y = np.diag([1.0, -1.0, -1.0])
 R_X = np.array([[0.0, 1.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, -1.0]])
 TRAY = np.array([0.58, -0.28])
 TRAY_HALF = np.array([0.14, 0.18])
-#: containers' inner volumes, from their body frame (the floor's centre): half-widths (x, y) or the radius inside
-#: the walls, and the height to the rim (see objects.py)
-INNER = {"basket": np.array([0.08 - 0.003, 0.1 - 0.003, 0.06]), "bowl": np.array([0.065 - 0.004, 0.0, 0.045]),
-         "coffee": np.array([0.045 - 0.0025, 0.0, 0.08])}
+TRAY_TOP = 0.01  # the tray's top above its frame (its centre)
+SIGNS = np.array(list(itertools.product((-1.0, 1.0), repeat=3)))  # a box's corners, in units of its half-sizes
+TOUCH = 0.002  # m: slack for shapes at rest on or against each other, which PyBullet lets overlap (<0.1 mm here)
 TIP = 2.2  # rad: how far a pour tips the cup (about 125°)
 REST_S = 1.0  # how long a placed object (or poured marbles) must rest inside to count
 MARBLE_REST_SPEED = 0.1  # m/s: a marble slower than this, inside the cup, has landed (one in flight is faster)
@@ -52,12 +54,29 @@ HOLD = {"banana": Part("middle", (0.0, 0.0, 0.005), (0.0, 1.0, 0.0)),
 LIP = (0.0, -0.03, 0.0675)
 #: (height above, depth below) each object's frame
 SHAPE = {"banana": (0.016, 0.016), "basket": (0.1, 0.003), "bowl": (0.041, 0.004), "cup": (0.0675, 0.0025)}
-#: the containers' openings as their walls show them, in their frames (the floor's top, the rim's height, the
-#: inside of the walls: the same real volume scoring uses, which a person sees)
-OPENINGS = {"basket": Opening((0.0, 0.0, 0.003), (0.0, 0.0, 0.057), tuple(INNER["basket"][:2])),
-            "bowl": Opening((0.0, 0.0, 0.004), (0.0, 0.0, 0.041), (float(INNER["bowl"][0]),)),
-            "coffee": Opening((0.0, 0.0, 0.0025), (0.0, 0.0, 0.0775), (float(INNER["coffee"][0]),)),
-            "tray": Opening((0.0, 0.0, 0.01), (0.0, 0.0, 0.01), tuple(TRAY_HALF - 0.03))}
+#: the containers' inner volumes as their walls show them, in their own frames (the floor's centre, objects.py):
+#: the top of the floor, the rim (the walls' top), and the inside of the walls (half-widths x, y, or the radius of
+#: the circle the walls touch). Scoring judges containment by them, and a person sees them.
+OPENINGS = {"basket": Opening((0.0, 0.0, 0.003), (0.0, 0.0, 0.057), (0.08 - 0.003, 0.1 - 0.003)),
+            "bowl": Opening((0.0, 0.0, 0.004), (0.0, 0.0, 0.041), (0.065 - 0.004,)),
+            "coffee": Opening((0.0, 0.0, 0.0025), (0.0, 0.0, 0.0775), (0.045 - 0.0025,))}
+#: how far the things set on the tray reach from their centres along x and y (their boxes' outer corners: the
+#: basket's handles and long walls, the bowl's eight walls), and the coffee cup standing on it: its centre in the
+#: tray's frame and its reach
+REACH = {"basket": (0.098, 0.103), "bowl": (0.0707, 0.0707)}
+COFFEE_ON_TRAY, COFFEE_REACH = (-0.09, -0.11), 0.0485
+
+
+def on_tray(name: str) -> Opening:
+    """Where on the tray the centre of ``name`` can stand for the whole of it to lie on the tray's top beside the
+    coffee cup (a band beyond the cup, the full width the object leaves), in the tray's frame: what a person
+    sees when setting it down there."""
+    hx, hy = (float(h) for h in TRAY_HALF - REACH[name])
+    low = COFFEE_ON_TRAY[1] + COFFEE_REACH + REACH[name][1]  # its near edge just beyond the cup's far edge
+    centre = (0.0, (low + hy) / 2, TRAY_TOP)
+    return Opening(centre, centre, (hx, (hy - low) / 2))
+
+
 SHEET_WORDS = {
     "pick-banana": "Pick up the banana by its middle and put it in the basket: done when it lies in the basket.",
     "pick-fruit-basket": "Pick up the fruit basket by its green handle and set it on the black tray.",
@@ -101,6 +120,8 @@ class BreakfastScene(Scene):
         self.task: str | None = None
         self.grasped: dict[str, tuple[np.ndarray, float]] = {}  # object -> (grasp point, banana yaw) when grasped
         self.since: dict[str, float] = {}  # task -> session time since which its success has held
+        self.taken: set[str] = set()  # objects grasped (held and lifted) since the task was set up
+        self.corners: dict[str, np.ndarray] = {}  # object -> the corners of its boxes, in its frame
 
     # -- building -------------------------------------------------------------------------------------------
     def setup(self, robot: RobotBackend) -> None:
@@ -121,7 +142,7 @@ class BreakfastScene(Scene):
 
     def reset(self, seed: int | None = None) -> None:
         self._clear()
-        self.grasped, self.since = {}, {}
+        self.grasped, self.since, self.taken = {}, {}, set()
         rng = np.random.default_rng(seed)
         j = lambda: rng.normal(0, self.config.randomize, 2)  # noqa: E731
         s = self.sim
@@ -142,7 +163,7 @@ class BreakfastScene(Scene):
         than half of them (the first pour, or one after another pour: the marbles poured before are cleared
         away, as a person refilling the cup would)."""
         fresh, self.task = self.task is None, task
-        self.since = {}  # a task's success is timed from its own set-up
+        self.since, self.taken = {}, set()  # a task's success is timed from its own set-up, and its grasp made since
         if task == "pour-cereal" and fresh:
             self.sim.resetBasePositionAndOrientation(self.bodies["bowl"], [0.60, -0.21, 0.021], [0, 0, 0, 1])
         cup = self.position("cup")
@@ -300,12 +321,14 @@ class BreakfastScene(Scene):
     def sheet(self, task: str) -> TaskSheet:
         """The task as the paper's participants had it, in visible terms: the marks on each object where it is
         held are the parts a person would take (the banana's middle, the basket's handle bar, the bowl's rim
-        nearest the arm, the cup's handle), the openings are the containers' walls and floors (objects.py)."""
+        nearest the arm, the cup's handle), the openings are the containers' walls and floors (objects.py), and on
+        the tray the part of its top where the object fits whole beside the coffee cup."""
         name = self._object(task)
         target = {"pick-banana": "basket", "pick-fruit-basket": "tray", "pick-cereal": "tray",
                   "pour-cereal": "bowl", "pour-coffee": "coffee"}[task]
+        opening = on_tray(name) if target == "tray" else OPENINGS[target]
         return TaskSheet(task=task, kind="pour" if task.startswith("pour") else "place", object=name,
-                         hold=HOLD[name], target=target, opening=OPENINGS[target], words=SHEET_WORDS[task],
+                         hold=HOLD[name], target=target, opening=opening, words=SHEET_WORDS[task],
                          height=SHAPE[name][0], bottom=SHAPE[name][1],
                          mouth=LIP if name == "cup" else None,
                          contents="marble-" if task.startswith("pour") else None)
@@ -314,19 +337,59 @@ class BreakfastScene(Scene):
         return self.holding(self._object(task))
 
     # -- scoring ------------------------------------------------------------------------------------------------
-    def _on_tray(self, p: np.ndarray) -> bool:
-        return bool(np.all(np.abs(p[:2] - TRAY) < TRAY_HALF) and p[2] < 0.06)
+    def _frame(self, name: str) -> tuple[np.ndarray, np.ndarray]:
+        """``name``'s body frame in the world: its origin and rotation matrix."""
+        p, o = self.sim.getBasePositionAndOrientation(self.bodies[name])
+        return np.asarray(p), np.asarray(self.sim.getMatrixFromQuaternion(o)).reshape(3, 3)
+
+    def _local(self, points: np.ndarray, name: str) -> np.ndarray:
+        """World points (…×3) in ``name``'s own frame."""
+        c, r = self._frame(name)
+        return (np.asarray(points) - c) @ r
+
+    def _outline(self, name: str) -> np.ndarray:
+        """The corners of the boxes ``name`` is built of (every object set down here is boxes), in the world: the
+        whole of it, as it collides. Its shapes are read from the physics once (they never change)."""
+        if name not in self.corners:
+            corners = []
+            for shape in self.sim.getCollisionShapeData(self.bodies[name], -1):
+                half, at = np.asarray(shape[3]) / 2, np.asarray(shape[5])
+                turn = np.asarray(self.sim.getMatrixFromQuaternion(shape[6])).reshape(3, 3)
+                corners += [at + turn @ (half * signs) for signs in SIGNS]
+            self.corners[name] = np.array(corners)
+        c, r = self._frame(name)
+        return c + self.corners[name] @ r.T
+
+    @staticmethod
+    def _within(xy: np.ndarray, inside: tuple[float, ...], slack: float = 0.0) -> bool:
+        """Whether every point (…×2) lies inside a radius, or inside half-widths, of the origin."""
+        if len(inside) == 1:
+            return bool(np.all(np.linalg.norm(xy, axis=-1) < inside[0] + slack))
+        return bool(np.all(np.abs(xy) < np.asarray(inside) + slack))
 
     def _inside(self, p: np.ndarray, container: str) -> bool:
-        """Whether point ``p`` is within ``container``'s real inner volume: inside its walls, between its floor
-        and its rim (never a cylinder above it)."""
-        c = self.position(container)
-        floor, rim = c[2], c[2] + INNER[container][2]
-        if container == "basket":  # a box, never turned
-            inside = np.all(np.abs(p[:2] - c[:2]) < INNER["basket"][:2])
-        else:
-            inside = np.linalg.norm(p[:2] - c[:2]) < INNER[container][0]
-        return bool(inside and floor < p[2] < rim)
+        """Whether point ``p`` (a marble's centre) is within ``container``'s real inner volume, in the container's
+        own frame: inside its walls, between the top of its floor and its rim, the container upright (never a
+        cylinder above it, nor the space under an upturned one)."""
+        o = OPENINGS[container]
+        d = self._local(p, container)
+        return bool(self._upright(container) and self._within(d[:2], o.inside) and o.floor[2] < d[2] < o.rim[2])
+
+    def _contained(self, name: str, container: str) -> bool:
+        """Whether all of ``name`` lies inside ``container``, in the container's own frame: every corner inside its
+        walls and none under the top of its floor, its centre below the rim, the container upright."""
+        o = OPENINGS[container]
+        d = self._local(self._outline(name), container)
+        centre = self._local(self.position(name), container)
+        return bool(self._upright(container) and self._within(d[:, :2], o.inside, TOUCH)
+                    and d[:, 2].min() > o.floor[2] - TOUCH and centre[2] < o.rim[2])
+
+    def _on_tray(self, name: str) -> bool:
+        """Whether ``name`` stands upright on the tray, all of it over the tray's top and its lowest point on it (not
+        half off, upside down, or on top of something else), in the tray's frame."""
+        d = self._local(self._outline(name), "tray")
+        return bool(self._upright(name) and self._within(d[:, :2], tuple(TRAY_HALF))
+                    and abs(d[:, 2].min() - TRAY_TOP) < TOUCH)
 
     def _at_rest(self, body: int, speed: float = 0.02) -> bool:
         """Slower than ``speed`` (m/s); a placed object also barely turning. (A marble rolling slowly round a
@@ -343,32 +406,39 @@ class BreakfastScene(Scene):
         return now - start >= REST_S - 1e-9
 
     def score(self, state: RobotState, task: str) -> dict[str, bool]:
+        """The subtasks achieved now. ``bring`` and ``complete`` need the object to have been grasped (held and
+        lifted) since the task was set up, so an object pushed, knocked or dropped there by something else never
+        counts; ``complete`` needs it (or half the marbles) resting inside the target for ``REST_S``."""
         name = self._object(task)
         tool = np.asarray(state.ee_pose[:3])
         p = self.position(name)
         start = getattr(self, "start", {}).get(name, p)
         out = {"reach": bool(np.linalg.norm(tool - self.grasp_point(name)) < 0.05)}
-        out["grasp"] = self.holding(name) and p[2] > start[2] + 0.03
+        out["grasp"] = bool(self.holding(name) and p[2] > start[2] + 0.03)
+        if out["grasp"]:
+            self.taken.add(name)
+        taken = name in self.taken
         t = self._target(task)
-        # placed: resting in the target's real volume (or on the tray) for REST_S with the gripper open; poured:
-        # at least half the marbles resting inside the target's real volume for REST_S
+        # placed: resting wholly inside the target's real volume (or upright on the tray, all of it) for REST_S
+        # with the gripper open; poured: at least half the marbles resting inside the target's volume for REST_S
         if task == "pick-banana":
-            out["bring"] = bool(np.linalg.norm(p[:2] - t[:2]) < 0.12)
-            placed = self._inside(p, "basket")
+            out["bring"] = taken and bool(np.linalg.norm(p[:2] - t[:2]) < 0.12)
+            placed = self._contained(name, "basket")
         elif task in ("pick-fruit-basket", "pick-cereal"):
-            out["bring"] = bool(np.all(np.abs(p[:2] - TRAY) < TRAY_HALF))
-            placed = self._on_tray(p)
+            out["bring"] = taken and self._within(self._local(p, "tray")[:2], tuple(TRAY_HALF))
+            placed = self._on_tray(name)
         else:
             target = "bowl" if task == "pour-cereal" else "coffee"
-            out["bring"] = bool(np.linalg.norm(p[:2] - t[:2]) < 0.12 and p[2] > t[2] + 0.03)
+            out["bring"] = taken and bool(np.linalg.norm(p[:2] - t[:2]) < 0.12 and p[2] > t[2] + 0.03)
             # poured: out of the blue cup (the full cup set down in the bowl is not a pour), in the target, landed
             resting = sum(self._inside(np.asarray(self.sim.getBasePositionAndOrientation(m)[0]), target)
                           and not self._near_cup(m) and self._at_rest(m, MARBLE_REST_SPEED) for m in self.marble_ids)
-            out["complete"] = self._rested(task, bool(self.marble_ids) and resting * 2 >= len(self.marble_ids),
-                                           state.t)
+            out["complete"] = self._rested(task, taken and bool(self.marble_ids)
+                                           and resting * 2 >= len(self.marble_ids), state.t)
             return out
         opened = not self.holding(name) and state.gripper > GRIPPER_OPEN
-        out["complete"] = self._rested(task, placed and opened and self._at_rest(self.bodies[name]), state.t)
+        out["complete"] = self._rested(task, taken and placed and opened and self._at_rest(self.bodies[name]),
+                                       state.t)
         return out
 
     # -- language and the expert -------------------------------------------------------------------------------
