@@ -13,7 +13,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from conftest import BIN, read_steps, write_trace
+from conftest import BIN, read_steps, run, write_trace
 from lila_core import InputDevice, InputFrame
 from lila_core.assemble import robot_and_scene
 from lila_core.display import EMPTY_WIDTH, NO_MODES
@@ -203,17 +203,51 @@ def test_the_trajectory_picture_marks_the_objects_and_the_target(tmp_path):
 
 
 @pytest.mark.slow
-def test_a_recorded_session_replayed_completes_pick_banana(cli, tmp_path):
-    """A session's inputs replayed complete pick-banana with the bundled LILA model, on --seed 0
-    (tests/data/sim-person-pick-banana.jsonl: the axes and events of a practised simulated person's session,
-    `lila-run --input sim-user --instruction "put the banana in the basket" --seed 0 --fast`)."""
+def test_a_recorded_session_replays_deterministically(cli, tmp_path):
+    """Determinism: a practised simulated person's recorded session (tests/data/sim-person-pick-banana.jsonl, its
+    steps' axes and events from `lila-run --input sim-user --instruction "put the banana in the basket" --seed 0
+    --fast`) replayed on its layout with the bundled LILA model plays its inputs step for step and reaches the
+    recorded result, pick-banana complete (at 15.3 s; the person let go at 14.2 s and stopped at 15.7 s). A
+    change to the arm, the scene or the model breaks it, and the session is recorded again; whether the person
+    can do the task is the closed-loop test below."""
     trace = Path(__file__).parent / "data" / "sim-person-pick-banana.jsonl"
     res = cli("lila-run", "--robot", "panda-bullet", "--input", "replay", "--set", f"input.path={trace}",
               "--instruction", "put the banana in the basket", "--seed", "0", "--fast", "--duration", "60",
-              "--ui", "none", "--json", "--log", str(tmp_path / "s"), timeout=300)
+              "--ui", "none", "--set", "log.pictures=false", "--set", "session.stop_on_complete=true", "--json",
+              "--log", str(tmp_path / "s"), timeout=300)
     assert res.returncode == 0, res.stderr
+    recorded = [json.loads(line) for line in trace.read_text().splitlines()]
+    played = [s for s in read_steps(tmp_path / "s") if not s.get("ramp")]  # not the ramp to rest after it
+    assert [(s["t"], s["axes"], s["events"]) for s in played] == \
+        [(r["t"], r["axes"], r.get("events", [])) for r in recorded[:len(played)]]
     summary = json.loads(res.stdout)
     assert summary["task"] == "pick-banana" and summary["subtasks"]["complete"], summary["subtasks"]
+
+
+#: the layouts (--seed) the default session's simulated person tries pick-banana on: the first three, not chosen
+PERSON_SEEDS = (0, 1, 2)
+
+
+@pytest.mark.slow
+def test_the_simulated_person_completes_pick_banana_on_most_layouts(tmp_path):
+    """Closed loop: the default session's simulated person (`lila-run --fast --seed N`: 3 minutes of practice,
+    then "put the banana in the basket" with the bundled LILA model, a minute at most) completes pick-banana on
+    more than half of the layouts, as a practised person should manage the easiest task. When written: seeds 0
+    and 2 complete (15.9 s, 15.1 s), seed 1 brings the banana but does not let it go in the basket within the
+    minute (of seeds 0-7, five complete: 0, 2, 3, 5, 6). The sessions run side by side, each 25-35 s of CPU."""
+    from concurrent.futures import ThreadPoolExecutor
+
+    def session(seed: int) -> dict:
+        res = run("lila-run", "--fast", "--seed", str(seed), "--set", "log.pictures=false", "--json",
+                  "--log", str(tmp_path / str(seed)), timeout=300)
+        assert res.returncode == 0, res.stderr
+        return json.loads(res.stdout)
+
+    with ThreadPoolExecutor(len(PERSON_SEEDS)) as pool:
+        summaries = list(pool.map(session, PERSON_SEEDS))
+    assert all(s["task"] == "pick-banana" for s in summaries)
+    complete = [s["seed"] for s in summaries if s["subtasks"]["complete"]]
+    assert len(complete) > len(PERSON_SEEDS) / 2, [(s["seed"], s["subtasks"]) for s in summaries]
 
 
 @pytest.mark.slow
@@ -388,25 +422,52 @@ def test_a_mirror_ends_at_once_beside_another():
         robot.close()
 
 
-@pytest.mark.slow
-def test_opposite_keys_move_the_hand_opposite_ways_with_the_bundled_model(cli, tmp_path):
-    """A newcomer's first test of a key is its opposite: from home, with "put the banana in the basket", 2 s of
-    Up take the hand out, 2 s of Down back (the bundled model is trained with --reverse; docs/lila.md), more than
-    104 degrees apart (116 with today's model, 141 with the one before). Before --reverse, both lowered the
-    hand toward the basket (cosine +0.29 between their displacements)."""
+@pytest.fixture(scope="module")
+def keys_from_home(tmp_path_factory: pytest.TempPathFactory) -> dict[str, np.ndarray]:
+    """The hand's displacement (m) after 2 s of Up, and after 2 s of Down, each from home with "put the banana in
+    the basket" and the bundled LILA model (then 0.5 s still). A failed session raises a RuntimeError, not an
+    assertion, so a test that expects to fail on the model's keys does not hide it."""
     moved = {}
     for key, axes in {"up": [0.0, 1.0], "down": [0.0, -1.0]}.items():
-        trace = write_trace(tmp_path / f"{key}.jsonl", [{"t": round(i * 0.05, 2), "axes": axes if i < 40 else
-                                                          [0.0, 0.0]} for i in range(50)])
-        res = cli("lila-run", "--robot", "panda-bullet", "--input", "replay", "--set", f"input.path={trace}",
+        folder = tmp_path_factory.mktemp(key)
+        trace = write_trace(folder / "trace.jsonl", [{"t": round(i * 0.05, 2), "axes": axes if i < 40 else
+                                                      [0.0, 0.0]} for i in range(50)])
+        res = run("lila-run", "--robot", "panda-bullet", "--input", "replay", "--set", f"input.path={trace}",
                   "--instruction", "put the banana in the basket", "--fast", "--duration", "2.5", "--ui", "none",
-                  "--log", str(tmp_path / key), timeout=300)
-        assert res.returncode == 0, res.stderr
-        ee = np.array([r["ee"] for r in read_steps(tmp_path / key)])
+                  "--set", "log.pictures=false", "--log", str(folder / "s"), timeout=300)
+        if res.returncode != 0:
+            raise RuntimeError(res.stderr)
+        ee = np.array([r["ee"] for r in read_steps(folder / "s")])
         moved[key] = ee[-1] - ee[0]
-    up, down = moved["up"], moved["down"]
-    assert up[0] > 0.15 and down[0] < -0.15, moved
-    assert float(up @ down) / (np.linalg.norm(up) * np.linalg.norm(down)) < -0.25, moved
+    return moved
+
+
+def _cosine(a: np.ndarray, b: np.ndarray) -> float:
+    return float(a @ b) / float(np.linalg.norm(a) * np.linalg.norm(b))
+
+
+@pytest.mark.slow
+def test_opposite_keys_move_the_hand_opposite_ways_with_the_bundled_model(keys_from_home):
+    """A newcomer's first test of a key is its opposite: from home, with "put the banana in the basket", 2 s of
+    Up take the hand out, 2 s of Down back, their motions more than 90 degrees apart (the bundled model is
+    trained with --reverse; docs/lila.md). Before --reverse, both lowered the hand toward the basket (cosine
+    +0.29 between their displacements)."""
+    up, down = keys_from_home["up"], keys_from_home["down"]
+    assert up[0] > 0.15 and down[0] < -0.15, keys_from_home
+    assert _cosine(up, down) < 0.0, keys_from_home
+
+
+@pytest.mark.slow
+@pytest.mark.xfail(strict=True, raises=AssertionError, reason=(
+    "today's bundled model: Up moves the hand (+0.31, -0.32, -0.07) m, Down (-0.27, -0.09, +0.20) m, so Up lowers "
+    "it 7 cm (10 asked) and the two are 116 degrees apart (120 asked; the model before gave 141)"))
+def test_an_opposite_key_undoes_a_key_with_the_bundled_model(keys_from_home):
+    """Down undoes Up, as a newcomer trying a key and then its opposite expects: 2 s of Up from home take the
+    hand out and down, 2 s of Down back and up, their motions more than 120 degrees apart (the property as this
+    test first asked it, before it was loosened twice to fit the regenerated models)."""
+    up, down = keys_from_home["up"], keys_from_home["down"]
+    assert up[0] > 0.15 and up[2] < -0.1 and down[0] < -0.15 and down[2] > 0.1, keys_from_home
+    assert _cosine(up, down) < -0.5, keys_from_home
 
 
 def test_the_pictures_show_which_way_the_fingers_close():

@@ -3,6 +3,7 @@ contact, verified scripted demonstrations, and the benchmark's report."""
 from __future__ import annotations
 
 import json
+from collections.abc import Iterator
 
 import numpy as np
 import pytest
@@ -165,52 +166,82 @@ def test_a_zero_command_holds_the_pose_and_a_velocity_is_tracked(breakfast):
     np.testing.assert_allclose(robot.state().dq, v, atol=0.01)
 
 
-def test_an_arm_pressed_on_the_table_and_told_to_stop_winds_up_no_motion(breakfast):
+@pytest.fixture
+def own_breakfast() -> Iterator[tuple]:
+    """A world of this test's own: it may take the table away, and no earlier test has moved it."""
+    robot, scene, hz = robot_and_scene(PluginManager().registry, "breakfast", None)
+    yield robot, scene, hz
+    robot.close()
+
+
+def _assert_the_table_is_under_the_hand(robot) -> None:  # type: ignore[no-untyped-def]
+    """The premise of the tests that press on the table: it is in its place, its top under the hand."""
+    from lila_panda_bullet.robot import TABLE_TOP
+
+    low, high = robot.sim.getAABB(robot.table)
+    hand = robot.state().ee_pose[:3]
+    assert high[2] == pytest.approx(TABLE_TOP, abs=1e-6), (low, high)
+    assert low[0] < hand[0] < high[0] and low[1] < hand[1] < high[1], (low, high, hand)
+
+
+def _free(robot) -> None:  # type: ignore[no-untyped-def]
+    robot.sim.resetBasePositionAndOrientation(robot.table, [0, 0, -5], [0, 0, 0, 1])
+
+
+def test_an_arm_pressed_on_the_table_and_told_to_stop_winds_up_no_motion(own_breakfast):
     """Position control chases its reference: one left leading the joints of an arm pressed on the table would
-    push on after a stop and spring on when freed (0.05 rad ahead, as this backend first had it). Told to stop,
-    the reference stays within HOLD of the joints, the arm stays where it stopped, and it stays there when the
-    table is taken away from under it."""
+    push on after a stop and spring on when freed (0.05 rad ahead, as this backend first had it). Pressed on the
+    table, the reference leads by a control period's motion (5.6 mrad on joint 2); told to stop, it comes
+    within HOLD of the joints, the arm stays where it stopped, and it stays there when the table is taken away
+    from under it (without the stop's re-anchoring it sprang on 5.6 mrad)."""
     from lila_panda_bullet.robot import HOLD
 
-    robot, scene, hz = breakfast
+    robot, scene, hz = own_breakfast
     state = _at_the_banana(robot, scene, hz)
+    _assert_the_table_is_under_the_hand(robot)
     for _ in range(int(1.5 * hz)):  # on down at 5 cm/s: the fingertips meet the table
         v = np.linalg.pinv(robot.jacobian(state.q)) @ np.array([0, 0, -0.05, 0, 0, 0])
         robot.apply(Command(joint_velocity=v, gripper=False))
         robot.step(1 / hz)
         state = robot.state()
     assert state.ee_pose[2] < 0.01 and robot.sim.getContactPoints(robot.body, robot.table)
+    lead = np.abs(robot.q_ref - state.q).max()
+    assert lead > 2 * HOLD, lead  # the premise: the table blocks the arm, its reference wound up ahead of it
     stopped = state.q.copy()
     for _ in range(int(hz)):
         robot.apply(Command(joint_velocity=np.zeros(7), gripper=False))
         robot.step(1 / hz)
     assert np.abs(robot.q_ref - robot.state().q).max() <= HOLD
     assert np.abs(robot.state().q - stopped).max() < 0.005
-    robot.sim.resetBasePositionAndOrientation(robot.table, [0, 0, -5], [0, 0, 0, 1])  # freed
+    _free(robot)
     for _ in range(int(hz)):
         robot.apply(Command(joint_velocity=np.zeros(7), gripper=False))
         robot.step(1 / hz)
     assert np.abs(robot.state().q - stopped).max() < 0.005
 
 
-def test_a_joint_held_still_and_pushed_by_the_table_does_not_spring_back_when_freed(breakfast):
+def test_a_joint_held_still_and_pushed_by_the_table_does_not_spring_back_when_freed(own_breakfast):
     """Joint 4 alone drives the hand into the table, every other joint told to stand still: the table pushes
-    joint 6 off its reference. Held there at any cost, it stored 1.2 rad and snapped back at 5.5 rad/s when
-    the table went, a motion the safety filter never saw; its reference gives way past GIVE, so it comes back
-    no further than that, slowly."""
-    from lila_panda_bullet.robot import GIVE
+    joint 6 1.17 rad from where it was held. Held there at any cost, it stored 1.2 rad and snapped back at 5.5
+    rad/s when the table went, a motion the safety filter never saw; its reference gives way past GIVE, so it
+    comes back no further than that (5.5 mrad), slowly."""
+    from lila_panda_bullet.robot import GIVE, HOLD
 
-    robot, scene, hz = breakfast
-    _at_the_banana(robot, scene, hz)
+    robot, scene, hz = own_breakfast
+    held = _at_the_banana(robot, scene, hz).q.copy()
+    _assert_the_table_is_under_the_hand(robot)
     push = np.array([0, 0, 0, -0.3, 0, 0, 0])
     lowest = np.inf
     for v in [push] * int(2 * hz) + [np.zeros(7)] * int(0.5 * hz):
         robot.apply(Command(joint_velocity=v, gripper=False))
         robot.step(1 / hz)
         lowest = min(lowest, float(robot.state().ee_pose[2]))
-    assert lowest < 0.01  # the fingertips were on the table
+    assert lowest < 0.01 and robot.sim.getContactPoints(robot.body, robot.table)  # the fingertips on the table
     pressed = robot.state().q.copy()
-    robot.sim.resetBasePositionAndOrientation(robot.table, [0, 0, -5], [0, 0, 0, 1])  # freed
+    # the premise: the table pushed joint 6 far from where it was held, and still presses it off its reference
+    assert abs(pressed[5] - held[5]) > 0.5, pressed - held
+    assert np.abs(robot.q_ref - pressed).max() > HOLD, robot.q_ref - pressed
+    _free(robot)
     fastest = 0.0
     for _ in range(int(hz)):
         robot.apply(Command(joint_velocity=np.zeros(7), gripper=False))
@@ -219,11 +250,11 @@ def test_a_joint_held_still_and_pushed_by_the_table_does_not_spring_back_when_fr
     assert np.abs(robot.state().q - pressed).max() <= GIVE and fastest < 0.2
 
 
-def test_a_joint_held_still_is_not_moved_for_good_by_another_joint_s_motion(breakfast):
-    """Joint 4 swung out at 1 rad/s and back, every other joint told to stand still: the swing jolts joint 6 by
-    more than HOLD for a moment. A reference that followed every joint standing still more than HOLD from it
-    kept that jolt (13 mrad on joint 6); held at its reference, every joint ends where it started."""
-    robot, scene, hz = breakfast
+def test_a_joint_held_still_is_not_moved_for_good_by_another_joint_s_motion(own_breakfast):
+    """Joint 4 swung out at 1 rad/s and back, every other joint told to stand still: the swing jolts the others
+    (1.4 mrad at most, held at their references). A reference that followed every joint standing still more than
+    HOLD from it kept that jolt (13 mrad on joint 6); held at its reference, every joint ends where it started."""
+    robot, scene, hz = own_breakfast
     robot.reset(0)
     scene.reset(0)
     still = Command(joint_velocity=np.zeros(7), gripper=False)
@@ -233,9 +264,12 @@ def test_a_joint_held_still_is_not_moved_for_good_by_another_joint_s_motion(brea
     start = robot.state().q.copy()
     ramp = [5.0 * (k + 1) / hz for k in range(int(0.2 * hz))]  # 5 rad/s² up to 1 rad/s, held, and down
     swing = ramp + [1.0] * int(0.3 * hz) + [1.0 - r for r in ramp]
+    jolt = 0.0
     for v4 in swing + [-v for v in swing]:
         robot.apply(Command(joint_velocity=np.array([0, 0, 0, v4, 0, 0, 0]), gripper=False))
         robot.step(1 / hz)
+        jolt = max(jolt, float(np.abs(np.delete(robot.state().q - start, 3)).max()))
+    assert jolt > 0.001, jolt  # the premise: the swing moved the joints held still further than the end allows
     for _ in range(int(hz)):
         robot.apply(still)
         robot.step(1 / hz)
