@@ -13,7 +13,12 @@ import pytest
 pytestmark = pytest.mark.slow
 
 
-def test_cross_experiment(cli, tmp_path):
+@pytest.fixture(scope="module")
+def cross(tmp_path_factory):  # type: ignore[no-untyped-def]
+    """The experiment run once through the command line: (its folder, the study's methods)."""
+    from conftest import run as cli
+
+    tmp_path = tmp_path_factory.mktemp("cross")
     demos = cli("lila", "demos", "--scene", "cross", "--per-task", "12", "--seed", "0", "--out",
                 str(tmp_path / "demos"), "--json")
     assert demos.returncode == 0, demos.stderr
@@ -33,7 +38,21 @@ def test_cross_experiment(cli, tmp_path):
                 "--users", "3", "--seed", "0", "--max-seconds", "8", "--out", str(tmp_path / "study"), "--json",
                 timeout=600)
     assert study.returncode == 0, study.stderr
-    methods = json.loads(study.stdout)["methods"]
+    return tmp_path, json.loads(study.stdout)["methods"]
+
+
+@pytest.mark.xfail(strict=True, raises=AssertionError,
+                   reason="one axis without language reaches at most half the goals (the paper: a line through "
+                          "two of the four); this test's 1-DoF no-language model (12 demonstrations per task, 4 "
+                          "epochs, 3 users) completes 92 % (up 3/3, down 3/3, left 3/3, right 2/3, measured on "
+                          "2026-12-23): its state-dependent curve bends through every goal")
+def test_one_axis_without_language_reaches_at_most_half_the_goals(cross):
+    _, methods = cross
+    assert methods["nolang-1"]["subtasks"]["complete"] <= 0.5, methods["nolang-1"]["per_task"]
+
+
+def test_cross_experiment(cli, cross):
+    tmp_path, methods = cross
     # one axis without language reaches fewer goals than with it (the paper: half; docs/cross-experiment.md)
     assert methods["nolang-1"]["subtasks"]["complete"] < methods["lila-1"]["subtasks"]["complete"]
     assert methods["lila-1"]["subtasks"]["complete"] >= 0.95
