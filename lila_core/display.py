@@ -5,7 +5,9 @@ A display receives every step's record, camera frames at the rate it asks for, a
 on its own thread, so nothing it does runs inside the control step's deadline: the loop only hands records over
 (and renders a frame in the period's slack when one is due). A display acts on the session only through its
 :class:`DisplaySession`: it submits instructions and the core events (``stop``, ``reset``, ``gripper``, ``mode``,
-``enable``), which the loop applies at its next step exactly like a device's.
+``enable``), which the loop applies at its next step like a device's, but for two: a display's ``enable`` is
+ignored (the dead-man switch is the input device's) and its ``reset`` is refused on a robot that cannot teleport
+(a real arm is recovered and homed by the person at it).
 """
 from __future__ import annotations
 
@@ -169,8 +171,9 @@ class DisplaySession:
         self._loop.submit_instruction(text.strip())
 
     def send_event(self, name: str) -> None:
-        """A core event (``stop``, ``reset``, ``gripper``, ``mode``, ``enable``), applied at the next step like
-        a device's; ``stop`` latches until ``reset``. Raises ValueError for any other name."""
+        """A core event (``stop``, ``reset``, ``gripper``, ``mode``, ``enable``), applied at the next step;
+        ``stop`` latches until ``reset``. A display's ``enable`` is ignored, and its ``reset`` refused on a real
+        arm (see the module's docstring). Raises ValueError for any other name."""
         if name not in CORE_EVENTS:
             raise ValueError(f"unknown event {name!r}; a display may send {', '.join(sorted(CORE_EVENTS))}")
         self._loop.post_event(name)

@@ -40,9 +40,10 @@ SET_UP_PATIENCE_S = 3.0
 #: how long a real arm driving home may go without getting closer before homing is given up
 HOMING_PATIENCE_S = 1.5
 #: what a display's reset says on an arm that cannot teleport: recovering and homing a real arm are the
-#: person's own act at the arm
-RESET_AT_THE_ARM = ("reset not done: on a real arm, reset from your input device (its reset button), or type "
-                    "reset at the terminal and press Enter; a display may only STOP")
+#: person's own act at the arm (the terminal's way is added where the session reads the terminal)
+RESET_AT_THE_ARM = "reset not done: on a real arm, reset from your input device (its reset button)"
+RESET_AT_THE_TERMINAL = ", or type reset at the terminal and press Enter"
+RESET_ONLY_STOP = "; a display may only STOP"
 
 
 class SessionContext:
@@ -297,12 +298,12 @@ class ControlLoop:
         if frame is not None and frame.t is None:
             frame = replace(frame, t=now)
         posted, confirmed = self._take_posted()
-        said_reset = None
+        said_reset = notice = None
         device_events = frame.events if frame is not None else frozenset()
         if "reset" in posted and not (self.teleports or confirmed or "reset" in device_events):
             posted = posted - {"reset"}  # a display's reset on a real arm: the person's act at the arm is needed
-            said_reset = RESET_AT_THE_ARM
-            log.warning(RESET_AT_THE_ARM)
+            notice = RESET_AT_THE_ARM + (RESET_AT_THE_TERMINAL if self.options.console else "") + RESET_ONLY_STOP
+            log.warning(notice)
         events = device_events | posted
         recover = getattr(self.robot, "recover", None)
         if "reset" in events and callable(recover):  # the robot's own recovery: on the person's reset only
@@ -312,7 +313,7 @@ class ControlLoop:
             self.homing = None  # nor to go on driving home
         if "reset" in events:
             state, said_reset = self._reset(state)
-            self._reset_step = True  # laying the scene out again may take longer than a period: not "behind"
+            self._reset_step = self.teleports  # laying the scene out again may take longer than a period
         # the device's freshness is noted after the reset: laying the scene out again takes time in a real-time
         # session that is the session's, not the device's silence
         self._safety.note_input(frame, disconnected)
@@ -369,7 +370,8 @@ class ControlLoop:
         new_state = self.robot.state()
         self.safety_counts.update(filtered.events)
         self._score(new_state)
-        self._record(now, state, frame, events, command, safe, filtered.events, said_reset=said_reset, auto=auto)
+        self._record(now, state, frame, events, command, safe, filtered.events, said_reset=said_reset, auto=auto,
+                     notice=notice)
         self.steps += 1
         self._observe(now)
         return new_state
@@ -460,7 +462,7 @@ class ControlLoop:
 
     def _record(self, now: float, state: RobotState, frame: InputFrame | None, events: frozenset[str],
                 command: Command | None, safe: Command, safety_events: list[str], ramp: bool = False,
-                said_reset: str | None = None, auto: str | None = None) -> None:
+                said_reset: str | None = None, auto: str | None = None, notice: str | None = None) -> None:
         g = self.grounded
         self.last_record = {
             "t": now, "q": state.q, "axes": frame.axes if frame is not None else None,
@@ -477,6 +479,8 @@ class ControlLoop:
             self.last_record["ramp"] = True
         if said_reset is not None:  # what a reset did, for the log and the displays
             self.last_record["reset"] = said_reset
+        if notice is not None:  # what the person is told this step that is not a reset (a refused one)
+            self.last_record["notice"] = notice
         if auto is not None:  # the session moved or held the arm, not the person (a recording leaves it out)
             self.last_record["auto"] = auto
         if self.log is not None:

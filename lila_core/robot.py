@@ -159,7 +159,8 @@ class RobotBackend(ABC):
 
     @abstractmethod
     def apply(self, command: Command) -> None:
-        """Hold these safety-filtered joint velocities until the next apply; ``command.gripper`` is always set."""
+        """Hold these safety-filtered joint velocities until the next apply; ``command.gripper``: True close,
+        False open, None leave the hand as it is (a session sends None until the person first uses the gripper)."""
 
     @abstractmethod
     def step(self, dt: float) -> None:

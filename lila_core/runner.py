@@ -193,8 +193,10 @@ def run_session(setup: Setup) -> tuple[dict, Path]:
         s = setup.session
         console = s.console
         if console is None:  # a person at a terminal, with a device that does not read the terminal itself
-            console = (grounding is not None and _at_keyboard(s.fast) and not getattr(device, "reads_terminal", False)
-                       and not at_page)
+            at_terminal = _at_keyboard(s.fast) and not getattr(device, "reads_terminal", False)
+            # a real arm's reset may be typed there ("reset"), whoever takes the instructions
+            real_arm = not getattr(robot, "can_teleport", True)
+            console = at_terminal and ((grounding is not None and not at_page) or real_arm)
         options = LoopOptions(control_hz=setup.robot.config.control_hz, fast=s.fast, steps=s.steps,
                               duration_s=s.duration_s, seed=s.seed, task=s.task, instruction=s.instruction,
                               stop_on_complete=s.stop_on_complete, console=console, safety=setup.safety)

@@ -663,7 +663,7 @@ def test_a_page_s_reset_never_recovers_the_fr3(tmp_path, sim):
     import signal
 
     from lila_core import InputDevice, InputFrame
-    from lila_core.loop import RESET_AT_THE_ARM, ControlLoop, LoopOptions
+    from lila_core.loop import RESET_AT_THE_ARM, RESET_ONLY_STOP, ControlLoop, LoopOptions
     from lila_core.session import SessionLog
     from lila_direct.controller import DirectConfig, DirectController
     from lila_franka.config import FrankaConfig
@@ -703,7 +703,7 @@ def test_a_page_s_reset_never_recovers_the_fr3(tmp_path, sim):
     finally:
         robot.close()
     records = read_steps(tmp_path)
-    assert [i for i, r in enumerate(records) if r.get("reset") == RESET_AT_THE_ARM] == [30, 40]
+    assert [i for i, r in enumerate(records) if r.get("notice") == RESET_AT_THE_ARM + RESET_ONLY_STOP] == [30, 40]
     assert all("robot_fault" in r["safety"] for r in records[25:59])  # still latched after the page's resets
     assert recovered == [59] and not faulted  # once, on the device's own reset, and it took
     assert records[59]["reset"].startswith("reset: the arm goes home")

@@ -464,7 +464,7 @@ def test_a_display_s_reset_on_a_real_arm_neither_recovers_nor_homes_and_says_wha
     """On an arm that cannot teleport, a display's reset (a page's button, any script on its link) clears
     nothing: the fault stays latched, libfranka-style recovery is not run, the arm is not driven home, and the
     record says what to press. A reset typed at the terminal (the console) is the person's own, and does."""
-    from lila_core.loop import RESET_AT_THE_ARM
+    from lila_core.loop import RESET_AT_THE_ARM, RESET_ONLY_STOP
 
     frames = [InputFrame(axes=(1.0, 0.0))] * 10 + [InputFrame(axes=(0.0, 0.0))]
     lp, robot = loop(Scripted(frames), steps=80, folder=tmp_path)
@@ -483,7 +483,8 @@ def test_a_display_s_reset_on_a_real_arm_neither_recovers_nor_homes_and_says_wha
     summary = lp.run()
     steps = read_steps(tmp_path)
     assert recovered == [40]  # never on the display's resets; once on the terminal's
-    refused = [i for i, r in enumerate(steps) if r.get("reset") == RESET_AT_THE_ARM]
+    refused = [i for i, r in enumerate(steps) if r.get("notice") == RESET_AT_THE_ARM + RESET_ONLY_STOP]
+    assert all("reset" not in steps[i] for i in refused)  # a refused reset is no reset (a recording's stretches)
     assert refused == [20, 25] and all("robot_fault" in steps[i]["safety"] for i in range(13, 40))
     assert steps[39]["q"][0] > 0.2 and steps[39]["q"] == steps[15]["q"]  # the display's reset drove it nowhere
     assert steps[40]["reset"].startswith("reset: the arm goes home")
@@ -551,3 +552,25 @@ def test_a_slow_reset_is_not_read_as_the_device_s_silence():
     summary = lp.run()
     assert "stale_input" not in summary["safety_events"], summary["safety_events"]
     assert not any("falling behind" in w for w in summary["warnings"]), summary["warnings"]
+
+
+def test_a_display_s_reset_never_clears_a_stop_on_a_real_arm(tmp_path):
+    """A page's STOP latches at once; its reset on an arm that cannot teleport leaves the STOP latched (only
+    the person's own reset, from the device, clears it)."""
+    frames = [InputFrame(axes=(1.0, 0.0))] * 20 + [InputFrame(axes=(1.0, 0.0), events=frozenset({"reset"}))] + \
+        [InputFrame(axes=(1.0, 0.0))]
+    lp, robot = loop(Scripted(frames), steps=30, folder=tmp_path)
+    robot.can_teleport, robot.home = False, None
+    count = [0]
+
+    def presses(now):  # type: ignore[no-untyped-def]
+        count[0] += 1
+        if count[0] == 5:
+            lp.post_event("stop")
+        if count[0] == 10:
+            lp.post_event("reset")
+    lp.observers.append(presses)
+    lp.run()
+    steps = read_steps(tmp_path)
+    assert all("stop" in steps[i]["safety"] for i in range(5, 20)) and "notice" in steps[10]
+    assert "stop" not in steps[21]["safety"] and np.any(steps[25]["cmd_safe"])  # the device's reset did

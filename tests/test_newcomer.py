@@ -222,6 +222,9 @@ def test_a_recorded_session_replays_deterministically(cli, tmp_path):
         [(r["t"], r["axes"], r.get("events", [])) for r in recorded[:len(played)]]
     summary = json.loads(res.stdout)
     assert summary["task"] == "pick-banana" and summary["subtasks"]["complete"], summary["subtasks"]
+    # the same arm, scene and model complete it at the same step, with the hand where it was then
+    assert summary["steps"] == 306, summary["steps"]
+    np.testing.assert_allclose(played[-1]["ee"], [0.40562, 0.29013, 0.12336], atol=2e-5)
 
 
 #: the layouts (--seed) the default session's simulated person tries pick-banana on: the first three, not chosen
@@ -449,12 +452,12 @@ def _cosine(a: np.ndarray, b: np.ndarray) -> float:
 @pytest.mark.slow
 def test_opposite_keys_move_the_hand_opposite_ways_with_the_bundled_model(keys_from_home):
     """A newcomer's first test of a key is its opposite: from home, with "put the banana in the basket", 2 s of
-    Up take the hand out, 2 s of Down back, their motions more than 90 degrees apart (the bundled model is
-    trained with --reverse; docs/lila.md). Before --reverse, both lowered the hand toward the basket (cosine
+    Up take the hand out, 2 s of Down back, their motions more than 104 degrees apart (the threshold set before
+    today's model, which measures 116; the bundled model is trained with --reverse, docs/lila.md). Before --reverse, both lowered the hand toward the basket (cosine
     +0.29 between their displacements)."""
     up, down = keys_from_home["up"], keys_from_home["down"]
     assert up[0] > 0.15 and down[0] < -0.15, keys_from_home
-    assert _cosine(up, down) < 0.0, keys_from_home
+    assert _cosine(up, down) < -0.25, keys_from_home
 
 
 @pytest.mark.slow

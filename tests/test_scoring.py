@@ -79,9 +79,10 @@ def _fresh(breakfast, task: str):  # type: ignore[no-untyped-def]
     return scene
 
 
-def _grasped(breakfast, task: str):  # type: ignore[no-untyped-def]
+def _grasped(breakfast, task: str, bring: bool = True):  # type: ignore[no-untyped-def]
     """A fresh scene whose task object the gripper really grasped: put between the open fingers at the home pose
-    until closing them attaches it, scored while it is held up there (the loop scores every step), let go."""
+    until closing them attaches it, scored while it is held up there (the loop scores every step), with
+    ``bring`` scored once held over its target too (a score of that pose alone: no physics step), let go."""
     robot, scene, _ = breakfast
     _fresh(breakfast, task)
     name, part, yaw = GRIP[task]
@@ -93,6 +94,11 @@ def _grasped(breakfast, task: str):  # type: ignore[no-untyped-def]
         if scene.holding(name):
             break
     assert scene.holding(name) and scene.score(robot.state(), task)["grasp"]
+    if bring:
+        held = scene.sim.getBasePositionAndOrientation(scene.bodies[name])
+        _put(scene, name, scene._target(task) + [0.03, 0.0, 0.1], held[1])  # over the target, still held
+        assert scene.score(robot.state(), task)["bring"]
+        _put(scene, name, held[0], held[1])
     _step(breakfast, False)
     assert not scene.holding(name)
     return scene
@@ -187,6 +193,20 @@ def test_marbles_in_flight_do_not_count_and_resting_ones_do(breakfast, task, tar
 
 
 # -- what does not -----------------------------------------------------------------------------------------------
+def test_a_pour_from_a_cup_never_brought_over_the_target_does_not_count(breakfast):
+    """Grasped, but never over the bowl: marbles that end up in it (here put there) are not the task done."""
+    scene = _grasped(breakfast, "pour-cereal", bring=False)
+    inside = scene.position("bowl")
+    for k, m in enumerate(scene.marble_ids):
+        offset = [0.012 * ((k % 3) - 1), 0.012 * ((k // 3 % 3) - 1), 0.03 + 0.015 * (k // 9)]
+        scene.sim.resetBasePositionAndOrientation(m, list(inside + offset), [0, 0, 0, 1])
+        scene.sim.resetBaseVelocity(m, [0, 0, 0], [0, 0, 0])
+    assert not any(_watch(breakfast, "pour-cereal", 2.5))
+    assert sum(scene._inside(np.asarray(scene.sim.getBasePositionAndOrientation(m)[0]), "bowl")
+               for m in scene.marble_ids) * 2 >= len(scene.marble_ids)  # the marbles did rest in it
+
+
+
 def test_a_release_above_the_basket_that_falls_outside_does_not_count(breakfast):
     scene = _grasped(breakfast, "pick-banana")
     basket = scene.position("basket")

@@ -27,7 +27,7 @@ from conftest import http_status, read_steps
 from lila_web import server
 from lila_web.display import WebConfig, WebDisplay
 from lila_web.pad import PadConfig, WebPad
-from lila_web.server import EVENT_BURST, EVENTS_PER_S, INSTRUCTION_BURST, INSTRUCTIONS_PER_S, is_loopback
+from lila_web.server import EVENT_BURST, INSTRUCTION_BURST, is_loopback
 
 TOKEN = "sesame-street-1"
 
@@ -316,10 +316,10 @@ def test_a_missed_grasp_s_notice_ends_when_the_gripper_opens_and_the_speed_key_s
     assert notices == [""] and status[-1]["speed"] == "slow"  # the page takes down only that notice
 
 
-def _flood(port: int, messages: list[dict]) -> list[str]:
+def _flood(port: int, messages: list[dict], headers: dict | None = None) -> list[str]:
     """Send ``messages`` on a new connection; return the reasons of those refused, once every one was handled
     (one connection's messages are handled in order: the refusal of a last unknown one marks the end)."""
-    with connect(f"ws://127.0.0.1:{port}/ws?token={TOKEN}") as ws:
+    with connect(f"ws://127.0.0.1:{port}/ws?token={TOKEN}", additional_headers=headers) as ws:
         for m in [*messages, {"type": "end-of-flood"}]:
             ws.send(json.dumps(m))
         reasons: list[str] = []
@@ -331,24 +331,22 @@ def _flood(port: int, messages: list[dict]) -> list[str]:
                 reasons.append(m["reason"])
 
 
-def test_the_allowances_hold_per_client_across_reconnects(page):
+def test_the_allowances_hold_per_client_across_reconnects(page, monkeypatch):
     """A page (or a script with its link) that reconnects gets no new allowance: they are kept per client
     address. Events but STOP are rate-limited like instructions; STOP, pressed or typed, never is."""
     display, session = page
     port = display.page.port
-    begun = time.monotonic()
-    for _ in range(3):  # one client, three connections one after another
-        _flood(port, [{"type": "instruction", "text": "put the bowl on the tray"}] * 5)
-    took = time.monotonic() - begun
-    # one allowance for the three (a fresh one per connection would have let 3 x 2 through)
-    assert 1 <= len(session.instructions) <= INSTRUCTION_BURST + INSTRUCTIONS_PER_S * took, (session.instructions, took)
+    monkeypatch.setattr(server, "_clock", lambda: 1000.0)  # no refill: exactly one burst for the client
+    for k in range(3):  # one client, three connections one after another, each claiming another address
+        _flood(port, [{"type": "instruction", "text": "put the bowl on the tray"}] * 5,
+               headers={"X-Forwarded-For": f"10.9.9.{k}"})
+    # one allowance for the three (a fresh one per connection, or per claimed address, would let 3 x 2 through)
+    assert len(session.instructions) == INSTRUCTION_BURST, session.instructions
 
-    begun = time.monotonic()
     refused = [_flood(port, [{"type": "event", "name": n} for n in ("gripper", "mode", "reset") * 2] +
                       [{"type": "event", "name": "stop"}] * 3) for _ in range(3)]
-    took = time.monotonic() - begun
     pressed = [e for e in session.events if e != "stop"]
-    assert 1 <= len(pressed) <= EVENT_BURST + EVENTS_PER_S * took, (pressed, took)
+    assert len(pressed) == EVENT_BURST, pressed
     assert set(sum(refused, [])) == {"too many button presses: at most 4 a second (STOP always works)"}
     assert len(sum(refused, [])) == 3 * 6 - len(pressed)
     assert session.events.count("stop") == 9  # every STOP, the allowance long spent
@@ -393,10 +391,15 @@ def test_one_page_drives_the_pad_the_others_watch_until_they_take_over(page):
         b.send(json.dumps({"type": "event", "name": "stop"}))
         assert _eventually(lambda: session.events == ["stop"])  # a watcher may always STOP ...
         assert axes() == (0.5, 0.0)  # ... but its pad moves nothing
+        b.send(json.dumps({"type": "event", "name": "reset"}))  # nor press the others
+        assert "another page drives the arm" in _until(b, "refused")["reason"]
         b.send(json.dumps({"type": "take_over"}))  # until its person asks
         assert _until(b, "driver")["yours"] is True
         assert _until(a, "driver") == {"type": "driver", "yours": False, "free": False}
         assert pad.read() is None  # the old driver's last position is dropped, never used for the new one
+        b.send(json.dumps({"type": "event", "name": "reset"}))  # the driver's buttons are the pad's own events
+        assert _eventually(lambda: (f := pad.read()) is not None and f.events == {"reset"})
+        assert "reset" not in session.events  # not a display's reset (a real arm refuses those)
         a.send(json.dumps({"type": "pad", "axes": [0.5, 0]}))
         b.send(json.dumps({"type": "pad", "axes": [-1, 0.25]}))
         assert _eventually(lambda: axes() == (-1.0, 0.25))

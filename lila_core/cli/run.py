@@ -23,8 +23,9 @@ def parser() -> argparse.ArgumentParser:
                     "from a browser. Setups are YAML (see "
                     "docs/setups.md); every field can be overridden with --set.",
         epilog="Exit status: 0 the session ran to its end (a bound, completion, or the end of its input), 2 "
-               "configuration or usage error, 1 runtime failure (the arm was stopped through the ramp and the "
-               "session folder kept), 130 interrupted by Ctrl-C (the session folder is kept too).")
+               "configuration or usage error, 1 runtime failure (a device that cannot be opened, before anything is "
+               "written; or a failure mid-session, the arm ramped to rest and the session folder kept), 130 "
+               "interrupted by Ctrl-C (the arm ramped to rest, the session folder kept).")
     p.add_argument("--config", metavar="FILE", help="setup YAML (may 'extends' others)")
     p.add_argument("--set", metavar="KEY=VALUE", action="append", default=[], dest="sets",
                    help="override a field, e.g. --set robot.control_hz=30 (repeatable; values read as YAML)")

@@ -137,7 +137,7 @@ class WebDisplay(Display):
             reasons.append(f"a joint is {AT_LIMIT}")
         if record.get("ramp"):  # the session's end: why it ended, never a STOP nobody pressed
             reasons = [ending(self.session.ended_by if self.session is not None else None)]
-        notice = record.get("reset")  # what the reset did, as the session's current notice
+        notice = record.get("reset") or record.get("notice")  # what a reset did (or why it was not done)
         if "mode" in record.get("events", ()) and record.get("mode") is None:
             notice = NO_MODES
         missed = self.grasp.said

@@ -5,6 +5,8 @@ at rest; a position older than ``fresh_s`` is no data, so a page that stops send
 connection lost) stops the arm through the loop's stale-input rule like any other device. Only the page that
 drives the pad is read (see :class:`lila_web.server.OperatorPage`); with ``safety.require_enable`` its frames
 carry ``enable`` only while that page's hold-to-move control is held, as a joystick's dead-man button would.
+The driving page's Reset, Gripper and Mode buttons come in the pad's frames too: with the pad as the input, that
+page is the person's device, so its reset recovers and homes a real arm as a joystick's reset button would.
 """
 from __future__ import annotations
 
@@ -49,9 +51,10 @@ class WebPad(InputDevice):
         if self.page is None:
             return None
         axes, t, enable = self.page.pad()
+        presses = self.page.take_presses()  # the driving page's Reset, Gripper, Mode: this device's own events
         if t is None or time.perf_counter() - t > self.config.fresh_s:
-            return None
-        return InputFrame(axes=axes, events=frozenset({"enable"}) if enable else frozenset())
+            return InputFrame(axes=(0.0, 0.0), events=presses) if presses else None
+        return InputFrame(axes=axes, events=presses | ({"enable"} if enable else set()))
 
     def close(self) -> None:
         self.page = None

@@ -39,6 +39,8 @@ EVENTS_PER_S = 4.0
 EVENT_BURST = 4
 #: client addresses whose allowances are kept; beyond it, those refilled to the full are forgotten
 MAX_CLIENTS_KEPT = 256
+#: the page's buttons that, when the page's pad is the session's input, come in the pad's own frames
+PAD_BUTTONS = frozenset({"reset", "gripper", "mode"})
 
 _current: "OperatorPage | None" = None
 
@@ -66,15 +68,20 @@ def _no_constants(name: str) -> Any:
     raise ValueError(f"{name} is not a number a page may send")
 
 
+def _clock() -> float:
+    """The allowances' clock (a test freezes it: no refill, so exactly the burst gets through)."""
+    return time.monotonic()
+
+
 class _Bucket:
     """A token bucket: ``burst`` at once, refilled at ``rate`` a second."""
 
     def __init__(self, rate: float, burst: int) -> None:
         self.rate, self.burst = rate, float(burst)
-        self.tokens, self.checked = self.burst, time.monotonic()
+        self.tokens, self.checked = self.burst, _clock()
 
     def _refill(self) -> None:
-        now = time.monotonic()
+        now = _clock()
         self.tokens = min(self.burst, self.tokens + (now - self.checked) * self.rate)
         self.checked = now
 
@@ -247,6 +254,7 @@ class OperatorPage:
         self.pad_axes: tuple[float, ...] = (0.0, 0.0)
         self.pad_t: float | None = None  # perf_counter of the newest pad message
         self.pad_enable = False  # the newest pad message had the page's hold-to-move control held
+        self.pad_presses: set[str] = set()  # the driving page's buttons, for the pad's next frame
         self.pad_lock = threading.Lock()
         self.refusals = 0
         self._loop: asyncio.AbstractEventLoop | None = None
@@ -337,6 +345,17 @@ class OperatorPage:
                 log.info("web page: the pad is taken over by a page from %s", client.address)
                 self._drive(client)
             return None
+        if kind == "event" and self.hello["pad"] and data.get("name") != "stop":
+            # the pad is the session's input: the driving page's buttons are its person's device, pressed in the
+            # pad's own frames (a real arm's reset needs that); a watching page may only STOP
+            if self.driver is not None and self.driver is not client:
+                return "another page drives the arm: from this one only STOP (or take the pad over)"
+            if data.get("name") in PAD_BUTTONS:
+                if self.driver is None:
+                    self._drive(client)
+                with self.pad_lock:
+                    self.pad_presses.add(str(data["name"]))
+                return None
         if kind == "pad" and self.hello["pad"]:
             if self.driver is None:  # the first page to send a position drives the pad
                 self._drive(client)
@@ -430,6 +449,12 @@ class OperatorPage:
         with self.pad_lock:
             self.pad_axes, self.pad_t, self.pad_enable = axes, t, enable
 
+    def take_presses(self) -> frozenset[str]:
+        """The driving page's button presses since the last call (the loop's thread: the pad's frame)."""
+        with self.pad_lock:
+            presses, self.pad_presses = frozenset(self.pad_presses), set()
+        return presses
+
     def pad(self) -> tuple[tuple[float, ...], float | None, bool]:
         """The pad's axes, when they were sent (None: never), and whether enable was held (the loop's thread)."""
         with self.pad_lock:
@@ -460,7 +485,9 @@ class OperatorPage:
                 raise LilaError(f"ui: cannot serve the page over TLS with ui.tls_cert={self.tls[0]} and "
                                 f"ui.tls_key={self.tls[1]}: {exc}") from None
             tls = {"ssl_certfile": self.tls[0], "ssl_keyfile": self.tls[1]}
-        config = uvicorn.Config(self._app(), log_level="warning", access_log=False, lifespan="on",
+        # proxy_headers off: the client's address is the socket's, never an X-Forwarded-For a client wrote itself
+        # (uvicorn trusts it from loopback by default), so a client cannot give itself a fresh allowance
+        config = uvicorn.Config(self._app(), log_level="warning", access_log=False, lifespan="on", proxy_headers=False,
                                 ws="websockets-sansio", timeout_graceful_shutdown=1, ws_max_size=MAX_MESSAGE * 4,
                                 **tls)  # type: ignore[arg-type]
         self._server = uvicorn.Server(config)

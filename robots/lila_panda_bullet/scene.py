@@ -121,6 +121,7 @@ class BreakfastScene(Scene):
         self.grasped: dict[str, tuple[np.ndarray, float]] = {}  # object -> (grasp point, banana yaw) when grasped
         self.since: dict[str, float] = {}  # task -> session time since which its success has held
         self.taken: set[str] = set()  # objects grasped (held and lifted) since the task was set up
+        self.brought: set[str] = set()  # and brought to their target since (complete needs both)
         self.corners: dict[str, np.ndarray] = {}  # object -> the corners of its boxes, in its frame
 
     # -- building -------------------------------------------------------------------------------------------
@@ -142,7 +143,7 @@ class BreakfastScene(Scene):
 
     def reset(self, seed: int | None = None) -> None:
         self._clear()
-        self.grasped, self.since, self.taken = {}, {}, set()
+        self.grasped, self.since, self.taken, self.brought = {}, {}, set(), set()
         rng = np.random.default_rng(seed)
         j = lambda: rng.normal(0, self.config.randomize, 2)  # noqa: E731
         s = self.sim
@@ -163,7 +164,8 @@ class BreakfastScene(Scene):
         than half of them (the first pour, or one after another pour: the marbles poured before are cleared
         away, as a person refilling the cup would)."""
         fresh, self.task = self.task is None, task
-        self.since, self.taken = {}, set()  # a task's success is timed from its own set-up, and its grasp made since
+        # a task's success is timed from its own set-up, and its grasp and bring made since
+        self.since, self.taken, self.brought = {}, set(), set()
         if task == "pour-cereal" and fresh:
             self.sim.resetBasePositionAndOrientation(self.bodies["bowl"], [0.60, -0.21, 0.021], [0, 0, 0, 1])
         cup = self.position("cup")
@@ -433,13 +435,21 @@ class BreakfastScene(Scene):
             # poured: out of the blue cup (the full cup set down in the bowl is not a pour), in the target, landed
             resting = sum(self._inside(np.asarray(self.sim.getBasePositionAndOrientation(m)[0]), target)
                           and not self._near_cup(m) and self._at_rest(m, MARBLE_REST_SPEED) for m in self.marble_ids)
-            out["complete"] = self._rested(task, taken and bool(self.marble_ids)
+            brought = self._brought(name, out["bring"])
+            out["complete"] = self._rested(task, brought and bool(self.marble_ids)
                                            and resting * 2 >= len(self.marble_ids), state.t)
             return out
         opened = not self.holding(name) and state.gripper > GRIPPER_OPEN
-        out["complete"] = self._rested(task, taken and placed and opened and self._at_rest(self.bodies[name]),
+        brought = self._brought(name, out["bring"])
+        out["complete"] = self._rested(task, brought and placed and opened and self._at_rest(self.bodies[name]),
                                        state.t)
         return out
+
+    def _brought(self, name: str, now: bool) -> bool:
+        """Whether ``name`` was brought to its target (after its grasp) at some step since the task's set-up."""
+        if now:
+            self.brought.add(name)
+        return name in self.brought
 
     # -- language and the expert -------------------------------------------------------------------------------
     def annotations(self, task: str) -> list[str]:
