@@ -13,7 +13,7 @@ from lila_core.assemble import robot_and_scene
 from lila_core.cli.common import EXIT_OK, load_plugins, print_json, scene_tasks
 from lila_core.setups import build_section, parse_override
 
-from .study import Method, Plan, aggregate, prepare, run_study
+from .study import PROTOCOLS, Method, Plan, aggregate, prepare, run_study, trials
 
 log = logging.getLogger("lila.study")
 
@@ -42,12 +42,13 @@ def study(args: argparse.Namespace) -> int:
         prepared = [prepare(registry, m, args.scene) for m in methods]
         tasks = scene_tasks(scene, args.tasks)
         plan = Plan(args.scene, args.robot, tuple(methods), args.users, args.seed, args.max_seconds,
-                    tuple(sorted(user.items())), tasks)
-        workers = args.workers or min(os.cpu_count() or 1, len(methods) * args.users * len(tasks))
+                    tuple(sorted(user.items())), tasks, args.protocol)
+        workers = args.workers or min(os.cpu_count() or 1, len(methods) * len(trials(plan)))
         if args.address and args.executor != "ray":
             raise ConfigError("--address: only with --executor ray")
         episodes = run_study(plan, workers, args.executor, args.address)
         result = aggregate(episodes, scene.subtasks)
+        result["protocol"] = {"name": args.protocol, "what": PROTOCOLS[args.protocol]}
         preset = str(user.get("preset", "practised"))
         result["operator"] = ("oracle: the privileged planner, a ceiling on what each control space allows, not a "
                               "person" if preset == "oracle" else f"the simulated person ({preset}), practised "
@@ -106,9 +107,10 @@ def study(args: argparse.Namespace) -> int:
 
 def add(cli) -> None:  # type: ignore[no-untyped-def]
     p = cli.add_command("study", help="simulated-user study comparing control methods on a scene",
-                        description="Runs every method with N simulated users on every task of the scene "
-                                    "(the real loop, in simulated time) and reports subtask success rates, time "
-                                    "and jerk. With --out also writes episodes, trajectories and control spaces.")
+                        description="Runs every method with N simulated users on the scene's tasks (every "
+                                    "task once, or the paper's protocol: --protocol paper), in the real loop in "
+                                    "simulated time, and reports subtask success rates, time and jerk. With --out "
+                                    "also writes episodes, trajectories and control spaces.")
     p.add_argument("--scene", required=True, help="the scene whose tasks are studied (e.g. breakfast, cross)")
     p.add_argument("--robot", help="robot (default: the scene's own)")
     p.add_argument("--method", action="append", default=[], metavar="[LABEL:]CONTROLLER[=MODEL_DIR]",
@@ -116,6 +118,9 @@ def add(cli) -> None:  # type: ignore[no-untyped-def]
     p.add_argument("--users", type=int, default=10, help="simulated users per method (default 10, as the paper's "
                                                         "participants)")
     p.add_argument("--tasks", default="all", help="all, or a comma-separated list of the scene's tasks")
+    p.add_argument("--protocol", choices=tuple(PROTOCOLS), default="every-task",
+                   help="what each user does with each method after practising it: " +
+                        "; ".join(f"{k}: {v}" for k, v in PROTOCOLS.items()) + " (default every-task)")
     p.add_argument("--user", action="append", default=[], metavar="KEY=VALUE",
                    help="a field of the simulated user, for every method alike (e.g. preset=novice, judge=linear)")
     p.add_argument("--seed", type=int, default=0, help="the study's seed: layouts and users follow it")

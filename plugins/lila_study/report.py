@@ -131,7 +131,9 @@ def write(out: Path, result: dict, episodes, subtasks: tuple[str, ...], command:
     def table(h, rs):  # type: ignore[no-untyped-def]
         return "\n".join(["| " + " | ".join(h) + " |", "|" + " --- |" * len(h)] + ["| " + " | ".join(r) + " |" for r in rs])
 
-    operator = f"**Operator: {result.get('operator', 'simulated person')}.**"
+    protocol = result.get("protocol") or {"name": "every-task", "what": "every task once"}
+    operator = (f"**Operator: {result.get('operator', 'simulated person')}.** Protocol: {protocol['name']} "
+                f"({protocol['what']}).")
     md = [f"# Study report\n\n`{command}`\n", operator + "\n", table(head, rows), "", notes, ""]
     if trows:
         md += ["## Paired tests across users\n", table(thead, trows), ""]
@@ -158,7 +160,7 @@ def write(out: Path, result: dict, episodes, subtasks: tuple[str, ...], command:
     page = (f"<!doctype html><html lang=en><meta charset=utf-8><title>Study report</title><style>body{{font-family:"
             f"sans-serif;max-width:60em;margin:2em auto}}table{{border-collapse:collapse}}td,th{{border:1px solid "
             f"#999;padding:.3em .6em}}img{{max-width:100%}}</style><h1>Study report</h1><p><code>"
-            f"{html.escape(command)}</code></p><p>{html.escape(operator.strip('*'))}</p>{htable(head, rows)}<p>{html.escape(notes)}</p>"
+            f"{html.escape(command)}</code></p><p>{html.escape(operator.replace('**', ''))}</p>{htable(head, rows)}<p>{html.escape(notes)}</p>"
             + (f"<h2>Paired tests across users</h2>{htable(thead, trows)}" if trows else "") + imgs
             + (f"<h2>Control space (lila inspect)</h2><p>{html.escape(SPACE_NOTE)}</p>"
                + "".join(f"<h3>{html.escape(heading)}</h3>{htable(h, rs)}" for heading, h, rs in spaces)

@@ -69,6 +69,8 @@ class Episode:
     mode_switch_s: float = 0.0
     #: the episode's seed: its layout and its person's randomness
     seed: int = 0
+    #: which of the user's trials of this task it was (0 for the first; the paper's protocol has two)
+    trial: int = 0
     #: joint positions and gripper closed at every step (states.npz; ``lila inspect --study``)
     q: np.ndarray = field(default_factory=lambda: np.zeros((0, 0), dtype=np.float32), repr=False)
     closed: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=bool), repr=False)
@@ -131,6 +133,31 @@ class Plan:
     max_s: float
     user_config: tuple[tuple[str, object], ...] = ()
     tasks: tuple[str, ...] = ()  # empty: all of the scene's
+    protocol: str = "every-task"  # one of PROTOCOLS
+
+
+#: how a study's episodes are chosen, by name: what each user does with each method after practising it
+PROTOCOLS = {
+    "every-task": "every task once",
+    "paper": "2 tasks drawn at random per user (the same for every method), 2 trials each, as the paper's "
+             "participants did",
+}
+#: the paper's protocol: tasks drawn per user, and trials of each
+PAPER_TASKS, PAPER_TRIALS = 2, 2
+
+
+def trials(plan: Plan) -> list[tuple[int, int, int]]:
+    """(user, task index in plan.tasks, trial) for every episode one method gets. Under the paper's protocol
+    each user's two tasks are drawn from the study's seed and the user alone, so every method meets the same
+    person on the same tasks (the paired tests stay paired)."""
+    if plan.protocol == "paper":
+        out = []
+        for user in range(plan.users):
+            rng = np.random.default_rng([plan.seed, user, 2])
+            drawn = rng.choice(len(plan.tasks), size=min(PAPER_TASKS, len(plan.tasks)), replace=False)
+            out += [(user, int(t), k) for t in drawn for k in range(PAPER_TRIALS)]
+        return out
+    return [(user, t, 0) for user in range(plan.users) for t in range(len(plan.tasks))]
 
 
 _worker: dict = {}
@@ -172,7 +199,7 @@ def practice(m: int, user: int) -> dict | None:
     return device.experience()
 
 
-def episode(m: int, user: int, t: int, experience: dict | None = None) -> Episode:
+def episode(m: int, user: int, t: int, experience: dict | None = None, trial: int = 0) -> Episode:
     """One episode of method ``m`` with user ``user`` on task ``t`` (in a worker that ``_start`` prepared).
 
     A pure function of (method, model, user, task, seed): every episode gets a world and a controller of its
@@ -188,17 +215,18 @@ def episode(m: int, user: int, t: int, experience: dict | None = None) -> Episod
     robot, scene, hz = robot_and_scene(w["registry"], plan.scene, plan.robot)
     try:
         return _episode(w["registry"], plan, prepare(w["registry"], plan.methods[m], plan.scene), robot, scene, hz,
-                        user, t, experience)
+                        user, t, experience, trial)
     finally:
         robot.close()
 
 
 def _episode(registry: Registry, plan: Plan, prepared: Prepared, robot, scene, hz: float, user: int,  # type: ignore[no-untyped-def]
-             t: int, experience: dict | None = None) -> Episode:
+             t: int, experience: dict | None = None, trial: int = 0) -> Episode:
     method, controller, grounding = prepared.method, prepared.controller, prepared.grounding
     task = (plan.tasks or scene.tasks)[t]
     t = scene.tasks.index(task)  # seeds follow the task, whichever subset runs
-    ep_seed = int(np.random.default_rng([plan.seed, user, t]).integers(2**31))
+    # a later trial of the same task is another layout and another moment of the same person
+    ep_seed = int(np.random.default_rng([plan.seed, user, t] + ([3, trial] if trial else [])).integers(2**31))
     request, tries = None, 0
     if grounding is not None:
         request, tries = _type_request(grounding, scene.requests(task), task,
@@ -231,7 +259,7 @@ def _episode(registry: Registry, plan: Plan, prepared: Prepared, robot, scene, h
                    summary["duration_s"], mean_jerk(axes, period, 2), mean_jerk(ee, period, 3), accepted, ee,
                    grounding_failure=grounding is not None and (not accepted or grounded_task != task),
                    ldj_ee=log_dimensionless_jerk(ee, period), overruns=int(summary.get("overruns", 0)),
-                   log_hash=digest.hexdigest(),
+                   log_hash=digest.hexdigest(), trial=trial,
                    mode_switch_s=float(getattr(device, "stats", dict)().get("mode_switch_s", 0.0)), seed=ep_seed,
                    q=np.array([s["q"] for s in steps], dtype=np.float32),
                    closed=np.array([bool(s["gripper"]) for s in steps], dtype=bool))
@@ -269,7 +297,7 @@ def run_study(plan: Plan, workers: int = 1, executor: str = "pool", address: str
     if not plan.tasks:
         raise ValueError("a study plan names its tasks")
     pairs = [(m, u) for m in range(len(plan.methods)) for u in range(plan.users)]
-    jobs = [(m, u, t) for m, u in pairs for t in range(len(plan.tasks))]
+    jobs = [(m, u, t, k) for m in range(len(plan.methods)) for u, t, k in trials(plan)]
     pool = None
     if executor == "ray":
         from .on_ray import RayExecutor
@@ -283,7 +311,7 @@ def run_study(plan: Plan, workers: int = 1, executor: str = "pool", address: str
         _start(plan)
     try:
         learned = dict(zip(pairs, _map(practice, pairs, pool, "practice", "user")))
-        return _map(episode, [(m, u, t, learned[(m, u)]) for m, u, t in jobs], pool, "episodes", "ep")
+        return _map(episode, [(m, u, t, learned[(m, u)], k) for m, u, t, k in jobs], pool, "episodes", "ep")
     finally:
         if pool is not None:
             pool.shutdown(cancel_futures=True)  # after Ctrl-C or a failure, queued episodes are not run

@@ -1,0 +1,39 @@
+"""The study's protocols: every task once (the default), or the paper's (each user two tasks drawn at random,
+the same for every method, two trials each), through the command line on the cross scene."""
+from __future__ import annotations
+
+import json
+
+from lila_study.study import Method, Plan, trials
+
+
+def _plan(protocol: str, users: int = 10) -> Plan:
+    return Plan(scene="cross", robot=None, methods=(Method.parse("direct"),), users=users, seed=0, max_s=2.0,
+                tasks=("up", "down", "left", "right"), protocol=protocol)
+
+
+def test_every_task_once_is_the_default():
+    assert trials(_plan("every-task", 3)) == [(u, t, 0) for u in range(3) for t in range(4)]
+    assert Plan(scene="cross", robot=None, methods=(), users=1, seed=0, max_s=1.0).protocol == "every-task"
+
+
+def test_the_paper_s_protocol_gives_each_user_two_tasks_twice_drawn_from_the_seed():
+    episodes = trials(_plan("paper"))
+    assert len(episodes) == 10 * 2 * 2
+    drawn = {u: sorted({t for v, t, _ in episodes if v == u}) for u in range(10)}
+    assert all(len(ts) == 2 for ts in drawn.values())  # two distinct tasks per user
+    assert all(sorted(k for v, t, k in episodes if v == u and t == task) == [0, 1]
+               for u, ts in drawn.items() for task in ts)  # two trials of each
+    assert len({tuple(ts) for ts in drawn.values()}) > 1  # drawn per user, not one pair for all
+    assert trials(_plan("paper")) == episodes  # from the seed: every method meets the same tasks
+
+
+def test_lila_study_protocol_paper_runs_the_paper_s_design(cli, tmp_path):
+    res = cli("lila", "study", "--scene", "cross", "--method", "direct", "--users", "2", "--protocol", "paper",
+              "--max-seconds", "2", "--user", "practice_s=2", "--workers", "1", "--out", str(tmp_path), "--json")
+    assert res.returncode == 0, res.stderr
+    assert json.loads(res.stdout)["protocol"]["name"] == "paper"
+    lines = [json.loads(line) for line in (tmp_path / "episodes.jsonl").read_text().splitlines()]
+    assert len(lines) == 8 and {e["trial"] for e in lines} == {0, 1}
+    assert len({e["seed"] for e in lines}) == 8  # every trial its own layout
+    assert "Protocol: paper (2 tasks drawn at random per user" in (tmp_path / "report.md").read_text()
