@@ -44,8 +44,11 @@ NO_MODES = "this controller has no modes: the mode key does nothing here"
 AT_LIMIT = "at its limit: the arm goes no further that way; move it back the way it came"
 
 
-def completed(task: str) -> str:
-    """What the person is told when the task scores complete (the terminal's log line, a display's notice)."""
+def completed(task: str, ends: bool = False) -> str:
+    """What the person is told when the task scores complete (the terminal's log line, a display's notice);
+    ``ends``: the session ends on completion, so there is nothing to choose."""
+    if ends:
+        return f"task complete: {task}"
     return (f"task complete: {task}; reset to try it again, give a new instruction, or end the session "
             "(Ctrl-C)")
 
@@ -331,7 +334,7 @@ class DisplayHub:
                 self._broadcast("grounded", grounded_info(self.grounded))
         complete = bool(loop.achieved.get("complete"))
         if complete and not self.complete_said and loop.task is not None:
-            self.notify(completed(loop.task))
+            self.notify(completed(loop.task, loop.options.stop_on_complete))
         self.complete_said = complete
         while self.warnings_seen < len(loop.warnings):
             self._broadcast("warning", {"message": loop.warnings[self.warnings_seen]})

@@ -493,7 +493,7 @@ class ControlLoop:
         for name, ok in self.scene.score(state, self.task).items():
             self.achieved[name] = self.achieved.get(name, False) or bool(ok)
         if self.achieved.get("complete") and not done:  # said once per attempt: the session itself runs on
-            log.info(completed(self.task))
+            log.info(completed(self.task, self.options.stop_on_complete))
 
     def _done(self) -> str | None:
         o = self.options

@@ -150,6 +150,8 @@ def _practise(setup: Setup, robot, device, grounding) -> None:  # type: ignore[n
         return World(robot, scene, _build(setup.controller, "controller"))
 
     started = time.perf_counter()
+    log.info("the simulated person practises with the method first (%.0f s of simulated time, in a world of its "
+             "own)", device.practice_s)
     used = practise(device, world, grounding, setup.session.seed or 0, setup.safety)
     log.info("the simulated person practised for %.0f s of simulated time (%.1f s)", used,
              time.perf_counter() - started)
@@ -196,7 +198,8 @@ def run_session(setup: Setup) -> tuple[dict, Path]:
             at_terminal = _at_keyboard(s.fast) and not getattr(device, "reads_terminal", False)
             # a real arm's reset may be typed there ("reset"), whoever takes the instructions
             real_arm = not getattr(robot, "can_teleport", True)
-            console = at_terminal and ((grounding is not None and not at_page) or real_arm)
+            person = getattr(device, "types_instructions", False)  # a simulated person types its own
+            console = at_terminal and ((grounding is not None and not at_page and not person) or real_arm)
         options = LoopOptions(control_hz=setup.robot.config.control_hz, fast=s.fast, steps=s.steps,
                               duration_s=s.duration_s, seed=s.seed, task=s.task, instruction=s.instruction,
                               stop_on_complete=s.stop_on_complete, console=console, safety=setup.safety)

@@ -52,7 +52,8 @@ def build_parser(manager: PluginManager) -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="lila", description="LILA: language-informed latent actions for assistive teleoperation. "
                                  "Run a session with lila-run; the sub-commands below are the tools around it.",
-        epilog="Exit status: 0 success, 2 usage or configuration error, 1 runtime failure.")
+        epilog="Exit status: 0 success, 2 usage or configuration error, 1 runtime failure, 130 interrupted "
+               "(Ctrl-C).")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
     cli = Commands(sub, manager)
     p = cli.add_command("plugins", help="list installed plugins and what each provides")

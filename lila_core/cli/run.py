@@ -89,7 +89,10 @@ def main(argv: list[str] | None = None) -> int:
         data = setups.apply_overrides(data, overrides(args))
         setup = setups.build(data, manager.registry)
         summary, folder = run_session(setup)
-        log.info("%d steps in %.1f s (%s); session folder %s", summary["steps"], summary["duration_s"],
+        done = summary.get("subtasks") or {}
+        task = (f"task {summary['task']}: " + ("complete" if done.get("complete") else "not complete (" + (
+            ", ".join(k for k, v in done.items() if v) or "nothing") + " done)") + "; ") if summary.get("task") else ""
+        log.info("%s%d steps in %.1f s (%s); session folder %s", task, summary["steps"], summary["duration_s"],
                  summary["ended_by"], folder)
         if args.json:
             print_json({**summary, "session_dir": str(folder)})

@@ -54,6 +54,8 @@ HOLD = 0.002
 #: the hand into it) springs back no more than this when freed, a motion the safety filter never saw
 GIVE = 0.01
 OPEN, CLOSED = 0.04, 0.0
+#: the joint limits as Python floats, for the drive's per-joint arithmetic
+Q_MIN_F, Q_MAX_F = Q_MIN.tolist(), Q_MAX.tolist()
 
 
 @contextmanager
@@ -183,9 +185,10 @@ class PandaBullet(RobotBackend):
         self.rng = np.random.default_rng(config.seed)
         self.velocity = np.zeros(7)
         self.q_ref = HOME.copy()
-        self.settling = np.zeros(7, dtype=int)  # physics steps left in which a stopping joint's reference follows it
+        self.settling = [0] * 7  # physics steps left in which a stopping joint's reference follows it
         self.pending = (self.velocity, False)
         self.gripper_closed = False
+        self._fingers: bool | None = None  # the fingers' target last sent (None: send it at the next drive)
         self.t = 0.0
         self.delayed_state: RobotState | None = None
         self._physics = Physics("pybullet", self.sim, self.body, tuple(FINGER_JOINTS), HAND_LINK)
@@ -211,8 +214,9 @@ class PandaBullet(RobotBackend):
             self.sim.resetJointState(self.body, j, OPEN, 0.0)
         self.velocity = np.zeros(7)
         self.q_ref = q.copy()
-        self.settling[:] = 0
+        self.settling = [0] * 7
         self.gripper_closed = False
+        self._fingers = None
         self.pending = (self.velocity, False)  # a command from before the reset is never applied after it
         self._drive(self.velocity, False)
         self.delayed_state = None
@@ -228,22 +232,34 @@ class PandaBullet(RobotBackend):
         period of that velocity of the measured joints, so a blocked arm winds up no more motion than the
         command's next period; a joint coming to a stop more than HOLD from its reference is held where it is
         (for a control period; after that its reference holds, giving way only past GIVE); and within the joint
-        limits, where the velocity's feed-forward stops too."""
+        limits, where the velocity's feed-forward stops too.
+
+        Worked joint by joint on Python floats (the same operations, in the same order, as on arrays): it runs
+        every physics step, where numpy's per-call cost on seven numbers was most of the arm's time. The fingers'
+        target is sent only when it changes (PyBullet keeps a motor's target)."""
         s = self.sim
-        q = np.array([st[0] for st in s.getJointStates(self.body, ARM_JOINTS)])
-        still = velocity == 0.0
-        stopping = still & (self.settling > 0)  # the control period (all of it) after a joint's last motion
-        self.settling = np.where(still, np.maximum(self.settling - 1, 0), self.period_steps)
-        lead = np.abs(velocity) / self.control_hz
-        free = np.clip(self.q_ref + velocity / self.config.physics_hz, q - lead, q + lead)
-        held = np.where(stopping & (np.abs(self.q_ref - q) > HOLD), q, np.clip(self.q_ref, q - GIVE, q + GIVE))
-        free = np.where(still, held, free)
-        self.q_ref = np.clip(free, Q_MIN, Q_MAX)
-        feed = np.where(self.q_ref == free, velocity, 0.0)
-        s.setJointMotorControlArray(self.body, ARM_JOINTS, s.POSITION_CONTROL, targetPositions=self.q_ref.tolist(),
-                                    targetVelocities=feed.tolist(), forces=FORCES)
-        s.setJointMotorControlArray(self.body, FINGER_JOINTS, s.POSITION_CONTROL,
-                                    targetPositions=[CLOSED if closed else OPEN] * 2, forces=[40.0, 40.0])
+        hz, physics_hz, steps = self.control_hz, self.config.physics_hz, self.period_steps
+        refs, settling = self.q_ref.tolist(), self.settling
+        targets, feeds = [0.0] * 7, [0.0] * 7
+        for i, (st, v, ref) in enumerate(zip(s.getJointStates(self.body, ARM_JOINTS), velocity.tolist(), refs)):
+            q = st[0]
+            if v == 0.0:
+                stopping = settling[i] > 0  # the control period (all of it) after the joint's last motion
+                settling[i] = max(settling[i] - 1, 0)
+                free = q if stopping and abs(ref - q) > HOLD else min(max(ref, q - GIVE), q + GIVE)
+            else:
+                settling[i] = steps
+                lead = abs(v) / hz
+                free = min(max(ref + v / physics_hz, q - lead), q + lead)
+            target = min(max(free, Q_MIN_F[i]), Q_MAX_F[i])
+            targets[i], feeds[i] = target, v if target == free else 0.0
+        self.q_ref = np.array(targets)
+        s.setJointMotorControlArray(self.body, ARM_JOINTS, s.POSITION_CONTROL, targetPositions=targets,
+                                    targetVelocities=feeds, forces=FORCES)
+        if closed != self._fingers:
+            self._fingers = closed
+            s.setJointMotorControlArray(self.body, FINGER_JOINTS, s.POSITION_CONTROL,
+                                        targetPositions=[CLOSED if closed else OPEN] * 2, forces=[40.0, 40.0])
 
     def apply(self, command: Command) -> None:
         v = np.zeros(7) if command.joint_velocity is None else np.asarray(command.joint_velocity, dtype=float)
