@@ -22,7 +22,8 @@ DDQ_MAX = np.full(7, 10.0)
 DDDQ_MAX = np.full(7, 5000.0)
 #: the FR3's position-based joint velocity limits (libfranka's, from Franka's FR3 description; franka-sim enforces
 #: them): toward q_max a joint moves at most min(DQ_MAX, sqrt(2 DQ_DECEL (q_max - q)) - DQ_OFFSET), mirrored
-#: toward q_min. Past them the robot aborts the motion (joint_motion_generator_velocity_limits_violation)
+#: toward q_min. Past them the robot aborts the motion (joint_velocity_violation, its safety controller watching
+#: the measured motion, before the motion generator's own joint_motion_generator_velocity_limits_violation)
 DQ_OFFSET = np.array([0.30, 0.20, 0.20, 0.30, 0.35, 0.35, 0.35])
 DQ_DECEL = np.array([6.0, 2.585, 3.5, 4.0, 17.0, 5.5, 17.0])
 #: the pose a reset drives the arm to (through the safety filter: a real arm never teleports)
