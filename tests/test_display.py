@@ -13,7 +13,7 @@ import lila_core
 from lila_core import setups
 from lila_core.plugins import PluginManager
 from lila_core.runner import run_session
-from conftest import read_steps, write_trace
+from conftest import ROOT, read_steps, write_trace
 
 
 class Recorder(lila_core.Display):
@@ -232,3 +232,19 @@ def test_a_joint_flickering_at_its_limit_is_said_once_in_a_while_not_every_step(
                    "safety": ["joint_limit"] if i % 2 == 0 else []})
     said = [s for s in out.getvalue().splitlines() if "at its limit" in s]
     assert len(said) == 3 and said[0].startswith("joint 1 at its limit"), said  # at 0, 5 and 10 s
+
+
+def test_the_completion_notice_has_no_choices_when_the_session_ends_on_it():
+    from lila_core.display import completed
+
+    assert completed("up", ends=True) == "task complete: up"
+    assert "reset to try it again" in completed("up")
+
+
+def test_the_last_line_says_whether_the_task_was_done(cli, tmp_path):
+    done = cli("lila-run", "--config", "setups/cross-right.yaml", "--fast", "--log", str(tmp_path / "a"), cwd=ROOT)
+    cut = cli("lila-run", "--config", "setups/cross-right.yaml", "--fast", "--steps", "5", "--log",
+              str(tmp_path / "b"), cwd=ROOT)
+    assert done.returncode == cut.returncode == 0, done.stderr + cut.stderr
+    assert "task right: complete;" in done.stderr.splitlines()[-1]
+    assert "task right: not complete (" in cut.stderr.splitlines()[-1]

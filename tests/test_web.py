@@ -391,12 +391,20 @@ def test_one_page_drives_the_pad_the_others_watch_until_they_take_over(page):
         b.send(json.dumps({"type": "event", "name": "stop"}))
         assert _eventually(lambda: session.events == ["stop"])  # a watcher may always STOP ...
         assert axes() == (0.5, 0.0)  # ... but its pad moves nothing
-        b.send(json.dumps({"type": "event", "name": "reset"}))  # nor press the others
-        assert "another page drives the arm" in _until(b, "refused")["reason"]
+        before = list(session.instructions)
+        for message in ({"type": "event", "name": "reset"}, {"type": "event", "name": "gripper"},
+                        {"type": "instruction", "text": "pour the cup into the bowl"}):  # nor press the others
+            b.send(json.dumps(message))  # nor change the instruction under the driver's stick
+            assert "another page drives the arm" in _until(b, "refused")["reason"]
+        assert session.instructions == before
         b.send(json.dumps({"type": "take_over"}))  # until its person asks
         assert _until(b, "driver")["yours"] is True
         assert _until(a, "driver") == {"type": "driver", "yours": False, "free": False}
         assert pad.read() is None  # the old driver's last position is dropped, never used for the new one
+        b.send(json.dumps({"type": "event", "name": "reset"}))  # with no fresh position: dropped, not input
+        time.sleep(0.2)
+        assert pad.read() is None
+        b.send(json.dumps({"type": "pad", "axes": [0, 0]}))
         b.send(json.dumps({"type": "event", "name": "reset"}))  # the driver's buttons are the pad's own events
         assert _eventually(lambda: (f := pad.read()) is not None and f.events == {"reset"})
         assert "reset" not in session.events  # not a display's reset (a real arm refuses those)

@@ -153,7 +153,7 @@ def trials(plan: Plan) -> list[tuple[int, int, int]]:
     if plan.protocol == "paper":
         out = []
         for user in range(plan.users):
-            rng = np.random.default_rng([plan.seed, user, 2])
+            rng = np.random.default_rng([plan.seed, user, 10**6, 2])  # a stream no task's seed shares
             drawn = rng.choice(len(plan.tasks), size=min(PAPER_TASKS, len(plan.tasks)), replace=False)
             out += [(user, int(t), k) for t in drawn for k in range(PAPER_TRIALS)]
         return out
@@ -225,7 +225,8 @@ def _episode(registry: Registry, plan: Plan, prepared: Prepared, robot, scene, h
     method, controller, grounding = prepared.method, prepared.controller, prepared.grounding
     task = (plan.tasks or scene.tasks)[t]
     t = scene.tasks.index(task)  # seeds follow the task, whichever subset runs
-    # a later trial of the same task is another layout and another moment of the same person
+    # a later trial of the same task is another layout, and the person's own randomness drawn afresh (what it
+    # learned is its practice's, as for the first)
     ep_seed = int(np.random.default_rng([plan.seed, user, t] + ([3, trial] if trial else [])).integers(2**31))
     request, tries = None, 0
     if grounding is not None:

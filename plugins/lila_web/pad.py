@@ -5,8 +5,9 @@ at rest; a position older than ``fresh_s`` is no data, so a page that stops send
 connection lost) stops the arm through the loop's stale-input rule like any other device. Only the page that
 drives the pad is read (see :class:`lila_web.server.OperatorPage`); with ``safety.require_enable`` its frames
 carry ``enable`` only while that page's hold-to-move control is held, as a joystick's dead-man button would.
-The driving page's Reset, Gripper and Mode buttons come in the pad's frames too: with the pad as the input, that
-page is the person's device, so its reset recovers and homes a real arm as a joystick's reset button would.
+The driving page's Reset, Gripper and Mode buttons come in the pad's frames too, with a fresh position only (the
+page sends its position while it is open, also at rest): with the pad as the input, that page is the person's
+device, so its reset recovers and homes a real arm as a joystick's reset button would.
 """
 from __future__ import annotations
 
@@ -53,7 +54,7 @@ class WebPad(InputDevice):
         axes, t, enable = self.page.pad()
         presses = self.page.take_presses()  # the driving page's Reset, Gripper, Mode: this device's own events
         if t is None or time.perf_counter() - t > self.config.fresh_s:
-            return InputFrame(axes=(0.0, 0.0), events=presses) if presses else None
+            return None  # no fresh position: a press without one is dropped, never taken as fresh input
         return InputFrame(axes=axes, events=presses | ({"enable"} if enable else set()))
 
     def close(self) -> None:

@@ -333,6 +333,11 @@ class OperatorPage:
         if not isinstance(data, dict):
             return "a message is a JSON object"
         kind = data.get("type")
+        # a watching page may STOP (pressed or typed) and take over; the rest is refused before any allowance
+        watching = self.hello["pad"] and self.driver is not None and self.driver is not client
+        if watching and ((kind == "instruction" and not _is_stop(data.get("text")))
+                         or (kind == "event" and data.get("name") != "stop")):
+            return "another page drives the arm: from this one only STOP (or take the pad over)"
         allowance = self._allowance(client)  # STOP, pressed or typed, never waits for one
         if kind == "instruction" and not _is_stop(data.get("text")) and not allowance.instructions.take():
             return f"too many instructions: at most {INSTRUCTIONS_PER_S:g} a second"
@@ -347,9 +352,7 @@ class OperatorPage:
             return None
         if kind == "event" and self.hello["pad"] and data.get("name") != "stop":
             # the pad is the session's input: the driving page's buttons are its person's device, pressed in the
-            # pad's own frames (a real arm's reset needs that); a watching page may only STOP
-            if self.driver is not None and self.driver is not client:
-                return "another page drives the arm: from this one only STOP (or take the pad over)"
+            # pad's own frames (a real arm's reset needs that)
             if data.get("name") in PAD_BUTTONS:
                 if self.driver is None:
                     self._drive(client)
@@ -382,6 +385,7 @@ class OperatorPage:
         last position is dropped, so the arm never moves on a position its new driver did not send."""
         self.driver = client
         self.set_pad((0.0, 0.0), None)
+        self.take_presses()  # nor on a button its new driver did not press
         for each in self.clients:
             self._tell(each)
 

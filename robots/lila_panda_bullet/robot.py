@@ -265,7 +265,8 @@ class PandaBullet(RobotBackend):
         v = np.zeros(7) if command.joint_velocity is None else np.asarray(command.joint_velocity, dtype=float)
         if v.shape != (7,) or not np.all(np.isfinite(v)):
             v = np.zeros(7)  # the safety filter never lets this through; a backend still refuses it
-        self.pending = (v, bool(command.gripper))
+        # gripper None: the hand as it is (a session sends None until the person first uses the gripper)
+        self.pending = (v, self.pending[1] if command.gripper is None else bool(command.gripper))
 
     def step(self, dt: float) -> None:
         v, closed = self.pending
