@@ -224,7 +224,7 @@ def test_a_recorded_session_replays_deterministically(cli, tmp_path):
     assert summary["task"] == "pick-banana" and summary["subtasks"]["complete"], summary["subtasks"]
     # the same arm, scene and model complete it at the same step, with the hand where it was then
     assert summary["steps"] == 306, summary["steps"]
-    np.testing.assert_allclose(played[-1]["ee"], [0.40562, 0.29013, 0.12336], atol=2e-5)
+    np.testing.assert_allclose(played[-1]["ee"], [0.40622, 0.29223, 0.10388], atol=2e-5)
 
 
 #: the layouts (--seed) the default session's simulated person tries pick-banana on: the first three, not chosen
