@@ -192,13 +192,13 @@ def run_session(setup: Setup) -> tuple[dict, Path]:
         _practise(setup, robot, device, grounding)
         displays = _displays(setup, robot, device)
         at_page = any(d.takes_instructions for d in displays.values())  # the person types them on a display
+        person = getattr(device, "types_instructions", False)  # a simulated person types its own
         s = setup.session
         console = s.console
         if console is None:  # a person at a terminal, with a device that does not read the terminal itself
             at_terminal = _at_keyboard(s.fast) and not getattr(device, "reads_terminal", False)
             # a real arm's reset may be typed there ("reset"), whoever takes the instructions
             real_arm = not getattr(robot, "can_teleport", True)
-            person = getattr(device, "types_instructions", False)  # a simulated person types its own
             console = at_terminal and ((grounding is not None and not at_page and not person) or real_arm)
         options = LoopOptions(control_hz=setup.robot.config.control_hz, fast=s.fast, steps=s.steps,
                               duration_s=s.duration_s, seed=s.seed, task=s.task, instruction=s.instruction,
@@ -216,7 +216,6 @@ def run_session(setup: Setup) -> tuple[dict, Path]:
                     loop.close_device()  # the loop opens it again at the start
             if hub is not None:
                 hub.open()  # a page that cannot serve stops the session here, before anything moves
-            person = getattr(device, "types_instructions", False)  # a simulated person types its own
             if getattr(controller, "needs_language", False) and not s.instruction and not person and not at_page:
                 if _at_terminal(s.fast):
                     options.instruction = ask_instruction(grounding)

@@ -73,6 +73,17 @@ def overrides(args: argparse.Namespace) -> list[tuple[list[str], object]]:
     return out
 
 
+def _outcome(summary: dict) -> str:
+    """Whether the session's task was done, for its last line ("" without a task)."""
+    if not summary.get("task"):
+        return ""
+    done = summary.get("subtasks") or {}
+    if done.get("complete"):
+        return f"task {summary['task']}: complete; "
+    achieved = ", ".join(k for k, v in done.items() if v) or "nothing"
+    return f"task {summary['task']}: not complete ({achieved} done); "
+
+
 def main(argv: list[str] | None = None) -> int:
     args = parser().parse_args(argv)
     setup_logging(args.verbose, args.quiet)
@@ -89,11 +100,8 @@ def main(argv: list[str] | None = None) -> int:
         data = setups.apply_overrides(data, overrides(args))
         setup = setups.build(data, manager.registry)
         summary, folder = run_session(setup)
-        done = summary.get("subtasks") or {}
-        task = (f"task {summary['task']}: " + ("complete" if done.get("complete") else "not complete (" + (
-            ", ".join(k for k, v in done.items() if v) or "nothing") + " done)") + "; ") if summary.get("task") else ""
-        log.info("%s%d steps in %.1f s (%s); session folder %s", task, summary["steps"], summary["duration_s"],
-                 summary["ended_by"], folder)
+        log.info("%s%d steps in %.1f s (%s); session folder %s", _outcome(summary), summary["steps"],
+                 summary["duration_s"], summary["ended_by"], folder)
         if args.json:
             print_json({**summary, "session_dir": str(folder)})
         # an interrupted session is not a success: shells expect 128 + SIGINT

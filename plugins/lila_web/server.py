@@ -362,7 +362,7 @@ class OperatorPage:
         if kind == "pad" and self.hello["pad"]:
             if self.driver is None:  # the first page to send a position drives the pad
                 self._drive(client)
-            elif self.driver is not client:  # another page drives it: this one watches, until its person asks
+            elif watching:  # another page drives it: this one watches, until its person asks
                 self._tell(client)
                 return None
         try:
