@@ -173,6 +173,12 @@ class PandaBullet(RobotBackend):
         self.control_hz = config.control_hz
         self.period_steps = int(round(config.physics_hz / config.control_hz))  # physics steps per control period
         self.p = pybullet
+        # the calls of every physics step, bound once: the client's own lookup (an attribute search, a builtin
+        # test and a new partial per call) cost about as much as the drive's arithmetic
+        cid = self.sim._client
+        self._step_sim = functools.partial(pybullet.stepSimulation, physicsClientId=cid)
+        self._joint_states = functools.partial(pybullet.getJointStates, physicsClientId=cid)
+        self._motors = functools.partial(pybullet.setJointMotorControlArray, physicsClientId=cid)
         self.sim.setAdditionalSearchPath(pybullet_data.getDataPath())
         self.sim.setGravity(0, 0, -9.81)
         self.sim.setTimeStep(1.0 / config.physics_hz)
@@ -186,7 +192,7 @@ class PandaBullet(RobotBackend):
         self.kin = PandaKinematics()
         self.rng = np.random.default_rng(config.seed)
         self.velocity = np.zeros(7)
-        self.q_ref = HOME.copy()
+        self._ref = HOME.tolist()  # the joints' reference, on Python floats (see _drive)
         self.settling = [0] * 7  # physics steps left in which a stopping joint's reference follows it
         self.pending = (self.velocity, False)
         self.gripper_closed = False
@@ -215,12 +221,12 @@ class PandaBullet(RobotBackend):
         for j in FINGER_JOINTS:
             self.sim.resetJointState(self.body, j, OPEN, 0.0)
         self.velocity = np.zeros(7)
-        self.q_ref = q.copy()
+        self._ref = q.tolist()
         self.settling = [0] * 7
         self.gripper_closed = False
         self._fingers = None
         self.pending = (self.velocity, False)  # a command from before the reset is never applied after it
-        self._drive(self.velocity, False)
+        self._drive(self.velocity.tolist(), False)
         self.delayed_state = None
         self.t = 0.0  # a new episode: its own time, and its own jitter draws (repeatable with a seed)
         # the episode's seed and the robot's own, drawn apart from the reset noise's
@@ -229,7 +235,12 @@ class PandaBullet(RobotBackend):
             hook(False)
         return self.state()
 
-    def _drive(self, velocity: np.ndarray, closed: bool) -> None:
+    @property
+    def q_ref(self) -> np.ndarray:
+        """The joints' reference that position control tracks."""
+        return np.array(self._ref)
+
+    def _drive(self, velocity: list[float], closed: bool) -> None:
         """One physics step's motor targets: the reference advanced by the velocity and kept within one control
         period of that velocity of the measured joints, so a blocked arm winds up no more motion than the
         command's next period; a joint coming to a stop more than HOLD from its reference is held where it is
@@ -239,11 +250,10 @@ class PandaBullet(RobotBackend):
         Worked joint by joint on Python floats (the same operations, in the same order, as on arrays): it runs
         every physics step, where numpy's per-call cost on seven numbers was most of the arm's time. The fingers'
         target is sent only when it changes (PyBullet keeps a motor's target)."""
-        s = self.sim
         hz, physics_hz, steps = self.control_hz, self.config.physics_hz, self.period_steps
-        refs, settling = self.q_ref.tolist(), self.settling
+        refs, settling = self._ref, self.settling
         targets, feeds = [0.0] * 7, [0.0] * 7
-        for i, (st, v, ref) in enumerate(zip(s.getJointStates(self.body, ARM_JOINTS), velocity.tolist(), refs)):
+        for i, (st, v, ref) in enumerate(zip(self._joint_states(self.body, ARM_JOINTS), velocity, refs)):
             q = st[0]
             if v == 0.0:
                 stopping = settling[i] > 0  # the control period (all of it) after the joint's last motion
@@ -255,13 +265,14 @@ class PandaBullet(RobotBackend):
                 free = min(max(ref + v / physics_hz, q - lead), q + lead)
             target = min(max(free, Q_MIN_F[i]), Q_MAX_F[i])
             targets[i], feeds[i] = target, v if target == free else 0.0
-        self.q_ref = np.array(targets)
-        s.setJointMotorControlArray(self.body, ARM_JOINTS, s.POSITION_CONTROL, targetPositions=targets,
-                                    targetVelocities=feeds, forces=FORCES)
+        self._ref = targets
+        self._motors(self.body, ARM_JOINTS, self.p.POSITION_CONTROL, targetPositions=targets, targetVelocities=feeds,
+                     forces=FORCES)
         if closed != self._fingers:
             self._fingers = closed
-            s.setJointMotorControlArray(self.body, FINGER_JOINTS, s.POSITION_CONTROL,
-                                        targetPositions=[CLOSED if closed else OPEN] * 2, forces=[40.0, 40.0])
+            self._motors(self.body, FINGER_JOINTS, self.p.POSITION_CONTROL,
+                         targetPositions=[CLOSED if closed else OPEN] * 2,
+                         forces=[40.0, 40.0])
 
     def apply(self, command: Command) -> None:
         v = np.zeros(7) if command.joint_velocity is None else np.asarray(command.joint_velocity, dtype=float)
@@ -278,11 +289,13 @@ class PandaBullet(RobotBackend):
         read_at = substeps - 1 - (int(round(self.rng.uniform(0, jitter) * self.config.physics_hz))
                                        if jitter else 0)
         self.delayed_state = None
+        speeds = self.velocity.tolist()
         for k in range(substeps):
             if k == min(late, substeps - 1):
                 self.velocity, self.gripper_closed = v, closed
-            self._drive(self.velocity, self.gripper_closed)
-            self.sim.stepSimulation()
+                speeds = v.tolist()
+            self._drive(speeds, self.gripper_closed)
+            self._step_sim()
             if jitter and k == max(0, read_at):
                 self.delayed_state = self._read()
         self.t += dt
@@ -290,7 +303,7 @@ class PandaBullet(RobotBackend):
             hook(self.gripper_closed)
 
     def _read(self) -> RobotState:
-        states = self.sim.getJointStates(self.body, ARM_JOINTS + FINGER_JOINTS)
+        states = self._joint_states(self.body, ARM_JOINTS + FINGER_JOINTS)
         q = np.array([s[0] for s in states[:7]])
         dq = np.array([s[1] for s in states[:7]])
         width = float(states[7][0] + states[8][0])
