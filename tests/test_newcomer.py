@@ -232,18 +232,13 @@ PERSON_SEEDS = (0, 1, 2)
 
 
 @pytest.mark.slow
-@pytest.mark.xfail(strict=True, raises=AssertionError,
-                   reason="the person of commit 7b1daa7 (practice over every task, depth judged 3x worse along the "
-                          "line of sight, hidden objects remembered) completes none of seeds 0-2 within the minute "
-                          "(measured 2026-12-23: seeds 0 and 2 reach, grasp and bring, seed 1 grasps; with "
-                          "input.see_depth_factor=1 seed 0 completes in 18.2 s, seed 2 does not); it completed 2 of "
-                          "3 before")
 def test_the_simulated_person_completes_pick_banana_on_most_layouts(tmp_path):
     """Closed loop: the default session's simulated person (`lila-run --fast --seed N`: 3 minutes of practice,
     then "put the banana in the basket" with the bundled LILA model, a minute at most) completes pick-banana on
-    more than half of the layouts, as a practised person should manage the easiest task. When written: seeds 0
-    and 2 complete (15.9 s, 15.1 s), seed 1 brings the banana but does not let it go in the basket within the
-    minute (of seeds 0-7, five complete: 0, 2, 3, 5, 6). The sessions run side by side, each 25-35 s of CPU."""
+    more than half of the layouts, as a practised person should manage the easiest task. Measured with today's
+    person (its misjudgements drifting over a second): seeds 0 and 1 complete (17.25 s, 15.95 s), seed 2 does not
+    within the minute (of seeds 0-7, six complete: 0, 1, 3, 4, 6, 7). With each look misjudged afresh none of 0-2
+    did. The sessions run side by side, each 25-35 s of CPU."""
     from concurrent.futures import ThreadPoolExecutor
 
     def session(seed: int) -> dict:

@@ -349,16 +349,17 @@ class _Sheetless:
                          opening=Opening((0, 0, 0), (0, 0, 0.1), (0.05,)))
 
 
-def _looked(objects: dict, closed: bool = False, tool=(0.5, 0.0, 0.3, 0.0, 0.0, 0.0, 1.0), eye=None) -> Look:
-    return Look(t=0.0, q=(0.0,) * 7, tool=tool, gripper=0.0, gripper_closed=closed, objects=objects, eye=eye)
+def _looked(objects: dict, closed: bool = False, tool=(0.5, 0.0, 0.3, 0.0, 0.0, 0.0, 1.0), eye=None,
+            t: float = 0.0) -> Look:
+    return Look(t=t, q=(0.0,) * 7, tool=tool, gripper=0.0, gripper_closed=closed, objects=objects, eye=eye)
 
 
 def test_depth_along_the_line_of_sight_is_judged_worse_than_across_it():
     person = SimPerson(SimUserConfig(seed=3))
-    person.view, person.remembered = _Sheetless(), {}
+    person.view, person.remembered, person.misjudged = _Sheetless(), {}, {}
     eye, point = np.array([1.5, -0.7, 0.9]), np.array([0.5, 0.0, 0.1])
-    seen = np.array([person._perceive(_looked({"box": Seen(tuple(point))}, eye=tuple(eye))).objects["box"].position
-                     for _ in range(2000)]) - point
+    seen = np.array([person._perceive(_looked({"box": Seen(tuple(point))}, eye=tuple(eye), t=10.0 * i))
+                     .objects["box"].position for i in range(2000)]) - point  # looks far apart: each misjudged anew
     sight = (point - eye) / np.linalg.norm(point - eye)
     along = seen @ sight
     across = np.linalg.norm(seen - along[:, None] * sight, axis=1) / math.sqrt(2)  # per direction across
@@ -366,9 +367,26 @@ def test_depth_along_the_line_of_sight_is_judged_worse_than_across_it():
     assert np.sqrt(np.mean(across ** 2)) == pytest.approx(0.002, rel=0.1)
 
 
+@pytest.mark.parametrize("drift_s", [1.0, 0.0])
+def test_a_still_thing_looks_still_while_its_place_is_misjudged(drift_s):
+    """A misjudgement drifts over see_drift_s: looked at 20 times a second, a still box's seen place moves little
+    from one look to the next (with each look misjudged afresh, by sqrt(2) of the error), while over a long watch
+    its error keeps the same spread."""
+    person = SimPerson(SimUserConfig(seed=4, see_drift_s=drift_s))
+    person.view, person.remembered, person.misjudged = _Sheetless(), {}, {}
+    seen = np.array([person._perceive(_looked({"box": Seen((0.5, 0.0, 0.1))}, t=0.05 * i)).objects["box"].position
+                     for i in range(20000)]) - (0.5, 0.0, 0.1)
+    steps = np.std(np.diff(seen, axis=0))
+    assert np.std(seen) == pytest.approx(0.002, rel=0.15)
+    if drift_s:
+        assert steps < 0.35 * 0.002, steps  # sqrt(2 (1 - exp(-0.05))) = 0.31 of the error
+    else:
+        assert steps == pytest.approx(math.sqrt(2) * 0.002, rel=0.1)
+
+
 def test_what_it_cannot_see_is_remembered_and_moves_with_the_hand_that_holds_it():
     person = SimPerson(SimUserConfig(seed=1, see_noise_m=0.0, see_noise_rad=0.0))
-    person.view, person.remembered = _Sheetless(), {}
+    person.view, person.remembered, person.misjudged = _Sheetless(), {}, {}
     person._perceive(_looked({"box": Seen((0.6, 0.0, 0.0)), "marble-0": Seen((0.5, 0.0, 0.05))}))
     now = person._perceive(_looked({}))  # both hidden now: the box where it was, the marble not counted
     assert now.objects["box"].position == pytest.approx((0.6, 0.0, 0.0)) and "marble-0" not in now.objects

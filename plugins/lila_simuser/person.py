@@ -90,6 +90,8 @@ class SimPerson(InputDevice):
         #: each object as last seen, and where it sat in the closed hand then (None: not in it)
         self.remembered: dict[str, tuple[Seen, tuple[np.ndarray, tuple[float, ...]] | None]] = {}
         self.toward = np.array([1.0, 0.0])  # the last horizontal way from the hand to what it goes for
+        #: each thing's error of judgement, and when it was judged (_misjudged)
+        self.misjudged: dict[tuple[str, str], tuple[np.ndarray, float]] = {}
         self.plan: TaskPlan | None = None
         self.axes: tuple[float, ...] = (0.0,) * self.n_axes
         self.segment: tuple[float, np.ndarray] | None = None  # (since when, the input held)
@@ -105,26 +107,43 @@ class SimPerson(InputDevice):
         self.switching_s = 0.0
 
     def _perceive(self, look: Look) -> Look:
-        """The look with the person's perceptual noise (each look is perceived once; a position's depth along the
-        line of sight from where it looks is judged ``see_depth_factor`` times worse than across it), and what it
-        cannot see now remembered where it last saw it (moved with the hand, if it was in the closed hand then).
-        The contents of a container (marbles) are only counted while seen."""
-        c, rng = self.config, self.rng
+        """The look with the person's perceptual noise (a position's depth along the line of sight from where it
+        looks is judged ``see_depth_factor`` times worse than across it; each misjudgement drifts over
+        ``see_drift_s`` rather than flickering from one look to the next), and what it cannot see now remembered
+        where it last saw it (moved with the hand, if it was in the closed hand then). The contents of a container
+        (marbles) are only counted while seen."""
+        c = self.config
         names = list(look.objects)
         p = np.array([look.tool[:3], *(look.objects[n].position for n in names)], dtype=float)
         o = np.array([look.tool[3:7], *(look.objects[n].orientation for n in names)], dtype=float)
-        noise = rng.normal(0, c.see_noise_m, p.shape)
+        keys = ["tool", *names]
+        noise = self._misjudged([(k, "at") for k in keys], look.t) * c.see_noise_m
         if look.eye is not None:
             sight = p - np.asarray(look.eye, dtype=float)
             sight /= np.maximum(np.linalg.norm(sight, axis=1, keepdims=True), 1e-9)
             noise += sight * np.sum(sight * noise, axis=1, keepdims=True) * (c.see_depth_factor - 1.0)
         p = p + noise
-        o = perturb(o, rng.normal(0, c.see_noise_rad, (len(o), 3)))
+        o = perturb(o, self._misjudged([(k, "turn") for k in keys], look.t) * c.see_noise_rad)
         objects = {n: Seen(tuple(p[i + 1].tolist()), tuple(o[i + 1].tolist())) for i, n in enumerate(names)}
         tool = tuple(p[0].tolist()) + tuple(o[0].tolist())
         self._remember(objects, tool, look.gripper_closed)
-        q = tuple((np.asarray(look.q) + rng.normal(0, c.see_noise_rad, len(look.q))).tolist())
-        return replace(look, q=q, tool=tool, objects=objects, gripper=float(look.gripper + rng.normal(0, c.see_noise_m)))
+        q = np.asarray(look.q) + self._misjudged([("arm", "q")], look.t, len(look.q))[0] * c.see_noise_rad
+        width = look.gripper + float(self._misjudged([("hand", "width")], look.t, 1)[0, 0]) * c.see_noise_m
+        return replace(look, q=tuple(q.tolist()), tool=tool, objects=objects, gripper=width)
+
+    def _misjudged(self, keys: list[tuple[str, str]], t: float, n: int = 3) -> np.ndarray:
+        """Each thing's error of judgement now, in units of its noise: a first look draws it afresh; after that it
+        drifts (a first-order process with time constant ``see_drift_s``), so a still hand looks still and a
+        motion is seen better than a place, while the same std holds at any one look."""
+        drift = self.config.see_drift_s
+        out = self.rng.normal(0.0, 1.0, (len(keys), n))
+        for i, key in enumerate(keys):
+            if key in self.misjudged and drift > 0:
+                old, since = self.misjudged[key]
+                keep = math.exp(-(t - since) / drift)
+                out[i] = keep * old + math.sqrt(1.0 - keep * keep) * out[i]
+            self.misjudged[key] = (out[i], t)
+        return out
 
     def _remember(self, objects: dict[str, Seen], tool: tuple[float, ...], closed: bool) -> None:
         """Object permanence: each object seen is remembered (and, in the closed hand, where it sits in it); one
