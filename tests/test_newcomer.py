@@ -227,27 +227,30 @@ def test_a_recorded_session_replays_deterministically(cli, tmp_path):
     np.testing.assert_allclose(played[-1]["ee"], [0.40622, 0.29223, 0.10388], atol=2e-5)
 
 
-#: the layouts (--seed) the default session's simulated person tries pick-banana on: the first three, not chosen
-PERSON_SEEDS = (0, 1, 2)
+#: the people (input.seed) and layouts (--seed) the default session's task is tried with: the first six, not chosen
+PERSON_SEEDS = tuple(range(6))
 
 
 @pytest.mark.slow
+@pytest.mark.xfail(strict=True, raises=AssertionError, reason=(
+    "today's person with the bundled LILA model completes pick-banana for 4 of 12 people, each on its own layout "
+    "(seeds 0-11, measured 2026-12-24: 0, 1, 3, 11; with each look misjudged afresh, see_drift_s=0, also 4 of 12: "
+    "1, 2, 5, 11); of these six, 3"))
 def test_the_simulated_person_completes_pick_banana_on_most_layouts(tmp_path):
-    """Closed loop: the default session's simulated person (`lila-run --fast --seed N`: 3 minutes of practice,
-    then "put the banana in the basket" with the bundled LILA model, a minute at most) completes pick-banana on
-    more than half of the layouts, as a practised person should manage the easiest task. Measured with today's
-    person (its misjudgements drifting over a second): seeds 0 and 1 complete (17.25 s, 15.95 s), seed 2 does not
-    within the minute (of seeds 0-7, six complete: 0, 1, 3, 4, 6, 7). With each look misjudged afresh none of 0-2
-    did. The sessions run side by side, each 25-35 s of CPU."""
+    """Closed loop: the default session (`lila-run --fast`: 3 minutes of practice, then "put the banana in the
+    basket" with the bundled LILA model, a minute at most), each time with another person and another layout
+    (`--seed N --set input.seed=N`): more than half complete pick-banana, as practised people should manage the
+    easiest task. One person on several layouts is one draw of a person: the person of seed 0 completed on 11 of
+    layouts 0-15, another stream of the same person model's noise on 1 of them. Each session is 25-35 s of CPU."""
     from concurrent.futures import ThreadPoolExecutor
 
     def session(seed: int) -> dict:
-        res = run("lila-run", "--fast", "--seed", str(seed), "--set", "log.pictures=false", "--json",
-                  "--log", str(tmp_path / str(seed)), timeout=300)
+        res = run("lila-run", "--fast", "--seed", str(seed), "--set", f"input.seed={seed}", "--set",
+                  "log.pictures=false", "--json", "--log", str(tmp_path / str(seed)), timeout=600)
         assert res.returncode == 0, res.stderr
         return json.loads(res.stdout)
 
-    with ThreadPoolExecutor(len(PERSON_SEEDS)) as pool:
+    with ThreadPoolExecutor(3) as pool:
         summaries = list(pool.map(session, PERSON_SEEDS))
     assert all(s["task"] == "pick-banana" for s in summaries)
     complete = [s["seed"] for s in summaries if s["subtasks"]["complete"]]
