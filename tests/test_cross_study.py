@@ -67,6 +67,7 @@ def test_cross_experiment(cli, cross):
     assert results["operator"].startswith("the simulated person") and "overruns" not in results["methods"]["lila-1"]
     timing = json.loads((tmp_path / "study" / "timing.json").read_text())  # load-dependent: kept apart
     assert set(timing["overruns"]) == set(methods) and len(timing["episode_overruns"]) == 48
+    assert 0 < timing["practice_and_episodes_s"] <= timing["with_report_s"], timing  # what a user waits for
     tests = {(t["against"], t["measure"]) for t in results["wilcoxon"]}
     assert ("lila-1", "complete") in tests and all(t["users"] == 3 for t in results["wilcoxon"])
     report = (tmp_path / "study" / "report.md").read_text()

@@ -240,19 +240,22 @@ def test_the_simulated_person_completes_pick_banana_on_most_layouts(tmp_path):
     """Closed loop: the default session (`lila-run --fast`: 3 minutes of practice, then "put the banana in the
     basket" with the bundled LILA model, a minute at most), each time with another person and another layout
     (`--seed N --set input.seed=N`): more than half complete pick-banana, as practised people should manage the
-    easiest task. One person on several layouts is one draw of a person: the person of seed 0 completed on 11 of
-    layouts 0-15, another stream of the same person model's noise on 1 of them. Each session is 25-35 s of CPU."""
+    easiest task. One person on several layouts is one draw of a person: the person of seed 0 completes on 11 of
+    layouts 0-15. Each session is 25-35 s of CPU. A session that fails or a wrong task is a failure, not the
+    expected one."""
     from concurrent.futures import ThreadPoolExecutor
 
     def session(seed: int) -> dict:
         res = run("lila-run", "--fast", "--seed", str(seed), "--set", f"input.seed={seed}", "--set",
                   "log.pictures=false", "--json", "--log", str(tmp_path / str(seed)), timeout=600)
-        assert res.returncode == 0, res.stderr
+        if res.returncode != 0:
+            pytest.fail(res.stderr)
         return json.loads(res.stdout)
 
     with ThreadPoolExecutor(3) as pool:
         summaries = list(pool.map(session, PERSON_SEEDS))
-    assert all(s["task"] == "pick-banana" for s in summaries)
+    if any(s["task"] != "pick-banana" for s in summaries):
+        pytest.fail(f"tasks: {[s['task'] for s in summaries]}")
     complete = [s["seed"] for s in summaries if s["subtasks"]["complete"]]
     assert len(complete) > len(PERSON_SEEDS) / 2, [(s["seed"], s["subtasks"]) for s in summaries]
 

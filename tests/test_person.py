@@ -379,7 +379,7 @@ def test_a_still_thing_looks_still_while_its_place_is_misjudged(drift_s):
     steps = np.std(np.diff(seen, axis=0))
     assert np.std(seen) == pytest.approx(0.002, rel=0.15)
     if drift_s:
-        assert steps < 0.35 * 0.002, steps  # sqrt(2 (1 - exp(-0.05))) = 0.31 of the error
+        assert steps == pytest.approx(math.sqrt(2 * (1 - math.exp(-0.05 / drift_s))) * 0.002, rel=0.1)
     else:
         assert steps == pytest.approx(math.sqrt(2) * 0.002, rel=0.1)
 

@@ -34,9 +34,8 @@ class SimUserConfig(BaseModel):
     see_depth_factor: float = Field(3.0, ge=1, le=20, description="how many times worse a position is judged "
                                     "along the line of sight from where the person looks (Scene.viewpoint) "
                                     "than across it")
-    see_drift_s: float = Field(1.0, ge=0, le=30, description="how long a misjudged position or angle takes to "
-                               "be judged afresh (0: each look afresh): errors drift, so what is still looks "
-                               "still")
+    see_drift_s: float = Field(1.0, ge=0, le=30, description="time constant (s) over which a misjudged position or "
+                               "angle drifts to a new error (0: each look afresh): what is still looks still")
     noise: float = Field(0.08, ge=0, le=1, description="hand noise std per unit of command (signal-dependent)")
     noise_floor: float = Field(0.02, ge=0, le=1, description="hand noise std of any non-zero command")
     choice_s: float = Field(0.4, ge=0, le=3, description="reaction time of a mode press or a gripper toggle")

@@ -140,7 +140,7 @@ class SimPerson(InputDevice):
         for i, key in enumerate(keys):
             if key in self.misjudged and drift > 0:
                 old, since = self.misjudged[key]
-                keep = math.exp(-(t - since) / drift)
+                keep = math.exp(-max(0.0, t - since) / drift)
                 out[i] = keep * old + math.sqrt(1.0 - keep * keep) * out[i]
             self.misjudged[key] = (out[i], t)
         return out

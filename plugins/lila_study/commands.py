@@ -6,6 +6,7 @@ import json
 import logging
 import os
 import sys
+import time
 from pathlib import Path
 
 from lila_core import ConfigError
@@ -90,6 +91,7 @@ def _print(result: dict) -> None:
 def _run(registry, methods: list[Method], args: argparse.Namespace, user: dict,  # type: ignore[no-untyped-def]
          out: Path | None) -> tuple[dict, dict, list]:
     """One study under one operator: (results, timing, episodes); with ``out`` its files and report there."""
+    started = time.perf_counter()
     robot, scene, hz = robot_and_scene(registry, args.scene, args.robot)
     try:
         # the pictures and the control-space section show each method's first model (its others: `lila inspect`)
@@ -108,9 +110,12 @@ def _run(registry, methods: list[Method], args: argparse.Namespace, user: dict, 
         # how often a controller overran its period depends on the machine's load, never on a command: it goes to
         # timing.json, so that results.json and episodes.jsonl are the same for the same study on any machine
         timing = {"overruns": {label: r.pop("overruns") for label, r in result["methods"].items()},
-                  "episode_overruns": [e.overruns for e in episodes]}
+                  "episode_overruns": [e.overruns for e in episodes], "workers": workers,
+                  "practice_and_episodes_s": round(time.perf_counter() - started, 1)}
         if out is not None:
             _write(out, args, result, timing, episodes, robot, scene, hz, prepared, tasks)
+            timing["with_report_s"] = round(time.perf_counter() - started, 1)  # the wall time a user waits
+            (out / "timing.json").write_text(json.dumps(timing, indent=2) + "\n")
     finally:
         robot.close()
     return result, timing, episodes
