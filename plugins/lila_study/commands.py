@@ -114,7 +114,8 @@ def _run(registry, methods: list[Method], args: argparse.Namespace, user: dict, 
                   "practice_and_episodes_s": round(time.perf_counter() - started, 1)}
         if out is not None:
             _write(out, args, result, timing, episodes, robot, scene, hz, prepared, tasks)
-            timing["with_report_s"] = round(time.perf_counter() - started, 1)  # the wall time a user waits
+            # the wall time a user waits; timing.json again (_write wrote it before the report, which can fail)
+            timing["with_report_s"] = round(time.perf_counter() - started, 1)
             (out / "timing.json").write_text(json.dumps(timing, indent=2) + "\n")
     finally:
         robot.close()

@@ -271,8 +271,7 @@ class PandaBullet(RobotBackend):
         if closed != self._fingers:
             self._fingers = closed
             self._motors(self.body, FINGER_JOINTS, self.p.POSITION_CONTROL,
-                         targetPositions=[CLOSED if closed else OPEN] * 2,
-                         forces=[40.0, 40.0])
+                         targetPositions=[CLOSED if closed else OPEN] * 2, forces=[40.0, 40.0])
 
     def apply(self, command: Command) -> None:
         v = np.zeros(7) if command.joint_velocity is None else np.asarray(command.joint_velocity, dtype=float)
