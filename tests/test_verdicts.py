@@ -59,10 +59,11 @@ def test_methods_with_different_numbers_of_models_are_compared_pair_by_pair():
     assert complete["under"]["practised"]["differs"] and not complete["under"]["practised"]["seeds_agree"]
 
 
-def test_lila_study_persons_writes_each_operator_and_the_verdicts(cli, tmp_path):
-    res = cli("lila", "study", "--scene", "cross", "--method", "direct", "--method", "again:direct", "--users", "2",
-              "--tasks", "up,left", "--max-seconds", "1", "--user", "practice_s=1", "--persons", "practised,oracle",
-              "--workers", "1", "--out", str(tmp_path), "--json")
+def test_lila_study_persons_writes_each_operator_and_the_verdicts_and_resumes(cli, tmp_path):
+    study = ("lila", "study", "--scene", "cross", "--method", "direct", "--method", "again:direct", "--users", "2",
+             "--tasks", "up,left", "--max-seconds", "1", "--user", "practice_s=1", "--persons", "practised,oracle",
+             "--workers", "1", "--out", str(tmp_path), "--json")
+    res = cli(*study)
     assert res.returncode == 0, res.stderr
     out = json.loads(res.stdout)
     assert set(out["persons"]) == {"practised", "oracle"} and out["persons"]["oracle"]["operator"].startswith("oracle")
@@ -71,6 +72,16 @@ def test_lila_study_persons_writes_each_operator_and_the_verdicts(cli, tmp_path)
     for person in ("practised", "oracle"):
         assert (tmp_path / person / "report.md").is_file() and (tmp_path / person / "episodes.jsonl").is_file()
     assert "# Verdicts across persons" in (tmp_path / "report.md").read_text()
+    # stopped during the oracle's study, and the practised one from before plan.json: --resume runs the oracle only
+    (tmp_path / "oracle" / "results.json").unlink()
+    (tmp_path / "practised" / "plan.json").unlink()
+    again = cli(*study, "--resume")
+    assert again.returncode == 0, again.stderr
+    assert f"{tmp_path / 'practised'}: read back" in again.stderr and "oracle: read back" not in again.stderr
+    assert json.loads(again.stdout)["verdicts"] == out["verdicts"] and (tmp_path / "oracle" / "results.json").is_file()
+    for change in (("--seed", "1"), ("--users", "3")):  # another study in the same folder is never mixed in
+        other = cli(*study, "--resume", *change)
+        assert other.returncode == 2 and f"{tmp_path / 'practised'} holds another study" in other.stderr, other.stderr
     bad = cli("lila", "study", "--scene", "cross", "--method", "direct", "--persons", "practised", "--user",
               "preset=novice")
     assert bad.returncode == 2 and "give the operators one way" in bad.stderr

@@ -14,6 +14,7 @@ from lila_core.assemble import robot_and_scene
 from lila_core.cli.common import EXIT_OK, load_plugins, print_json, scene_tasks
 from lila_core.setups import build_section, parse_override
 
+from .resume import plan_json, read_back
 from .study import PROTOCOLS, Method, Plan, aggregate, prepare, run_study, trials
 
 log = logging.getLogger("lila.study")
@@ -31,6 +32,8 @@ def study(args: argparse.Namespace) -> int:
         raise ConfigError("the sim-user input plugin is not installed")
     if args.workers is not None and args.workers < 1:
         raise ConfigError("--workers: must be ≥ 1")
+    if args.resume and not args.out:
+        raise ConfigError("--resume: only with --out (the folder to read finished studies back from)")
     if args.address and args.executor != "ray":
         raise ConfigError("--address: only with --executor ray")
     user: dict = {}
@@ -47,7 +50,7 @@ def study(args: argparse.Namespace) -> int:
                                                      **({"preset": person} if person else {})})
     if len(persons) <= 1:
         result, timing, _ = _run(registry, methods, args, {**user, **({"preset": persons[0]} if persons else {})},
-                                 Path(args.out) if args.out else None)
+                                 Path(args.out) if args.out else None, resume=args.resume)
         if args.json:
             print_json({**result, "timing": timing})
         else:
@@ -59,7 +62,7 @@ def study(args: argparse.Namespace) -> int:
     for person in persons:
         log.info("the study under %s (%d of %d)", person, len(runs) + 1, len(persons))
         runs[person] = _run(registry, methods, args, {**user, "preset": person},
-                            Path(args.out) / person if args.out else None)
+                            Path(args.out) / person if args.out else None, resume=args.resume)
     labels = list(dict.fromkeys(m.label for m in methods))
     rows = verdicts.rows({p: episodes for p, (_, _, episodes) in runs.items()}, labels)
     combined = {"persons": {p: result for p, (result, _, _) in runs.items()}, "verdicts": rows}
@@ -88,9 +91,15 @@ def _print(result: dict) -> None:
               f"({r['episodes']} episode{'' if r['episodes'] == 1 else 's'})")
 
 
+def _operator(preset: str) -> str:
+    return ("oracle: the privileged planner, a ceiling on what each control space allows, not a person"
+            if preset == "oracle" else f"the simulated person ({preset}), practised on each method before its episodes")
+
+
 def _run(registry, methods: list[Method], args: argparse.Namespace, user: dict,  # type: ignore[no-untyped-def]
-         out: Path | None) -> tuple[dict, dict, list]:
-    """One study under one operator: (results, timing, episodes); with ``out`` its files and report there."""
+         out: Path | None, resume: bool = False) -> tuple[dict, dict, list]:
+    """One study under one operator: (results, timing, episodes); with ``out`` its files and report there (with
+    ``resume``, read back from there when they hold this study already)."""
     started = time.perf_counter()
     robot, scene, hz = robot_and_scene(registry, args.scene, args.robot)
     try:
@@ -99,20 +108,22 @@ def _run(registry, methods: list[Method], args: argparse.Namespace, user: dict, 
         tasks = scene_tasks(scene, args.tasks)
         plan = Plan(args.scene, args.robot, tuple(methods), args.users, args.seed, args.max_seconds,
                     tuple(sorted(user.items())), tasks, args.protocol)
+        preset = str(user.get("preset", "practised"))
+        if resume and out is not None and (done := read_back(out, plan, scene.tasks, _operator(preset))) is not None:
+            return done
         workers = args.workers or min(os.cpu_count() or 1, len(methods) * len(trials(plan)))
         episodes = run_study(plan, workers, args.executor, args.address)
         result = aggregate(episodes, scene.subtasks, plan.methods)
         result["protocol"] = {"name": args.protocol, "what": PROTOCOLS[args.protocol]}
-        preset = str(user.get("preset", "practised"))
-        result["operator"] = ("oracle: the privileged planner, a ceiling on what each control space allows, not a "
-                              "person" if preset == "oracle" else f"the simulated person ({preset}), practised "
-                              "on each method before its episodes")
+        result["operator"] = _operator(preset)
         # how often a controller overran its period depends on the machine's load, never on a command: it goes to
         # timing.json, so that results.json and episodes.jsonl are the same for the same study on any machine
         timing = {"overruns": {label: r.pop("overruns") for label, r in result["methods"].items()},
                   "episode_overruns": [e.overruns for e in episodes], "workers": workers,
                   "practice_and_episodes_s": round(time.perf_counter() - started, 1)}
         if out is not None:
+            out.mkdir(parents=True, exist_ok=True)
+            (out / "plan.json").write_text(json.dumps(plan_json(plan), indent=2) + "\n")  # what --resume compares
             _write(out, args, result, timing, episodes, robot, scene, hz, prepared, tasks)
             # the wall time a user waits; timing.json again (_write wrote it before the report, which can fail)
             timing["with_report_s"] = round(time.perf_counter() - started, 1)
@@ -126,7 +137,6 @@ def _write(out: Path, args: argparse.Namespace, result: dict, timing: dict, epis
            hz: float, prepared: list, tasks: list[str]) -> None:
     """A study folder: results, timing, episodes, states, pictures and the report (with ``--inspect`` each
     latent-action model's control space at the expert's and the study's states)."""
-    out.mkdir(parents=True, exist_ok=True)
     (out / "results.json").write_text(json.dumps(result, indent=2) + "\n")
     (out / "timing.json").write_text(json.dumps(timing, indent=2) + "\n")
     (out / "episodes.jsonl").write_text("".join(json.dumps({k: v for k, v in e.as_json().items()
@@ -216,6 +226,10 @@ def add(cli) -> None:  # type: ignore[no-untyped-def]
                    "practised, novice, oracle: a ceiling, not a person), each in OUT/NAME, and write the verdicts "
                    "across them (OUT/report.md, verdicts.json): a comparison is robust only where it holds under "
                    "all of them and for every model seed")
+    p.add_argument("--resume", action="store_true",
+                   help="with --out: read back a study (with --persons: each operator's, OUT/NAME) that the "
+                        "folder already holds finished, and run only the rest (an interrupted study goes on where "
+                        "it stopped); another study there is an error, never mixed in")
     p.add_argument("--inspect", action="store_true",
                    help="with --out: also measure each latent-action model's control space at the expert's and "
                         "the study's states (lila inspect; minutes on one core); later: lila inspect MODEL --study OUT")

@@ -238,14 +238,19 @@ def episode(m: int, user: int, t: int, experience: dict | None = None, trial: in
     return done
 
 
+def episode_seed(study_seed: int, user: int, t: int, trial: int) -> int:
+    """An episode's layout and its person's randomness, from the task's place ``t`` among the scene's tasks. A later
+    trial of the same task is another layout, and the person's own randomness drawn afresh (what it learned is its
+    practice's, as for the first)."""
+    return int(np.random.default_rng([study_seed, user, t] + ([3, trial] if trial else [])).integers(2**31))
+
+
 def _episode(registry: Registry, plan: Plan, prepared: Prepared, robot, scene, hz: float, user: int,  # type: ignore[no-untyped-def]
              t: int, experience: dict | None = None, trial: int = 0) -> Episode:
     method, controller, grounding = prepared.method, prepared.controller, prepared.grounding
     task = (plan.tasks or scene.tasks)[t]
     t = scene.tasks.index(task)  # seeds follow the task, whichever subset runs
-    # a later trial of the same task is another layout, and the person's own randomness drawn afresh (what it
-    # learned is its practice's, as for the first)
-    ep_seed = int(np.random.default_rng([plan.seed, user, t] + ([3, trial] if trial else [])).integers(2**31))
+    ep_seed = episode_seed(plan.seed, user, t, trial)
     request, tries = None, 0
     if grounding is not None:
         request, tries = _type_request(grounding, scene.requests(task), task,

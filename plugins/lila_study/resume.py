@@ -1,0 +1,69 @@
+"""Reading a finished study back (``lila study --persons … --out DIR --resume``): a study under several persons
+takes hours, and one that stopped part way should not run its finished persons again.
+
+A folder counts as finished when it holds the files a study writes last (``results.json``, ``episodes.jsonl``,
+``timing.json``) and its ``plan.json`` describes the same plan; a folder from before ``plan.json`` was written is
+checked on what its episodes show: the same methods, models, users, tasks and trials, under the same operator.
+"""
+from __future__ import annotations
+
+import json
+import logging
+import math
+from collections.abc import Sequence
+from pathlib import Path
+
+import numpy as np
+
+from lila_core import ConfigError
+
+from .study import Episode, Plan, episode_seed, trials
+
+log = logging.getLogger("lila.study")
+
+#: the Episode fields a JSON ``null`` stands for a float that was not finite (Episode.as_json)
+_FLOATS = ("time_s", "jerk_input", "jerk_ee", "ldj_ee")
+
+
+def plan_json(plan: Plan) -> dict:
+    """What makes two studies the same study: every field of the plan, models by their folder."""
+    return {"scene": plan.scene, "robot": plan.robot, "users": plan.users, "seed": plan.seed, "max_s": plan.max_s,
+            "methods": [[m.label, m.controller, None if m.model is None else str(m.model), m.seed]
+                        for m in plan.methods],
+            "user_config": [[k, v] for k, v in plan.user_config], "tasks": list(plan.tasks),
+            "protocol": plan.protocol}
+
+
+def _episode(line: dict) -> Episode:
+    fields = {k: (math.nan if k in _FLOATS and v is None else v) for k, v in line.items()}
+    return Episode(**fields, trajectory=np.zeros((0, 3)))
+
+
+def read_back(folder: Path, plan: Plan, scene_tasks: Sequence[str],
+              operator: str) -> tuple[dict, dict, list[Episode]] | None:
+    """The folder's (results, timing, episodes) when it holds this plan's finished study under ``operator``;
+    None when it holds no finished study; a ConfigError when it holds another one (never silently mixed)."""
+    files = [folder / name for name in ("results.json", "episodes.jsonl", "timing.json")]
+    if not all(f.is_file() for f in files):
+        return None
+    try:
+        result, timing = json.loads(files[0].read_text()), json.loads(files[2].read_text())
+        episodes = [_episode(json.loads(line)) for line in files[1].read_text().splitlines() if line.strip()]
+        saved = json.loads((folder / "plan.json").read_text()) if (folder / "plan.json").is_file() else None
+    except (ValueError, TypeError) as exc:
+        raise ConfigError(f"--resume: {folder} holds a damaged study ({exc}); remove it to run it again") from None
+    if saved is not None and saved != plan_json(plan):
+        raise ConfigError(f"--resume: {folder} holds another study (its plan.json differs from this command's)")
+    if result.get("operator") != operator:
+        raise ConfigError(f"--resume: {folder} was run under another operator ({result.get('operator')!r})")
+    tasks = plan.tasks or tuple(scene_tasks)
+    wanted = sorted((m.label, m.seed, user, tasks[t], k,
+                     episode_seed(plan.seed, user, list(scene_tasks).index(tasks[t]), k))
+                    for m in plan.methods for user, t, k in trials(plan))
+    found = sorted((e.method, e.model, e.user, e.task, e.trial, e.seed) for e in episodes)
+    if found != wanted:
+        raise ConfigError(f"--resume: {folder} holds another study (its {len(found)} episodes are not this "
+                          f"command's {len(wanted)}: methods, models, users, tasks and seeds)")
+    log.info("%s: read back (%d episodes%s)", folder, len(episodes),
+             "" if saved else "; no plan.json: checked on its episodes and operator")
+    return result, timing, episodes
