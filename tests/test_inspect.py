@@ -182,6 +182,37 @@ def test_lila_inspect_measures_the_bundled_model(cli, tmp_path):
     assert measured["carry"]["own"] > 0.5  # the demonstration itself carries toward the basket
 
 
+@pytest.mark.slow
+def test_lila_inspect_gives_the_geometry_of_several_models_and_their_spread(cli, tmp_path):
+    res = cli("lila", "inspect", f"{BUNDLED}/lila", f"{BUNDLED}/nolang", "--scene", "breakfast", "--tasks",
+              "pick-banana", "--layouts", "1", "--out", str(tmp_path), "--json", timeout=300)
+    assert res.returncode == 0, res.stderr
+    out = json.loads(res.stdout)
+    assert set(out) == {"models", "spread"} and len(out["models"]) == 2
+    for result in out["models"].values():
+        whole = result["expert"]["pick-banana"]["all"]
+        assert -1 <= whole["reversibility"] <= 1 and 0 <= whole["scaling"] <= 1 and whole["linearity"] <= 1
+        assert whole["states"] == sum(c["states"] for p, c in result["expert"]["pick-banana"].items() if p != "all")
+        assert result["stick_coverage"] is None  # the bundled models were trained before latent_support
+    rev = [r["expert"]["pick-banana"]["all"]["reversibility"] for r in out["models"].values()]
+    spread = out["spread"]["expert"]["pick-banana"]["reversibility"]
+    assert spread["models"] == 2 and spread["mean"] == pytest.approx(np.mean(rev))
+    assert spread["sd"] == pytest.approx(np.std(rev, ddof=1))
+    assert (tmp_path / "inspect-0.png").is_file() and (tmp_path / "inspect-1.png").is_file()
+    twice = cli("lila", "inspect", f"{BUNDLED}/lila", f"{BUNDLED}/lila", "--scene", "breakfast")
+    assert twice.returncode == 2 and "each model once" in twice.stderr
+
+
+@pytest.mark.slow
+@pytest.mark.xfail(strict=True, reason="issue 32's target: the bundled LILA's median reversibility along the "
+                   "expert's path (1 layout) is -0.17 (pick-banana), +0.04 (basket), -0.28 (cereal), -0.32, -0.28 "
+                   "(pours); no-language's -0.90, -0.92, -0.75, -0.74, -0.80")
+def test_the_bundled_lila_undoes_a_motion_with_the_opposite_input(cli):
+    res = cli("lila", "inspect", f"{BUNDLED}/lila", "--scene", "breakfast", "--layouts", "1", "--json", timeout=300)
+    assert res.returncode == 0, res.stderr
+    assert all(by["all"]["reversibility"] <= -0.8 for by in json.loads(res.stdout)["expert"].values())
+
+
 def test_lila_inspect_refuses_what_it_cannot_measure(cli, tmp_path):
     policy = cli("lila", "inspect", f"{BUNDLED}/imitation", "--scene", "breakfast")
     assert policy.returncode == 2 and "policy" in policy.stderr and "Traceback" not in policy.stderr

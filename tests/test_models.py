@@ -98,6 +98,27 @@ def test_folder_roundtrip(tmp_path, arch):
     assert np.allclose(batch[0], batch[1], rtol=1e-5, atol=1e-6)  # float32: a batch may round rows apart
 
 
+def test_a_folder_records_where_each_tasks_training_latents_fall_on_the_stick(tmp_path):
+    """latent_support: the stick's cells (z / latent_scale on a 10×10 grid) holding each task's training latents;
+    lila inspect's stick_coverage is its share of the stick. The 95th-percentile scale puts some latents off the
+    stick, so a 2-D latent learned from one-dimensional motions fills a band, never the whole square."""
+    from lila_core.modelfolder import read_meta
+    from lila_models.train import SUPPORT_GRID
+    from lila_study.geometry import stick_coverage
+
+    trained, bank, ds = train_small(arch="nolang", latent=2, epochs=3)
+    meta = read_meta(folder.save(trained, bank, ds.data_hz, tmp_path / "m", ds.tasks))
+    support = meta["latent_support"]
+    assert support["grid"] == SUPPORT_GRID and set(support["cells"]) == {"raise", "lower"}
+    assert all(0 <= c < SUPPORT_GRID ** 2 for cells in support["cells"].values() for c in cells)
+    coverage = stick_coverage(meta)
+    assert set(coverage) == {"raise", "lower"} and all(0 < c < 1 for c in coverage.values())
+    assert coverage["raise"] == len(support["cells"]["raise"]) / SUPPORT_GRID ** 2
+    policy, pbank, _ = train_small(arch="imitation")
+    assert "latent_support" not in read_meta(folder.save(policy, pbank, ds.data_hz, tmp_path / "p", ds.tasks))
+    assert stick_coverage({"latent_dim": 2}) is None  # a model trained before latent_support: not recorded
+
+
 def test_lila_learns_language_conditioned_directions(tmp_path):
     trained, bank, ds = train_small(arch="lila", epochs=30)
     model = TrainedModel.from_folder(folder.save(trained, bank, ds.data_hz, tmp_path / "m", ds.tasks))

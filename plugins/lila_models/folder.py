@@ -31,6 +31,8 @@ def save(trained, bank: ExemplarBank, data_hz: float, folder: Path, tasks: list[
         "history": trained.metrics.get("history", []),
         "bank": bank.to_json(),
     }
+    if trained.latent_support is not None:
+        meta["latent_support"] = trained.latent_support
     if joint_range is not None:
         meta["joint_range"] = {"q_min": list(joint_range[0]), "q_max": list(joint_range[1])}
     return write(folder, tensors, meta)

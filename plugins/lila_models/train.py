@@ -23,6 +23,10 @@ from .samples import Samples, build_samples, epoch_groups
 
 log = logging.getLogger("lila.train")
 
+#: the stick's grid for where training latents fall (cells per axis), and the share of a task's samples that
+#: puts a cell in the support (a few stray samples do not)
+SUPPORT_GRID, SUPPORT_SHARE = 10, 0.002
+
 
 @dataclass
 class Recipe:
@@ -65,6 +69,7 @@ class Trained:
     state_std: np.ndarray
     latent_scale: np.ndarray
     metrics: dict = field(default_factory=dict)
+    latent_support: dict | None = None  # Trainer.latent_support; None for a policy
 
 
 def split_by_demo(dataset: Dataset, val_fraction: float) -> tuple[list[Demo], list[Demo]]:
@@ -160,16 +165,34 @@ class Trainer:
         return total / max(n, 1)
 
     @torch.no_grad()
-    def latent_scale(self) -> np.ndarray:
-        """The 95th percentile of |z| over training samples: joystick ±1 maps to ± this."""
-        if not self.recipe.has_latent():
-            return np.zeros(0)
+    def _latents(self) -> tuple[torch.Tensor, torch.Tensor]:
+        """The encoder's latents of 20,000 training samples drawn once per recipe seed, and their utterances."""
         self.net.eval()
         gen = torch.Generator().manual_seed(self.recipe.seed + 11)
         idx = torch.randint(0, len(self.train), (min(len(self.train), 20000),), generator=gen)
         s, a_in, _ = self._inputs(self.train, idx)
         z = self.net.latents(s.unsqueeze(1), a_in.unsqueeze(1), self.embeddings[self.train.utt[idx]]).squeeze(1)
+        return z, self.train.utt[idx]
+
+    def latent_scale(self, z: torch.Tensor) -> np.ndarray:
+        """The 95th percentile of |z| over training samples: joystick ±1 maps to ± this."""
         return np.maximum(torch.quantile(z.abs(), 0.95, dim=0).numpy(), 1e-3)
+
+    def latent_support(self, z: torch.Tensor, utt: torch.Tensor, scale: np.ndarray) -> dict:
+        """Where on the stick each task's training latents fall (z / scale): the cells of a SUPPORT_GRID-wide
+        grid over [-1, 1] per axis that hold at least SUPPORT_SHARE of the task's samples. The stick decodes
+        latents the model never saw everywhere else (``lila inspect``'s stick_coverage)."""
+        on_stick = z.numpy() / scale
+        inside = np.all(np.abs(on_stick) <= 1.0, axis=1)
+        cell = np.clip(((on_stick + 1.0) / 2.0 * SUPPORT_GRID).astype(int), 0, SUPPORT_GRID - 1)
+        flat = np.ravel_multi_index(tuple(cell.T), (SUPPORT_GRID,) * cell.shape[1])
+        tasks = np.asarray(self.bank.tasks)[utt.numpy()]
+        cells = {}
+        for task in sorted(set(tasks)):
+            mine = tasks == task
+            counts = np.bincount(flat[mine & inside], minlength=SUPPORT_GRID ** cell.shape[1])
+            cells[task] = [int(i) for i in np.flatnonzero(counts >= SUPPORT_SHARE * mine.sum())]
+        return {"grid": SUPPORT_GRID, "min_share": SUPPORT_SHARE, "cells": cells}
 
     @property
     def samples_per_epoch(self) -> int:
@@ -210,5 +233,10 @@ class Trainer:
                    "samples_per_epoch": per_epoch, "seconds": seconds,
                    "samples_per_s": seen / train_s if train_s > 0 else 0.0, "build_s": self.build_s,
                    "train_demos": self.n_train_demos, "val_demos": self.n_val_demos, "history": history}
-        return Trained(net=self.net, recipe=self.recipe, state_dim=self.state_dim, state_mean=self.mean.numpy(), state_std=self.std.numpy(),
-                       latent_scale=self.latent_scale(), metrics=metrics)
+        scale, support = np.zeros(0), None
+        if self.recipe.has_latent():
+            z, utt = self._latents()
+            scale = self.latent_scale(z)
+            support = self.latent_support(z, utt, scale)
+        return Trained(net=self.net, recipe=self.recipe, state_dim=self.state_dim, state_mean=self.mean.numpy(),
+                       state_std=self.std.numpy(), latent_scale=scale, metrics=metrics, latent_support=support)

@@ -20,6 +20,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
@@ -31,6 +32,7 @@ STEP_S = 0.1  # rollout step: the controller's preview followed in tenths of a s
 #: the scripted demonstrations' pace (12 cm/s; 0.6 rad/s asked, 0.5 rad/s once through the safety filter)
 PACE_M_S, PACE_RAD_S = 0.12, 0.5
 TURN_WEIGHT = 0.1  # m per rad: a tool error of 1 rad counts as 10 cm
+WEIGHTS = np.array([1.0, 1.0, 1.0, TURN_WEIGHT, TURN_WEIGHT, TURN_WEIGHT])  # a twist (m/s, rad/s) in metres
 AT_GOAL = 0.015  # a state this close to its waypoint (weighted) needs no motion and is not measured
 STUCK = 0.2  # a state whose reach is below this is one where the stick cannot make progress
 RELEASED_M = 0.08  # the gripper opened this close to the release waypoint is a placing, farther a drop
@@ -216,6 +218,8 @@ class Measured:
     coverage: float
     #: the same progress made by the path itself over the next ``HORIZON_S`` (what its operator did)
     own: float = math.nan
+    #: the control space's geometry here (:mod:`.geometry`; set by the path's measurement)
+    shape: Any = None
 
 
 def measure(robot, controller, grounded, state: RobotState, goal: Subgoal, phase: str,  # type: ignore[no-untyped-def]
@@ -260,7 +264,7 @@ def measure(robot, controller, grounded, state: RobotState, goal: Subgoal, phase
     reach = float(np.clip((c0 - best) / max(1e-9, c0 - ideal), 0.0, 1.0))
     pos, ang = errors(best_pose, goal, symmetric)
     # the input-to-tool map: central differences of the first step's velocity at half deflection per axis
-    w = np.array([1.0, 1.0, 1.0, TURN_WEIGHT, TURN_WEIGHT, TURN_WEIGHT])
+    w = WEIGHTS
     J = robot.jacobian(state.q)
     k_axes = len(held[0])
     cols = []
@@ -288,12 +292,14 @@ def summarise(rows: list[tuple[str, Measured]]) -> dict:
     """Per task and phase: how many states, the median reach and the share where the stick is stuck, the best
     errors, the map's smallest singular value and conditioning, the coverage of the needed direction, and the
     median progress the path itself made (``own``)."""
+    from . import geometry
+
     out: dict[str, dict] = {}
     for task in dict.fromkeys(t for t, _ in rows):
         mine = [m for t, m in rows if t == task]
         out[task] = {}
-        for phase in dict.fromkeys(m.phase for m in mine):
-            ms = [m for m in mine if m.phase == phase]
+        for phase in [*dict.fromkeys(m.phase for m in mine), "all"]:
+            ms = mine if phase == "all" else [m for m in mine if m.phase == phase]
             low = [m.sigma[-1] for m in ms if m.sigma]
             cond = [m.sigma[0] / max(1e-12, m.sigma[-1]) for m in ms if len(m.sigma) > 1]
             cov = [m.coverage for m in ms if math.isfinite(m.coverage)]
@@ -308,5 +314,6 @@ def summarise(rows: list[tuple[str, Measured]]) -> dict:
                 "condition": float(np.median(cond)) if cond else None,
                 "coverage": float(np.median(cov)) if cov else None,
                 "own": float(np.median(own)) if own else None,
+                **geometry.summary([m.shape for m in ms if m.shape is not None]),
             }
     return out

@@ -1,4 +1,5 @@
-"""``lila inspect MODEL --scene SCENE``: the control space of a latent-action model, measured per task and phase."""
+"""``lila inspect MODEL… --scene SCENE``: the control space of latent-action models, measured per task and phase
+(and, for several, the spread between them)."""
 from __future__ import annotations
 
 import argparse
@@ -8,9 +9,9 @@ from pathlib import Path
 from lila_core import ConfigError, LilaError
 from lila_core.assemble import robot_and_scene
 from lila_core.cli.common import EXIT_OK, load_plugins, print_json, scene_tasks
-from lila_core.modelfolder import load_model
+from lila_core.modelfolder import load_model, read_meta
 
-from . import inspection
+from . import geometry, inspection
 from .study import Method, prepare
 
 
@@ -38,32 +39,47 @@ def run(args: argparse.Namespace) -> int:
         raise ConfigError("--method: only with --study (the study's method whose states to measure)")
     if args.demos and args.study:
         raise ConfigError("--demos and --study: one at a time (their layouts come from different scene settings)")
-    method = method_for(Path(args.model))
+    folders = [Path(m) for m in args.model]
+    methods = [method_for(f) for f in folders]
+    if len({str(f.resolve()) for f in folders}) != len(folders):
+        raise ConfigError("MODEL: each model once")
     # demonstrations are laid out as they were recorded (their --set scene.…); a study's with the scene's defaults
     setting, demos = inspection.demo_paths(Path(args.demos)) if args.demos else ({}, None)
     robot, scene, hz = robot_and_scene(registry, args.scene, args.robot, scene_config=setting)
+    results = {}
     try:
         if not inspection.has_expert(scene):
             raise ConfigError(f"--scene {args.scene}: it has no scripted expert to follow")
         tasks = scene_tasks(scene, args.tasks)
-        prepared = prepare(registry, method, args.scene)
-        study = inspection.study_paths(Path(args.study), args.method or method.label) if args.study else None
-        result = inspection.inspect(robot, scene, prepared.controller, prepared.grounding, tasks, hz,
-                                    args.layouts, study, args.every, demos)
+        for folder, method in zip(folders, methods):
+            prepared = prepare(registry, method, args.scene)
+            study = inspection.study_paths(Path(args.study), args.method or method.label) if args.study else None
+            result = inspection.inspect(robot, scene, prepared.controller, prepared.grounding, tasks, hz,
+                                        args.layouts, study, args.every, demos)
+            if not any(result.values()):
+                raise ConfigError(f"nothing to measure: no {'demonstration' if demos else 'episode'} of "
+                                  f"{', '.join(tasks)} reached a state that needs a motion")
+            coverage = geometry.stick_coverage(read_meta(folder))
+            result["stick_coverage"] = None if coverage is None else {t: c for t, c in coverage.items() if t in tasks}
+            results[str(folder)] = result
     finally:
         robot.close()
-    if not any(result.values()):
-        raise ConfigError(f"nothing to measure: no {'demonstration' if demos else 'episode'} of "
-                          f"{', '.join(tasks)} reached a state that needs a motion")
+    many = len(results) > 1
+    combined = {"models": results, "spread": inspection.spread(results)} if many else results[str(folders[0])]
     if args.out:
         out = Path(args.out)
         out.mkdir(parents=True, exist_ok=True)
-        (out / "inspect.json").write_text(json.dumps(result, indent=2) + "\n")
-        inspection.picture(out / "inspect.png", result, f"control space of {args.model} ({method.controller})")
+        (out / "inspect.json").write_text(json.dumps(combined, indent=2) + "\n")
+        for k, (name, result) in enumerate(results.items()):
+            inspection.picture(out / (f"inspect-{k}.png" if many else "inspect.png"), result,
+                               f"control space of {name} ({methods[k].controller})")
     if args.json:
-        print_json(result)
+        print_json(combined)
     else:
-        print(inspection.text(result))
+        for name, result in results.items():
+            print(f"{name}:\n{inspection.text(result)}" if many else inspection.text(result))
+        if many:
+            print(inspection.spread_text(combined["spread"]))
     return EXIT_OK
 
 
@@ -73,9 +89,13 @@ def add(cli) -> None:  # type: ignore[no-untyped-def]
         description="At states along each task (the scene's scripted expert on held-out layouts, and with --study "
                     "the states a study's operator reached), how much of the motion the task needs next the "
                     "model's stick can produce in 1 s (reach: 1 all of it, 0 none), how often no held input makes a "
-                    "fifth of it (stuck), and the input-to-tool map's smallest singular value, conditioning and "
-                    "coverage of the needed direction. See docs/lila.md.")
-    p.add_argument("model", metavar="MODEL", help="a latent-action model folder (lila or nolang)")
+                    "fifth of it (stuck), the input-to-tool map's smallest singular value, conditioning and "
+                    "coverage of the needed direction, and the control space's geometry: reversibility, "
+                    "consistency, scaling, alignment, linearity, and the stick's coverage of the training latents. "
+                    "Several models: each, and the mean ± sd over them. See docs/lila.md.")
+    p.add_argument("model", metavar="MODEL", nargs="+",
+                   help="a latent-action model folder (lila or nolang); several: each measured, and the mean ± sd "
+                        "over them (e.g. the seeds of one recipe)")
     p.add_argument("--scene", required=True, help="the scene whose tasks are followed (e.g. breakfast)")
     p.add_argument("--robot", help="robot (default: the scene's own)")
     p.add_argument("--tasks", default="all", help="all, or a comma-separated list of the scene's tasks")

@@ -19,7 +19,8 @@ from lila_core import ConfigError, InputFrame, LilaError, RobotState, Scene
 from lila_core.datasets import Dataset
 from lila_core.safety import SafetyConfig, SafetyFilter
 
-from .controlspace import HORIZON_S, Measured, Progress, inputs, measure, phases, summarise
+from . import geometry
+from .controlspace import HORIZON_S, WEIGHTS, Measured, Progress, inputs, measure, needed, phases, summarise
 from .progress import JobsProgress
 
 log = logging.getLogger("lila.study")
@@ -81,7 +82,8 @@ def measure_path(robot, scene, controller, grounded, task: str, seed: int,  # ty
     every = max(1, int(round(every_s * hz)))
     poses = np.array([robot.forward(q) for q, _ in path])
     ahead = int(round(HORIZON_S * hz))
-    out = []
+    probe = geometry.probe_inputs(len(held[0]))
+    out, probes, steps = [], [], []
     for k, (q, closed) in enumerate(path):
         i = progress.update(poses[k], closed)
         if i is None:
@@ -93,7 +95,12 @@ def measure_path(robot, scene, controller, grounded, task: str, seed: int,  # ty
         m = measure(robot, controller, grounded, state, goals[i], names[i], held, limits, progress.symmetric(i),
                     then)
         if m is not None:
+            tw = geometry.twists(robot, controller, grounded, state, probe)
+            m.shape = geometry.shape(tw, WEIGHTS * needed(poses[k], goals[i], progress.symmetric(i)))
             out.append(m)
+            probes.append(tw)
+            steps.append(k // every)
+    geometry.along([m.shape for m in out], probes, steps, probe, every / hz)
     return out
 
 
@@ -230,17 +237,69 @@ def summary_rows(result: dict, source: str) -> tuple[list[str], list[list[str]]]
     return ["task", *cols], rows
 
 
+def _f(v: float | None, places: int = 2) -> str:
+    return "-" if v is None or not math.isfinite(v) else f"{v:.{places}f}"
+
+
 def text(result: dict) -> str:
-    """The measurement as a table, one row per task and phase."""
+    """The measurement as a table, one row per task and phase (``all``: the task's states together), then the
+    stick's coverage of each task's training latents."""
     lines = []
-    for source, tasks in result.items():
+    for source in (s for s in WHERE if s in result):
         lines.append(f"along {WHERE[source]}:" if source != "study" else f"at {WHERE[source]}:")
         lines.append(f"  {'task':18} {'phase':9} {'states':>6} {'reach':>6} {'stuck':>6} {'pos cm':>7} "
-                     f"{'ang °':>6} {'σmin':>6} {'cond':>6} {'cover':>6} {'own':>5}")
-        for task, by_phase in tasks.items():
+                     f"{'ang °':>6} {'σmin':>6} {'cond':>6} {'cover':>6} {'own':>5} {'rev':>6} {'cons':>5} "
+                     f"{'scale':>5} {'align':>5} {'lin':>5}")
+        for task, by_phase in result[source].items():
             for phase, c in by_phase.items():
-                f = lambda v, p=2: "-" if v is None or not math.isfinite(v) else f"{v:.{p}f}"  # noqa: E731
                 lines.append(f"  {task:18} {phase:9} {c['states']:6d} {c['reach']:6.2f} {c['stuck']:6.0%} "
-                             f"{c['position_cm']:7.1f} {c['angle_deg']:6.0f} {f(c['sigma_min'], 3):>6} "
-                             f"{f(c['condition'], 1):>6} {f(c['coverage']):>6} {f(c.get('own')):>5}")
+                             f"{c['position_cm']:7.1f} {c['angle_deg']:6.0f} {_f(c['sigma_min'], 3):>6} "
+                             f"{_f(c['condition'], 1):>6} {_f(c['coverage']):>6} {_f(c.get('own')):>5} "
+                             f"{_f(c.get('reversibility')):>6} {_f(c.get('consistency')):>5} "
+                             f"{_f(c.get('scaling')):>5} {_f(c.get('alignment')):>5} {_f(c.get('linearity')):>5}")
+    if result.get("stick_coverage"):
+        lines.append("stick coverage of the training latents: " + ", ".join(
+            f"{t} {_f(v)}" for t, v in result["stick_coverage"].items()))
+    elif "stick_coverage" in result:
+        lines.append("stick coverage: not recorded (the model was trained before lila train wrote latent_support)")
+    return "\n".join(lines)
+
+
+def spread(results: dict[str, dict]) -> dict:
+    """Over several models' measurements: per source, task and geometry number (and reach), the mean and the
+    standard deviation of the models' medians over the task's states (``all``), and how many models had it."""
+    out: dict = {}
+    names = ("reach", *geometry.FIELDS)
+    for source in WHERE:
+        tasks = dict.fromkeys(t for r in results.values() for t in r.get(source, {}))
+        for task in tasks:
+            for name in names:
+                xs = [r[source][task]["all"][name] for r in results.values()
+                      if task in r.get(source, {}) and r[source][task]["all"].get(name) is not None]
+                out.setdefault(source, {}).setdefault(task, {})[name] = (
+                    {"mean": float(np.mean(xs)), "sd": float(np.std(xs, ddof=1)) if len(xs) > 1 else 0.0,
+                     "models": len(xs)} if xs else None)
+    covers = [r["stick_coverage"] for r in results.values() if r.get("stick_coverage")]
+    for task in dict.fromkeys(t for c in covers for t in c):
+        xs = [c[task] for c in covers if task in c]
+        out.setdefault("stick_coverage", {})[task] = {"mean": float(np.mean(xs)), "models": len(xs),
+                                                      "sd": float(np.std(xs, ddof=1)) if len(xs) > 1 else 0.0}
+    return out
+
+
+def spread_text(out: dict) -> str:
+    """The spread over models as a table: mean ± sd per task of each geometry number."""
+    names = ("reach", *geometry.FIELDS)
+    lines = []
+    for source in (s for s in WHERE if s in out):
+        lines.append(f"over the models, along {WHERE[source]} (mean ± sd of each model's median):")
+        short = {"reversibility": "rev", "consistency": "cons", "alignment_turn_deg": "turn °", "linearity": "lin",
+                 "alignment": "align"}
+        lines.append(f"  {'task':18} " + " ".join(f"{short.get(n, n):>13}" for n in names))
+        for task, by in out[source].items():
+            lines.append(f"  {task:18} " + " ".join(
+                f"{'-':>13}" if by[n] is None else f"{by[n]['mean']:6.2f} ± {by[n]['sd']:4.2f}" for n in names))
+    if "stick_coverage" in out:
+        lines.append("stick coverage: " + ", ".join(f"{t} {c['mean']:.2f} ± {c['sd']:.2f}"
+                                                    for t, c in out["stick_coverage"].items()))
     return "\n".join(lines)
