@@ -89,5 +89,6 @@ class Scene(ABC):
         return self.annotations(task)
 
     def expert(self, robot: RobotBackend, task: str, style: str, rng) -> Expert:  # type: ignore[no-untyped-def]
-        """A scripted demonstrator of ``task`` in ``style`` ('lila' with back-and-forth segments, or 'il')."""
+        """A scripted demonstrator of ``task`` in ``style``: 'il' pure forward, 'paper' the paper's back off and
+        repeat, 'lila' this project's earlier back-and-forth (a scene may treat the last two alike)."""
         raise NotImplementedError(f"{type(self).__name__} has no scripted expert")

@@ -119,6 +119,20 @@ def test_a_folder_records_where_each_tasks_training_latents_fall_on_the_stick(tm
     assert stick_coverage({"latent_dim": 2}) is None  # a model trained before latent_support: not recorded
 
 
+def test_training_at_the_release_rate_takes_every_other_state():
+    from lila_core import ConfigError
+    from lila_models.commands import at_rate
+
+    ds = synthetic()
+    ds.demos[0].gripper = np.array([7, 30])
+    slow = at_rate(ds, 10.0)
+    assert slow.data_hz == 10.0 and len(slow.demos) == len(ds.demos)
+    assert np.array_equal(slow.demos[0].q, ds.demos[0].q[::2]) and slow.demos[0].gripper.tolist() == [3, 15]
+    assert slow.demos[0].utterances == ds.demos[0].utterances and ds.data_hz == 20.0  # the dataset is left alone
+    with pytest.raises(ConfigError, match="whole steps"):
+        at_rate(ds, 15.0)
+
+
 def test_lila_learns_language_conditioned_directions(tmp_path):
     trained, bank, ds = train_small(arch="lila", epochs=30)
     model = TrainedModel.from_folder(folder.save(trained, bank, ds.data_hz, tmp_path / "m", ds.tasks))

@@ -114,7 +114,25 @@ def test_subgoals_are_published_for_every_task(breakfast):
         assert ("release" in kinds) != task.startswith("pour")
 
 
-@pytest.mark.parametrize("style", ["il", "lila"])
+def test_the_papers_demonstration_backs_off_and_repeats_each_part():
+    """Reach, back to home, reach again, grasp; lift, lower, lift; a pour's full tilt, back upright, tilted again."""
+    from lila_core import Subgoal
+    from lila_panda_bullet.expert import repeating
+
+    up, tipped = (0.0, 0.0, 0.0, 1.0), (float(np.sin(1.1)), 0.0, 0.0, float(np.cos(1.1)))
+    home = Subgoal("move", (0.3, 0.0, 0.5), up)
+    pour = [Subgoal("move", (0.5, 0.0, 0.3), up), Subgoal("move", (0.5, 0.0, 0.2), up),
+            Subgoal("grasp", (0.5, 0.0, 0.2)), Subgoal("move", (0.5, 0.0, 0.35), up),
+            Subgoal("move", (0.5, 0.3, 0.3), up), Subgoal("move", (0.5, 0.3, 0.3), tipped),
+            Subgoal("move", (0.5, 0.3, 0.3), up)]
+    a, b, grasp, lift, pre, tilt, back = pour
+    low = Subgoal("move", (0.5, 0.0, 0.2 + 0.01), up, 0.02)  # just above where it was grasped
+    assert repeating(pour, home) == [a, home, a, b, grasp, lift, low, lift, pre, tilt, pre, tilt, back]
+    pick = pour[:5] + [Subgoal("release", (0.5, 0.3, 0.3)), Subgoal("move", (0.5, 0.3, 0.42), up)]
+    assert repeating(pick, home) == [a, home, a, b, grasp, lift, low, lift, *pick[4:]]  # no tilt: nothing more
+
+
+@pytest.mark.parametrize("style", ["il", "lila", "paper"])
 def test_verified_demonstrations(cli, tmp_path, style):
     tasks = "pick-banana,pick-fruit-basket,pick-cereal,pour-cereal,pour-coffee"
     res = cli("lila", "demos", "--scene", "breakfast", "--tasks", "all", "--style", style, "--per-task", "1",
@@ -125,6 +143,17 @@ def test_verified_demonstrations(cli, tmp_path, style):
     index = json.loads((tmp_path / style / "index.json").read_text())
     assert {d["task"] for d in index["demos"]} == set(tasks.split(","))
     assert all(d["style"] == style and len(d["utterances"]) >= 15 for d in index["demos"])
+    if style == "paper":  # the paper's: reach, pull back to the home pose, reach again, before the grasp
+        from lila_core.datasets import Dataset
+        from lila_panda_bullet.kinematics import HOME, PandaKinematics
+
+        kin = PandaKinematics()
+        home = kin.tool_T(HOME)[:3, 3]
+        for demo in Dataset.load(tmp_path / style).demos:
+            before = demo.q[: int(demo.gripper[0])]  # up to the grasp
+            off = np.array([np.linalg.norm(kin.tool_T(q)[:3, 3] - home) for q in before])
+            left = int(np.argmax(off > 0.1))
+            assert off[0] < 0.01 and left > 0 and off[left:].min() < 0.03, demo.task  # started home, came back
 
 
 def test_dispatch_jitter_delays_commands_and_reads():

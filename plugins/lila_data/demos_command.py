@@ -182,8 +182,10 @@ def add(cli) -> None:  # type: ignore[no-untyped-def]
     p.add_argument("--scene", help="the scene (scripted: required; a person's: optional, it sets the task up)")
     p.add_argument("--robot", help="robot (default: the scene's own)")
     p.add_argument("--tasks", default="all", help="all, or a comma-separated list")
-    p.add_argument("--style", choices=["lila", "il"], default="lila",
-                   help="lila: with back-and-forth segments; il: pure forward demonstrations")
+    p.add_argument("--style", choices=["paper", "lila", "il"], default="lila",
+                   help="paper: the paper's back off and repeat (reach, back to home, reach again; lift, lower, "
+                        "lift; a pour tilted, turned back, tilted again); lila: this project's earlier back-and-forth "
+                        "(the bundled models'); il: pure forward demonstrations (default lila)")
     p.add_argument("--per-task", type=int, default=10, metavar="N",
                    help="demonstrations wanted per task (default 10; each tried up to --max-attempts times)")
     p.add_argument("--seed", type=int, default=None, help="scripted: the attempts' seeds (default 0); a person's: "

@@ -38,7 +38,7 @@ def add(cli) -> None:  # type: ignore[no-untyped-def]
                                     "dataset folder (index.json + one .npz per demonstration).")
     p.add_argument("src", help="release folder with TASK.pkl and TASK.jsonl files")
     p.add_argument("--out", help="dataset folder to write")
-    p.add_argument("--style", choices=["lila", "il"], help="record the demonstration style")
+    p.add_argument("--style", choices=["paper", "lila", "il"], help="record the demonstration style")
     p.add_argument("--data-hz", type=float, help="sampling rate (default: estimated from the recorded velocities)")
     p.add_argument("--json", action="store_true", help="print a summary as JSON on stdout")
     p.set_defaults(handler=import_lila)

@@ -3,7 +3,10 @@ from __future__ import annotations
 
 import argparse
 import logging
+from dataclasses import replace
 from pathlib import Path
+
+import numpy as np
 
 from lila_core import ConfigError, LilaError
 from lila_core.cli.common import EXIT_OK, print_json
@@ -46,6 +49,19 @@ def trainable_network(arch: str):  # type: ignore[no-untyped-def]
     return component.extras["network"]
 
 
+def at_rate(dataset: Dataset, hz: float) -> Dataset:
+    """The demonstrations at ``hz``, every k-th state (the original release recorded a state every 0.1 s; ours
+    are at the loop's 20 Hz, so the windows 1..10 span half the time); a gripper change at the step it falls in."""
+    k = dataset.data_hz / hz if hz > 0 else 0.0
+    if hz <= 0 or abs(k - round(k)) > 1e-6 or round(k) < 1:
+        raise ConfigError(f"--data-hz {hz:g}: the dataset is at {dataset.data_hz:g} Hz; give a rate it divides into "
+                          f"whole steps (e.g. {dataset.data_hz / 2:g})")
+    k = int(round(k))
+    demos = [replace(d, q=d.q[::k], dq=None if d.dq is None else d.dq[::k],
+                     gripper=np.asarray(d.gripper, dtype=np.int64) // k) for d in dataset.demos]
+    return replace(dataset, demos=demos, data_hz=dataset.data_hz / k)
+
+
 def train(args: argparse.Namespace) -> int:
     from . import folder
     from .train import Trainer
@@ -58,6 +74,8 @@ def train(args: argparse.Namespace) -> int:
         dataset = Dataset.load(Path(args.data))
     except LilaError as exc:  # no dataset there, or one that cannot be read: the argument is wrong
         raise ConfigError(f"--data: {exc}") from None
+    if args.data_hz is not None:
+        dataset = at_rate(dataset, args.data_hz)
     bank = dataset_bank(dataset, grounding, args.embedding_model)
     trainer = Trainer(dataset, bank, recipe_from(args), network)
     log.info("%d training samples from %d demonstrations (%d held out), %d of them per epoch in whole groups of "
@@ -100,6 +118,9 @@ def add(cli) -> None:  # type: ignore[no-untyped-def]
     p.add_argument("--data", required=True, metavar="DIR", help="dataset folder")
     p.add_argument("--out", metavar="DIR", help="model folder to write")
     p.add_argument("--json", action="store_true", help="losses and speed as JSON on stdout")
+    p.add_argument("--data-hz", type=float, metavar="HZ",
+                   help="train on every k-th state, at this rate (default: the dataset's own; the original release "
+                        "is at 10 Hz, `lila demos` at the loop's 20)")
     add_recipe_arguments(p)
     p.set_defaults(handler=train)
     b = cli.add_bench("train", help="training speed: vectorised trainer vs. a per-sample pipeline",

@@ -1,5 +1,6 @@
 """A scripted expert for the cross: straight to the goal (style ``il``), or with the back-and-forth "sweeping"
-segments of the paper's appendix (style ``lila``: reach part way, back off toward the centre, reach again)."""
+segments of the paper's appendix (styles ``lila`` and ``paper`` alike: reach part way, back off toward the centre,
+reach again)."""
 from __future__ import annotations
 
 import numpy as np
@@ -11,7 +12,7 @@ class CrossExpert:
     def __init__(self, goal: np.ndarray, style: str, rng: np.random.Generator, radius: float):
         self.speed = float(rng.uniform(0.25, 0.45))
         self.radius = radius
-        if style == "lila":
+        if style in ("lila", "paper"):
             out = float(rng.uniform(0.45, 0.75))
             back = float(rng.uniform(0.0, 0.25))
             self.waypoints = [goal * out, goal * back, goal * float(rng.uniform(0.55, 0.85)), goal * back * 0.5,

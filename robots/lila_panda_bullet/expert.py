@@ -1,7 +1,9 @@
 """A scripted expert: placo IK drives the tool through a task's subgoals at a person-like pace.
 
-Style ``il`` is the pure forward demonstration; style ``lila`` adds the appendix's back-and-forth segments:
-reach, back off, reach again; lift, lower, lift again; carry part way, come back a little, carry on.
+Style ``il`` is the pure forward demonstration. Style ``paper`` is the paper's latent-action demonstration (its
+appendix): reach for the object, pull back to the home pose, reach again and grasp; lift, lower, lift again;
+carry; and a pour's tilt turned back and tilted again. Style ``lila`` is this project's earlier variant: back off
+8 cm with a turn of the wrist before the grasp, lower and lift after it.
 """
 from __future__ import annotations
 
@@ -11,7 +13,7 @@ import numpy as np
 
 from lila_core import Command, RobotState, Subgoal
 
-from .kinematics import quat_from_matrix
+from .kinematics import HOME, quat_from_matrix
 
 SPEED, TURN = 0.12, 0.6  # m/s, rad/s
 HOLD_S = 0.6  # gripper closing / opening time
@@ -62,12 +64,52 @@ def sweeping(goals: list[Subgoal], rng: np.random.Generator) -> list[Subgoal]:
     return out
 
 
+def _axis_angle_between(a: Subgoal, b: Subgoal) -> float:
+    """The angle between two waypoints' tool axes (a tilt turns it; a turn about it does not)."""
+    if a.orientation is None or b.orientation is None:
+        return 0.0
+    za, zb = _matrix(a.orientation)[:, 2], _matrix(b.orientation)[:, 2]
+    return math.acos(max(-1.0, min(1.0, float(za @ zb))))
+
+
+def repeating(goals: list[Subgoal], home: Subgoal) -> list[Subgoal]:
+    """The paper's back-off-and-repeat: the first approach, then ``home`` and the approach again; after the lift,
+    down to just above where the object was grasped and up again; after a pour's full tilt (the move whose tool
+    axis is farthest from the lift's, past 0.5 rad), back to the last upright waypoint and the tilt again."""
+    kinds = [g.kind for g in goals]
+    grasp = kinds.index("grasp") if "grasp" in kinds else None
+    lift = grasp + 1 if grasp is not None and grasp + 1 < len(goals) and goals[grasp + 1].kind == "move" else None
+    tilt = up = None
+    if lift is not None:
+        after = [i for i in range(lift + 1, len(goals)) if goals[i].kind == "move"]
+        angles = {i: _axis_angle_between(goals[lift], goals[i]) for i in after}
+        if angles and max(angles.values()) > 0.5:
+            tilt = max(angles, key=lambda i: angles[i])
+            up = max(i for i in [lift, *after] if i < tilt and (i == lift or angles[i] < 0.3))
+    out: list[Subgoal] = []
+    for i, g in enumerate(goals):
+        out.append(g)
+        if i == 0 and g.kind == "move":
+            out += [home, g]
+        if i == lift and grasp is not None:
+            held = goals[grasp].position
+            out += [Subgoal("move", (held[0], held[1], held[2] + 0.01), g.orientation, 0.02), g]
+        if i == tilt and up is not None:
+            out += [goals[up], *goals[up + 1:tilt + 1]]
+    return out
+
+
 class PandaExpert:
     def __init__(self, robot, scene, task: str, style: str, rng: np.random.Generator):  # type: ignore[no-untyped-def]
         self.robot, self.scene, self.task = robot, scene, task
         goals = scene.subgoals(task)
-        self.goals = sweeping(goals, rng) if style == "lila" else goals
         self.kin = robot.kin
+        if style == "paper":
+            home = self.kin.tool_T(HOME)
+            self.goals = repeating(goals, Subgoal("move", tuple(float(x) for x in home[:3, 3]),
+                                                  tuple(float(x) for x in quat_from_matrix(home[:3, :3])), 0.03))
+        else:
+            self.goals = sweeping(goals, rng) if style == "lila" else goals
         self.dt = 1.0 / robot.control_hz
         self.solver = self.kin.solver(self.dt)
         self.frame = self.solver.add_frame_task("panda_grasptarget", np.eye(4))
