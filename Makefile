@@ -5,7 +5,7 @@ PIP := $(PY) -m pip --disable-pip-version-check -q
 # The CPU build of torch available on this machine; an unpinned torch resolves to a multi-GB CUDA build.
 TORCH ?= torch==2.13.0
 
-.PHONY: run test test-slow clean models model-seeds
+.PHONY: run test test-slow clean models model-seeds recipe-seeds
 
 # quiet on stdout (the steps said on stderr): `make run ARGS=--json` prints the summary alone there, first run too
 $(VENV)/.installed: pyproject.toml
@@ -35,23 +35,34 @@ test: $(VENV)/.installed
 test-slow: $(VENV)/.installed
 	@$(MAKE) --no-print-directory test PYTEST_MARK=slow
 
-# The bundled breakfast models (package data of the Panda plugin), regenerated from scratch and seeded:
-# LILA and no-language from 15 LILA-style demonstrations per task, each from a start posture varied about home,
-# on layouts varied twice as much as a session's, recorded to the expert's last waypoint, state noise 0.03 rad
-# (docs/results.md), and every window also run backwards (--reverse: an input's opposite undoes its motion);
-# imitation from 30 pure ones with 3x noise.
+# The recipes of the LILA and no-language models, by name (docs/lila.md has the table), each 15 demonstrations
+# per task recorded to the expert's last waypoint:
+# - ours (the bundled models'): this project's back-and-forth style, each from a start posture varied about home,
+#   on layouts varied twice as much as a session's, state noise 0.03 rad, every window also run backwards
+#   (--reverse: an input's opposite undoes its motion);
+# - paper: the paper's back off and repeat from home on the scene's usual layouts, trained at the original
+#   release's 10 Hz with the paper's state noise 0.01 rad.
+RECIPE ?= ours
+RECIPE_DEMOS_ours := --style lila --until done --set robot.reset_noise=0.1 --set scene.randomize=0.04
+RECIPE_TRAIN_ours := --noise-std 0.03 --reverse
+RECIPE_DEMOS_paper := --style paper --until done
+RECIPE_TRAIN_paper := --data-hz 10 --noise-std 0.01
+LILA_DEMOS = $(RECIPE_DEMOS_$(RECIPE))
+LILA_TRAIN = $(RECIPE_TRAIN_$(RECIPE))
+
+# The bundled breakfast models (package data of the Panda plugin), regenerated from scratch and seeded: LILA and
+# no-language by the recipe ours; imitation from 30 pure demonstrations with 3x noise.
 # provenance.json fingerprints one demonstration of each dataset (tests/test_bundled_models.py re-records it).
 MODELS := robots/lila_panda_bullet/models
 DEMOS := build/models
-LILA_DEMOS := --until done --set robot.reset_noise=0.1 --set scene.randomize=0.04
 models: $(VENV)/.installed
 	@start=$$(date +%s); set -e; \
 	rm -rf $(DEMOS); \
-	$(VENV)/bin/lila demos --scene breakfast --style lila --per-task 15 --seed 0 $(LILA_DEMOS) --out $(DEMOS)/demos-lila; \
+	$(VENV)/bin/lila demos --scene breakfast --per-task 15 --seed 0 $(LILA_DEMOS) --out $(DEMOS)/demos-lila; \
 	$(VENV)/bin/lila demos --scene breakfast --style il --per-task 30 --seed 1 --out $(DEMOS)/demos-il; \
 	for m in lila nolang; do \
 	  rm -rf $(MODELS)/$$m; \
-	  $(VENV)/bin/lila train --data $(DEMOS)/demos-lila --arch $$m --latent-dim 2 --noise-std 0.03 --reverse --seed 0 --out $(MODELS)/$$m; \
+	  $(VENV)/bin/lila train --data $(DEMOS)/demos-lila --arch $$m --latent-dim 2 $(LILA_TRAIN) --seed 0 --out $(MODELS)/$$m; \
 	done; \
 	rm -rf $(MODELS)/imitation; \
 	$(VENV)/bin/lila train --data $(DEMOS)/demos-il --arch imitation --seed 0 --out $(MODELS)/imitation; \
@@ -68,14 +79,32 @@ SEED_DIR ?= build/model-seeds
 model-seeds: $(VENV)/.installed
 	@set -e; for k in $$(seq 1 $$(( $(SEEDS) - 1 ))); do \
 	  start=$$(date +%s); dir=$(SEED_DIR)/seed-$$k; rm -rf $$dir; \
-	  $(VENV)/bin/lila demos --scene breakfast --style lila --per-task 15 --seed $$k $(LILA_DEMOS) --out $$dir/demos-lila; \
+	  $(VENV)/bin/lila demos --scene breakfast --per-task 15 --seed $$k $(LILA_DEMOS) --out $$dir/demos-lila; \
 	  $(VENV)/bin/lila demos --scene breakfast --style il --per-task 30 --seed $$(( 100 + k )) --out $$dir/demos-il; \
 	  for m in lila nolang; do \
-	    $(VENV)/bin/lila train --data $$dir/demos-lila --arch $$m --latent-dim 2 --noise-std 0.03 --reverse --seed $$k --out $$dir/$$m; \
+	    $(VENV)/bin/lila train --data $$dir/demos-lila --arch $$m --latent-dim 2 $(LILA_TRAIN) --seed $$k --out $$dir/$$m; \
 	  done; \
 	  $(VENV)/bin/lila train --data $$dir/demos-il --arch imitation --seed $$k --out $$dir/imitation; \
 	  echo "make model-seeds: seed $$k in $$(( $$(date +%s) - start )) s"; \
 	done
+
+# A recipe judged by its control space before any study (docs/lila.md): SEEDS models each of LILA and no-language
+# by RECIPE, seed k from its own demonstrations (seed k), into $(RECIPE_DIR)/RECIPE/seed-k/{lila,nolang}, then
+# `lila inspect` of all of them with each one's geometry and the mean ± sd (geometry-lila.json, -nolang.json).
+RECIPE_DIR ?= build/recipes
+recipe-seeds: $(VENV)/.installed
+	@set -e; out=$(RECIPE_DIR)/$(RECIPE); for k in $$(seq 0 $$(( $(SEEDS) - 1 ))); do \
+	  start=$$(date +%s); dir=$$out/seed-$$k; rm -rf $$dir; \
+	  $(VENV)/bin/lila demos --scene breakfast --per-task 15 --seed $$k $(LILA_DEMOS) --out $$dir/demos; \
+	  for m in lila nolang; do \
+	    $(VENV)/bin/lila train --data $$dir/demos --arch $$m --latent-dim 2 $(LILA_TRAIN) --seed $$k --out $$dir/$$m; \
+	  done; \
+	  echo "make recipe-seeds: $(RECIPE) seed $$k in $$(( $$(date +%s) - start )) s"; \
+	done; \
+	for m in lila nolang; do \
+	  $(VENV)/bin/lila inspect $$out/seed-*/$$m --scene breakfast --layouts 3 --json > $$out/geometry-$$m.json; \
+	done; \
+	echo "make recipe-seeds: $$out/geometry-lila.json, $$out/geometry-nolang.json"
 
 clean:
 	rm -rf $(VENV) build *.egg-info runs
