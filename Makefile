@@ -35,7 +35,7 @@ test: $(VENV)/.installed
 test-slow: $(VENV)/.installed
 	@$(MAKE) --no-print-directory test PYTEST_MARK=slow
 
-# The recipes of the LILA and no-language models, by name (docs/lila.md has the table), each 15 demonstrations
+# The recipes of the LILA and no-language models, by name (docs/lila.md, "Recipes"), each 15 demonstrations
 # per task recorded to the expert's last waypoint:
 # - ours (the bundled models'): this project's back-and-forth style, each from a start posture varied about home,
 #   on layouts varied twice as much as a session's, state noise 0.03 rad, every window also run backwards
@@ -47,6 +47,9 @@ RECIPE_DEMOS_ours := --style lila --until done --set robot.reset_noise=0.1 --set
 RECIPE_TRAIN_ours := --noise-std 0.03 --reverse
 RECIPE_DEMOS_paper := --style paper --until done
 RECIPE_TRAIN_paper := --data-hz 10 --noise-std 0.01
+ifeq ($(RECIPE_DEMOS_$(RECIPE)),)
+$(error RECIPE=$(RECIPE): give ours or paper)
+endif
 LILA_DEMOS = $(RECIPE_DEMOS_$(RECIPE))
 LILA_TRAIN = $(RECIPE_TRAIN_$(RECIPE))
 

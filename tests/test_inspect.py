@@ -193,7 +193,8 @@ def test_lila_inspect_gives_the_geometry_of_several_models_and_their_spread(cli,
         whole = result["expert"]["pick-banana"]["all"]
         assert -1 <= whole["reversibility"] <= 1 and 0 <= whole["scaling"] <= 1 and whole["linearity"] <= 1
         assert whole["states"] == sum(c["states"] for p, c in result["expert"]["pick-banana"].items() if p != "all")
-        assert result["stick_coverage"] is None  # the bundled models were trained before latent_support
+        coverage = result["stick_coverage"]  # None for models trained before lila train wrote latent_support
+        assert coverage is None or (set(coverage) == {"pick-banana"} and all(0 <= c <= 1 for c in coverage.values()))
     rev = [r["expert"]["pick-banana"]["all"]["reversibility"] for r in out["models"].values()]
     spread = out["spread"]["expert"]["pick-banana"]["reversibility"]
     assert spread["models"] == 2 and spread["mean"] == pytest.approx(np.mean(rev))
@@ -204,12 +205,13 @@ def test_lila_inspect_gives_the_geometry_of_several_models_and_their_spread(cli,
 
 
 @pytest.mark.slow
-@pytest.mark.xfail(strict=True, reason="issue 32's target: the bundled LILA's median reversibility along the "
+@pytest.mark.xfail(strict=True, raises=AssertionError, reason="issue 32's target: the bundled LILA's median reversibility along the "
                    "expert's path (1 layout) is -0.17 (pick-banana), +0.04 (basket), -0.28 (cereal), -0.32, -0.28 "
                    "(pours); no-language's -0.90, -0.92, -0.75, -0.74, -0.80")
 def test_the_bundled_lila_undoes_a_motion_with_the_opposite_input(cli):
     res = cli("lila", "inspect", f"{BUNDLED}/lila", "--scene", "breakfast", "--layouts", "1", "--json", timeout=300)
-    assert res.returncode == 0, res.stderr
+    if res.returncode != 0:
+        pytest.fail(res.stderr)  # a crash is a failure, never the expected shortfall
     assert all(by["all"]["reversibility"] <= -0.8 for by in json.loads(res.stdout)["expert"].values())
 
 

@@ -124,10 +124,12 @@ def test_training_at_the_release_rate_takes_every_other_state():
     from lila_models.commands import at_rate
 
     ds = synthetic()
-    ds.demos[0].gripper = np.array([7, 30])
+    ds.demos[0].gripper = np.array([7, 30, 39])  # closed from step 7 on, open from 30, closed at the last (39)
     slow = at_rate(ds, 10.0)
     assert slow.data_hz == 10.0 and len(slow.demos) == len(ds.demos)
-    assert np.array_equal(slow.demos[0].q, ds.demos[0].q[::2]) and slow.demos[0].gripper.tolist() == [3, 15]
+    # kept states are the old steps 0, 2, …, 38: closed from old step 8 (new 4), open from 30 (15), and the change
+    # at the very end lands on the last kept state (19)
+    assert np.array_equal(slow.demos[0].q, ds.demos[0].q[::2]) and slow.demos[0].gripper.tolist() == [4, 15, 19]
     assert slow.demos[0].utterances == ds.demos[0].utterances and ds.data_hz == 20.0  # the dataset is left alone
     with pytest.raises(ConfigError, match="whole steps"):
         at_rate(ds, 15.0)

@@ -3,6 +3,7 @@ under every operator and every pairing of the two methods' models points that wa
 from __future__ import annotations
 
 import json
+import shutil
 
 import numpy as np
 
@@ -72,6 +73,12 @@ def test_lila_study_persons_writes_each_operator_and_the_verdicts_and_resumes(cl
     for person in ("practised", "oracle"):
         assert (tmp_path / person / "report.md").is_file() and (tmp_path / person / "episodes.jsonl").is_file()
     assert "# Verdicts across persons" in (tmp_path / "report.md").read_text()
+    # finished: both read back, by their plan.json; a changed command is another study, never mixed in
+    same = cli(*study, "--resume")
+    assert same.returncode == 0 and same.stderr.count(": read back") == 2, same.stderr
+    assert json.loads(same.stdout)["verdicts"] == out["verdicts"]
+    longer = cli(*study, "--resume", "--max-seconds", "2")
+    assert longer.returncode == 2 and "plan.json differs" in longer.stderr
     # stopped during the oracle's study, and the practised one from before plan.json: --resume runs the oracle only
     (tmp_path / "oracle" / "results.json").unlink()
     (tmp_path / "practised" / "plan.json").unlink()
@@ -82,6 +89,10 @@ def test_lila_study_persons_writes_each_operator_and_the_verdicts_and_resumes(cl
     for change in (("--seed", "1"), ("--users", "3")):  # another study in the same folder is never mixed in
         other = cli(*study, "--resume", *change)
         assert other.returncode == 2 and f"{tmp_path / 'practised'} holds another study" in other.stderr, other.stderr
+    (tmp_path / "practised" / "plan.json").unlink()
+    shutil.copytree(tmp_path / "practised", tmp_path / "novice")  # the practised person's study, not the novice's
+    swapped = cli(*study[:-6], "practised,novice", *study[-5:], "--resume")
+    assert swapped.returncode == 2 and "another operator" in swapped.stderr, swapped.stderr
     bad = cli("lila", "study", "--scene", "cross", "--method", "direct", "--persons", "practised", "--user",
               "preset=novice")
     assert bad.returncode == 2 and "give the operators one way" in bad.stderr

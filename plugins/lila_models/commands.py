@@ -57,8 +57,10 @@ def at_rate(dataset: Dataset, hz: float) -> Dataset:
         raise ConfigError(f"--data-hz {hz:g}: the dataset is at {dataset.data_hz:g} Hz; give a rate it divides into "
                           f"whole steps (e.g. {dataset.data_hz / 2:g})")
     k = int(round(k))
+    # a change at step i holds from i on: at the first kept state at or after it, ceil(i / k)
     demos = [replace(d, q=d.q[::k], dq=None if d.dq is None else d.dq[::k],
-                     gripper=np.asarray(d.gripper, dtype=np.int64) // k) for d in dataset.demos]
+                     gripper=np.minimum(-(-np.asarray(d.gripper, dtype=np.int64) // k), (len(d.q) - 1) // k))
+             for d in dataset.demos]
     return replace(dataset, demos=demos, data_hz=dataset.data_hz / k)
 
 

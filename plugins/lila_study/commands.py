@@ -123,11 +123,13 @@ def _run(registry, methods: list[Method], args: argparse.Namespace, user: dict, 
                   "practice_and_episodes_s": round(time.perf_counter() - started, 1)}
         if out is not None:
             out.mkdir(parents=True, exist_ok=True)
-            (out / "plan.json").write_text(json.dumps(plan_json(plan), indent=2) + "\n")  # what --resume compares
+            (out / "plan.json").unlink(missing_ok=True)  # a folder being rewritten holds no finished study
             _write(out, args, result, timing, episodes, robot, scene, hz, prepared, tasks)
             # the wall time a user waits; timing.json again (_write wrote it before the report, which can fail)
             timing["with_report_s"] = round(time.perf_counter() - started, 1)
             (out / "timing.json").write_text(json.dumps(timing, indent=2) + "\n")
+            # last: what --resume compares, and the mark of a finished study
+            (out / "plan.json").write_text(json.dumps(plan_json(plan), indent=2) + "\n")
     finally:
         robot.close()
     return result, timing, episodes

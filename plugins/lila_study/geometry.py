@@ -97,9 +97,10 @@ def shape(tw: np.ndarray, need: np.ndarray) -> Shape:
     norms = np.linalg.norm(tw, axis=-1)
     scaling = float(np.mean(np.all(np.diff(norms, axis=1) > _STILL, axis=1)))
     toward = _cos(at, np.broadcast_to(need, at.shape))
-    best = int(np.nanargmax(np.where(np.isfinite(toward), toward, -np.inf))) if np.any(np.isfinite(toward)) else 0
-    alignment = float(toward[best]) if np.isfinite(toward[best]) else math.nan
-    return Shape(reversibility, scaling, alignment, 2 * math.pi * best / len(at))
+    if not np.any(np.isfinite(toward)):  # the stick moves nothing here, or nothing is needed: no best direction
+        return Shape(reversibility, scaling, math.nan, math.nan)
+    best = int(np.argmax(np.where(np.isfinite(toward), toward, -np.inf)))
+    return Shape(reversibility, scaling, float(toward[best]), 2 * math.pi * best / len(at))
 
 
 def along(shapes: list[Shape], probes: list[np.ndarray], steps: list[int], inputs: np.ndarray,
@@ -113,7 +114,7 @@ def along(shapes: list[Shape], probes: list[np.ndarray], steps: list[int], input
         shapes[i].consistency = _median(_cos(probes[i][:, k], probes[i - 1][:, k]))
         turn = abs(shapes[i].best_direction - shapes[i - 1].best_direction) % (2 * math.pi)
         shapes[i].alignment_turn_deg = math.degrees(min(turn, 2 * math.pi - turn))
-    span = max(2, int(round(STRETCH_S / every_s)))
+    span = max(2, int(round(STRETCH_S / every_s)) + 1)  # states spanning STRETCH_S, both ends included
     x = inputs.reshape(-1, inputs.shape[-1])
     for i in range(0, len(shapes) - span + 1):
         if steps[i + span - 1] - steps[i] != span - 1:

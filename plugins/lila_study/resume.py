@@ -1,9 +1,11 @@
 """Reading a finished study back (``lila study --persons … --out DIR --resume``): a study under several persons
 takes hours, and one that stopped part way should not run its finished persons again.
 
-A folder counts as finished when it holds the files a study writes last (``results.json``, ``episodes.jsonl``,
-``timing.json``) and its ``plan.json`` describes the same plan; a folder from before ``plan.json`` was written is
-checked on what its episodes show: the same methods, models, users, tasks and trials, under the same operator.
+A folder holds a finished study when it has ``plan.json``, which a study writes last (after its results,
+episodes, report and the report's wall time in ``timing.json``), and that plan is this one. A folder from before
+``plan.json`` was written counts as finished when its report and the report's wall time are there, and is checked
+on what its episodes show: the same operator, and for every episode the same method, model, user, task, trial and
+seed.
 """
 from __future__ import annotations
 
@@ -28,7 +30,7 @@ _FLOATS = ("time_s", "jerk_input", "jerk_ee", "ldj_ee")
 def plan_json(plan: Plan) -> dict:
     """What makes two studies the same study: every field of the plan, models by their folder."""
     return {"scene": plan.scene, "robot": plan.robot, "users": plan.users, "seed": plan.seed, "max_s": plan.max_s,
-            "methods": [[m.label, m.controller, None if m.model is None else str(m.model), m.seed]
+            "methods": [[m.label, m.controller, None if m.model is None else str(Path(m.model).resolve()), m.seed]
                         for m in plan.methods],
             "user_config": [[k, v] for k, v in plan.user_config], "tasks": list(plan.tasks),
             "protocol": plan.protocol}
@@ -43,15 +45,20 @@ def read_back(folder: Path, plan: Plan, scene_tasks: Sequence[str],
               operator: str) -> tuple[dict, dict, list[Episode]] | None:
     """The folder's (results, timing, episodes) when it holds this plan's finished study under ``operator``;
     None when it holds no finished study; a ConfigError when it holds another one (never silently mixed)."""
-    files = [folder / name for name in ("results.json", "episodes.jsonl", "timing.json")]
+    files = [folder / name for name in ("results.json", "episodes.jsonl", "timing.json", "report.md")]
     if not all(f.is_file() for f in files):
         return None
     try:
         result, timing = json.loads(files[0].read_text()), json.loads(files[2].read_text())
-        episodes = [_episode(json.loads(line)) for line in files[1].read_text().splitlines() if line.strip()]
+        lines = [json.loads(line) for line in files[1].read_text().splitlines() if line.strip()]
         saved = json.loads((folder / "plan.json").read_text()) if (folder / "plan.json").is_file() else None
+        if not (isinstance(result, dict) and isinstance(timing, dict) and all(isinstance(x, dict) for x in lines)):
+            raise ValueError("not the JSON objects a study writes")
+        episodes = [_episode(line) for line in lines]
     except (ValueError, TypeError) as exc:
         raise ConfigError(f"--resume: {folder} holds a damaged study ({exc}); remove it to run it again") from None
+    if saved is None and "with_report_s" not in timing:
+        return None  # stopped before its report was done: run again
     if saved is not None and saved != plan_json(plan):
         raise ConfigError(f"--resume: {folder} holds another study (its plan.json differs from this command's)")
     if result.get("operator") != operator:
