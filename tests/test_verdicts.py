@@ -89,7 +89,6 @@ def test_lila_study_persons_writes_each_operator_and_the_verdicts_and_resumes(cl
     for change in (("--seed", "1"), ("--users", "3")):  # another study in the same folder is never mixed in
         other = cli(*study, "--resume", *change)
         assert other.returncode == 2 and f"{tmp_path / 'practised'} holds another study" in other.stderr, other.stderr
-    (tmp_path / "practised" / "plan.json").unlink()
     shutil.copytree(tmp_path / "practised", tmp_path / "novice")  # the practised person's study, not the novice's
     swapped = cli(*study[:-6], "practised,novice", *study[-5:], "--resume")
     assert swapped.returncode == 2 and "another operator" in swapped.stderr, swapped.stderr
