@@ -81,7 +81,7 @@ def test_training_is_deterministic_for_a_seed():
     assert a.metrics["val_loss"] is not None and a.metrics["samples_per_s"] > 0
 
 
-@pytest.mark.parametrize("arch", ["lila", "nolang", "imitation"])
+@pytest.mark.parametrize("arch", ["lila", "nolang", "imitation", "lila-odd", "nolang-odd"])
 def test_folder_roundtrip(tmp_path, arch):
     trained, bank, ds = train_small(arch=arch)
     out = folder.save(trained, bank, ds.data_hz, tmp_path / arch, ds.tasks)
@@ -117,6 +117,23 @@ def test_a_folder_records_where_each_tasks_training_latents_fall_on_the_stick(tm
     policy, pbank, _ = train_small(arch="imitation")
     assert "latent_support" not in read_meta(folder.save(policy, pbank, ds.data_hz, tmp_path / "p", ds.tasks))
     assert stick_coverage({"latent_dim": 2}) is None  # a model trained before latent_support: not recorded
+
+
+@pytest.mark.parametrize("arch", ["lila-odd", "nolang-odd"])
+def test_an_odd_decoder_undoes_a_motion_with_the_opposite_input_exactly(tmp_path, arch):
+    trained, bank, ds = train_small(arch=arch, latent=2, epochs=3)
+    model = TrainedModel.from_folder(folder.save(trained, bank, ds.data_hz, tmp_path / "m", ds.tasks), arch)
+    assert model.conditioned == (arch == "lila-odd")
+    q = np.stack([d.q[7] for d in ds.demos])
+    z = np.random.default_rng(0).uniform(-1, 1, (len(q), 2))
+    emb = bank.embeddings[0] if model.conditioned else None
+    ahead, back = model.decode(q, z, emb), model.decode(q, -z, emb)
+    assert np.abs(ahead).max() > 1e-4 and np.allclose(ahead, -back, atol=1e-7)
+    assert np.allclose(model.decode(q, np.zeros_like(z), emb), 0.0, atol=1e-7)
+    plain, _, _ = train_small(arch=arch.removesuffix("-odd"), latent=2, epochs=3)
+    plain_model = TrainedModel.from_folder(folder.save(plain, bank, ds.data_hz, tmp_path / "p", ds.tasks))
+    # the paper's decoder is odd only as far as training made it
+    assert not np.allclose(plain_model.decode(q, z, emb), -plain_model.decode(q, -z, emb), atol=1e-5)
 
 
 def test_training_at_the_release_rate_takes_every_other_state():

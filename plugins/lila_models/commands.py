@@ -15,7 +15,7 @@ from lila_core.plugins import registry
 
 from .banks import dataset_bank, embedding_grounding
 
-BUILTIN = ("lila", "nolang", "imitation")
+BUILTIN = ("lila", "nolang", "imitation", "lila-odd", "nolang-odd")
 
 log = logging.getLogger("lila.train")
 REPORT = ("train_loss", "val_loss", "epochs", "samples_per_epoch", "seconds", "samples_per_s")
@@ -95,7 +95,9 @@ def train(args: argparse.Namespace) -> int:
 
 def add_recipe_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--arch", default="lila", help="an installed architecture: lila (FiLM CAE), nolang (CAE), "
-                                                  "imitation, or one a plugin registers (see `lila plugins`)")
+                                                  "imitation, lila-odd and nolang-odd (their decoders odd in z: "
+                                                  "opposite inputs, opposite motions), or one a plugin registers "
+                                                  "(see `lila plugins`)")
     p.add_argument("--latent-dim", type=int, help="latent (joystick) dimensions (default 2; 0 for imitation)")
     p.add_argument("--epochs", type=int, help="passes over the augmented set (default 20)")
     p.add_argument("--seed", type=int, default=0, help="seed: same data + seed = same model")

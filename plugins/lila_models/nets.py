@@ -9,7 +9,9 @@ import torch
 import torch.nn.functional as F
 from torch import nn
 
-ARCHS = ("lila", "nolang", "imitation")
+ARCHS = ("lila", "nolang", "imitation", "lila-odd", "nolang-odd")
+#: the architectures that read the instruction's embedding
+CONDITIONED = ("lila", "imitation", "lila-odd")
 
 
 class FilmGenerator(nn.Module):
@@ -31,12 +33,17 @@ def _film(h: torch.Tensor, film: tuple[torch.Tensor, torch.Tensor] | None) -> to
 
 
 class LatentAutoencoder(nn.Module):
-    """Encoder (s, a) -> z and decoder (s, z) -> a; FiLM after the first block of each when ``film``."""
+    """Encoder (s, a) -> z and decoder (s, z) -> a; FiLM after the first block of each when ``film``.
+
+    ``odd``: the decoder is g(s, z) − g(s, −z) for the paper's decoder g, so opposite inputs command exactly
+    opposite motions and z = 0 commands none, by construction rather than by a loss term (the z = 0 term is then
+    zero and not computed).
+    """
 
     def __init__(self, state_dim: int, latent_dim: int, hidden: int = 30, embedding_dim: int = 384,
-                 film: bool = True):
+                 film: bool = True, odd: bool = False):
         super().__init__()
-        self.state_dim, self.latent_dim, self.hidden = state_dim, latent_dim, hidden
+        self.state_dim, self.latent_dim, self.hidden, self.odd = state_dim, latent_dim, hidden, odd
         self.enc_in = nn.Sequential(nn.Linear(2 * state_dim, hidden), nn.GELU(), nn.Linear(hidden, hidden))
         self.enc_out = nn.Linear(hidden, latent_dim)
         self.dec_first = nn.Linear(state_dim + latent_dim, hidden)
@@ -59,8 +66,15 @@ class LatentAutoencoder(nn.Module):
     def _dec_tail(self, h: torch.Tensor, film) -> torch.Tensor:
         return self.dec_out(F.gelu(_film(self.dec_mid(F.gelu(h)), film)))
 
+    def _from_halves(self, h_state: torch.Tensor, h_z: torch.Tensor, film) -> torch.Tensor:
+        """The decoding from the first layer's state part (bias included) and latent part."""
+        out = self._dec_tail(h_state + h_z, film)
+        return out - self._dec_tail(h_state - h_z, film) if self.odd else out
+
     def decode(self, s: torch.Tensor, z: torch.Tensor, film) -> torch.Tensor:
-        return self._dec_tail(self.dec_first(torch.cat([s, z], -1)), film)
+        w = self.dec_first.weight
+        return self._from_halves(F.linear(s, w[:, : self.state_dim], self.dec_first.bias),
+                                 F.linear(z, w[:, self.state_dim:]), film)
 
     def losses(self, s: torch.Tensor, a_in: torch.Tensor, a: torch.Tensor, embedding: torch.Tensor | None,
                zero_rows: int) -> tuple[torch.Tensor, torch.Tensor]:
@@ -73,7 +87,9 @@ class LatentAutoencoder(nn.Module):
         z = self.encode(s, a_in, enc_film)
         w = self.dec_first.weight
         h_state = F.linear(s, w[:, : self.state_dim], self.dec_first.bias)
-        recon = self._dec_tail(h_state + F.linear(z, w[:, self.state_dim:]), dec_film)
+        recon = self._from_halves(h_state, F.linear(z, w[:, self.state_dim:]), dec_film)
+        if self.odd:
+            return F.mse_loss(recon, a), torch.zeros((), dtype=s.dtype)
         zero = self._dec_tail(h_state[:, :zero_rows], dec_film)
         return F.mse_loss(recon, a), zero.pow(2).mean()
 
@@ -97,10 +113,9 @@ class ImitationPolicy(nn.Module):
 
 
 def build(arch: str, state_dim: int, latent_dim: int, hidden: int, embedding_dim: int) -> nn.Module:
-    if arch == "lila":
-        return LatentAutoencoder(state_dim, latent_dim, hidden, embedding_dim, film=True)
-    if arch == "nolang":
-        return LatentAutoencoder(state_dim, latent_dim, hidden, embedding_dim, film=False)
+    if arch in ("lila", "nolang", "lila-odd", "nolang-odd"):
+        return LatentAutoencoder(state_dim, latent_dim, hidden, embedding_dim, film=arch.startswith("lila"),
+                                 odd=arch.endswith("-odd"))
     if arch == "imitation":
         return ImitationPolicy(state_dim, hidden, embedding_dim)
     raise ValueError(f"unknown architecture {arch!r}; expected one of {', '.join(ARCHS)}")

@@ -1,4 +1,4 @@
-"""Registers the three built-in architectures (trainable by `lila train`) and the train / bench train commands.
+"""Registers the built-in architectures (trainable by `lila train`) and the train / bench train commands.
 
 torch loads on first use, not when the plugin is listed.
 """
@@ -32,7 +32,7 @@ def _network(arch: str):  # type: ignore[no-untyped-def]
 
 @lila_core.hookimpl
 def register_models(register):
-    for arch in ("lila", "nolang", "imitation"):
+    for arch in ("lila", "nolang", "imitation", "lila-odd", "nolang-odd"):  # nets.ARCHS (torch loads on use)
         register(arch, _factory(arch), config=ModelConfig, network=_network(arch))
 
 

@@ -13,6 +13,7 @@ import torch
 from lila_core import LatentActionModel, LilaError
 
 from .folder import LoadedModel
+from .nets import CONDITIONED
 
 
 class TrainedModel(LatentActionModel):
@@ -22,7 +23,7 @@ class TrainedModel(LatentActionModel):
         self.loaded, self.fields = loaded, loaded.fields
         self.arch = loaded.arch
         self.state_dim, self.latent_dim = self.fields.state_dim, self.fields.latent_dim
-        self.conditioned = loaded.arch in ("lila", "imitation")
+        self.conditioned = loaded.arch in CONDITIONED
         self.bank = self.fields.bank
         self.joint_range = self.fields.joint_range
         self._film_key: bytes | None = None
