@@ -194,32 +194,38 @@ def inspect(robot, scene, controller, grounding, tasks: tuple[str, ...], hz: flo
 
 
 def picture(path: Path, result: dict, title: str) -> Path:
-    """Per source, a heatmap of tasks × phases: the median reach (colour) and the share of stuck states."""
+    """Per source, heatmaps of tasks × phases (and the task's states together): the median reach with the share
+    of stuck states, and the median reversibility (−1: the opposite input undoes a motion)."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
     sources = [s for s in ("expert", "demos", "study") if s in result]
-    order = PHASES
-    fig, axes = plt.subplots(1, len(sources), figsize=(6.2 * len(sources), 3.6), squeeze=False)
-    for ax, source in zip(axes[0], sources):
+    order = [*PHASES, "all"]
+    fig, axes = plt.subplots(2, len(sources), figsize=(6.6 * len(sources), 7.0), squeeze=False)
+    for k, source in enumerate(sources):
         tasks = list(result[source])
         cols = [p for p in order if any(p in result[source][t] for t in tasks)]
-        grid = np.full((len(tasks), len(cols)), np.nan)
-        for r, t in enumerate(tasks):
-            for c, p in enumerate(cols):
-                cell = result[source][t].get(p)
-                if cell:
-                    grid[r, c] = cell["reach"]
-                    ax.text(c, r, f"{cell['reach']:.2f}\n{cell['stuck']:.0%} stuck", ha="center", va="center",
-                            fontsize=7, color="black" if cell["reach"] > 0.45 else "white")
-        image = ax.imshow(grid, vmin=0, vmax=1, cmap="viridis", aspect="auto")
-        ax.set_xticks(range(len(cols)), cols, fontsize=8)
-        ax.set_yticks(range(len(tasks)), tasks, fontsize=8)
-        where = WHERE[source]
-        ax.set_title(f"at {where}", fontsize=9)
-        fig.colorbar(image, ax=ax, fraction=0.04, label=f"reach in {HORIZON_S:g} s (median)")
+        for ax, key, scale, cmap, label in (
+                (axes[0][k], "reach", (0, 1), "viridis", f"reach in {HORIZON_S:g} s (median)"),
+                (axes[1][k], "reversibility", (-1, 1), "RdBu_r", "reversibility (median cosine of u and −u)")):
+            grid = np.full((len(tasks), len(cols)), np.nan)
+            for r, t in enumerate(tasks):
+                for c, p in enumerate(cols):
+                    cell = result[source][t].get(p)
+                    if cell and cell.get(key) is not None:
+                        grid[r, c] = cell[key]
+                        words = (f"{cell['reach']:.2f}\n{cell['stuck']:.0%} stuck" if key == "reach"
+                                 else f"{cell[key]:+.2f}")
+                        light = cell[key] > 0.45 if key == "reach" else abs(cell[key]) < 0.6
+                        ax.text(c, r, words, ha="center", va="center", fontsize=7,
+                                color="black" if light else "white")
+            image = ax.imshow(grid, vmin=scale[0], vmax=scale[1], cmap=cmap, aspect="auto")
+            ax.set_xticks(range(len(cols)), cols, fontsize=8)
+            ax.set_yticks(range(len(tasks)), tasks, fontsize=8)
+            ax.set_title(f"at {WHERE[source]}", fontsize=9)
+            fig.colorbar(image, ax=ax, fraction=0.04, label=label)
     fig.suptitle(title, fontsize=9)
     fig.tight_layout()
     fig.savefig(path, dpi=110)
