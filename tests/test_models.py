@@ -128,8 +128,8 @@ def test_an_odd_decoder_undoes_a_motion_with_the_opposite_input_exactly(tmp_path
     z = np.random.default_rng(0).uniform(-1, 1, (len(q), 2))
     emb = bank.embeddings[0] if model.conditioned else None
     ahead, back = model.decode(q, z, emb), model.decode(q, -z, emb)
-    assert np.abs(ahead).max() > 1e-4 and np.allclose(ahead, -back, atol=1e-7)
-    assert np.allclose(model.decode(q, np.zeros_like(z), emb), 0.0, atol=1e-7)
+    assert np.abs(ahead).max() > 1e-4 and np.array_equal(ahead, -back)  # bit for bit: negation is exact
+    assert np.all(model.decode(q, np.zeros_like(z), emb) == 0.0)
     plain, _, _ = train_small(arch=arch.removesuffix("-odd"), latent=2, epochs=3)
     plain_model = TrainedModel.from_folder(folder.save(plain, bank, ds.data_hz, tmp_path / "p", ds.tasks))
     # the paper's decoder is odd only as far as training made it

@@ -214,7 +214,7 @@ def picture(path: Path, result: dict, title: str) -> Path:
             for r, t in enumerate(tasks):
                 for c, p in enumerate(cols):
                     cell = result[source][t].get(p)
-                    if cell and cell.get(key) is not None:
+                    if cell and cell.get(key) is not None and math.isfinite(cell[key]):
                         grid[r, c] = cell[key]
                         words = (f"{cell['reach']:.2f}\n{cell['stuck']:.0%} stuck" if key == "reach"
                                  else f"{cell[key]:+.2f}")
