@@ -136,6 +136,25 @@ def test_an_odd_decoder_undoes_a_motion_with_the_opposite_input_exactly(tmp_path
     assert not np.allclose(plain_model.decode(q, z, emb), -plain_model.decode(q, -z, emb), atol=1e-5)
 
 
+def test_the_bundled_models_decode_bit_for_bit_as_they_did():
+    """The bundled models' decoding at fixed states and inputs hashes to what it did when the default session's
+    figures (docs/getting-started.md) were measured: a rewrite of the decoder that is equal in exact arithmetic but
+    rounds differently (the first layer split into its state and latent halves did) changes every closed-loop
+    session. Regenerated models, or another CPU's kernels, change the hashes: measure the figures again."""
+    import hashlib
+    from conftest import ROOT
+
+    home = np.array([0.0, -0.785, 0.0, -2.356, 0.0, 1.571, 0.785])
+    q = home + np.linspace(-0.2, 0.2, 7)[:, None] * np.ones(7)
+    z = np.stack([np.cos(np.arange(7)), np.sin(np.arange(7))], 1) * 0.7
+    digests = {}
+    for arch in ("lila", "nolang"):
+        model = TrainedModel.from_folder(ROOT / "robots" / "lila_panda_bullet" / "models" / arch)
+        v = model.decode(q, z, model.bank.embeddings[0] if model.conditioned else None)
+        digests[arch] = hashlib.sha256(v.astype(np.float64).tobytes()).hexdigest()[:16]
+    assert digests == {"lila": "6e960206d66eda15", "nolang": "3dbbaa0ff15b7686"}
+
+
 def test_training_at_the_release_rate_takes_every_other_state():
     from lila_core import ConfigError
     from lila_models.commands import at_rate

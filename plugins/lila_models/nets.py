@@ -72,6 +72,8 @@ class LatentAutoencoder(nn.Module):
         return out - self._dec_tail(h_state - h_z, film) if self.odd else out
 
     def decode(self, s: torch.Tensor, z: torch.Tensor, film) -> torch.Tensor:
+        if not self.odd:  # one product over (s, z): the bundled models' decoding, bit for bit
+            return self._dec_tail(self.dec_first(torch.cat([s, z], -1)), film)
         w = self.dec_first.weight
         return self._from_halves(F.linear(s, w[:, : self.state_dim], self.dec_first.bias),
                                  F.linear(z, w[:, self.state_dim:]), film)
