@@ -27,7 +27,7 @@ import numpy as np
 
 from lila_core import InputFrame, RobotState
 
-from .controlspace import WEIGHTS
+from .controlspace import WEIGHTS, rotation_error
 
 DIRECTIONS = 16
 MAGNITUDES = (0.2, 0.4, 0.6, 0.8, 1.0)
@@ -48,12 +48,25 @@ def probe_inputs(axes: int) -> np.ndarray:
     return unit[:, None, :] * np.asarray(MAGNITUDES)[None, :, None]
 
 
+def jacobian(robot, q: np.ndarray, h: float = 1e-6) -> np.ndarray:  # type: ignore[no-untyped-def]
+    """The robot's 6×n tool Jacobian, or, from a robot that gives none (the 2-D cross), its forward kinematics'
+    finite differences (linear, then angular as a rotation vector)."""
+    J = robot.jacobian(q)
+    if J is not None:
+        return np.asarray(J, dtype=float)
+    p0, cols = robot.forward(q), []
+    for i in range(len(q)):
+        p1 = robot.forward(q + h * np.eye(len(q))[i])
+        cols.append(np.concatenate([(p1[:3] - p0[:3]) / h, rotation_error(p0[3:7], tuple(p1[3:7])) / h]))
+    return np.stack(cols, axis=1)
+
+
 def twists(robot, controller, grounded, state: RobotState, held: np.ndarray) -> np.ndarray:  # type: ignore[no-untyped-def]
     """The weighted tool twist (…, 6) each input of ``held`` (…, axes) commands at ``state``."""
     flat = held.reshape(-1, held.shape[-1])
     commands = controller.preview_each([state] * len(flat), [InputFrame(axes=tuple(map(float, u))) for u in flat],
                                        grounded)
-    J = robot.jacobian(state.q)
+    J = jacobian(robot, np.asarray(state.q, dtype=float))
     v = np.stack([np.zeros(len(state.q)) if c.joint_velocity is None or not np.all(np.isfinite(c.joint_velocity))
                   else np.asarray(c.joint_velocity, dtype=float) for c in commands])
     return ((v @ J.T) * WEIGHTS).reshape(*held.shape[:-1], 6)
