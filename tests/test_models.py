@@ -16,15 +16,17 @@ from lila_models.samples import build_samples
 from lila_models.train import Recipe, Trainer
 
 
-def synthetic(n_demos=6, t=40, seed=0) -> Dataset:
-    """Two tasks on a 3-joint arm: joint 0 rises, or joint 1 falls, with a little wobble."""
+def synthetic(n_demos=6, t=40, seed=0, smooth=False) -> Dataset:
+    """Two tasks on a 3-joint arm: joint 0 rises, or joint 1 falls, with a little wobble; at a constant speed, or
+    (``smooth``) starting and stopping from rest as a person's or the expert's motions do."""
     rng = np.random.default_rng(seed)
     demos = []
     for k in range(n_demos):
         task = "raise" if k % 2 == 0 else "lower"
         q = np.zeros((t, 3))
         axis, sign = (0, 1.0) if task == "raise" else (1, -1.0)
-        q[:, axis] = sign * np.linspace(0, 1, t)
+        x = np.linspace(0, 1, t)
+        q[:, axis] = sign * (x * x * (3 - 2 * x) if smooth else x)
         q += rng.normal(0, 0.002, q.shape)
         demos.append(Demo(task, q, ["lift it", "raise the arm"] if task == "raise" else ["drop it", "lower it"]))
     return Dataset(demos, 20.0)
@@ -99,9 +101,10 @@ def test_folder_roundtrip(tmp_path, arch):
 
 
 def test_a_folder_records_where_each_tasks_training_latents_fall_on_the_stick(tmp_path):
-    """latent_support: the stick's cells (z / latent_scale on a 10×10 grid) holding each task's training latents;
-    lila inspect's stick_coverage is its share of the stick. The 95th-percentile scale puts some latents off the
-    stick, so a 2-D latent learned from one-dimensional motions fills a band, never the whole square."""
+    """latent_support: the cells (of a grid over the box holding nearly all of them) with each task's latents;
+    stick_coverage: the share of the stick's square that decodes latents in them. The 95th-percentile scale puts
+    the stick on latents the model never saw, so a 2-D latent learned from one-dimensional motions fills a band,
+    never the whole square."""
     from lila_core.modelfolder import read_meta
     from lila_models.train import SUPPORT_GRID
     from lila_study.geometry import stick_coverage
@@ -112,11 +115,69 @@ def test_a_folder_records_where_each_tasks_training_latents_fall_on_the_stick(tm
     assert support["grid"] == SUPPORT_GRID and set(support["cells"]) == {"raise", "lower"}
     assert all(0 <= c < SUPPORT_GRID ** 2 for cells in support["cells"].values() for c in cells)
     coverage = stick_coverage(meta)
-    assert set(coverage) == {"raise", "lower"} and all(0 < c < 1 for c in coverage.values())
-    assert coverage["raise"] == len(support["cells"]["raise"]) / SUPPORT_GRID ** 2
+    assert coverage == meta["stick_coverage"] and set(coverage) == {"raise", "lower"}
+    assert all(0 < c < 0.9 for c in coverage.values())
+    older = {"latent_dim": 2, "latent_support": {"grid": 10, "cells": {"raise": [1, 2, 3]}}}  # before stick_coverage
+    assert stick_coverage(older) == {"raise": 0.03}
     policy, pbank, _ = train_small(arch="imitation")
     assert "latent_support" not in read_meta(folder.save(policy, pbank, ds.data_hz, tmp_path / "p", ds.tasks))
     assert stick_coverage({"latent_dim": 2}) is None  # a model trained before latent_support: not recorded
+
+
+def band(n=4000, seed=0, one_sided=True) -> np.ndarray:
+    """Latents of a thin, tilted band, on one side of the origin or both."""
+    rng = np.random.default_rng(seed)
+    t = rng.uniform(0.0 if one_sided else -1.0, 1.0, n) * 3.0
+    z = np.stack([t, 0.1 * rng.normal(size=n)], axis=1)
+    c, s = np.cos(0.6), np.sin(0.6)
+    return z @ np.array([[c, s], [-s, c]])
+
+
+def test_the_range_map_keeps_the_stick_on_the_latents_training_produced():
+    """The stick's centre is z = 0; its whole disk lands within each task's latents, which the paper's scale
+    does not do for a thin tilted band; where training put no latents the stick does not reach (no
+    extrapolation), unless the decoder is odd and has seen −z wherever it saw z."""
+    from lila_models.stick import StickMap, fit
+
+    z = band()
+    tasks = np.array(["reach"] * len(z))
+    plain, odd = StickMap(fit(z, tasks, odd=False)), StickMap(fit(z, tasks, odd=True))
+    assert np.allclose(plain.latents(np.zeros((1, 2)), ["reach"]), 0.0)
+    angles = np.linspace(-np.pi, np.pi, 64, endpoint=False)
+    rim = np.stack([np.cos(angles), np.sin(angles)], axis=1)
+    reached = plain.latents(rim, ["reach"] * len(rim))
+    along = reached @ np.array([np.cos(0.6), np.sin(0.6)])
+    assert along.min() > -0.3 and along.max() > 1.2  # into the band (0 … 3) to its typical latent, never the empty side
+    assert np.abs(reached @ np.array([-np.sin(0.6), np.cos(0.6)])).max() < 0.3  # never off the band's width
+    mirrored = odd.latents(rim, ["reach"] * len(rim)) @ np.array([np.cos(0.6), np.sin(0.6)])
+    assert mirrored.min() < -1.2 and mirrored.max() > 1.2
+    scale = np.quantile(np.abs(z), 0.95, axis=0)
+    square = rim * scale  # the paper's map: the stick's rim on the axes' 95th percentiles
+    off_band = np.abs(square @ np.array([-np.sin(0.6), np.cos(0.6)])) > 0.3
+    assert off_band.mean() > 0.5
+
+
+def test_a_range_stick_covers_more_of_the_stick_than_the_scale_on_the_same_network(tmp_path):
+    """--stick range changes only the stick's map (the network is the same seed's, bit for bit); its coverage is
+    higher, and it is what the folder decodes with. (This tiny network's latents sit in a blob off the origin, so
+    the stick's inner part crosses latents it never saw either way: the band test above is the map's geometry.)"""
+    from lila_core.modelfolder import read_meta
+
+    ds, runs = synthetic(), {}
+    for stick in ("scale", "range"):
+        recipe = Recipe(arch="lila", latent_dim=2, epochs=3, seed=4, group_size=64, groups_per_batch=4, windows=4,
+                        stick=stick)
+        trained = Trainer(ds, bank_for(ds), recipe).run(progress=False)
+        runs[stick] = read_meta(folder.save(trained, bank_for(ds), ds.data_hz, tmp_path / stick, ds.tasks))
+    assert "stick_map" in runs["range"] and "stick_map" not in runs["scale"]
+    for task in ("raise", "lower"):
+        assert runs["range"]["stick_coverage"][task] > runs["scale"]["stick_coverage"][task]
+    a, b = (TrainedModel.from_folder(tmp_path / s) for s in ("scale", "range"))
+    q, emb = ds.demos[0].q[5][None], bank_for(ds).embeddings[0]
+    assert np.allclose(b.decode(q, np.zeros((1, 2)), emb), a.decode(q, np.zeros((1, 2)), emb))  # z = 0 either way
+    assert not np.allclose(b.decode(q, np.full((1, 2), 0.7), emb), a.decode(q, np.full((1, 2), 0.7), emb))
+    with pytest.raises(LilaError, match="latent dim 2|latent-dim 2"):
+        Trainer(ds, bank_for(ds), Recipe(latent_dim=3, stick="range", epochs=1))
 
 
 @pytest.mark.parametrize("arch", ["lila-odd", "nolang-odd"])

@@ -26,13 +26,15 @@ def recipe_from(args: argparse.Namespace):  # type: ignore[no-untyped-def]
 
     r = Recipe(arch=args.arch, seed=args.seed, latent_dim=0 if args.arch == "imitation" else 2)
     for name in ("latent_dim", "epochs", "lr", "windows", "group_size", "groups_per_batch", "hidden", "schedule",
-                 "noise_std", "rounds", "reverse"):
+                 "noise_std", "rounds", "reverse", "stick"):
         value = getattr(args, name, None)
         if value is not None:
             setattr(r, name, value)
     if r.reverse and not r.has_latent():  # a policy would learn a motion and its undoing from one state: zero
         raise ConfigError("--reverse is for latent-action models (lila, nolang): a policy cannot tell a window "
                           "from its reverse")
+    if r.stick == "range" and r.has_latent() and r.latent_dim != 2:
+        raise ConfigError("--stick range maps a 2-axis stick: it needs --latent-dim 2")
     if r.epochs < 1 or r.latent_dim < 0 or r.lr <= 0 or r.windows < 1 or r.group_size < 1:
         raise ConfigError("--epochs, --windows, --group-size must be ≥ 1, --latent-dim ≥ 0 and --lr > 0")
     return r
@@ -113,6 +115,10 @@ def add_recipe_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--embedding-model", default="default", help="sentence-transformers model (default: embedded)")
     p.add_argument("--grounding", default="sbert", help="the grounding plugin that embeds the utterances")
     p.add_argument("--schedule", choices=["cosine", "constant"], help="learning-rate schedule (default cosine)")
+    p.add_argument("--stick", choices=["scale", "range"],
+                   help="where the stick sends the decoder: scale (±1 is the 95th percentile of |z|, the paper's) or "
+                        "range (each task's latents whitened, the stick reaching as far as they go in each "
+                        "direction; latent dim 2) (default scale)")
 
 
 def add(cli) -> None:  # type: ignore[no-untyped-def]

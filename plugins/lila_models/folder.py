@@ -31,8 +31,9 @@ def save(trained, bank: ExemplarBank, data_hz: float, folder: Path, tasks: list[
         "history": trained.metrics.get("history", []),
         "bank": bank.to_json(),
     }
-    if trained.latent_support is not None:
-        meta["latent_support"] = trained.latent_support
+    for name in ("latent_support", "stick_map", "stick_coverage"):
+        if getattr(trained, name) is not None:
+            meta[name] = getattr(trained, name)
     if joint_range is not None:
         meta["joint_range"] = {"q_min": list(joint_range[0]), "q_max": list(joint_range[1])}
     return write(folder, tensors, meta)

@@ -14,6 +14,7 @@ from lila_core import LatentActionModel, LilaError
 
 from .folder import LoadedModel
 from .nets import CONDITIONED
+from .stick import ANY, StickMap
 
 
 class TrainedModel(LatentActionModel):
@@ -28,6 +29,8 @@ class TrainedModel(LatentActionModel):
         self.joint_range = self.fields.joint_range
         self._film_key: bytes | None = None
         self._film = None
+        stick = self.fields.meta.get("stick_map")
+        self.stick = StickMap(stick) if stick is not None and self.latent_dim == 2 else None
 
     @classmethod
     def from_folder(cls, folder: Path, arch: str | None = None) -> "TrainedModel":
@@ -50,6 +53,22 @@ class TrainedModel(LatentActionModel):
             self._film_key = key
         return self._film
 
+    def _latents(self, z: np.ndarray, embedding: np.ndarray | None) -> np.ndarray:
+        """Stick rows to the decoder's latents: the folder's stick map for each row's task (the bank's exemplar
+        nearest the embedding; the pooled entry for a model without language), else ``latent_scale``."""
+        if self.stick is None:
+            return self.fields.latents(z)
+        z = np.atleast_2d(np.asarray(z, dtype=np.float32))
+        if not self.conditioned:
+            tasks = [ANY] * len(z)
+        elif embedding is None:
+            raise LilaError(f"a {self.arch} model needs an instruction's embedding")
+        else:
+            nearest = np.argmax(np.atleast_2d(embedding) @ self.bank.embeddings.T, axis=1)
+            tasks = [self.bank.tasks[i] for i in nearest]
+            tasks = tasks * len(z) if len(tasks) == 1 else tasks
+        return self.stick.latents(z, tasks)
+
     @torch.no_grad()
     def decode(self, state: np.ndarray, z: np.ndarray, embedding: np.ndarray | None) -> np.ndarray:
         s = torch.from_numpy(self.fields.normalise(state))
@@ -62,7 +81,7 @@ class TrainedModel(LatentActionModel):
         if self.arch == "imitation":
             out = net.act(s3, films[0])
         else:
-            zt = torch.from_numpy(self.fields.latents(z))
+            zt = torch.from_numpy(self._latents(z, emb))
             z3 = zt.unsqueeze(1) if grouped else zt.unsqueeze(0)
             out = net.decode(s3, z3, None if films is None else films[1])
         return self.fields.velocity(out.reshape(s.shape[0], -1).numpy())

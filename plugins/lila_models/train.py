@@ -19,13 +19,17 @@ from lila_core import LilaError, NetworkSpec
 from lila_core.bank import ExemplarBank
 from lila_core.datasets import Dataset, Demo
 
+from . import stick
 from .samples import Samples, build_samples, epoch_groups
+from .nets import CONDITIONED
+from .stick import StickMap
 
 log = logging.getLogger("lila.train")
 
-#: the stick's grid for where training latents fall (cells per axis), and the share of a task's samples that
-#: puts a cell in the support (a few stray samples do not)
-SUPPORT_GRID, SUPPORT_SHARE = 10, 0.002
+#: the grid for where each task's training latents fall (cells per axis over ±its latents' SUPPORT_QUANTILE of |z|
+#: per axis), the share of a task's samples that puts a cell in the support (a few stray samples do not), and the
+#: stick positions per axis stick_coverage is measured at
+SUPPORT_GRID, SUPPORT_QUANTILE, SUPPORT_SHARE, COVERAGE_GRID = 15, 0.995, 0.002, 41
 
 
 @dataclass
@@ -44,6 +48,7 @@ class Recipe:
     groups_per_batch: int = 16
     val_fraction: float = 0.1
     schedule: str = "cosine"  # "cosine": anneal lr to 0 over the run; "constant": the original code's
+    stick: str = "scale"  # "scale": ±1 is the 95th percentile of |z| (the paper's); "range": stick.fit's map
     seed: int = 0
 
     #: architectures without a latent input (policies) have no latent scale
@@ -70,6 +75,16 @@ class Trained:
     latent_scale: np.ndarray
     metrics: dict = field(default_factory=dict)
     latent_support: dict | None = None  # Trainer.latent_support; None for a policy
+    stick_map: dict | None = None  # stick.fit's, for Recipe.stick == "range"
+    stick_coverage: dict[str, float] | None = None  # Trainer.stick_coverage; None for a policy
+
+
+def support_cells(in_box: np.ndarray, grid: int) -> np.ndarray:
+    """Each row's flat cell index on a ``grid``-wide grid over [-1, 1] per axis, or −1 outside it."""
+    inside = np.all(np.abs(in_box) <= 1.0, axis=1)
+    cell = np.clip(((in_box + 1.0) / 2.0 * grid).astype(int), 0, grid - 1)
+    flat = np.ravel_multi_index(tuple(cell.T), (grid,) * in_box.shape[1])
+    return np.where(inside, flat, -1)
 
 
 def split_by_demo(dataset: Dataset, val_fraction: float) -> tuple[list[Demo], list[Demo]]:
@@ -89,7 +104,13 @@ class Trainer:
     def __init__(self, dataset: Dataset, bank: ExemplarBank, recipe: Recipe, network=None):  # type: ignore[no-untyped-def]
         if not all(d.utterances for d in dataset.demos):
             raise LilaError("every demonstration needs at least one utterance to train on")
+        if recipe.stick not in ("scale", "range"):
+            raise LilaError(f"stick map {recipe.stick!r}: give scale or range")
+        if recipe.stick == "range" and recipe.has_latent() and recipe.latent_dim != 2:
+            raise LilaError("the range stick map needs --latent-dim 2")
         self.recipe, self.bank = recipe, bank
+        self.odd = recipe.arch.endswith("-odd")
+        self.net_conditioned = recipe.arch in CONDITIONED
         torch.manual_seed(recipe.seed)
         t0 = time.perf_counter()
         train, val = split_by_demo(dataset, recipe.val_fraction)
@@ -178,21 +199,32 @@ class Trainer:
         """The 95th percentile of |z| over training samples: joystick ±1 maps to ± this."""
         return np.maximum(torch.quantile(z.abs(), 0.95, dim=0).numpy(), 1e-3)
 
-    def latent_support(self, z: torch.Tensor, utt: torch.Tensor, scale: np.ndarray) -> dict:
-        """Where on the stick each task's training latents fall (z / scale): the cells of a SUPPORT_GRID-wide
-        grid over [-1, 1] per axis that hold at least SUPPORT_SHARE of the task's samples. The stick decodes
-        latents the model never saw everywhere else (``lila inspect``'s stick_coverage)."""
-        on_stick = z.numpy() / scale
-        inside = np.all(np.abs(on_stick) <= 1.0, axis=1)
-        cell = np.clip(((on_stick + 1.0) / 2.0 * SUPPORT_GRID).astype(int), 0, SUPPORT_GRID - 1)
-        flat = np.ravel_multi_index(tuple(cell.T), (SUPPORT_GRID,) * cell.shape[1])
-        tasks = np.asarray(self.bank.tasks)[utt.numpy()]
-        cells = {}
-        for task in sorted(set(tasks)):
-            mine = tasks == task
-            counts = np.bincount(flat[mine & inside], minlength=SUPPORT_GRID ** cell.shape[1])
-            cells[task] = [int(i) for i in np.flatnonzero(counts >= SUPPORT_SHARE * mine.sum())]
-        return {"grid": SUPPORT_GRID, "min_share": SUPPORT_SHARE, "cells": cells}
+    def latent_support(self, z: np.ndarray, tasks: np.ndarray) -> dict:
+        """Where each task's training latents fall: the cells of a SUPPORT_GRID-wide grid over the box holding
+        nearly all of them (``extent``, per axis) that hold at least SUPPORT_SHARE of them (for a decoder odd in z,
+        of the latents and their mirror images: it has seen −z wherever it saw z)."""
+        cells, extent = {}, {}
+        for task in sorted(set(tasks.tolist())):
+            mine = z[tasks == task]
+            mine = np.concatenate([mine, -mine]) if self.odd else mine
+            box = np.maximum(np.quantile(np.abs(mine), SUPPORT_QUANTILE, axis=0), 1e-6)
+            flat = support_cells(mine / box, SUPPORT_GRID)
+            counts = np.bincount(flat[flat >= 0], minlength=SUPPORT_GRID ** z.shape[1])
+            cells[task] = [int(i) for i in np.flatnonzero(counts >= SUPPORT_SHARE * len(mine))]
+            extent[task] = [float(x) for x in box]
+        return {"grid": SUPPORT_GRID, "min_share": SUPPORT_SHARE, "extent": extent, "cells": cells}
+
+    def stick_coverage(self, support: dict, scale: np.ndarray, stick_map: dict | None) -> dict[str, float]:
+        """Per task, the share of the stick's square (a COVERAGE_GRID-wide grid of positions) that decodes latents
+        inside the task's support: elsewhere the stick asks the decoder for latents it never saw."""
+        axis = np.linspace(-1.0, 1.0, COVERAGE_GRID)
+        stick = np.stack(np.meshgrid(*(axis,) * len(scale), indexing="ij"), -1).reshape(-1, len(scale))
+        out = {}
+        for task, cells in support["cells"].items():
+            z = StickMap(stick_map).latents(stick, [task] * len(stick)) if stick_map else stick * scale
+            flat = support_cells(z / np.asarray(support["extent"][task]), support["grid"])
+            out[task] = float(np.isin(flat, cells).mean())
+        return out
 
     @property
     def samples_per_epoch(self) -> int:
@@ -233,10 +265,15 @@ class Trainer:
                    "samples_per_epoch": per_epoch, "seconds": seconds,
                    "samples_per_s": seen / train_s if train_s > 0 else 0.0, "build_s": self.build_s,
                    "train_demos": self.n_train_demos, "val_demos": self.n_val_demos, "history": history}
-        scale, support = np.zeros(0), None
+        out = Trained(net=self.net, recipe=self.recipe, state_dim=self.state_dim, state_mean=self.mean.numpy(),
+                      state_std=self.std.numpy(), latent_scale=np.zeros(0), metrics=metrics)
         if self.recipe.has_latent():
-            z, utt = self._latents()
-            scale = self.latent_scale(z)
-            support = self.latent_support(z, utt, scale)
-        return Trained(net=self.net, recipe=self.recipe, state_dim=self.state_dim, state_mean=self.mean.numpy(),
-                       state_std=self.std.numpy(), latent_scale=scale, metrics=metrics, latent_support=support)
+            z_t, utt = self._latents()
+            z, tasks = z_t.numpy(), np.asarray(self.bank.tasks)[utt.numpy()]
+            out.latent_scale = scale = self.latent_scale(z_t)
+            out.latent_support = self.latent_support(z, tasks)
+            if self.recipe.stick == "range":
+                pooled = tasks if self.net_conditioned else np.full(len(tasks), stick.ANY)
+                out.stick_map = stick.fit(z, pooled, self.odd)
+            out.stick_coverage = self.stick_coverage(out.latent_support, scale, out.stick_map)
+        return out

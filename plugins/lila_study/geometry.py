@@ -153,9 +153,13 @@ def summary(shapes: list[Shape]) -> dict[str, float | None]:
 
 
 def stick_coverage(meta: dict) -> dict[str, float] | None:
-    """Per task, the share of the stick's range (its square, in the cells of the model's ``latent_support``,
-    written by ``lila train``) where the training put latents of that task: elsewhere the stick decodes latents
-    the model never saw. None when the model does not record it (trained before it was written)."""
+    """Per task, the share of the stick's range (its square) that decodes latents where the training put latents
+    of that task: elsewhere the stick asks for latents the model never saw. ``lila train`` writes it as
+    ``stick_coverage``; a folder from before that has only ``latent_support``, on a stick scaled to it cell for
+    cell. None when the model records neither."""
+    given = meta.get("stick_coverage")
+    if isinstance(given, dict):
+        return {str(t): float(v) for t, v in given.items()}
     support = meta.get("latent_support")
     if not isinstance(support, dict):
         return None

@@ -65,7 +65,9 @@ def run(args: argparse.Namespace) -> int:
     finally:
         robot.close()
     many = len(results) > 1
-    combined = {"models": results, "spread": inspection.spread(results)} if many else results[str(folders[0])]
+    source = "study" if args.study else "demos" if demos else "expert"
+    combined = {"models": results, "spread": inspection.spread(results),
+                "ranking": inspection.rank(results, source)} if many else results[str(folders[0])]
     if args.out:
         out = Path(args.out)
         out.mkdir(parents=True, exist_ok=True)
@@ -80,6 +82,7 @@ def run(args: argparse.Namespace) -> int:
             print(f"{name}:\n{inspection.text(result)}" if many else inspection.text(result))
         if many:
             print(inspection.spread_text(combined["spread"]))
+            print(inspection.ranking_text(combined["ranking"]))
     return EXIT_OK
 
 

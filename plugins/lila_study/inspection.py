@@ -293,6 +293,31 @@ def spread(results: dict[str, dict]) -> dict:
     return out
 
 
+#: what ``rank`` scores a task by: each is near 1 when the control space is right (reversibility counts negated)
+RANKED = ("reach", "reversibility", "consistency", "alignment", "linearity", "stick_coverage")
+
+
+def rank(results: dict[str, dict], source: str) -> list[dict]:
+    """Several models ranked by their control space along one source (docs/lila.md, "Choosing a model"): each
+    task scores the mean of RANKED over its ``all`` row (−reversibility; the model's stick_coverage, 0 when not
+    recorded), and a model scores its worst task, since a model must serve every task. Best first."""
+    ranked = []
+    for name, result in results.items():
+        tasks = result.get(source) or {}
+        scores = {}
+        for task, rows in tasks.items():
+            row = rows.get("all") or {}
+            coverage = (result.get("stick_coverage") or {}).get(task, 0.0)
+            values = [coverage if n == "stick_coverage" else row.get(n) for n in RANKED]
+            values[1] = None if values[1] is None else -values[1]
+            known = [v for v in values if v is not None]
+            scores[task] = float(np.mean(known)) if known else 0.0
+        worst = min(scores, key=scores.get) if scores else None
+        ranked.append({"model": name, "score": scores[worst] if worst else 0.0, "worst_task": worst,
+                       "tasks": scores})
+    return sorted(ranked, key=lambda r: -r["score"])
+
+
 def spread_text(out: dict) -> str:
     """The spread over models as a table: mean ± sd per task of each geometry number."""
     names = ("reach", *geometry.FIELDS)
@@ -309,3 +334,8 @@ def spread_text(out: dict) -> str:
         lines.append("stick coverage: " + ", ".join(f"{t} {c['mean']:.2f} ± {c['sd']:.2f}"
                                                     for t, c in out["stick_coverage"].items()))
     return "\n".join(lines)
+
+
+def ranking_text(ranked: list[dict]) -> str:
+    return "ranked by the control space (worst task's score):\n" + "\n".join(
+        f"  {k + 1}. {r['model']}  {r['score']:.3f} ({r['worst_task']})" for k, r in enumerate(ranked))
