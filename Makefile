@@ -37,56 +37,81 @@ test-slow: $(VENV)/.installed
 
 # The recipes of the LILA and no-language models, by name (docs/lila.md, "Recipes"), each 15 demonstrations
 # per task recorded to the expert's last waypoint:
-# - ours (the bundled models'): this project's back-and-forth style, each from a start posture varied about home,
-#   on layouts varied twice as much as a session's, state noise 0.03 rad, every window also run backwards
-#   (--reverse: an input's opposite undoes its motion);
+# - paper-odd (the bundled models'): the paper's demonstrations and training (below), decoders odd in z
+#   (lila-odd, nolang-odd: opposite inputs, opposite motions) and the stick mapped onto each task's latents
+#   (--stick range);
 # - paper: the paper's back off and repeat from home on the scene's usual layouts, trained at the original
-#   release's 10 Hz with the paper's state noise 0.01 rad.
-RECIPE ?= ours
+#   release's 10 Hz with the paper's state noise 0.01 rad, the paper's decoders and stick scale;
+# - ours (the bundled models' until issue 32): this project's back-and-forth style, each from a start posture
+#   varied about home, on layouts varied twice as much as a session's, state noise 0.03 rad, every window also run
+#   backwards (--reverse: an input's opposite undoes its motion).
+# RECIPE_ARCHS_x: the architectures trained as LILA and as no-language.
+RECIPE ?= paper-odd
 RECIPE_DEMOS_ours := --style lila --until done --set robot.reset_noise=0.1 --set scene.randomize=0.04
 RECIPE_TRAIN_ours := --noise-std 0.03 --reverse
+RECIPE_ARCHS_ours := lila nolang
 RECIPE_DEMOS_paper := --style paper --until done
 RECIPE_TRAIN_paper := --data-hz 10 --noise-std 0.01
+RECIPE_ARCHS_paper := lila nolang
+RECIPE_DEMOS_paper-odd := $(RECIPE_DEMOS_paper)
+RECIPE_TRAIN_paper-odd := $(RECIPE_TRAIN_paper) --stick range
+RECIPE_ARCHS_paper-odd := lila-odd nolang-odd
 ifeq ($(RECIPE_DEMOS_$(RECIPE)),)
-$(error RECIPE=$(RECIPE): give ours or paper)
+$(error RECIPE=$(RECIPE): give paper-odd, paper or ours)
 endif
 LILA_DEMOS = $(RECIPE_DEMOS_$(RECIPE))
 LILA_TRAIN = $(RECIPE_TRAIN_$(RECIPE))
+LILA_ARCHS = $(RECIPE_ARCHS_$(RECIPE))
 
-# The bundled breakfast models (package data of the Panda plugin), regenerated from scratch and seeded: LILA and
-# no-language by the recipe ours; imitation from 30 pure demonstrations with 3x noise.
-# provenance.json fingerprints one demonstration of each dataset (tests/test_bundled_models.py re-records it).
+# One seed's LILA and no-language models by RECIPE: $(call train-pair,DEMOS,SEED,OUT) trains OUT/lila, OUT/nolang
+define train-pair
+set -- $(LILA_ARCHS); for m in lila nolang; do \
+  $(VENV)/bin/lila train --data $(1) --arch $$1 --latent-dim 2 $(LILA_TRAIN) --seed $(2) --out $(3)/$$m; shift; \
+done
+endef
+
+# The bundled breakfast models (package data of the Panda plugin), regenerated from scratch and seeded: CANDIDATES
+# seeds of LILA and no-language by RECIPE (seed k from its own demonstrations, recorded with seed k, into
+# $(DEMOS)/seed-k), measured by `lila inspect` along held-out demonstrations (3 per task, seed 1000), and for each
+# method the one it ranks first bundled (the rule in docs/lila.md, "Choosing a model"; never chosen by a study);
+# imitation from 30 pure demonstrations with 3x noise. provenance.json fingerprints one demonstration of each
+# dataset (tests/test_bundled_models.py re-records it) and keeps every candidate's ranking.
 MODELS := robots/lila_panda_bullet/models
 DEMOS := build/models
+CANDIDATES ?= 5
 models: $(VENV)/.installed
 	@start=$$(date +%s); set -e; \
 	rm -rf $(DEMOS); \
-	$(VENV)/bin/lila demos --scene breakfast --per-task 15 --seed 0 $(LILA_DEMOS) --out $(DEMOS)/demos-lila; \
-	$(VENV)/bin/lila demos --scene breakfast --style il --per-task 30 --seed 1 --out $(DEMOS)/demos-il; \
-	for m in lila nolang; do \
-	  rm -rf $(MODELS)/$$m; \
-	  $(VENV)/bin/lila train --data $(DEMOS)/demos-lila --arch $$m --latent-dim 2 $(LILA_TRAIN) --seed 0 --out $(MODELS)/$$m; \
+	for k in $$(seq 0 $$(( $(CANDIDATES) - 1 ))); do \
+	  $(VENV)/bin/lila demos --scene breakfast --per-task 15 --seed $$k $(LILA_DEMOS) --out $(DEMOS)/seed-$$k/demos-lila; \
+	  $(call train-pair,$(DEMOS)/seed-$$k/demos-lila,$$k,$(DEMOS)/seed-$$k); \
+	  echo "make models: candidate $$k in $$(( $$(date +%s) - start )) s" >&2; \
 	done; \
+	$(VENV)/bin/lila demos --scene breakfast --per-task 3 --seed 1000 $(LILA_DEMOS) --out $(DEMOS)/held-out; \
+	for m in lila nolang; do \
+	  $(VENV)/bin/lila inspect $(DEMOS)/seed-*/$$m --scene breakfast --demos $(DEMOS)/held-out --json \
+	    > $(DEMOS)/geometry-$$m.json; \
+	done; \
+	$(VENV)/bin/lila demos --scene breakfast --style il --per-task 30 --seed 1 --out $(DEMOS)/demos-il; \
 	rm -rf $(MODELS)/imitation; \
 	$(VENV)/bin/lila train --data $(DEMOS)/demos-il --arch imitation --seed 0 --out $(MODELS)/imitation; \
-	$(PY) -m lila_data.provenance $(MODELS)/provenance.json $(DEMOS)/demos-lila $(DEMOS)/demos-il; \
+	$(PY) -m lila_data.provenance --bundle $(MODELS) $(DEMOS)/geometry-lila.json $(DEMOS)/geometry-nolang.json \
+	  $(DEMOS)/demos-il; \
 	echo "make models: $$(( $$(date +%s) - start )) s"
-	@$(MAKE) --no-print-directory model-seeds SEEDS=$(SEEDS)
 
 # More models of each learned method, for studies that measure methods rather than one model each
-# (`lila study --model-seeds K`): seed k (1 .. SEEDS-1) records its own demonstrations (seed k; imitation's 100+k)
-# and trains with seed k, by the same recipe, into $(SEED_DIR)/seed-k/{lila,nolang,imitation}. Seed 0 is the
-# bundled one. `make models SEEDS=3` regenerates the bundled models and trains two more of each.
+# (`lila study --model-seeds K`): folder seed-k (1 .. SEEDS-1) records its own demonstrations and trains, by the
+# same recipe, with seed CANDIDATES+k-1 (imitation's demonstrations with 100+k), into
+# $(SEED_DIR)/seed-k/{lila,nolang,imitation}: never one of `make models`' candidates, whose best is the study's
+# seed 0, the bundled one.
 SEEDS ?= 1
 SEED_DIR ?= build/model-seeds
 model-seeds: $(VENV)/.installed
 	@set -e; for k in $$(seq 1 $$(( $(SEEDS) - 1 ))); do \
-	  start=$$(date +%s); dir=$(SEED_DIR)/seed-$$k; rm -rf $$dir; \
-	  $(VENV)/bin/lila demos --scene breakfast --per-task 15 --seed $$k $(LILA_DEMOS) --out $$dir/demos-lila; \
+	  start=$$(date +%s); dir=$(SEED_DIR)/seed-$$k; rm -rf $$dir; seed=$$(( $(CANDIDATES) + k - 1 )); \
+	  $(VENV)/bin/lila demos --scene breakfast --per-task 15 --seed $$seed $(LILA_DEMOS) --out $$dir/demos-lila; \
 	  $(VENV)/bin/lila demos --scene breakfast --style il --per-task 30 --seed $$(( 100 + k )) --out $$dir/demos-il; \
-	  for m in lila nolang; do \
-	    $(VENV)/bin/lila train --data $$dir/demos-lila --arch $$m --latent-dim 2 $(LILA_TRAIN) --seed $$k --out $$dir/$$m; \
-	  done; \
+	  $(call train-pair,$$dir/demos-lila,$$seed,$$dir); \
 	  $(VENV)/bin/lila train --data $$dir/demos-il --arch imitation --seed $$k --out $$dir/imitation; \
 	  echo "make model-seeds: seed $$k in $$(( $$(date +%s) - start )) s"; \
 	done
@@ -99,9 +124,7 @@ recipe-seeds: $(VENV)/.installed
 	@set -e; out=$(RECIPE_DIR)/$(RECIPE); for k in $$(seq 0 $$(( $(SEEDS) - 1 ))); do \
 	  start=$$(date +%s); dir=$$out/seed-$$k; rm -rf $$dir; \
 	  $(VENV)/bin/lila demos --scene breakfast --per-task 15 --seed $$k $(LILA_DEMOS) --out $$dir/demos; \
-	  for m in lila nolang; do \
-	    $(VENV)/bin/lila train --data $$dir/demos --arch $$m --latent-dim 2 $(LILA_TRAIN) --seed $$k --out $$dir/$$m; \
-	  done; \
+	  $(call train-pair,$$dir/demos,$$k,$$dir); \
 	  echo "make recipe-seeds: $(RECIPE) seed $$k in $$(( $$(date +%s) - start )) s"; \
 	done; \
 	for m in lila nolang; do \

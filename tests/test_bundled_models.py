@@ -18,7 +18,7 @@ pytestmark = pytest.mark.slow
 MODELS = ROOT / "robots" / "lila_panda_bullet" / "models"
 
 
-@pytest.mark.parametrize("dataset", ["demos-lila", "demos-il"])
+@pytest.mark.parametrize("dataset", ["demos-lila", "demos-nolang", "demos-il"])
 def test_the_bundled_models_come_from_today_s_demonstrations(dataset):
     recorded = json.loads((MODELS / "provenance.json").read_text())[dataset]
     how = recorded.get("recording", {})  # --until and --set of `lila demos`, as make models ran it

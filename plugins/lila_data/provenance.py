@@ -7,11 +7,18 @@ demonstration again with today's scene, expert, loop and safety filter, and comp
 differ, the bundled models were made by a pipeline that no longer exists, and ``make models`` is due.
 
     python -m lila_data.provenance OUT.json DATASET...
+    python -m lila_data.provenance --bundle MODELS GEOMETRY-lila.json GEOMETRY-nolang.json DATASET...
+
+``--bundle`` is ``make models``' last step: for each method, the candidate the ``lila inspect`` ranking in its
+geometry file puts first (docs/lila.md, "Choosing a model") is copied to MODELS/<method>, and MODELS/provenance.json
+gets its demonstrations' fingerprint (the ``demos-lila`` folder beside the candidate, as ``demos-<method>``), the
+other datasets', and every candidate's ranking.
 """
 from __future__ import annotations
 
 import hashlib
 import json
+import shutil
 import sys
 from pathlib import Path
 
@@ -34,8 +41,35 @@ def first_demo(folder: Path) -> dict:
             "recording": entry.get("recording", {}), "steps": len(demo.q), "q_sha256": fingerprint(demo.q)}
 
 
+def bundle(models: Path, geometries: list[Path], datasets: list[Path]) -> dict:
+    """Copy each method's first-ranked candidate into ``models`` and describe where every bundled model came from."""
+    out: dict = {}
+    choice = {}
+    for path in geometries:
+        ranking = read_object(path).get("ranking")
+        if not ranking:
+            raise SystemExit(f"{path}: no ranking (it needs several models: `lila inspect A B ... --json`)")
+        chosen = Path(ranking[0]["model"])
+        method = chosen.name
+        target = models / method
+        if target.exists():
+            shutil.rmtree(target)
+        shutil.copytree(chosen, target)
+        out[f"demos-{method}"] = first_demo(chosen.parent / "demos-lila")
+        choice[method] = {"chosen": str(chosen), "by": str(path), "ranking": ranking}
+    out.update({Path(d).name: first_demo(Path(d)) for d in datasets})
+    out["choice"] = choice
+    return out
+
+
 def main(argv: list[str]) -> int:
-    if len(argv) < 2:
+    if argv[:1] == ["--bundle"] and len(argv) >= 4:
+        models = Path(argv[1])
+        geometries = [Path(a) for a in argv[2:] if a.endswith(".json")]
+        datasets = [Path(a) for a in argv[2:] if not a.endswith(".json")]
+        (models / "provenance.json").write_text(json.dumps(bundle(models, geometries, datasets), indent=1) + "\n")
+        return 0
+    if len(argv) < 2 or argv[0].startswith("--"):
         print(__doc__, file=sys.stderr)
         return 2
     out = {Path(d).name: first_demo(Path(d)) for d in argv[1:]}
