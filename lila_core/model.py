@@ -65,8 +65,8 @@ class TrainableNetwork(Protocol):
         ...
 
     def latents(self, states: Any, actions_in: Any, embeddings: Any) -> Any:
-        """Encoded latents G×S×latent_dim (only for latent_dim > 0): ``lila train`` maps the joystick's ±1 to
-        their 95th percentile."""
+        """Encoded latents G×S×latent_dim (only for latent_dim > 0): ``lila train`` maps the joystick onto them
+        (their 95th percentile per axis, or ``--stick range``'s map per task)."""
         ...
 
     def state_dict(self) -> dict[str, Any]: ...

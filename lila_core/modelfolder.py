@@ -66,7 +66,8 @@ class TrainedFolder:
     """A folder written by ``lila train``, read back with its fields checked.
 
     ``normalise``, ``latents`` and ``velocity`` are the conversions every trained decoder applies: states to the
-    network's normalised input, the input's [-1, 1] to the training latents' range, and the decoded Δq (which
+    network's normalised input, the input's [-1, 1] to the training latents' range by ``latent_scale`` (a folder's
+    ``stick_map``, when it has one, is its architecture's to apply), and the decoded Δq (which
     spans on average (1 + W) / 2 data steps for windows 1..W) to rad/s.
     """
 
