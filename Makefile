@@ -5,7 +5,7 @@ PIP := $(PY) -m pip --disable-pip-version-check -q
 # The CPU build of torch available on this machine; an unpinned torch resolves to a multi-GB CUDA build.
 TORCH ?= torch==2.13.0
 
-.PHONY: run test test-slow clean models model-seeds recipe-seeds
+.PHONY: run test test-slow lint clean models model-seeds recipe-seeds
 
 # quiet on stdout (the steps said on stderr): `make run ARGS=--json` prints the summary alone there, first run too
 $(VENV)/.installed: pyproject.toml
@@ -31,6 +31,10 @@ endif
 PYTEST_MARK ?= not slow
 test: $(VENV)/.installed
 	HF_HUB_OFFLINE=1 MPLBACKEND=Agg $(VENV)/bin/pytest -q -m "$(PYTEST_MARK)" $(PYTEST_ARGS)
+
+# ruff's rules chosen in pyproject.toml ([tool.ruff]); .ci/run calls it before the tests
+lint: $(VENV)/.installed
+	$(VENV)/bin/ruff check .
 
 test-slow: $(VENV)/.installed
 	@$(MAKE) --no-print-directory test PYTEST_MARK=slow

@@ -48,7 +48,7 @@ class ExemplarBank:
                 "embeddings": [[round(float(x), 7) for x in row] for row in self.embeddings]}
 
     @classmethod
-    def from_json(cls, data: dict) -> "ExemplarBank":
+    def from_json(cls, data: dict) -> ExemplarBank:
         try:
             return cls(utterances=list(data["utterances"]), tasks=list(data["tasks"]),
                        embeddings=np.asarray(data["embeddings"], dtype=np.float32),

@@ -90,7 +90,7 @@ class Dataset:
         return folder
 
     @classmethod
-    def load(cls, folder: Path) -> "Dataset":
+    def load(cls, folder: Path) -> Dataset:
         """Read and check a dataset; every problem is a LilaError naming the file."""
         folder = Path(folder)
         index_path = folder / "index.json"

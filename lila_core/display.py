@@ -126,7 +126,8 @@ def ending(ended_by: str | None) -> str:
 
 def grounded_info(result: Grounded) -> dict[str, Any]:
     """A grounding's answer as the ``grounded`` event carries it: exemplar, task, similarity, accepted, why it
-    was refused before retrieval (``reason``, ``kind``: a question, a negation, STOP), and the top alternatives (exemplar, task, similarity) a display may offer as "did you mean ...?"."""
+    was refused before retrieval (``reason``, ``kind``: a question, a negation, STOP), and the top alternatives
+    (exemplar, task, similarity) a display may offer as "did you mean ...?"."""
     return {"utterance": result.utterance, "exemplar": result.exemplar, "task": result.task,
             "similarity": float(result.similarity), "accepted": bool(result.accepted), "reason": result.reason,
             "kind": result.kind,

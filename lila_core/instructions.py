@@ -7,9 +7,9 @@ from __future__ import annotations
 
 import logging
 import queue
-from collections import deque
 import sys
 import threading
+from collections import deque
 from collections.abc import Callable
 
 from .grounding import Grounded, Grounding

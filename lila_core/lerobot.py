@@ -140,8 +140,8 @@ def write(out: Path, episodes: list[Episode], fps: float, robot_type: str | None
         t_len = len(e.q)
         c, f = _file(k)
         vector = pa.list_(pa.field("item", pa.float32()), n)  # as the datasets library writes a Sequence
-        fsl = lambda a: pa.FixedSizeListArray.from_arrays(pa.array(np.asarray(a, np.float32).ravel()),  # noqa: E731
-                                                          type=vector)
+        fsl = lambda a, v=vector: pa.FixedSizeListArray.from_arrays(  # noqa: E731
+            pa.array(np.asarray(a, np.float32).ravel()), type=v)
         table = pa.table({
             "observation.state": fsl(e.q), "action": fsl(e.action),
             "observation.gripper": pa.array(np.asarray(e.gripper, np.float32)),
@@ -183,7 +183,8 @@ def write(out: Path, episodes: list[Episode], fps: float, robot_type: str | None
         "observation.gripper": {**scalar, "names": ["closed"]},
         "timestamp": scalar, **{name: {"dtype": "int64", "shape": [1], "names": None} for name in DEFAULTS[1:]}}
     if video and shape is not None:
-        features[CAMERA] = {"dtype": "video", "shape": [shape[0], shape[1], 3], "names": ["height", "width", "channels"],
+        features[CAMERA] = {"dtype": "video", "shape": [shape[0], shape[1], 3],
+                            "names": ["height", "width", "channels"],
                             "info": {"video.height": shape[0], "video.width": shape[1], "video.codec": "h264",
                                      "video.pix_fmt": "yuv420p", "video.is_depth_map": False, "video.fps": rate,
                                      "video.channels": 3, "has_audio": False}}

@@ -21,8 +21,8 @@ from .controller import Controller
 from .display import completed
 from .errors import LilaError
 from .grounding import Grounded, Grounding
-from .instructions import Console, InstructionWorker, describe
 from .inputs import InputDevice, InputFrame
+from .instructions import Console, InstructionWorker, describe
 from .robot import Command, RobotBackend, RobotState
 from .safety import SafetyConfig, SafetyFilter
 from .scene import Scene
@@ -51,7 +51,7 @@ class SessionContext:
     ``privileged`` (the oracle operator, a labelled ceiling). Every other device's ``attach`` gets a
     ``PersonView``: what a person at the robot could see."""
 
-    def __init__(self, loop: "ControlLoop"):
+    def __init__(self, loop: ControlLoop):
         self._loop = loop
         self.robot, self.scene, self.controller = loop.robot, loop.scene, loop.controller
         self.period = loop.period
@@ -573,7 +573,8 @@ class ControlLoop:
             # the scene out again: neither is the loop falling behind
             if k > 1 and not excused:
                 self._warn("behind", f"control loop is falling behind: a step took "
-                                     f"{(now - target) * 1e3 + self.period * 1e3:.1f} ms at {self.options.control_hz:g} Hz")
+                                     f"{(now - target) * 1e3 + self.period * 1e3:.1f} ms at "
+                                     f"{self.options.control_hz:g} Hz")
             return now - k * self.period
         return started
 
@@ -763,7 +764,8 @@ class ControlLoop:
                     self.log.write_summary(summary)
                     self.log.close()
         if error is not None:
-            raise LilaError(error if self.steps == 0 else f"session ended by an error after {self.steps} steps: {error}")
+            raise LilaError(error if self.steps == 0 else
+                            f"session ended by an error after {self.steps} steps: {error}")
         return summary
 
     def summary(self, wall: float, reason: str, error: str | None = None) -> dict:

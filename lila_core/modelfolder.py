@@ -89,7 +89,7 @@ class TrainedFolder:
     joint_range: tuple[list[float], list[float]] | None = None
 
     @classmethod
-    def read(cls, folder: Path) -> "TrainedFolder":
+    def read(cls, folder: Path) -> TrainedFolder:
         folder = Path(folder)
         meta = read_meta(folder)
         meta_path, weights = folder / "model.json", folder / "model.safetensors"

@@ -174,7 +174,7 @@ class Registry:
         return sorted(self._by_kind[kind])
 
 
-_active: "PluginManager | None" = None
+_active: PluginManager | None = None
 
 
 def registry() -> Registry:

@@ -51,7 +51,7 @@ class Command:
     info: dict = field(default_factory=dict)
 
     @classmethod
-    def zero(cls, dof: int) -> "Command":
+    def zero(cls, dof: int) -> Command:
         return cls(joint_velocity=np.zeros(dof))
 
 
@@ -112,7 +112,7 @@ class Physics:
     after_step: list[Callable[[bool], None]] = field(default_factory=list)
 
 
-def require_physics(robot: "RobotBackend", engine: str, who: str) -> Physics:
+def require_physics(robot: RobotBackend, engine: str, who: str) -> Physics:
     """The robot's ``physics()`` if it runs in ``engine``; a LilaError that says so otherwise."""
     physics = robot.physics()
     if physics is None or physics.engine != engine:

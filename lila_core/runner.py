@@ -9,9 +9,9 @@ from pathlib import Path
 
 import yaml
 
+from .display import NO_MODES, Display, DisplayHub
 from .errors import ConfigError, LilaError
 from .loop import ControlLoop, LoopOptions
-from .display import NO_MODES, Display, DisplayHub
 from .pictures import PictureRecorder
 from .plugins import registry
 from .session import SessionLog, jsonable, read_steps, session_dir

@@ -7,10 +7,9 @@ faults. The filter reads time from an injectable clock, so each rule is testable
 """
 from __future__ import annotations
 
+import logging
 from collections.abc import Callable
 from dataclasses import dataclass
-
-import logging
 
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field

@@ -52,7 +52,8 @@ class Scene(ABC):
     @abstractmethod
     def subgoals(self, task: str) -> list[Subgoal]:
         """The ordered subgoals of a task from where the objects are now, for the scripted expert and the
-        oracle operator (never a simulated person: it plans from ``sheet``); the list keeps its length and kinds through an episode, so an index into it is a phase."""
+        oracle operator (never a simulated person: it plans from ``sheet``); the list keeps its length and kinds
+        through an episode, so an index into it is a phase."""
 
     @abstractmethod
     def score(self, state: RobotState, task: str) -> dict[str, bool]:
@@ -63,7 +64,7 @@ class Scene(ABC):
         operator (a labelled ceiling) reads it; a simulated person sees whether the object follows the hand."""
         return None
 
-    def visible(self) -> dict[str, "Seen"]:
+    def visible(self) -> dict[str, Seen]:
         """Every object a person could see, by name, with its pose now (``lila_core.view``); optional."""
         return {}
 
@@ -72,7 +73,7 @@ class Scene(ABC):
         arm); a person's view leaves them out. Optional: by default nothing is hidden."""
         return set()
 
-    def sheet(self, task: str) -> "TaskSheet | None":
+    def sheet(self, task: str) -> TaskSheet | None:
         """The task in visible terms, as a study's participant reads it (``lila_core.view.TaskSheet``); a simulated
         person plans from it and from what it sees. None: the scene does not describe its tasks."""
         return None

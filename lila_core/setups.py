@@ -316,7 +316,7 @@ def _display_for_input(registry: Registry, data: dict, problems: list[str]) -> N
 
 def share_model_folder(grounding: Section, controller: Section) -> None:
     """``grounding.bank`` defaults to ``controller.model``: the exemplars the model was trained on."""
-    if "bank" in type(grounding.config).model_fields and getattr(grounding.config, "bank") is None:
+    if "bank" in type(grounding.config).model_fields and grounding.config.bank is None:
         model = getattr(controller.config, "model", None)
         if model is not None:
             grounding.config.bank = model

@@ -33,7 +33,8 @@ _STOP = re.compile(rf"^{_STOP_FILLER}(?:(?:stop|halt|freeze|abort|emergency stop
                    r"(?:stay still|hold still|(?:do not|don't|dont) move)(?: (?:please|now|anymore))?$)")
 #: "stop" inside a clause ("can you stop?", "I said stop", "you need to stop"), unless it is negated
 _STOP_WORD = re.compile(r"\b(?:stop|halt|freeze)\b")
-_NOT_STOP = re.compile(r"\b(?:don't|dont|do not|never|not|no need to|won't|will not)\s+(?:\w+\s+)?(?:stop|halt|freeze)\b")
+_NOT_STOP = re.compile(r"\b(?:don't|dont|do not|never|not|no need to|won't|will not)\s+(?:\w+\s+)?"
+                       r"(?:stop|halt|freeze)\b")
 #: a clause that opens with a negation: "don't ...", "never ...", "no ...", "i don't want ...", "you shouldn't ..."
 _NEG_CLAUSE = re.compile(
     rf"^{_FILLER}(?:(?:i|you|we|it|robot)\s+)?(?:really\s+)?(?:don't|dont|do not|doesn't|does not|didn't|did not|"

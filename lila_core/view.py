@@ -58,7 +58,8 @@ class TaskSheet:
     """A task in visible terms. ``kind`` 'place': the ``object`` held by ``hold`` goes into (or onto) ``target``'s
     ``opening``, and is done when it rests there, let go. 'pour': the ``object`` (a container, whose lip it pours
     from is ``mouth`` in its frame) is tipped over ``target``'s opening until what it holds (``contents``, objects
-    named with that prefix) rests inside. 'reach': the tool to the ``target`` mark, within its opening's radius. ``height`` is the object's height above its frame's origin, ``bottom`` how far
+    named with that prefix) rests inside. 'reach': the tool to the ``target`` mark, within its opening's radius.
+    ``height`` is the object's height above its frame's origin, ``bottom`` how far
     its lowest point lies below it; ``words`` is the sheet as a participant reads it."""
 
     task: str

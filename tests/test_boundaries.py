@@ -6,7 +6,6 @@ import ast
 import json
 
 import pytest
-
 from conftest import ROOT, run
 
 FOLDERS = ("plugins", "robots", "controllers")

@@ -7,12 +7,12 @@ import json
 import os
 
 import pytest
+from conftest import ROOT
+from lila_data.demos import record
+from lila_data.provenance import fingerprint
 
 from lila_core.assemble import robot_and_scene
 from lila_core.plugins import PluginManager
-from lila_data.demos import record
-from lila_data.provenance import fingerprint
-from conftest import ROOT
 
 pytestmark = pytest.mark.slow
 MODELS = ROOT / "robots" / "lila_panda_bullet" / "models"

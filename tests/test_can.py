@@ -7,9 +7,9 @@ import time
 
 import can
 import pytest
-
 from lila_can.device import CanConfig, CanInput
 from lila_can.layout import Signal
+
 from lila_core import LilaError
 
 

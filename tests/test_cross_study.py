@@ -36,7 +36,8 @@ def cross(tmp_path_factory):  # type: ignore[no-untyped-def]
     recorded = json.loads((tmp_path / "demos" / "index.json").read_text())["joint_range"]
     assert len(recorded["q_min"]) == 2 and all(a < b for a, b in zip(recorded["q_min"], recorded["q_max"]))
     assert json.loads((tmp_path / "lila-1-0" / "model.json").read_text())["joint_range"] == recorded
-    study = cli("lila", "study", "--scene", "cross", *[a for m in models.values() for a in ("--method", m)], "--inspect",
+    methods = [a for m in models.values() for a in ("--method", m)]
+    study = cli("lila", "study", "--scene", "cross", *methods, "--inspect",
                 "--users", "3", "--seed", "0", "--max-seconds", "8", "--out", str(tmp_path / "study"), "--json",
                 timeout=600)
     assert study.returncode == 0, study.stderr
@@ -85,7 +86,8 @@ def test_cross_experiment(cli, cross):
     again = cli("lila", "inspect", str(tmp_path / "lila-1-0"), "--scene", "cross", "--study", str(tmp_path / "study"),
                 "--method", "lila-1", "--layouts", "1", "--every", "1", "--json")
     assert again.returncode == 0, again.stderr
-    assert json.loads(again.stdout)["study"] == json.loads((tmp_path / "study" / "inspect-lila-1.json").read_text())["study"]
+    written = json.loads((tmp_path / "study" / "inspect-lila-1.json").read_text())
+    assert json.loads(again.stdout)["study"] == written["study"]
     page = (tmp_path / "study" / "report.html").read_text()
     assert page.count("data:image/png;base64,") >= 3  # self-contained
 

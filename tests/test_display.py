@@ -7,13 +7,13 @@ import threading
 import time
 
 import pytest
+from conftest import ROOT, read_steps, write_trace
 from pydantic import BaseModel
 
 import lila_core
 from lila_core import setups
 from lila_core.plugins import PluginManager
 from lila_core.runner import run_session
-from conftest import ROOT, read_steps, write_trace
 
 
 class Recorder(lila_core.Display):
@@ -185,7 +185,8 @@ def test_a_flood_of_instructions_is_cut_and_the_loop_keeps_its_period(tmp_path, 
     assert len(answered) <= 3  # the first, perhaps the one waiting, the newest: never the flood
 
 
-@pytest.mark.parametrize("bound, said", [(("--duration", "1"), "its time is up"), (("--steps", "7"), "its steps are done")])
+@pytest.mark.parametrize("bound, said", [(("--duration", "1"), "its time is up"),
+                                         (("--steps", "7"), "its steps are done")])
 def test_the_end_of_a_session_says_why_it_ended_not_stop(cli, tmp_path, bound, said):
     """The final ramp to rest holds the arm like a STOP; the terminal says why the session ended instead."""
     trace = write_trace(tmp_path / "t.jsonl", [{"t": i * 0.05, "axes": [0.5, 0.0]} for i in range(40)])
@@ -221,7 +222,6 @@ def test_a_joint_flickering_at_its_limit_is_said_once_in_a_while_not_every_step(
     import io
 
     import numpy as np
-
     from lila_terminal.status import LIMIT_REPEAT_S, StatusLine
 
     out = io.StringIO()

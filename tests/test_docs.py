@@ -3,13 +3,13 @@ public interface method, the README's two commands."""
 import inspect
 
 import pytest
+from conftest import ROOT
 
 import lila_core
 from lila_core.plugins import HookSpecs
 from lila_core.robot import RobotConfig
 from lila_core.safety import SafetyConfig
 from lila_core.setups import LogConfig, SessionConfig
-from conftest import ROOT
 
 INTERFACES = {"InputDevice": lila_core.InputDevice, "Grounding": lila_core.Grounding,
               "LatentActionModel": lila_core.LatentActionModel, "Controller": lila_core.Controller,
@@ -47,7 +47,7 @@ def test_hooks_are_documented_with_their_signature_and_summary():
     docs = sections((ROOT / "docs" / "interfaces.md").read_text(), "### ")
     hooks = {n: f for n, f in vars(HookSpecs).items() if n.startswith("register_")}
     assert len(hooks) >= 7
-    for name, fn in hooks.items():
+    for fn in hooks.values():
         heading = signature(fn)
         assert heading in docs, f"no heading '### {heading}' in docs/interfaces.md"
         summary = inspect.getdoc(fn).splitlines()[0]

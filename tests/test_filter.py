@@ -4,9 +4,9 @@ from __future__ import annotations
 import json
 
 import pytest
+from conftest import LILA_DATA, ROOT
 
 from lila_core.annotations import from_release_text, read
-from conftest import LILA_DATA, ROOT
 
 FULL = LILA_DATA / "full-annotations.txt"
 FILTERED = LILA_DATA / "filtered.txt"  # the release's attachments/filtered.txt, where provided

@@ -7,7 +7,6 @@ import math
 
 import numpy as np
 import pytest
-
 from lila_simuser.forward import FRAMES, ForwardModel
 from lila_simuser.stick import candidates
 

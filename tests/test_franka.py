@@ -15,7 +15,6 @@ import time
 
 import numpy as np
 import pytest
-
 from conftest import read_steps, write_trace
 
 HOST = "127.0.0.1"
@@ -104,7 +103,6 @@ def sim(simulator) -> str:
 
 def test_the_kinematics_match_the_robot_s_own_model(sim):
     import pylibfranka as pf
-
     from lila_franka import arm
 
     robot = pf.Robot(sim, pf.RealtimeConfig.kIgnore)
@@ -140,9 +138,10 @@ def test_a_panda_model_is_refused_on_the_fr3_unless_forced(caplog):
     limits it is refused with the reason, on the Panda's accepted, and with controller.force driven anyway."""
     from pathlib import Path
 
-    from lila_core import ConfigError, RobotLimits
     from lila_franka import arm
     from lila_latent.controller import LearnedConfig, LilaController
+
+    from lila_core import ConfigError, RobotLimits
 
     model = Path(__file__).resolve().parents[1] / "robots" / "lila_panda_bullet" / "models" / "lila"
 
@@ -170,8 +169,9 @@ def test_the_generated_urdf_is_the_dh_table():
     import tempfile
 
     placo = pytest.importorskip("placo")
-    from lila_core import kinematic_urdf
     from lila_franka import arm
+
+    from lila_core import kinematic_urdf
 
     f_t_ee = np.eye(4)
     f_t_ee[:3, 3] = [0.01, 0.0, 0.1034]  # a tool past the flange, as the Franka Hand's
@@ -379,10 +379,11 @@ def test_the_link_s_clamp_stops_a_stalled_joint_inside_the_margin_and_under_the_
     1.5 ms apart. Each joint stops inside the margin, never faster than the FR3's position-based velocity limit
     (arm.DQ_OFFSET, arm.DQ_DECEL: past it the robot aborts the motion), within the link's acceleration and jerk.
     Without the clamp the stall carries joint 1 0.29 rad, past the margin."""
-    from lila_core import Command, InputFrame, RobotLimits, RobotState
-    from lila_core.safety import SafetyConfig, SafetyFilter
     from lila_franka import arm
     from lila_franka.link import ACCEL, DT, JERK, STALE_S, limited, toward_limits
+
+    from lila_core import Command, InputFrame, RobotLimits, RobotState
+    from lila_core.safety import SafetyConfig, SafetyFilter
 
     margin = SafetyConfig().joint_limit_margin
     # one lane per case (joint, direction, stalled, the robot's cycle in ms, clamped)
@@ -439,10 +440,10 @@ def test_a_session_that_stalls_driving_a_joint_at_its_cap_toward_its_limit_stops
     import signal
 
     import pylibfranka as pf
-
     from conftest import BIN
-    from lila_core.safety import SafetyConfig
     from lila_franka import arm
+
+    from lila_core.safety import SafetyConfig
 
     margin = SafetyConfig().joint_limit_margin
     robot = pf.Robot(sim, pf.RealtimeConfig.kIgnore)
@@ -602,7 +603,8 @@ def test_ctrl_c_ends_the_session_at_rest_not_the_robot_s_connection(tmp_path, si
 
     trace = write_trace(tmp_path / "t.jsonl", [{"t": round(i * 0.05, 2), "axes": [0.5, 0.0]} for i in range(200)])
     proc = subprocess.Popen([str(BIN / "lila-run"), "--robot", "franka", "--set", f"robot.host={sim}",
-                             *JOINTS_SLOWLY, "--input", "replay", "--set", f"input.path={trace}", "--duration", "20", "--log",
+                             *JOINTS_SLOWLY, "--input", "replay", "--set", f"input.path={trace}", "--duration", "20",
+                             "--log",
                              str(tmp_path / "s"), "--json"], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
                             text=True, start_new_session=True)
     deadline = time.monotonic() + 60
@@ -662,12 +664,13 @@ def test_a_page_s_reset_never_recovers_the_fr3(tmp_path, sim):
     device's own reset recovers it, and the arm is driven home through the filter."""
     import signal
 
-    from lila_core import InputDevice, InputFrame
-    from lila_core.loop import RESET_AT_THE_ARM, RESET_ONLY_STOP, ControlLoop, LoopOptions
-    from lila_core.session import SessionLog
     from lila_direct.controller import DirectConfig, DirectController
     from lila_franka.config import FrankaConfig
     from lila_franka.robot import FrankaRobot
+
+    from lila_core import InputDevice, InputFrame
+    from lila_core.loop import RESET_AT_THE_ARM, RESET_ONLY_STOP, ControlLoop, LoopOptions
+    from lila_core.session import SessionLog
 
     class Person(InputDevice):
         """Pushes the base joint, then holds still; presses its own reset at read 60."""

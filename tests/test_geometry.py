@@ -6,12 +6,12 @@ import math
 
 import numpy as np
 import pytest
+from lila_study import geometry
+from lila_study.inspection import expert_path, measure_path
 
 from lila_core import Command, Controller
 from lila_core.assemble import robot_and_scene
 from lila_core.plugins import registry
-from lila_study import geometry
-from lila_study.inspection import expert_path, measure_path
 
 
 class Mapped(Controller):

@@ -5,13 +5,13 @@ import json
 
 import numpy as np
 import pytest
-
-from lila_core.datasets import Dataset, Demo
+from conftest import LILA_DATA
 from lila_cross2d.language import ANNOTATIONS, REQUESTS
 from lila_sbert.bankio import bank_from_dataset
 from lila_sbert.embedder import Embedder, get_embedder
 from lila_sbert.grounding import SbertConfig, SbertGrounding
-from conftest import LILA_DATA
+
+from lila_core.datasets import Dataset, Demo
 
 REAL = LILA_DATA / "lila-demonstrations-mturk"
 # what participants typed in the paper's user study (its Table 1), and requests outside the five tasks

@@ -8,12 +8,12 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from lila_study import controlspace as cs
+from lila_study.inspection import expert_path, measure_path
 
 from lila_core import Command, Controller, Subgoal
 from lila_core.assemble import robot_and_scene
 from lila_core.plugins import registry
-from lila_study import controlspace as cs
-from lila_study.inspection import expert_path, measure_path
 
 BUNDLED = Path(__file__).resolve().parents[1] / "robots" / "lila_panda_bullet" / "models"
 
@@ -51,7 +51,8 @@ TILTED = (math.sin(1.1), 0.0, 0.0, math.cos(1.1))  # 2.2 rad about x
 
 
 def _pour() -> list[Subgoal]:
-    return [Subgoal("move", (0.5, 0.0, 0.3), UP), Subgoal("move", (0.5, 0.0, 0.2), UP), Subgoal("grasp", (0.5, 0.0, 0.2)),
+    return [Subgoal("move", (0.5, 0.0, 0.3), UP), Subgoal("move", (0.5, 0.0, 0.2), UP),
+            Subgoal("grasp", (0.5, 0.0, 0.2)),
             Subgoal("move", (0.5, 0.0, 0.35), UP), Subgoal("move", (0.5, 0.3, 0.3), UP),
             Subgoal("move", (0.5, 0.3, 0.3), TILTED), Subgoal("move", (0.5, 0.3, 0.3), UP)]
 

@@ -7,12 +7,12 @@ import subprocess
 import sys
 
 import pytest
+from conftest import BIN, ROOT, read_steps
+from lila_joystick.device import JoystickInput
+from lila_joystick.mapping import JoystickConfig, Mapper, deadband
 
 from lila_core import LilaError, clock
-from lila_joystick.device import JoystickInput
 from lila_core.linux_js import JS_AXIS, JS_BUTTON, JS_INIT, pack
-from lila_joystick.mapping import JoystickConfig, Mapper, deadband
-from conftest import BIN, ROOT, read_steps
 
 FEEDER = r'''
 import os, sys, time

@@ -4,10 +4,10 @@ from __future__ import annotations
 import os
 
 import pytest
-
-from lila_core import LilaError, clock
 from lila_keyboard.device import KeyboardConfig, KeyboardInput
 from lila_keyboard.keys import decode
+
+from lila_core import LilaError, clock
 
 
 def test_decode_sequences():

@@ -16,6 +16,7 @@ import pytest
 pq = pytest.importorskip("pyarrow.parquet", reason="pyarrow is not installed (pip install -e '.[lerobot]')")
 
 from conftest import read_steps, write_trace  # noqa: E402
+
 from lila_core.datasets import Dataset, Demo  # noqa: E402
 
 

@@ -9,15 +9,15 @@ import time
 
 import numpy as np
 import pytest
+from conftest import BIN, ROOT, read_steps, write_trace
+from lila_cross2d.robot import Cross2D, Cross2DConfig
+from lila_cross2d.scene import CrossConfig, CrossScene
+from lila_direct.controller import DirectConfig, DirectController
 
 from lila_core import Command, Controller, Grounded, Grounding, InputDevice, InputFrame, LilaError
 from lila_core.loop import ControlLoop, LoopOptions
 from lila_core.safety import SafetyConfig
 from lila_core.session import SessionLog
-from lila_cross2d.robot import Cross2D, Cross2DConfig
-from lila_cross2d.scene import CrossConfig, CrossScene
-from lila_direct.controller import DirectConfig, DirectController
-from conftest import BIN, ROOT, read_steps, write_trace
 
 STEP_FIELDS = {"t", "q", "axes", "events", "mode", "instruction", "exemplar", "similarity", "cmd", "cmd_safe",
                "gripper", "safety"}

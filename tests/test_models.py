@@ -6,14 +6,14 @@ import json
 import numpy as np
 import pytest
 import torch
-
-from lila_core import LilaError
-from lila_core.bank import ExemplarBank
-from lila_core.datasets import Dataset, Demo
 from lila_models import folder
 from lila_models.runtime import TrainedModel
 from lila_models.samples import build_samples
 from lila_models.train import Recipe, Trainer
+
+from lila_core import LilaError
+from lila_core.bank import ExemplarBank
+from lila_core.datasets import Dataset, Demo
 
 
 def synthetic(n_demos=6, t=40, seed=0, smooth=False) -> Dataset:
@@ -77,7 +77,7 @@ def test_training_is_deterministic_for_a_seed():
     a, _, _ = train_small(seed=5)
     b, _, _ = train_small(seed=5)
     c, _, _ = train_small(seed=6)
-    for (k, va), vb, vc in zip(a.net.state_dict().items(), b.net.state_dict().values(), c.net.state_dict().values()):
+    for (k, va), vb in zip(a.net.state_dict().items(), b.net.state_dict().values()):
         assert torch.equal(va, vb), k
     assert any(not torch.equal(va, vc) for va, vc in zip(a.net.state_dict().values(), c.net.state_dict().values()))
     assert a.metrics["val_loss"] is not None and a.metrics["samples_per_s"] > 0
@@ -105,9 +105,10 @@ def test_a_folder_records_where_each_tasks_training_latents_fall_on_the_stick(tm
     stick_coverage: the share of the stick's square that decodes latents in them. The 95th-percentile scale puts
     the stick on latents the model never saw, so a 2-D latent learned from one-dimensional motions fills a band,
     never the whole square."""
-    from lila_core.modelfolder import read_meta
     from lila_models.train import SUPPORT_GRID
     from lila_study.geometry import stick_coverage
+
+    from lila_core.modelfolder import read_meta
 
     trained, bank, ds = train_small(arch="nolang", latent=2, epochs=3)
     meta = read_meta(folder.save(trained, bank, ds.data_hz, tmp_path / "m", ds.tasks))
@@ -203,6 +204,7 @@ def test_the_bundled_models_decode_bit_for_bit_as_they_did():
     rounds differently (the first layer split into its state and latent halves did) changes every closed-loop
     session. Regenerated models, or another CPU's kernels, change the hashes: measure the figures again."""
     import hashlib
+
     from conftest import ROOT
 
     home = np.array([0.0, -0.785, 0.0, -2.356, 0.0, 1.571, 0.785])
@@ -217,8 +219,9 @@ def test_the_bundled_models_decode_bit_for_bit_as_they_did():
 
 
 def test_training_at_the_release_rate_takes_every_other_state():
-    from lila_core import ConfigError
     from lila_models.commands import at_rate
+
+    from lila_core import ConfigError
 
     ds = synthetic()
     ds.demos[0].gripper = np.array([7, 30, 39])  # closed from step 7 on, open from 30, closed at the last (39)
@@ -284,8 +287,9 @@ def test_lila_train_cli(cli, tmp_path):
 
 
 def test_learned_controller_holds_still_without_an_accepted_instruction(tmp_path):
-    from lila_core import Grounded, InputFrame, RobotState
     from lila_latent.controller import LearnedConfig, LilaController
+
+    from lila_core import Grounded, InputFrame, RobotState
 
     trained, bank, ds = train_small(arch="lila", epochs=4)
     out = folder.save(trained, bank, ds.data_hz, tmp_path / "m", ds.tasks)

@@ -25,8 +25,8 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-
 from conftest import BIN, http_status, read_steps
+
 from lila_core.cli.common import EXIT_INTERRUPTED
 from lila_core.display import completed
 
@@ -90,10 +90,10 @@ class Session:
 def _foreign_site(socket_url: str):  # type: ignore[no-untyped-def]
     """Another web site on this machine (another port is another origin) whose page tries the session's socket
     and says in its title whether it opened."""
-    page = ("<!doctype html><title>trying</title><script>const s = new WebSocket(%s);"
+    page = (f"<!doctype html><title>trying</title><script>const s = new WebSocket({json.dumps(socket_url)});"
             "s.onopen = () => { document.title = 'opened'; };"
             "s.onerror = s.onclose = () => { if (document.title !== 'opened') document.title = 'refused'; };"
-            "</script>" % json.dumps(socket_url)).encode()
+            "</script>").encode()
 
     class Handler(http.server.BaseHTTPRequestHandler):
         def do_GET(self) -> None:  # noqa: N802
@@ -310,9 +310,9 @@ FOCUS_ORDER = ["stop", "reset", "gripper-button", "mode-button", "instruction", 
 def test_the_page_passes_axe_and_works_from_the_keyboard_alone(tmp_path):
     axe_module = pytest.importorskip("selenium_axe_python", reason="selenium-axe-python is not installed (dev extra)")
     browser = _browser(tmp_path)
+    from selenium.common.exceptions import TimeoutException
     from selenium.webdriver.common.action_chains import ActionChains
     from selenium.webdriver.common.by import By
-    from selenium.common.exceptions import TimeoutException
     from selenium.webdriver.common.keys import Keys
     from selenium.webdriver.support.ui import WebDriverWait
 
@@ -398,14 +398,13 @@ def test_one_pad_hold_to_move_and_the_notice_in_a_real_browser(tmp_path):
     notice has a line of its own, and neither moves the camera. axe-core passes with the new controls shown."""
     axe_module = pytest.importorskip("selenium_axe_python", reason="selenium-axe-python is not installed (dev extra)")
     browser = _browser(tmp_path)
+    from lila_web.display import WebConfig, WebDisplay
+    from lila_web.pad import PadConfig, WebPad
     from selenium.webdriver.common.action_chains import ActionChains
     from selenium.webdriver.common.by import By
     from selenium.webdriver.common.keys import Keys
     from selenium.webdriver.support.ui import WebDriverWait
     from websockets.sync.client import connect
-
-    from lila_web.display import WebConfig, WebDisplay
-    from lila_web.pad import PadConfig, WebPad
 
     display, session = WebDisplay(WebConfig(port=0, token=TOKEN)), _EnableSession()
     display.start(session)

@@ -7,12 +7,12 @@ from collections.abc import Iterator
 
 import numpy as np
 import pytest
+from conftest import read_steps, write_trace
+from test_replay import hostile_trace, window
 
 from lila_core import Command
 from lila_core.assemble import robot_and_scene
 from lila_core.plugins import PluginManager
-from conftest import read_steps, write_trace
-from test_replay import hostile_trace, window
 
 pytestmark = pytest.mark.slow
 PANDA_LIMIT = 0.5 * np.array([2.175] * 4 + [2.61] * 3)
@@ -116,8 +116,9 @@ def test_subgoals_are_published_for_every_task(breakfast):
 
 def test_the_papers_demonstration_backs_off_and_repeats_each_part():
     """Reach, back to home, reach again, grasp; lift, lower, lift; a pour's full tilt, back upright, tilted again."""
-    from lila_core import Subgoal
     from lila_panda_bullet.expert import repeating
+
+    from lila_core import Subgoal
 
     up, tipped = (0.0, 0.0, 0.0, 1.0), (float(np.sin(1.1)), 0.0, 0.0, float(np.cos(1.1)))
     home = Subgoal("move", (0.3, 0.0, 0.5), up)
@@ -144,8 +145,9 @@ def test_verified_demonstrations(cli, tmp_path, style):
     assert {d["task"] for d in index["demos"]} == set(tasks.split(","))
     assert all(d["style"] == style and len(d["utterances"]) >= 15 for d in index["demos"])
     if style == "paper":  # the paper's: reach, pull back to the home pose, reach again, before the grasp
-        from lila_core.datasets import Dataset
         from lila_panda_bullet.kinematics import HOME, PandaKinematics
+
+        from lila_core.datasets import Dataset
 
         kin = PandaKinematics()
         home = kin.tool_T(HOME)[:3, 3]
@@ -327,8 +329,9 @@ def test_a_reset_starts_an_episode_over_time_and_jitter_included():
 
 
 def test_endeff_halts_before_a_singularity():
-    from lila_core import InputFrame, RobotState
     from lila_placo_ee.controller import EndEffConfig, EndEffController
+
+    from lila_core import InputFrame, RobotState
 
     registry = PluginManager().registry
     robot, _, _ = robot_and_scene(registry, None, "panda-bullet")
@@ -352,7 +355,8 @@ def test_simulated_user_switches_modes_with_the_endeff_controller(cli, tmp_path)
     simulated user, practised for a minute, does too, and reaches the banana."""
     res = cli("lila-run", "--robot", "panda-bullet", "--set", "robot.scene=breakfast", "--set",
               "session.task=pick-banana", "--input", "sim-user", "--set", "input.seed=0", "--controller", "endeff",
-              "--set", "input.practice_s=60", "--duration", "30", "--fast", "--seed", "0", "--log", str(tmp_path / "s"), "--json")
+              "--set", "input.practice_s=60", "--duration", "30", "--fast", "--seed", "0", "--log", str(tmp_path / "s"),
+              "--json")
     assert res.returncode == 0, res.stderr
     summary = json.loads(res.stdout)
     steps = read_steps(tmp_path / "s")
@@ -370,8 +374,9 @@ def test_control_rates_that_do_not_divide_the_physics_rate_are_refused(cli, tmp_
 
 def test_kinematics_from_the_urdf_without_its_meshes_match_the_full_urdf(tmp_path):
     import placo
-    from lila_core import LilaError, kinematic_urdf
     from lila_panda_bullet.kinematics import TOOL, PandaKinematics, urdf_path
+
+    from lila_core import LilaError, kinematic_urdf
 
     stripped = kinematic_urdf(urdf_path())
     assert "<joint" in stripped and "<visual" not in stripped and "<collision" not in stripped
@@ -383,7 +388,8 @@ def test_kinematics_from_the_urdf_without_its_meshes_match_the_full_urdf(tmp_pat
             full.set_joint(f"panda_joint{i + 1}", float(value))
         full.update_kinematics()
         assert np.allclose(kin.robot.get_T_world_frame(TOOL), full.get_T_world_frame(TOOL), atol=1e-12)
-        assert np.allclose(kin.jacobian(q), np.asarray(full.frame_jacobian(TOOL, "local_world_aligned"))[:, kin.v_index])
+        expected = np.asarray(full.frame_jacobian(TOOL, "local_world_aligned"))[:, kin.v_index]
+        assert np.allclose(kin.jacobian(q), expected)
     (tmp_path / "bad.urdf").write_text("<robot><link")
     with pytest.raises(LilaError, match="cannot read the robot's URDF"):
         kinematic_urdf(str(tmp_path / "bad.urdf"))

@@ -9,15 +9,15 @@ import math
 import sys
 from pathlib import Path
 
+import lila_simuser
 import numpy as np
 import pytest
-
-import lila_simuser
-from lila_core import clock
-from lila_core.view import Look, Opening, Part, Seen, TaskSheet
 from lila_simuser.config import SimUserConfig
 from lila_simuser.forward import ForwardModel
 from lila_simuser.person import SimPerson
+
+from lila_core import clock
+from lila_core.view import Look, Opening, Part, Seen, TaskSheet
 
 TURN = np.array([[math.cos(1.0), -math.sin(1.0), 0.0], [math.sin(1.0), math.cos(1.0), 0.0], [0.0, 0.0, 1.0]])
 
@@ -182,8 +182,8 @@ def _forbid(monkeypatch, calls):
     """Make the expert's waypoints, the physics' grasp (its constraint, ``held``, ``holding``), the grasp points
     and every controller preview raise when code of the simulated-user plugin reads them (the scene and the
     loop still use them for scoring)."""
-    from lila_panda_bullet.scene import BreakfastScene
     from lila_latent.controller import LearnedController
+    from lila_panda_bullet.scene import BreakfastScene
 
     def from_the_person() -> bool:  # anywhere up the stack: the plugin, or core code it called
         frame = sys._getframe(2)

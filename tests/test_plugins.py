@@ -5,12 +5,12 @@ import json
 import textwrap
 
 import pytest
+from conftest import make_dist
 from pydantic import BaseModel
 
 import lila_core
 from lila_core import ConfigError
 from lila_core.plugins import PluginManager
-from conftest import make_dist
 
 INPUT_PLUGIN = textwrap.dedent('''
     import lila_core

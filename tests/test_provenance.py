@@ -5,9 +5,9 @@ from __future__ import annotations
 import json
 
 import numpy as np
+from lila_data.provenance import bundle, fingerprint, main
 
 from lila_core.datasets import DatasetWriter, Demo
-from lila_data.provenance import bundle, fingerprint, main
 
 
 def candidate(root, k: int) -> None:
@@ -25,14 +25,16 @@ def test_the_first_ranked_candidate_of_each_method_is_bundled_with_its_own_data(
         candidate(tmp_path, k)
     geometry = {}
     for method, best in (("lila", 1), ("nolang", 0)):
-        ranking = [{"model": str(tmp_path / f"seed-{k}" / method), "score": s} for k, s in ((best, 0.9), (1 - best, 0.5))]
+        ranking = [{"model": str(tmp_path / f"seed-{k}" / method), "score": s}
+                   for k, s in ((best, 0.9), (1 - best, 0.5))]
         geometry[method] = tmp_path / f"geometry-{method}.json"
         geometry[method].write_text(json.dumps({"ranking": ranking}))
     models = tmp_path / "models"
     models.mkdir()
     il = DatasetWriter(tmp_path / "demos-il", 20.0)
     il.add(Demo("pick-banana", np.full((4, 7), 7.0), ["put the banana in the basket"], style="il"), seed=100)
-    assert main(["--bundle", str(models), str(geometry["lila"]), str(geometry["nolang"]), str(tmp_path / "demos-il")]) == 0
+    given = [str(geometry["lila"]), str(geometry["nolang"]), str(tmp_path / "demos-il")]
+    assert main(["--bundle", str(models), *given]) == 0
     assert json.loads((models / "lila" / "model.json").read_text())["seed"] == 1
     assert json.loads((models / "nolang" / "model.json").read_text())["seed"] == 0
     made = json.loads((models / "provenance.json").read_text())

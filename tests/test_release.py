@@ -7,11 +7,11 @@ import pickle
 
 import numpy as np
 import pytest
+from conftest import LILA_DATA
 
 from lila_core import LilaError
 from lila_core.datasets import Dataset, Demo
 from lila_core.release import UnsafePickle, import_release, load_arrays_pickle
-from conftest import LILA_DATA
 
 REAL = LILA_DATA / "lila-demonstrations-mturk"
 needs_data = pytest.mark.skipif(not REAL.is_dir(), reason="real LILA release not present")

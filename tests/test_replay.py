@@ -7,10 +7,10 @@ import math
 
 import numpy as np
 import pytest
+from conftest import read_steps, write_trace
+from lila_replay.device import ReplayConfig, ReplayInput
 
 from lila_core import clock
-from lila_replay.device import ReplayConfig, ReplayInput
-from conftest import read_steps, write_trace
 
 DT = 0.05
 CAP = 0.5  # cross2d: speed_scale 0.5 × max_speed 1.0

@@ -12,9 +12,8 @@ from pathlib import Path
 import pytest
 
 pytest.importorskip("rerun", reason="rerun-sdk is not installed (pip install -e '.[rerun]')")
-from rerun.chunk import RrdReader  # noqa: E402
-
 from conftest import read_steps, write_trace  # noqa: E402
+from rerun.chunk import RrdReader  # noqa: E402
 
 pytestmark = pytest.mark.slow
 

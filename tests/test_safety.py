@@ -6,12 +6,12 @@ import textwrap
 
 import numpy as np
 import pytest
+from conftest import make_dist, read_steps, run, write_trace
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from lila_core import Command, InputFrame, RobotLimits, RobotState
 from lila_core.safety import SafetyConfig, SafetyFilter
-from conftest import make_dist, read_steps, run, write_trace
 
 PANDA_DQ = np.array([2.175] * 4 + [2.61] * 3)
 PANDA_QMIN = np.array([-2.9, -1.76, -2.9, -3.07, -2.9, -0.02, -2.9])

@@ -9,13 +9,13 @@ import math
 
 import numpy as np
 import pytest
+from lila_simuser.config import SimUserConfig
+from lila_simuser.plan import TaskPlan
 
 from lila_core import Command
 from lila_core.assemble import robot_and_scene
 from lila_core.plugins import PluginManager
 from lila_core.view import Look
-from lila_simuser.config import SimUserConfig
-from lila_simuser.plan import TaskPlan
 
 pytestmark = pytest.mark.slow
 #: each task's object, where the open fingers close on it at the hand (in its frame) and its turn about z there:

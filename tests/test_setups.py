@@ -3,11 +3,11 @@ from __future__ import annotations
 
 import pytest
 import yaml
+from conftest import ROOT
 
 from lila_core import ConfigError
 from lila_core.plugins import PluginManager
 from lila_core.setups import apply_overrides, build, load_file, parse_override
-from conftest import ROOT
 
 
 @pytest.fixture(scope="module")
@@ -106,9 +106,11 @@ def _one_error_line(res, fragment: str) -> None:
 
 
 @pytest.mark.parametrize("args, fragment", [
-    (["--set", "robot.control_hz=abc"], "robot.control_hz: Input should be a valid number, unable to parse string as a number (got 'abc')"),
+    (["--set", "robot.control_hz=abc"],
+     "robot.control_hz: Input should be a valid number, unable to parse string as a number (got 'abc')"),
     (["--set", "robot.wheels=4"], "robot.wheels: unknown key for robot 'cross2d'"),
-    (["--input", "joystik"], "input.type: unknown input 'joystik'; available: can, gym, joystick, keyboard, replay, sim-user, sip-puff"),
+    (["--input", "joystik"],
+     "input.type: unknown input 'joystik'; available: can, gym, joystick, keyboard, replay, sim-user, sip-puff"),
     (["--set", "safety.max_joint_accel=0"], "safety.max_joint_accel: Input should be greater than 0"),
     (["--set", "input.path=/nonexistent/trace.jsonl"], "input.path: Path does not point to a file"),
     (["--set", "session.task=diagonal"], "session.task: unknown task 'diagonal' for scene 'cross'"),

@@ -4,10 +4,10 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-
-from lila_core import Command, Controller, RobotLimits, RobotState, Subgoal, clock
 from lila_simuser.config import PRESETS, SimUserConfig
 from lila_simuser.oracle import OracleUser as SimUser
+
+from lila_core import Command, Controller, RobotLimits, RobotState, Subgoal, clock
 
 
 class Point:

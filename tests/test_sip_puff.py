@@ -9,11 +9,11 @@ import time
 import can
 import numpy as np
 import pytest
+from lila_sip_puff.decoder import SipPuffDecoder, Thresholds
+from lila_sip_puff.device import SipPuffConfig, SipPuffInput
 
 from lila_core import clock
 from lila_core.linux_js import JS_BUTTON, pack
-from lila_sip_puff.decoder import SipPuffDecoder, Thresholds
-from lila_sip_puff.device import SipPuffConfig, SipPuffInput
 
 DT = 0.01
 
@@ -29,8 +29,8 @@ def pressure_trace(segments, noise=0.08, seed=0):
     return out
 
 
-def levels(trace, th=Thresholds()):
-    d = SipPuffDecoder(th)
+def levels(trace, th=None):
+    d = SipPuffDecoder(th or Thresholds())
     seen, fired = [], []
     for t, p in trace:
         level, f = d.update(p, t)

@@ -3,14 +3,13 @@ a typed "stop" is STOP, and real requests (the release's crowd paraphrases, the 
 from __future__ import annotations
 
 import json
-from pathlib import Path
 
 import numpy as np
 import pytest
+from conftest import LILA_DATA, ROOT
 
 from lila_core import Grounded, Grounding, InputFrame
 from lila_core.speech import screen
-from conftest import LILA_DATA, ROOT
 
 # written for these tests; none is in the scene's phrasings or the release's annotations
 QUESTIONS = ["how many calories are in a banana split", "is the coffee hot", "is the coffee hot?",
@@ -70,7 +69,8 @@ def _real_requests() -> list[str]:
     import sys
 
     sys.path.insert(0, str(ROOT / "robots"))
-    from lila_panda_bullet.language import ANNOTATIONS, REQUESTS as HELD_OUT
+    from lila_panda_bullet.language import ANNOTATIONS
+    from lila_panda_bullet.language import REQUESTS as HELD_OUT
 
     texts = [t for table in (ANNOTATIONS, HELD_OUT) for phrasings in table.values() for t in phrasings]
     for path in sorted(LILA_DATA.glob("*/*.jsonl")) if LILA_DATA.exists() else []:
@@ -106,9 +106,8 @@ def test_the_grounding_is_never_asked_about_what_is_not_a_request():
 
 
 def test_a_typed_stop_latches_stop_in_the_loop(tmp_path):
-    from test_loop import Scripted, loop
-
     from conftest import read_steps
+    from test_loop import Scripted, loop
 
     lp, robot = loop(Scripted([InputFrame(axes=(1.0, 0.0))]), steps=40, folder=tmp_path)
     lp.grounding = Everything()

@@ -6,11 +6,11 @@ import argparse
 from pathlib import Path
 
 import pytest
+from lila_study.commands import _models_per_method
+from lila_study.study import Method
 
 from lila_core import ConfigError
 from lila_core.cli.common import load_plugins
-from lila_study.commands import _models_per_method
-from lila_study.study import Method
 
 
 def _args(tmp_path: Path, k: int) -> argparse.Namespace:

@@ -2,7 +2,6 @@
 from __future__ import annotations
 
 import pytest
-
 from lila_study.study import Method, Plan, run_study
 
 ray = pytest.importorskip("ray", reason="Ray is an optional extra (pip install 'lila[ray]')")

@@ -3,10 +3,8 @@ and a controller of its own, so the same study twice, in one process or a pool, 
 different earlier ones, give identical step logs."""
 from __future__ import annotations
 
-import pytest
-
 import numpy as np
-
+import pytest
 from lila_study.study import Method, Plan, _start, episode, practice, run_study
 
 pytestmark = pytest.mark.slow

@@ -6,7 +6,6 @@ import logging
 
 import numpy as np
 import pytest
-
 from lila_study.metrics import holm, rank_biserial, wilson_interval
 from lila_study.study import Episode, _map, aggregate
 

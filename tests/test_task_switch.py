@@ -10,13 +10,13 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from lila_sbert.grounding import SbertConfig, SbertGrounding
 
 from lila_core import Command, Controller, InputDevice, InputFrame
 from lila_core.assemble import robot_and_scene
 from lila_core.loop import ControlLoop, LoopOptions
 from lila_core.plugins import PluginManager
 from lila_core.session import MemoryLog
-from lila_sbert.grounding import SbertConfig, SbertGrounding
 
 pytestmark = pytest.mark.slow
 BANK = Path(__file__).resolve().parents[1] / "robots" / "lila_panda_bullet" / "models" / "lila"
@@ -85,7 +85,7 @@ def _session(breakfast, device, controller, seconds: float) -> tuple[dict, list[
 
 
 def test_a_pour_after_a_pick_completes(breakfast):
-    robot, scene = breakfast[0], breakfast[1]
+    scene = breakfast[1]
     controller = FollowsTheInstruction(scene, last="pour-coffee")
     device = TypesLater(POUR, lambda step: "pick-banana" in controller.finished)
     summary, steps = _session(breakfast, device, controller, 90.0)

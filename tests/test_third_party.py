@@ -1,5 +1,6 @@
 """Third-party packages written only from the docs: the guide's input device and decoder, and a decoder written
-from the documented contract alone (docs/interfaces.md). Each is built, installed, listed and driven through the real commands."""
+from the documented contract alone (docs/interfaces.md). Each is built, installed, listed and driven through the
+real commands."""
 from __future__ import annotations
 
 import json
@@ -9,9 +10,9 @@ import sys
 import textwrap
 
 import numpy as np
+from conftest import ROOT, make_dist, read_steps, run, write_trace
 
 from lila_core.datasets import Dataset, Demo
-from conftest import ROOT, make_dist, read_steps, run, write_trace
 
 HOME = np.array([0.0, -0.785, 0.0, -2.356, 0.0, 1.571, 0.785])
 

@@ -6,7 +6,6 @@ import json
 import shutil
 
 import numpy as np
-
 from lila_study.study import Episode
 from lila_study.verdicts import markdown, rows
 
@@ -34,7 +33,8 @@ def test_a_comparison_that_holds_under_every_person_and_seed_is_robust():
 
 
 def test_a_seed_that_points_the_other_way_is_not_robust():
-    persons = {p: _episodes({("a", 0): 1.0, ("a", 1): 0.5, ("b", 0): 0.0, ("b", 1): 1.0}) for p in ("practised", "novice")}
+    persons = {p: _episodes({("a", 0): 1.0, ("a", 1): 0.5, ("b", 0): 0.0, ("b", 1): 1.0})
+               for p in ("practised", "novice")}
     [complete, _] = rows(persons, ["a", "b"])
     # pooled: a 75 %, b 50 % for every user -> differs; but a's second model is below b's second model
     assert all(u["differs"] and not u["seeds_agree"] for u in complete["under"].values())

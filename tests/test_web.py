@@ -18,16 +18,16 @@ from pathlib import Path
 
 import pytest
 import websockets
-from websockets.sync.client import connect
-
-from lila_core import LilaError, setups
-from lila_core.plugins import PluginManager
-from lila_core.runner import run_session
 from conftest import http_status, read_steps
 from lila_web import server
 from lila_web.display import WebConfig, WebDisplay
 from lila_web.pad import PadConfig, WebPad
 from lila_web.server import EVENT_BURST, INSTRUCTION_BURST, is_loopback
+from websockets.sync.client import connect
+
+from lila_core import LilaError, setups
+from lila_core.plugins import PluginManager
+from lila_core.runner import run_session
 
 TOKEN = "sesame-street-1"
 

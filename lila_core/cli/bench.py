@@ -7,9 +7,9 @@ import sys
 
 from .. import clock
 from ..assemble import robot_and_scene
+from ..errors import ConfigError
 from ..inputs import InputDevice, InputFrame
 from ..loop import ControlLoop, LoopOptions
-from ..errors import ConfigError
 from ..setups import build_section, default_grounding, share_model_folder
 from .common import EXIT_OK, load_plugins, print_json
 

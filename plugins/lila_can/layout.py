@@ -18,7 +18,7 @@ class Signal(BaseModel):
     offset: float = 0.0
 
     @model_validator(mode="after")
-    def _bit_fits(self) -> "Signal":
+    def _bit_fits(self) -> Signal:
         if self.bit is not None and self.bit >= 8 * self.size:
             raise ValueError(f"bit {self.bit} does not fit in {self.size} byte(s)")
         return self

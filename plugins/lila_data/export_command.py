@@ -12,8 +12,7 @@ from pathlib import Path
 import numpy as np
 import yaml
 
-from lila_core import ConfigError, LilaError
-from lila_core import lerobot
+from lila_core import ConfigError, LilaError, lerobot
 from lila_core.cli.common import EXIT_OK, print_json
 from lila_core.datasets import Dataset, gripper_closed
 from lila_core.jsonfile import read_object

@@ -80,7 +80,6 @@ class LilaEnv(gym.Env):
         self._mode_high = False
         self._layout(None)  # the table once, to size the observation
         self.object_names = sorted(n for n in self.scene.visible() if not n.startswith("marble-"))
-        dof = self.robot.dof
         self.controller.setup(self.robot)
         self.axes = int(getattr(self.controller, "input_axes", None) or 2)
         self.modes = getattr(self.controller, "mode", None) is not None

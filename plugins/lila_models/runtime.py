@@ -10,6 +10,7 @@ from pathlib import Path
 
 import numpy as np
 import torch
+
 from lila_core import LatentActionModel, LilaError
 
 from .folder import LoadedModel
@@ -33,7 +34,7 @@ class TrainedModel(LatentActionModel):
         self.stick = StickMap(stick) if stick is not None and self.latent_dim == 2 else None
 
     @classmethod
-    def from_folder(cls, folder: Path, arch: str | None = None) -> "TrainedModel":
+    def from_folder(cls, folder: Path, arch: str | None = None) -> TrainedModel:
         loaded = LoadedModel(folder)
         if arch is not None and loaded.arch != arch:
             raise LilaError(f"{folder}: a {loaded.arch!r} model, not {arch!r}")

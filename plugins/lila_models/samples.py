@@ -1,7 +1,8 @@
 """The augmented training set as index tensors, built with numpy in one pass (never one call per sample).
 
 A sample is (state row, window w, noise draw, utterance): its input is the noisy state q[i] + ε, its target the
-recomputed action q[i + w] − (q[i] + ε) (and, with ``reverse``, q[i] − (q[i + w] + ε)). Each demonstration's noise (σ = 0.01 by default) is drawn once per
+recomputed action q[i + w] − (q[i] + ε) (and, with ``reverse``, q[i] − (q[i + w] + ε)). Each demonstration's noise
+(σ = 0.01 by default) is drawn once per
 augmentation round and shared by its windows and utterances, as in the original pipeline.
 """
 from __future__ import annotations

@@ -20,8 +20,8 @@ from lila_core.bank import ExemplarBank
 from lila_core.datasets import Dataset, Demo
 
 from . import stick
-from .samples import Samples, build_samples, epoch_groups
 from .nets import CONDITIONED
+from .samples import Samples, build_samples, epoch_groups
 from .stick import StickMap
 
 log = logging.getLogger("lila.train")

@@ -10,8 +10,8 @@ from lila_core import ConfigError, LilaError
 from lila_core import annotations as ann
 from lila_core.cli.common import EXIT_OK, print_json
 
-from .filtering import select_workers, worker_scores
 from .bankio import load_bank
+from .filtering import select_workers, worker_scores
 from .grounding import SbertConfig, SbertGrounding
 
 

@@ -18,7 +18,7 @@ from lila_core import LilaError
 log = logging.getLogger("lila.sbert")
 DEFAULT = "all-MiniLM-L6-v2"
 _ALIASES = {"default", DEFAULT.lower(), f"sentence-transformers/{DEFAULT}".lower()}
-_cache: dict[str, "Embedder"] = {}
+_cache: dict[str, Embedder] = {}
 _lock = threading.Lock()
 
 

@@ -18,7 +18,7 @@ def worker_scores(rows: list[Annotation], embeddings: np.ndarray) -> dict[str, f
     for i, r in enumerate(rows):
         by_task[r.task].append(i)
     distances: dict[str, list[float]] = defaultdict(list)
-    for task, idx in by_task.items():
+    for idx in by_task.values():
         mean = embeddings[idx].mean(axis=0)
         mean = mean / max(float(np.linalg.norm(mean)), 1e-12)
         for i in idx:

@@ -4,7 +4,8 @@ the object is in the hand from the physics (``Scene.held``), and the controller'
 Reports show its results apart from the simulated person's, labelled as a ceiling.
 
 How it decides: intermittently, every ``interval_s`` (a random period in a range), it judges each candidate
-input by where it would take the tool over ``horizon_s`` (exactly, from ``Controller.preview_each``) and holds the best one until its next correction, with
+input by where it would take the tool over ``horizon_s`` (exactly, from ``Controller.preview_each``) and holds the
+best one until its next correction, with
 signal-dependent hand noise. Errors inside ``dead_zone_m`` are not corrected. A ``mode`` press or a gripper
 toggle costs ``choice_s`` of reaction time with the stick released. With a dead-man's-handle controller
 (``Controller.deadman``, the imitation policy) it holds the stick deflected while the arm makes progress and lets
@@ -213,7 +214,8 @@ class OracleUser(InputDevice):
         off, turn = self._errors(self._pose(state), goal)
         return off <= goal.tolerance and turn <= 0.0
 
-    def _predict(self, state: RobotState, frames: list[InputFrame], horizon_s: float | None = None) -> list[np.ndarray | None]:
+    def _predict(self, state: RobotState, frames: list[InputFrame],
+                 horizon_s: float | None = None) -> list[np.ndarray | None]:
         """Where each input would take the tool over the horizon: the previewed motion followed in steps of
         ``ROLLOUT_STEP_S`` (rollout), or this step's velocity extrapolated (linear)."""
         controller, robot, grounded = self.context.controller, self.context.robot, self.context.grounded

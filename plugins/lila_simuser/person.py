@@ -30,11 +30,10 @@ from lila_core import InputDevice, InputFrame, LilaError
 from lila_core.view import Look, PersonView, Seen
 
 from .config import SimUserConfig
-from .stick import candidates
 from .forward import ForwardModel
 from .geometry import compose, from_rotvec, inverse, perturb, rotvec
 from .plan import Goal, TaskPlan, rotation, turn_error
-
+from .stick import candidates
 
 #: the motion an input is credited with starts and ends this much after the input (the arm's response lags the
 #: stick by a control period or two; a person sees the motion follow the hand)

@@ -17,6 +17,7 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
+
 from lila_core.view import Look, TaskSheet
 
 from .geometry import angle_between, from_rotvec, matrix

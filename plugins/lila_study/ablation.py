@@ -92,7 +92,8 @@ def plot(path: Path, rows: list[dict]) -> Path:
     fig, axes = plt.subplots(1, 2, figsize=(9, 3.6), sharey=True)
     for ax, arch in zip(axes, ("lila", "imitation")):
         for r in sorted({row["rounds"] for row in rows}):
-            pts = sorted((row["demos"], row["complete"]) for row in rows if row["method"] == arch and row["rounds"] == r)
+            pts = sorted((row["demos"], row["complete"]) for row in rows
+                         if row["method"] == arch and row["rounds"] == r)
             if pts:
                 ax.plot(*zip(*pts), "o-", label=f"{r}x augmentation")
         ax.set_title(arch, fontsize=10)

@@ -74,7 +74,7 @@ def study(args: argparse.Namespace) -> int:
     if args.json:
         print_json(combined)
     else:
-        for person, (result, _, _) in runs.items():
+        for result, _, _ in runs.values():
             _print(result)
         for v in rows:
             print(f"{v['reference']} vs {v['against']}, {v['measure']}: "
@@ -238,7 +238,8 @@ def add(cli) -> None:  # type: ignore[no-untyped-def]
     p.add_argument("--user", action="append", default=[], metavar="KEY=VALUE",
                    help="a field of the simulated user, for every method alike (e.g. preset=novice, judge=linear)")
     p.add_argument("--seed", type=int, default=0, help="the study's seed: layouts and users follow it")
-    p.add_argument("--max-seconds", type=float, default=60.0, help="longest episode (simulated time): a minute of a person's patience")
+    p.add_argument("--max-seconds", type=float, default=60.0,
+                   help="longest episode (simulated time): a minute of a person's patience")
     p.add_argument("--workers", type=int, help="episodes run in this many processes (default: one per core)")
     p.add_argument("--executor", choices=("pool", "ray"), default="pool",
                    help="where episodes run: a local process pool (default), or Ray (pip install 'lila[ray]'), "

@@ -149,7 +149,8 @@ def _turns(a: Subgoal, b: Subgoal) -> bool:
 class Progress:
     """Which waypoint a state is on its way to, from the states so far. A move waypoint is passed when the tool
     reaches it, or when the next one is a move in the same orientation and the tool is past half of the way to
-    it (a person need not touch every waypoint of a straight move); a turn within ``TURN_PASSED``. Closing the gripper passes the grasp
+    it (a person need not touch every waypoint of a straight move); a turn within ``TURN_PASSED``. Closing the
+    gripper passes the grasp
     (whichever approach waypoints were touched); opening it again passes the release when the moves up to it
     were passed or the tool is within ``RELEASED_M`` of it, and otherwise starts the task again (a missed grasp,
     a drop). The same for an

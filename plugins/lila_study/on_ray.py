@@ -5,8 +5,9 @@ Ray is an optional extra (``pip install 'lila[ray]'``); the local process pool s
 """
 from __future__ import annotations
 
+from collections.abc import Callable
 from concurrent.futures import Future
-from typing import Any, Callable
+from typing import Any
 
 from lila_core import ConfigError
 

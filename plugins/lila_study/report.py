@@ -130,7 +130,8 @@ def write(out: Path, result: dict, episodes, subtasks: tuple[str, ...], command:
              f"(timing.json).")
 
     def table(h, rs):  # type: ignore[no-untyped-def]
-        return "\n".join(["| " + " | ".join(h) + " |", "|" + " --- |" * len(h)] + ["| " + " | ".join(r) + " |" for r in rs])
+        return "\n".join(["| " + " | ".join(h) + " |", "|" + " --- |" * len(h)]
+                         + ["| " + " | ".join(r) + " |" for r in rs])
 
     protocol = result.get("protocol") or {"name": "every-task", "what": "every task once"}
     operator = (f"**Operator: {result.get('operator', 'simulated person')}.** Protocol: {protocol['name']} "
@@ -168,7 +169,8 @@ def write(out: Path, result: dict, episodes, subtasks: tuple[str, ...], command:
     page = (f"<!doctype html><html lang=en><meta charset=utf-8><title>Study report</title><style>body{{font-family:"
             f"sans-serif;max-width:60em;margin:2em auto}}table{{border-collapse:collapse}}td,th{{border:1px solid "
             f"#999;padding:.3em .6em}}img{{max-width:100%}}</style><h1>Study report</h1><p><code>"
-            f"{html.escape(command)}</code></p><p>{html.escape(operator.replace('**', ''))}</p>{htable(head, rows)}<p>{html.escape(notes)}</p>"
+            f"{html.escape(command)}</code></p><p>{html.escape(operator.replace('**', ''))}</p>"
+            f"{htable(head, rows)}<p>{html.escape(notes)}</p>"
             + (f"<h2>Each model of a method</h2>{htable(mhead, mrows)}" if mrows else "")
             + (f"<h2>Paired tests across users</h2>{htable(thead, trows)}" if trows else "") + imgs
             + (f"<h2>Control space (lila inspect)</h2><p>{html.escape(SPACE_NOTE)}</p>"

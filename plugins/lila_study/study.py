@@ -36,7 +36,7 @@ class Method:
     seed: int = 0
 
     @classmethod
-    def parse(cls, text: str) -> "Method":
+    def parse(cls, text: str) -> Method:
         """``[LABEL:]CONTROLLER[=MODEL_DIR]``."""
         label, sep, rest = text.partition(":")
         if not sep:

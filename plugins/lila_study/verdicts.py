@@ -55,7 +55,8 @@ def rows(runs: dict[str, list], labels: list[str]) -> list[dict]:
             people = {p: u for p, u in under.items() if p != "oracle"}
             out.append({"reference": labels[0], "against": against, "measure": measure, "under": under,
                         "robust": robust,
-                        "people_only": bool(people) and not robust and len({u["direction"] for u in people.values()}) == 1
+                        "people_only": bool(people) and not robust
+                        and len({u["direction"] for u in people.values()}) == 1
                         and all(u["differs"] and u["seeds_agree"] for u in people.values())})
     return out
 
@@ -71,7 +72,8 @@ def markdown(verdicts: list[dict], persons: list[str], command: str) -> str:
     lines = [f"# Verdicts across persons\n\n`{command}`\n",
              "Each comparison under each operator (paired Wilcoxon across users, Holm-corrected within that "
              "operator's study; each user's mean over the method's models). Robust: it differs (p < 0.05) the same "
-             "way under every operator, and every pairing of the two methods' models points that way. The oracle is the privileged planner, "
+             "way under every operator, and every pairing of the two methods' models points that way. "
+             "The oracle is the privileged planner, "
              "not a person: a ceiling on what each control space allows.\n",
              "| comparison | measure | " + " | ".join(heads) + " | verdict |",
              "|" + " --- |" * (3 + len(persons))]

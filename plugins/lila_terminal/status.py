@@ -18,7 +18,6 @@ from pydantic import BaseModel, ConfigDict, Field
 from lila_core import Display, DisplaySession
 from lila_core.display import AT_LIMIT, HOLDS, NO_MODES, TERMINAL, GraspCheck, ending, speed_of
 
-
 #: the status line's rate is measured over this many of the latest steps (not since the session began, which
 #: counts the loading and the practice before the first step)
 RATE_STEPS = 40

@@ -51,7 +51,7 @@ class WebConfig(BaseModel):
         return token
 
     @model_validator(mode="after")
-    def _no_token_on_loopback_only(self) -> "WebConfig":
+    def _no_token_on_loopback_only(self) -> WebConfig:
         if self.token is not None and self.token.get_secret_value() == NO_TOKEN and not is_loopback(self.host):
             raise ValueError(f"token: {NO_TOKEN!r} is allowed on loopback only; {self.host} is reachable from "
                              "other machines")

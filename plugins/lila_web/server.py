@@ -42,10 +42,10 @@ MAX_CLIENTS_KEPT = 256
 #: the page's buttons that, when the page's pad is the session's input, come in the pad's own frames
 PAD_BUTTONS = frozenset({"reset", "gripper", "mode"})
 
-_current: "OperatorPage | None" = None
+_current: OperatorPage | None = None
 
 
-def current() -> "OperatorPage | None":
+def current() -> OperatorPage | None:
     """The page this session serves (the web input's pad reads from it), or None."""
     return _current
 

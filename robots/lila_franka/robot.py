@@ -8,14 +8,13 @@ import time
 from pathlib import Path
 
 import numpy as np
-
-from lila_core import (Command, ConfigError, LilaError, RobotBackend, RobotDescription, RobotLimits,
-                       RobotState)
 from scipy.spatial.transform import Rotation
 
+from lila_core import Command, ConfigError, LilaError, RobotBackend, RobotDescription, RobotLimits, RobotState
+
 from . import arm
-from .link import ACCEL
 from .config import FrankaConfig
+from .link import ACCEL
 
 log = logging.getLogger("lila.franka")
 

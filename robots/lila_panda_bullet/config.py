@@ -14,7 +14,7 @@ class PandaConfig(RobotConfig):
     dispatch_jitter_s: float = Field(0.0, ge=0, le=0.2, description="random delay of commands and state reads")
     seed: int = Field(0, description="seed of the jitter")
     @model_validator(mode="after")
-    def _rates_divide(self) -> "PandaConfig":
+    def _rates_divide(self) -> PandaConfig:
         """Physics steps a whole number of times per control period, or simulated time would drift."""
         ratio = self.physics_hz / self.control_hz
         if abs(ratio - round(ratio)) > 1e-6:

@@ -22,12 +22,13 @@ import sys
 from contextlib import contextmanager
 
 import numpy as np
+
 from lila_core import Command, LilaError, Physics, Renderer, RobotBackend, RobotDescription, RobotLimits, RobotState
 
 from .config import PandaConfig
+from .kinematics import ARM, DQ_MAX, FINGERS, HOME, Q_MAX, Q_MIN, TOOL, PandaKinematics, urdf_path
 
 log = logging.getLogger("lila.panda")
-from .kinematics import ARM, DQ_MAX, FINGERS, HOME, Q_MAX, Q_MIN, TOOL, PandaKinematics, urdf_path
 
 #: where the light comes from (a direction, world frame): nearly overhead, so the hand's
 #: shadow falls on the table under it

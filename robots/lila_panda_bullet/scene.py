@@ -24,8 +24,8 @@ from lila_core.view import Opening, Part, Seen, TaskSheet
 
 from . import objects as obj
 from .config import BreakfastConfig
-from .robot import ANGLED_VIEW, TOP_VIEW
 from .language import ANNOTATIONS, REQUESTS
+from .robot import ANGLED_VIEW, TOP_VIEW
 
 TASKS = ("pick-banana", "pick-fruit-basket", "pick-cereal", "pour-cereal", "pour-coffee")
 #: tool orientation pointing down with the fingers closing along world y; R_X for closing along world x
