@@ -179,6 +179,11 @@ def test_a_range_stick_covers_more_of_the_stick_than_the_scale_on_the_same_netwo
     assert not np.allclose(b.decode(q, np.full((1, 2), 0.7), emb), a.decode(q, np.full((1, 2), 0.7), emb))
     with pytest.raises(LilaError, match="latent dim 2|latent-dim 2"):
         Trainer(ds, bank_for(ds), Recipe(latent_dim=3, stick="range", epochs=1))
+    meta = json.loads((tmp_path / "range" / "model.json").read_text())
+    meta["stick_map"]["tasks"]["raise"]["reach"][3] = float("nan")
+    (tmp_path / "range" / "model.json").write_text(json.dumps(meta))
+    with pytest.raises(LilaError, match="stick_map"):  # a corrupt map is refused when the model loads
+        TrainedModel.from_folder(tmp_path / "range")
 
 
 @pytest.mark.parametrize("arch", ["lila-odd", "nolang-odd"])
