@@ -8,12 +8,12 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from lila_study import controlspace as cs
+from lila_study.inspection import expert_path, measure_path
 
 from lila_core import Command, Controller, Subgoal
 from lila_core.assemble import robot_and_scene
 from lila_core.plugins import registry
-from lila_study import controlspace as cs
-from lila_study.inspection import expert_path, measure_path
 
 BUNDLED = Path(__file__).resolve().parents[1] / "robots" / "lila_panda_bullet" / "models"
 
@@ -51,7 +51,8 @@ TILTED = (math.sin(1.1), 0.0, 0.0, math.cos(1.1))  # 2.2 rad about x
 
 
 def _pour() -> list[Subgoal]:
-    return [Subgoal("move", (0.5, 0.0, 0.3), UP), Subgoal("move", (0.5, 0.0, 0.2), UP), Subgoal("grasp", (0.5, 0.0, 0.2)),
+    return [Subgoal("move", (0.5, 0.0, 0.3), UP), Subgoal("move", (0.5, 0.0, 0.2), UP),
+            Subgoal("grasp", (0.5, 0.0, 0.2)),
             Subgoal("move", (0.5, 0.0, 0.35), UP), Subgoal("move", (0.5, 0.3, 0.3), UP),
             Subgoal("move", (0.5, 0.3, 0.3), TILTED), Subgoal("move", (0.5, 0.3, 0.3), UP)]
 
@@ -182,13 +183,33 @@ def test_lila_inspect_measures_the_bundled_model(cli, tmp_path):
     assert measured["carry"]["own"] > 0.5  # the demonstration itself carries toward the basket
 
 
+def test_models_rank_by_their_worst_task():
+    """A model that is excellent on one task and folded on another ranks below one that is good on both: a
+    model must serve every task. Reversibility counts negated; a missing stick_coverage counts 0."""
+    from lila_study.inspection import rank
+
+    def row(rev: float, rest: float = 0.9) -> dict:
+        return {"all": {"reach": rest, "reversibility": rev, "consistency": rest, "alignment": rest,
+                        "linearity": rest}}
+
+    results = {"uneven": {"expert": {"a": row(-1.0, 1.0), "b": row(0.3)}, "stick_coverage": {"a": 1.0, "b": 1.0}},
+               "even": {"expert": {"a": row(-0.8), "b": row(-0.8)}, "stick_coverage": {"a": 0.9, "b": 0.9}},
+               "unrecorded": {"expert": {"a": row(-0.8), "b": row(-0.8)}, "stick_coverage": None}}
+    ranked = rank(results, "expert")
+    assert [r["model"] for r in ranked] == ["even", "unrecorded", "uneven"]
+    assert ranked[0]["score"] == pytest.approx((0.9 * 4 + 0.8 + 0.9) / 6)
+    assert ranked[2]["worst_task"] == "b" and ranked[2]["tasks"]["a"] == pytest.approx(1.0)
+
+
 @pytest.mark.slow
 def test_lila_inspect_gives_the_geometry_of_several_models_and_their_spread(cli, tmp_path):
     res = cli("lila", "inspect", f"{BUNDLED}/lila", f"{BUNDLED}/nolang", "--scene", "breakfast", "--tasks",
               "pick-banana", "--layouts", "1", "--out", str(tmp_path), "--json", timeout=300)
     assert res.returncode == 0, res.stderr
     out = json.loads(res.stdout)
-    assert set(out) == {"models", "spread"} and len(out["models"]) == 2
+    assert set(out) == {"models", "spread", "ranking"} and len(out["models"]) == 2
+    assert sorted(r["model"] for r in out["ranking"]) == sorted(out["models"])
+    assert out["ranking"][0]["score"] >= out["ranking"][1]["score"]
     for result in out["models"].values():
         whole = result["expert"]["pick-banana"]["all"]
         assert -1 <= whole["reversibility"] <= 1 and 0 <= whole["scaling"] <= 1 and whole["linearity"] <= 1
@@ -205,7 +226,8 @@ def test_lila_inspect_gives_the_geometry_of_several_models_and_their_spread(cli,
 
 
 @pytest.mark.slow
-@pytest.mark.xfail(strict=True, raises=AssertionError, reason="issue 32's target: the bundled LILA's median reversibility along the "
+@pytest.mark.xfail(strict=True, raises=AssertionError,
+                   reason="issue 32's target: the bundled LILA's median reversibility along the "
                    "expert's path (1 layout) is -0.17 (pick-banana), +0.04 (basket), -0.28 (cereal), -0.32, -0.28 "
                    "(pours); no-language's -0.90, -0.92, -0.75, -0.74, -0.80")
 def test_the_bundled_lila_undoes_a_motion_with_the_opposite_input(cli):

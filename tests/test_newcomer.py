@@ -12,16 +12,16 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-
 from conftest import BIN, read_steps, run, write_trace
+from lila_latent.controller import LearnedConfig, LilaController
+from lila_sbert.grounding import SbertConfig, SbertGrounding
+
 from lila_core import InputDevice, InputFrame
 from lila_core.assemble import robot_and_scene
 from lila_core.display import EMPTY_WIDTH, NO_MODES
 from lila_core.loop import ControlLoop, LoopOptions
 from lila_core.plugins import PluginManager
 from lila_core.session import MemoryLog
-from lila_latent.controller import LearnedConfig, LilaController
-from lila_sbert.grounding import SbertConfig, SbertGrounding
 
 BUNDLED = Path(__file__).resolve().parents[1] / "robots" / "lila_panda_bullet" / "models"
 
@@ -171,7 +171,8 @@ def test_the_keyboard_on_a_windowless_panda_opens_the_page_and_says_how_it_ended
                             timeout=90)
     os.close(slave)
     os.close(master)
-    assert logged.returncode == 0 and re.search(r"operator page: http://127\.0\.0\.1:\d+/", logged.stderr), logged.stderr
+    assert logged.returncode == 0, logged.stderr
+    assert re.search(r"operator page: http://127\.0\.0\.1:\d+/", logged.stderr), logged.stderr
 
     status, said = at_terminal([*args, "--ui", "none", "--instruction", "put the banana in the basket",
                                 "--duration", "1", "--log", str(tmp_path / "b")])
@@ -282,9 +283,10 @@ def test_the_status_line_gives_way_to_typing_and_log_lines_clear_it_first():
     import io
     import logging
 
+    from lila_terminal.status import StatusLine
+
     from lila_core.cli.common import _LineFormatter
     from lila_core.display import TERMINAL
-    from lila_terminal.status import StatusLine
 
     class Terminal(io.StringIO):
         def isatty(self) -> bool:
@@ -313,7 +315,8 @@ def test_the_status_line_gives_way_to_typing_and_log_lines_clear_it_first():
 @pytest.mark.slow
 def test_a_missed_grasp_and_a_mode_key_without_modes_are_said(cli, tmp_path):
     """At home the Panda's hand is high above the table: closing it grasps nothing, and the terminal says so once
-    the fingers have met; the LILA controller has no modes, so the mode key is answered (the keyboard's banner says so too)."""
+    the fingers have met; the LILA controller has no modes, so the mode key is answered (the keyboard's banner says
+    so too)."""
     events = {0: ["gripper"], 40: ["mode"], 50: ["gripper"]}
     trace = write_trace(tmp_path / "t.jsonl", [{"t": i * 0.05, "axes": [0.0, 0.0], "events": events.get(i, [])}
                                                for i in range(61)])
@@ -330,9 +333,9 @@ def test_a_missed_grasp_and_a_mode_key_without_modes_are_said(cli, tmp_path):
 
 def test_the_page_shows_the_table_from_above_beside_the_camera():
     """The Panda's frames: the angled view, and a square view from straight above to its right (off: one view)."""
-    from lila_core.plugins import registry
-
     from lila_panda_bullet.robot import PLUMB
+
+    from lila_core.plugins import registry
 
     robot, scene, _ = robot_and_scene(registry(), "breakfast", None)
     try:
@@ -355,9 +358,9 @@ def test_the_page_shows_the_table_from_above_beside_the_camera():
 
 
 def test_the_view_from_above_says_the_hand_s_height_and_follows_it():
-    from lila_core.plugins import registry
-
     from lila_panda_bullet.robot import draw_height
+
+    from lila_core.plugins import registry
 
     frames = []
     for z in (0.49, 0.49, 0.06):
@@ -381,8 +384,9 @@ def test_the_page_s_frames_after_a_reset_show_the_objects_where_they_are():
     objects and makes them again, and PyBullet hands their ids back in another order: a mirror that only
     counted bodies drew the banana where the basket is, on every other reset (two newcomers saw the layout
     alternate). Each frame is the world as the robot's own renderer draws it, reset after reset."""
-    from lila_core.plugins import registry
     from lila_panda_bullet import objects as obj
+
+    from lila_core.plugins import registry
 
     robot, scene, _ = robot_and_scene(registry(), "breakfast", None)
     mirror = robot.renderer()
@@ -460,8 +464,8 @@ def _cosine(a: np.ndarray, b: np.ndarray) -> float:
 def test_opposite_keys_move_the_hand_opposite_ways_with_the_bundled_model(keys_from_home):
     """A newcomer's first test of a key is its opposite: from home, with "put the banana in the basket", 2 s of
     Up take the hand out, 2 s of Down back, their motions more than 104 degrees apart (the threshold set before
-    today's model, which measures 116; the bundled model is trained with --reverse, docs/lila.md). Before --reverse, both lowered the hand toward the basket (cosine
-    +0.29 between their displacements)."""
+    today's model, which measures 116; the bundled model is trained with --reverse, docs/lila.md). Before
+    --reverse, both lowered the hand toward the basket (cosine +0.29 between their displacements)."""
     up, down = keys_from_home["up"], keys_from_home["down"]
     assert up[0] > 0.15 and down[0] < -0.15, keys_from_home
     assert _cosine(up, down) < -0.25, keys_from_home
@@ -483,9 +487,9 @@ def test_an_opposite_key_undoes_a_key_with_the_bundled_model(keys_from_home):
 def test_the_pictures_show_which_way_the_fingers_close():
     """A bar through the plumb line's foot along the fingers' closing axis: turning the wrist a quarter turn
     turns the bar a quarter turn in the view from above (a newcomer's fingers kept closing along the banana)."""
-    from lila_core.plugins import registry
-
     from lila_panda_bullet.robot import PLUMB
+
+    from lila_core.plugins import registry
 
     robot, scene, _ = robot_and_scene(registry(), "breakfast", None)
     angles = []
