@@ -226,15 +226,17 @@ def test_lila_inspect_gives_the_geometry_of_several_models_and_their_spread(cli,
 
 
 @pytest.mark.slow
-@pytest.mark.xfail(strict=True, raises=AssertionError,
-                   reason="issue 32's target: the bundled LILA's median reversibility along the "
-                   "expert's path (1 layout) is -0.17 (pick-banana), +0.04 (basket), -0.28 (cereal), -0.32, -0.28 "
-                   "(pours); no-language's -0.90, -0.92, -0.75, -0.74, -0.80")
 def test_the_bundled_lila_undoes_a_motion_with_the_opposite_input(cli):
+    """Issue 32's targets for the bundled LILA: along the expert's path the opposite input undoes a motion
+    (median reversibility ≤ −0.8 on every task), and the stick stays on latents its training produced
+    (stick_coverage ≥ 0.9 on every task). The model before (recipe ours) measured −0.17 (pick-banana), +0.04
+    (basket), −0.28 (cereal), −0.32, −0.28 (pours), and no coverage record."""
     res = cli("lila", "inspect", f"{BUNDLED}/lila", "--scene", "breakfast", "--layouts", "1", "--json", timeout=300)
     if res.returncode != 0:
         pytest.fail(res.stderr)  # a crash is a failure, never the expected shortfall
-    assert all(by["all"]["reversibility"] <= -0.8 for by in json.loads(res.stdout)["expert"].values())
+    out = json.loads(res.stdout)
+    assert all(by["all"]["reversibility"] <= -0.8 for by in out["expert"].values())
+    assert out["stick_coverage"] is not None and all(c >= 0.9 for c in out["stick_coverage"].values())
 
 
 def test_lila_inspect_refuses_what_it_cannot_measure(cli, tmp_path):

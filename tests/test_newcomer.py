@@ -438,22 +438,24 @@ def test_a_mirror_ends_at_once_beside_another():
 
 @pytest.fixture(scope="module")
 def keys_from_home(tmp_path_factory: pytest.TempPathFactory) -> dict[str, np.ndarray]:
-    """The hand's displacement (m) after 2 s of Up, and after 2 s of Down, each from home with "put the banana in
-    the basket" and the bundled LILA model (then 0.5 s still). A failed session raises a RuntimeError, not an
-    assertion, so a test that expects to fail on the model's keys does not hide it."""
-    moved = {}
-    for key, axes in {"up": [0.0, 1.0], "down": [0.0, -1.0]}.items():
-        folder = tmp_path_factory.mktemp(key)
-        trace = write_trace(folder / "trace.jsonl", [{"t": round(i * 0.05, 2), "axes": axes if i < 40 else
-                                                      [0.0, 0.0]} for i in range(50)])
+    """The hand's path (m, one row per step) over 2 s of Up, over 2 s of Down, and over 2 s of Up then 2 s of
+    Down, each from home with "put the banana in the basket" and the bundled LILA model (then 0.5 s still). A
+    failed session raises a RuntimeError, not an assertion, so a test that expects to fail on the model's keys
+    does not hide it."""
+    paths = {}
+    keys = {"up": [[0.0, 1.0]] * 40, "down": [[0.0, -1.0]] * 40, "up-down": [[0.0, 1.0]] * 40 + [[0.0, -1.0]] * 40}
+    for name, held in keys.items():
+        folder = tmp_path_factory.mktemp(name)
+        frames = held + [[0.0, 0.0]] * 10
+        trace = write_trace(folder / "trace.jsonl",
+                            [{"t": round(i * 0.05, 2), "axes": a} for i, a in enumerate(frames)])
         res = run("lila-run", "--robot", "panda-bullet", "--input", "replay", "--set", f"input.path={trace}",
-                  "--instruction", "put the banana in the basket", "--fast", "--duration", "2.5", "--ui", "none",
-                  "--set", "log.pictures=false", "--log", str(folder / "s"), timeout=300)
+                  "--instruction", "put the banana in the basket", "--fast", "--duration", f"{len(frames) * 0.05:g}",
+                  "--ui", "none", "--set", "log.pictures=false", "--log", str(folder / "s"), timeout=300)
         if res.returncode != 0:
             raise RuntimeError(res.stderr)
-        ee = np.array([r["ee"] for r in read_steps(folder / "s")])
-        moved[key] = ee[-1] - ee[0]
-    return moved
+        paths[name] = np.array([r["ee"] for r in read_steps(folder / "s")])
+    return {**paths, "up_moved": paths["up"][-1] - paths["up"][0], "down_moved": paths["down"][-1] - paths["down"][0]}
 
 
 def _cosine(a: np.ndarray, b: np.ndarray) -> float:
@@ -464,24 +466,23 @@ def _cosine(a: np.ndarray, b: np.ndarray) -> float:
 def test_opposite_keys_move_the_hand_opposite_ways_with_the_bundled_model(keys_from_home):
     """A newcomer's first test of a key is its opposite: from home, with "put the banana in the basket", 2 s of
     Up take the hand out, 2 s of Down back, their motions more than 104 degrees apart (the threshold set before
-    today's model, which measures 116; the bundled model is trained with --reverse, docs/lila.md). Before
-    --reverse, both lowered the hand toward the basket (cosine +0.29 between their displacements)."""
-    up, down = keys_from_home["up"], keys_from_home["down"]
-    assert up[0] > 0.15 and down[0] < -0.15, keys_from_home
-    assert _cosine(up, down) < -0.25, keys_from_home
+    the model trained with --reverse measured 116). Before --reverse, both lowered the hand toward the basket
+    (cosine +0.29 between their displacements)."""
+    up, down = keys_from_home["up_moved"], keys_from_home["down_moved"]
+    assert up[0] > 0.15 and down[0] < -0.15, (up, down)
+    assert _cosine(up, down) < -0.25, (up, down)
 
 
 @pytest.mark.slow
-@pytest.mark.xfail(strict=True, raises=AssertionError, reason=(
-    "today's bundled model: Up moves the hand (+0.31, -0.32, -0.07) m, Down (-0.27, -0.09, +0.20) m, so Up lowers "
-    "it 7 cm (10 asked) and the two are 116 degrees apart (120 asked; the model before gave 141)"))
 def test_an_opposite_key_undoes_a_key_with_the_bundled_model(keys_from_home):
-    """Down undoes Up, as a newcomer trying a key and then its opposite expects: 2 s of Up from home take the
-    hand out and down, 2 s of Down back and up, their motions more than 120 degrees apart (the property as this
-    test first asked it, before it was loosened twice to fit the regenerated models)."""
-    up, down = keys_from_home["up"], keys_from_home["down"]
-    assert up[0] > 0.15 and up[2] < -0.1 and down[0] < -0.15 and down[2] > 0.1, keys_from_home
-    assert _cosine(up, down) < -0.5, keys_from_home
+    """Down undoes Up, as a newcomer trying a key and then its opposite expects (issue 32's property): from home,
+    the first half second of Up and of Down move the hand opposite ways (cosine ≤ −0.8), and 2 s of Up then 2 s of
+    Down bring the hand back to the height it started at (within 2 cm, after Up moved it at least 5 cm)."""
+    first = 10  # steps: half a second at the loop's 20 Hz
+    up, down, both = keys_from_home["up"], keys_from_home["down"], keys_from_home["up-down"]
+    assert _cosine(up[first] - up[0], down[first] - down[0]) <= -0.8, (up[first] - up[0], down[first] - down[0])
+    assert np.linalg.norm(both[40] - both[0]) >= 0.05, both[40] - both[0]
+    assert abs(both[-1][2] - both[0][2]) <= 0.02, (both[0], both[40], both[-1])
 
 
 def test_the_pictures_show_which_way_the_fingers_close():
