@@ -84,6 +84,7 @@ MODELS := robots/lila_panda_bullet/models
 DEMOS := build/models
 CANDIDATES ?= 5
 models: $(VENV)/.installed
+	@test $(CANDIDATES) -ge 2 || { echo "make models: CANDIDATES=$(CANDIDATES): give 2 or more (they are ranked)" >&2; exit 2; }
 	@start=$$(date +%s); set -e; \
 	rm -rf $(DEMOS); \
 	for k in $$(seq 0 $$(( $(CANDIDATES) - 1 ))); do \

@@ -184,6 +184,11 @@ def test_a_range_stick_covers_more_of_the_stick_than_the_scale_on_the_same_netwo
     (tmp_path / "range" / "model.json").write_text(json.dumps(meta))
     with pytest.raises(LilaError, match="stick_map"):  # a corrupt map is refused when the model loads
         TrainedModel.from_folder(tmp_path / "range")
+    from lila_models.stick import StickMap
+
+    for broken in ({**meta["stick_map"], "sectors": 0}, {**meta["stick_map"], "tasks": []}, {"kind": "range"}):
+        with pytest.raises(LilaError, match="stick_map"):
+            StickMap(broken)
 
 
 @pytest.mark.parametrize("arch", ["lila-odd", "nolang-odd"])

@@ -117,8 +117,8 @@ def add_recipe_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--schedule", choices=["cosine", "constant"], help="learning-rate schedule (default cosine)")
     p.add_argument("--stick", choices=["scale", "range"],
                    help="where the stick sends the decoder: scale (±1 is the 95th percentile of |z|, the paper's) or "
-                        "range (each task's latents whitened, the stick reaching as far as they go in each "
-                        "direction; latent dim 2) (default scale)")
+                        "range (each task's latents whitened, the stick's rim at their median radius in each "
+                        "direction, never where training put none; latent dim 2) (default scale)")
 
 
 def add(cli) -> None:  # type: ignore[no-untyped-def]

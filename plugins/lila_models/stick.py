@@ -3,11 +3,11 @@
 The paper's mapping scales each stick axis to the 95th percentile of |z| over all tasks. When a task's latents
 fill a thin or one-sided region that puts much of the stick on latents the decoder never saw. The ``range`` map
 (a 2-D latent only) instead whitens each task's latents about the origin (so the stick's centre stays z = 0, a
-stop) and then, per stick direction, reaches the median radius of that task's latents in that direction, and not
-at all where training put none. The median because a latent's radius grows with the window's length as well as
-the motion's speed: full deflection then decodes the typical demonstrated motion over the average window (which
+stop) and then, per stick direction, reaches the median radius of that task's latents in that direction (linearly
+between the 16 directions' centres), and not at all at a direction where training put almost none. The median
+because a latent's radius grows with the window's length as well as the motion's speed: full deflection then decodes the typical demonstrated motion over the average window (which
 is what ``velocity`` converts), where the latents are dense; their 95th percentile is a long window's fast motion,
-where they are sparse (docs/lila.md has the coverage for each choice). A decoder odd in z (``lila-odd``) has seen
+where they are sparse (docs/results.md has the coverage for each choice). A decoder odd in z (``lila-odd``) has seen
 −z wherever it saw z, so its latents are mirrored first.
 
 The map is written into model.json as ``stick_map``; a folder without one decodes by ``latent_scale``.
@@ -58,10 +58,12 @@ class StickMap:
             if data["kind"] != "range":
                 raise ValueError(f"kind {data['kind']!r}")
             self.sectors = int(data["sectors"])
+            if self.sectors < 1 or not isinstance(data["tasks"], dict):
+                raise ValueError("sectors must be ≥ 1 and tasks a mapping")
             self.tasks = {str(t): (np.asarray(v["unwhiten"], dtype=np.float64).reshape(2, 2),
                                    np.asarray(v["reach"], dtype=np.float64).reshape(self.sectors))
                           for t, v in data["tasks"].items()}
-        except (KeyError, TypeError, ValueError) as exc:
+        except (KeyError, TypeError, ValueError, AttributeError) as exc:
             raise LilaError(f"model.json: malformed stick_map ({exc})") from None
         if not self.tasks or not all(np.all(np.isfinite(u)) and np.all(np.isfinite(r)) and np.all(r >= 0)
                                      for u, r in self.tasks.values()):

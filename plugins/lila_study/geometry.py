@@ -159,7 +159,11 @@ def stick_coverage(meta: dict) -> dict[str, float] | None:
     cell. None when the model records neither."""
     given = meta.get("stick_coverage")
     if isinstance(given, dict):
-        return {str(t): float(v) for t, v in given.items()}
+        try:
+            shares = {str(t): float(v) for t, v in given.items()}
+        except (TypeError, ValueError):
+            return None
+        return shares if all(0.0 <= v <= 1.0 for v in shares.values()) else None  # NaN fails too
     support = meta.get("latent_support")
     if not isinstance(support, dict):
         return None
