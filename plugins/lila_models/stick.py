@@ -3,12 +3,13 @@
 The paper's mapping scales each stick axis to the 95th percentile of |z| over all tasks. When a task's latents
 fill a thin or one-sided region that puts much of the stick on latents the decoder never saw. The ``range`` map
 (a 2-D latent only) instead whitens each task's latents about the origin (so the stick's centre stays z = 0, a
-stop) and then, per stick direction, reaches the median radius of that task's latents in that direction (linearly
-between the 16 directions' centres), and not at all at a direction where training put almost none. The median
-because a latent's radius grows with the window's length as well as the motion's speed: full deflection then
-decodes the typical demonstrated motion over the average window (which is what ``velocity`` converts), where the latents are dense; their 95th percentile is a long window's fast motion,
-where they are sparse (docs/results.md has the coverage for each choice). A decoder odd in z (``lila-odd``) has seen
-−z wherever it saw z, so its latents are mirrored first.
+stop) and then, per stick direction, reaches the median radius of that task's latents in that direction
+(linearly between the 16 directions' centres), and not at all at a direction where training put almost none.
+The median because a latent's radius grows with the window's length as well as the motion's speed: full
+deflection then decodes the typical demonstrated motion over the average window (which is what ``velocity``
+converts), where the latents are dense; their 95th percentile is a long window's fast motion, where they are
+sparse (docs/results.md has the coverage for each choice). A decoder odd in z (``lila-odd``) has seen −z
+wherever it saw z, so its latents are mirrored first.
 
 The map is written into model.json as ``stick_map``; a folder without one decodes by ``latent_scale``.
 """
