@@ -219,9 +219,10 @@ class Trainer:
         inside the task's support: elsewhere the stick asks the decoder for latents it never saw."""
         axis = np.linspace(-1.0, 1.0, COVERAGE_GRID)
         stick = np.stack(np.meshgrid(*(axis,) * len(scale), indexing="ij"), -1).reshape(-1, len(scale))
+        mapped = StickMap(stick_map) if stick_map else None
         out = {}
         for task, cells in support["cells"].items():
-            z = StickMap(stick_map).latents(stick, [task] * len(stick)) if stick_map else stick * scale
+            z = mapped.latents(stick, [task] * len(stick)) if mapped else stick * scale
             flat = support_cells(z / np.asarray(support["extent"][task]), support["grid"])
             out[task] = float(np.isin(flat, cells).mean())
         return out
