@@ -98,6 +98,23 @@ def test_a_stick_whose_frame_turns_with_the_arm_is_not_consistent(panda):
     assert swirl["alignment_turn_deg"] > ideal["alignment_turn_deg"] + 20  # the best direction wanders
 
 
+def narrow(u, state):  # the stick's y moves the tool a fifth as fast as its x, along the same line
+    return 0.15 * np.array([u[0] + 0.2 * u[1], 0.0, 0.0, 0.0, 0.0, 0.0])
+
+
+def slanted(u, state):  # the stick's y is slow, but a direction of its own
+    return 0.15 * np.array([u[0], 0.25 * u[1], 0.0, 0.0, 0.0, 0.0])
+
+
+def test_span_and_evenness_say_how_much_of_the_stick_a_person_can_steer_with(panda):
+    ideal, line, slow = _along(panda, planar), _along(panda, narrow), _along(panda, slanted)
+    assert ideal["span"] == pytest.approx(1.0, abs=1e-3) and ideal["evenness"] == pytest.approx(1.0, abs=1e-3)
+    assert ideal["speed"] == pytest.approx(0.15, rel=1e-3)  # the full push's pace, m/s
+    assert line["span"] == pytest.approx(0.0, abs=1e-3)  # every input moves the tool along one line
+    assert slow["span"] == pytest.approx(0.25, abs=1e-3) and slow["evenness"] == pytest.approx(0.25, abs=1e-3)
+    assert line["reversibility"] == pytest.approx(-1.0, abs=1e-3)  # the other numbers cannot see either
+
+
 def test_the_probe_covers_the_stick_and_one_axis_both_ways():
     two, one = geometry.probe_inputs(2), geometry.probe_inputs(1)
     assert two.shape == (geometry.DIRECTIONS, len(geometry.MAGNITUDES), 2) and one.shape == (2, 5, 1)

@@ -15,6 +15,11 @@ Jacobian, rotations weighted as everywhere in the inspection (0.1 m per rad). Fr
   input; 1: an input does the same thing a moment later;
 - **linearity**: the R² of one linear stick-to-twist map fitted over ``STRETCH_S`` of a path's states: how well
   a fixed rule "this input moves the tool that way" describes a stretch of the task;
+- **span**: the second singular value over the first of the state's linear stick-to-twist fit (at ``PROBE``): 1
+  when the stick's two axes move the tool equally fast in perpendicular directions, 0 when every input moves it
+  along one line (a second axis that adds nothing a person could steer with);
+- **evenness**: the slowest direction's twist over the fastest's at full deflection: how much of the stick is
+  slow; **speed**: the median direction's weighted twist at full deflection (m/s), the pace a full push gives;
 - **stick_coverage** (of the model, per task): the share of the stick's range whose latents the training
   produced (:func:`stick_coverage`).
 """
@@ -96,6 +101,9 @@ class Shape:
     scaling: float
     alignment: float
     best_direction: float  # rad around the stick
+    span: float = math.nan
+    evenness: float = math.nan
+    speed: float = math.nan
     consistency: float = math.nan
     alignment_turn_deg: float = math.nan
     linearity: float = math.nan
@@ -109,11 +117,27 @@ def shape(tw: np.ndarray, need: np.ndarray) -> Shape:
     reversibility = _median(_cos(at[:half], at[half:2 * half])) if half else math.nan
     norms = np.linalg.norm(tw, axis=-1)
     scaling = float(np.mean(np.all(np.diff(norms, axis=1) > _STILL, axis=1)))
+    span, evenness, speed = _spread(at, norms[:, -1])
     toward = _cos(at, np.broadcast_to(need, at.shape))
     if not np.any(np.isfinite(toward)):  # the stick moves nothing here, or nothing is needed: no best direction
-        return Shape(reversibility, scaling, math.nan, math.nan)
+        return Shape(reversibility, scaling, math.nan, math.nan, span, evenness, speed)
     best = int(np.argmax(np.where(np.isfinite(toward), toward, -np.inf)))
-    return Shape(reversibility, scaling, float(toward[best]), 2 * math.pi * best / len(at))
+    return Shape(reversibility, scaling, float(toward[best]), 2 * math.pi * best / len(at), span, evenness, speed)
+
+
+def _spread(at: np.ndarray, full: np.ndarray) -> tuple[float, float, float]:
+    """span, evenness and speed of one state's twists ``at`` (directions, 6) at ``PROBE`` and their norms at full
+    deflection ``full`` (directions,); span only for a 2-axis probe (DIRECTIONS inputs)."""
+    speed = float(np.median(full))
+    if full.max() <= _STILL:  # the stick moves nothing here
+        return math.nan, math.nan, speed
+    evenness = float(full.min() / full.max())
+    if len(at) != DIRECTIONS:
+        return math.nan, evenness, speed
+    stick = probe_inputs(2)[:, MAGNITUDES.index(PROBE)]
+    fit, *_ = np.linalg.lstsq(stick, at, rcond=None)  # (2, 6): the stick's two axes as twists
+    sv = np.linalg.svd(fit, compute_uv=False)
+    return float(sv[1] / sv[0]), evenness, speed
 
 
 def along(shapes: list[Shape], probes: list[np.ndarray], steps: list[int], inputs: np.ndarray,
@@ -140,7 +164,8 @@ def along(shapes: list[Shape], probes: list[np.ndarray], steps: list[int], input
             shapes[i].linearity = 1.0 - float(np.sum((Y - X @ fit) ** 2)) / total
 
 
-FIELDS = ("reversibility", "consistency", "scaling", "alignment", "alignment_turn_deg", "linearity")
+FIELDS = ("reversibility", "consistency", "scaling", "alignment", "alignment_turn_deg", "linearity", "span",
+          "evenness", "speed")
 
 
 def summary(shapes: list[Shape]) -> dict[str, float | None]:

@@ -255,14 +255,15 @@ def text(result: dict) -> str:
         lines.append(f"along {WHERE[source]}:" if source != "study" else f"at {WHERE[source]}:")
         lines.append(f"  {'task':18} {'phase':9} {'states':>6} {'reach':>6} {'stuck':>6} {'pos cm':>7} "
                      f"{'ang °':>6} {'σmin':>6} {'cond':>6} {'cover':>6} {'own':>5} {'rev':>6} {'cons':>5} "
-                     f"{'scale':>5} {'align':>5} {'lin':>5}")
+                     f"{'scale':>5} {'align':>5} {'lin':>5} {'span':>5} {'even':>5} {'m/s':>5}")
         for task, by_phase in result[source].items():
             for phase, c in by_phase.items():
                 lines.append(f"  {task:18} {phase:9} {c['states']:6d} {c['reach']:6.2f} {c['stuck']:6.0%} "
                              f"{c['position_cm']:7.1f} {c['angle_deg']:6.0f} {_f(c['sigma_min'], 3):>6} "
                              f"{_f(c['condition'], 1):>6} {_f(c['coverage']):>6} {_f(c.get('own')):>5} "
                              f"{_f(c.get('reversibility')):>6} {_f(c.get('consistency')):>5} "
-                             f"{_f(c.get('scaling')):>5} {_f(c.get('alignment')):>5} {_f(c.get('linearity')):>5}")
+                             f"{_f(c.get('scaling')):>5} {_f(c.get('alignment')):>5} {_f(c.get('linearity')):>5} "
+                             f"{_f(c.get('span')):>5} {_f(c.get('evenness')):>5} {_f(c.get('speed')):>5}")
     if result.get("stick_coverage"):
         lines.append("stick coverage of the training latents: " + ", ".join(
             f"{t} {_f(v)}" for t, v in result["stick_coverage"].items()))
