@@ -2,7 +2,14 @@
 from __future__ import annotations
 
 from abc import ABC, abstractmethod
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
+from typing import TYPE_CHECKING
+
+if TYPE_CHECKING:
+    from .grounding import Grounding
+    from .practice import Practice, World
+    from .safety import SafetyConfig
 
 #: Events the core acts on; devices may emit others, which are logged.
 CORE_EVENTS = frozenset({"gripper", "mode", "reset", "stop", "enable"})
@@ -33,6 +40,9 @@ class InputDevice(ABC):
     #: True: the device looks at the session (a simulated person): before each ``read`` its ``PersonView`` is
     #: shown what a person at the robot sees now (``look()``, ``task``, ``sheet()``)
     watches: bool = False
+    #: simulated seconds the device practises the method before a session (a simulated person); 0: it does not,
+    #: and ``practise`` is never called
+    practice_s: float = 0.0
 
     def open(self) -> None:
         """Acquire the device. Raise :class:`lila_core.LilaError` with a clear message when it is missing."""
@@ -47,3 +57,21 @@ class InputDevice(ABC):
     def controls(self) -> list[str]:
         """What each key or button does, for the banner a person sees at the start of a session."""
         return []
+
+    def practise(self, make_world: Callable[[], World], grounding: Grounding | None, seed: int,
+                 safety: SafetyConfig | None = None, tasks: Sequence[str] | None = None) -> Practice:
+        """Practise the method for ``practice_s`` of simulated time before the session, in worlds of the device's
+        own (``make_world`` builds one; the session's world is never handed over), on ``tasks`` (None: every task
+        of the scene) under ``safety``; say where the time went. Called only when ``practice_s`` > 0 and the robot
+        can be reset (never beside a real arm)."""
+        from .practice import Practice
+
+        return Practice()
+
+    def experience(self) -> dict | None:
+        """What practice taught, for a study that practises once per person and method and hands it to each
+        episode's fresh device of the same person (``recall``); None: nothing to hand on."""
+        return None
+
+    def recall(self, experience: dict) -> None:
+        """Take back what ``experience`` gave, before an episode."""

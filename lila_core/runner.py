@@ -133,12 +133,12 @@ def _practise(setup: Setup, robot, device, grounding) -> None:  # type: ignore[n
     """A simulated person practises the method on the same scene first, in headless worlds of its own built from
     the setup, under its safety settings (simulated time, before the session's first step). Never beside a
     robot that cannot be reset: a real arm is never practised on, nor a second connection opened to it."""
-    if not getattr(device, "practice_s", 0) or setup.scene is None:
+    if not device.practice_s or setup.scene is None:
         return
-    if not getattr(robot, "can_teleport", True):
+    if not robot.can_teleport:
         log.warning("the simulated person does not practise beside a robot that cannot be reset (a real arm)")
         return
-    from .practice import World, practise
+    from .practice import World
 
     headless = setup.robot.config.model_copy(update={"headless": True}) if hasattr(setup.robot.config, "headless") \
         else setup.robot.config
@@ -153,7 +153,7 @@ def _practise(setup: Setup, robot, device, grounding) -> None:  # type: ignore[n
     log.info("the simulated person practises with the method first (%.0f s of simulated time, in a world of its "
              "own)", device.practice_s)
     task = setup.session.task  # a session that names its task is practised on it; otherwise on every task
-    done = practise(device, world, grounding, setup.session.seed or 0, setup.safety, [task] if task else None)
+    done = device.practise(world, grounding, setup.session.seed or 0, setup.safety, [task] if task else None)
     log.info("the simulated person practised for %.0f s of simulated time (%.1f s)", done.used_s,
              time.perf_counter() - started)
 

@@ -72,6 +72,9 @@ def test_every_public_interface_method_is_documented(name):
     methods = [signature(f) for n, f in vars(cls).items() if not n.startswith("_") and inspect.isfunction(f)]
     missing = [m for m in methods if f"`{m}`" not in body]
     assert not missing, f"{name}: {missing} not in its section of docs/interfaces.md"
+    declared = [a for a in vars(cls).get("__annotations__", {}) if not a.startswith("_")]  # optional attributes
+    undocumented = [a for a in declared if f"`{a}`" not in body and f"`{a} = " not in body]
+    assert not undocumented, f"{name}: attributes {undocumented} not in its section of docs/interfaces.md"
 
 
 def test_readme_starts_with_the_two_commands():

@@ -185,11 +185,14 @@ def _forbid(monkeypatch, calls):
     from lila_latent.controller import LearnedController
     from lila_panda_bullet.scene import BreakfastScene
 
-    def from_the_person() -> bool:  # anywhere up the stack: the plugin, or core code it called
-        frame = sys._getframe(2)
+    def from_the_person() -> bool:  # up the stack: the plugin, or core code it called; not the loop's own
+        frame = sys._getframe(2)  # scoring in a practice world the plugin runs (the loop's frame comes first)
         while frame is not None:
-            if "lila_simuser" in frame.f_code.co_filename:
+            name = frame.f_code.co_filename
+            if "lila_simuser" in name:
                 return True
+            if name.endswith(str(Path("lila_core", "loop.py"))):
+                return False
             frame = frame.f_back
         return False
 

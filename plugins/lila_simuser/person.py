@@ -67,7 +67,12 @@ class SimPerson(InputDevice):
     def attach(self, view: PersonView) -> None:
         self.view = view
 
-    # -- what practice leaves, for a study that runs practice once per person and method -------------------------
+    # -- practice, and what it leaves for a study that runs practice once per person and method ------------------
+    def practise(self, make_world, grounding, seed, safety=None, tasks=None):  # type: ignore[no-untyped-def]
+        from .practice import practise
+
+        return practise(self, make_world, grounding, seed, safety, tasks)
+
     def experience(self) -> dict:
         return {**self.model.state(), "tried": sorted(self.tried, key=str)}
 

@@ -188,13 +188,11 @@ def practice(m: int, user: int) -> tuple[dict | None, dict]:
     ``order``). None learned: a user that does not practise. The same person (one seed per user) practises every
     method on the tasks its episodes will ask, each an equal share; a pure function of (method, model, user,
     seed)."""
-    from lila_core.practice import practise
-
     w = _worker
     plan, registry = w["plan"], w["registry"]
     seed = int(np.random.default_rng([plan.seed, user, 10**6]).integers(2**31))  # a stream no task's seed shares
     device = _person(registry, plan, seed)
-    if not getattr(device, "practice_s", 0):
+    if not device.practice_s:
         return None, {"practice_s_by_task": {}, "order": []}
     from lila_core.assemble import robot_and_scene
     from lila_core.practice import World
@@ -206,7 +204,7 @@ def practice(m: int, user: int) -> tuple[dict | None, dict]:
         return World(robot, scene, prepared.controller)
 
     tasks = list(dict.fromkeys(plan.tasks[t] for u, t, _ in trials(plan) if u == user))
-    done = practise(device, world, prepared.grounding, seed, tasks=tasks)
+    done = device.practise(world, prepared.grounding, seed, tasks=tasks)
     return device.experience(), {"practice_s_by_task": done.by_task, "order": done.order}
 
 
