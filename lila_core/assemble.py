@@ -24,7 +24,7 @@ def robot_and_scene(registry: Registry, scene_name: str | None, robot_name: str 
     robot_section = build_section(registry, "robot", "robots",
                                   {"type": robot_name, "headless": True, **(robot_config or {})})
     robot = robot_section.build()
-    if not getattr(robot, "can_teleport", True):  # the tools run in simulated time, many worlds at once
+    if not robot.can_teleport:  # the tools run in simulated time, many worlds at once
         robot.close()
         raise ConfigError(f"--robot: {robot_name!r} is a real arm; this tool runs simulated worlds in simulated "
                           "time (use a simulator, e.g. panda-bullet)")

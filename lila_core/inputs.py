@@ -4,7 +4,7 @@ from __future__ import annotations
 from abc import ABC, abstractmethod
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 if TYPE_CHECKING:
     from .grounding import Grounding
@@ -40,9 +40,23 @@ class InputDevice(ABC):
     #: True: the device looks at the session (a simulated person): before each ``read`` its ``PersonView`` is
     #: shown what a person at the robot sees now (``look()``, ``task``, ``sheet()``)
     watches: bool = False
+    #: True: the device reads the terminal itself (the keyboard), so the session's instruction console stays off
+    reads_terminal: bool = False
+    #: True: the device types its own instruction (a simulated person's request), so nobody is asked for one
+    types_instructions: bool = False
+    #: the display (a ``register_displays`` name) the device brings when no window shows the arm (the keyboard:
+    #: ``web``, the operator's page), unless the setup turns the page off; None: none
+    default_display: str | None = None
+    #: True only for a labelled ceiling (the oracle): ``attach`` is handed the whole session (``SessionContext``:
+    #: robot, scene, controller), not a person's view. Never set it for a person or a person's device
+    privileged: bool = False
     #: simulated seconds the device practises the method before a session (a simulated person); 0: it does not,
     #: and ``practise`` is never called
     practice_s: float = 0.0
+
+    def attach(self, view: Any) -> None:
+        """Before ``open``: the session's ``PersonView`` (what a person at the robot sees), or the whole
+        ``SessionContext`` for a ``privileged`` device. The default keeps nothing."""
 
     def open(self) -> None:
         """Acquire the device. Raise :class:`lila_core.LilaError` with a clear message when it is missing."""

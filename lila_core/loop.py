@@ -281,7 +281,7 @@ class ControlLoop:
     def _show(self) -> None:
         """Show a watching device's view what a person at the robot sees now (view.Look): the arm, the tool, the
         objects a person can see (``Scene.hidden`` left out), the gripper, the console; the task and its sheet."""
-        if self._view is None or not getattr(self.device, "watches", False):
+        if self._view is None or not self.device.watches:
             return
         state = self.state if self.state is not None else self.robot.state()  # the step's own: read once
         tool = state.ee_pose if state.ee_pose is not None and len(state.ee_pose) else self.robot.forward(state.q)
@@ -294,12 +294,12 @@ class ControlLoop:
         understood = g.task if g is not None and g.accepted else None
         console = "" if g is None else (f"understood: {g.exemplar} ({g.task})" if g.accepted
                                          else f"not understood: {g.reason or 'please rephrase'}")
-        mode = getattr(self.controller, "mode", None)
+        mode = self.controller.mode
         look = Look(t=clock_mod.now(), q=tuple(float(x) for x in state.q),
                     tool=tuple(float(x) for x in np.asarray(tool, dtype=float)), gripper=float(state.gripper),
                     gripper_closed=bool(self.gripper_closed), objects=objects,
                     mode=None if mode is None else str(mode), understood=understood, console=console,
-                    eye=getattr(scene, "viewpoint", None) if scene is not None else None)
+                    eye=scene.viewpoint if scene is not None else None)
         self._view.show(look, task, self._sheets.get(task) if task is not None else None)  # type: ignore[arg-type]
 
     def _deliver(self) -> None:
@@ -327,7 +327,7 @@ class ControlLoop:
         if frame is not None and not _valid_frame(frame):
             self._warn("badframe", f"input device returned {type(frame).__name__}, not an InputFrame; ignored")
             frame = None
-        return frame, not getattr(self.device, "connected", True)
+        return frame, not self.device.connected
 
     # -- the step ------------------------------------------------------------------------------------------
     def _step(self, state: RobotState) -> RobotState:
@@ -347,9 +347,8 @@ class ControlLoop:
             notice = RESET_AT_THE_ARM + (RESET_AT_THE_TERMINAL if self.options.console else "") + RESET_ONLY_STOP
             log.warning(notice)
         events = device_events | posted
-        recover = getattr(self.robot, "recover", None)
-        if "reset" in events and callable(recover):  # the robot's own recovery: on the person's reset only
-            recover()
+        if "reset" in events:  # the robot's own recovery: on the person's reset only
+            self.robot.recover()
         if "stop" in events:
             self.setting_up = None  # STOP is not the moment to lay out the scene
             self.homing = None  # nor to go on driving home
@@ -428,8 +427,7 @@ class ControlLoop:
     def _robot_fault(self) -> None:
         """A robot that stopped a motion itself (``RobotBackend.fault``: a reflex, a limit, with its own error
         text) latches the filter's stop, said once per error; only a reset recovers it."""
-        fault = getattr(self.robot, "fault", None)
-        text = fault() if callable(fault) else None
+        text = self.robot.fault()
         if text:
             if self._safety.latched != "robot_fault":  # a new fault (each one said, even with the same text)
                 self.robot_faults += 1
@@ -442,7 +440,7 @@ class ControlLoop:
         objects back where the session laid them out (scored afresh); a real arm goes home through the filter
         and its objects stay where they are. The instruction is kept, and said: never a shown instruction
         the arm ignores. Returns the state to act on and what was done, in a person's words."""
-        home = getattr(self.robot, "home", None)
+        home = self.robot.home
         objects = ""
         if self.teleports:
             state = self.robot.reset(self.seed)
@@ -613,13 +611,11 @@ class ControlLoop:
         from ``open``)."""
         if self.device_open:
             return
-        attach = getattr(self.device, "attach", None)
-        if callable(attach):
-            if getattr(self.device, "privileged", False):
-                attach(SessionContext(self))
-            else:
-                self._view = PersonView(int(getattr(self.controller, "input_axes", None) or 2))
-                attach(self._view)
+        if self.device.privileged:
+            self.device.attach(SessionContext(self))
+        else:
+            self._view = PersonView(int(self.controller.input_axes or 2))
+            self.device.attach(self._view)
         try:
             self._show()
             self.device.open()
@@ -646,7 +642,7 @@ class ControlLoop:
         """Everything before the first step: the robot, the scene, the controller and the filter, the first
         instruction grounded (and its task set up), the console and the observers started."""
         # a simulator starts from its home pose; an arm that cannot teleport is taken as it is
-        teleports = self.teleports = getattr(self.robot, "can_teleport", True)
+        teleports = self.teleports = self.robot.can_teleport
         state = self.robot.reset(self.seed) if teleports else self.robot.state()
         if self.scene is not None:
             self.scene.reset(self.seed)
@@ -677,7 +673,7 @@ class ControlLoop:
         Returns the state the first step acts on."""
         if not self.options.fast:
             raise LilaError("a stepped session runs in simulated time (options.fast); a real-time one uses run()")
-        if not getattr(self.robot, "can_teleport", True):  # its arm moves in real time, whatever the caller does
+        if not self.robot.can_teleport:  # its arm moves in real time, whatever the caller does
             raise LilaError(f"a stepped session needs a simulator; {type(self.robot).__name__} is a real arm (use "
                             "run(), in real time)")
         self.clock = clock_mod.SimClock()

@@ -96,7 +96,7 @@ def _displays(setup: Setup, robot, device) -> dict[str, Display]:  # type: ignor
         return {}
     shown: dict[str, Display] = {"terminal": terminal.build(terminal.config())}  # type: ignore[union-attr]
     if _no_window(robot, setup):
-        wanted = getattr(device, "default_display", None)
+        wanted = device.default_display
         view = found.find("displays", wanted) if wanted and not setup.ui_off else None
         if view is not None:  # on a free port: nobody asked for it, so it never stops the session over one
             config = view.config()
@@ -177,7 +177,7 @@ def run_session(setup: Setup) -> tuple[dict, Path]:
     """Build robot, scene, input, controller and grounding, run the loop, and return (summary, session folder)."""
     robot = _build(setup.robot, "robot")
     try:
-        if setup.session.fast and not getattr(robot, "can_teleport", True):
+        if setup.session.fast and not robot.can_teleport:
             raise ConfigError(f"session.fast: simulated time needs a simulator; {setup.robot.component.name!r} "
                               "is a real arm and runs in real time (drop --fast)")
         scene = _build(setup.scene, "scene") if setup.scene else None
@@ -193,13 +193,13 @@ def run_session(setup: Setup) -> tuple[dict, Path]:
         _practise(setup, robot, device, grounding)
         displays = _displays(setup, robot, device)
         at_page = any(d.takes_instructions for d in displays.values())  # the person types them on a display
-        person = getattr(device, "types_instructions", False)  # a simulated person types its own
+        person = device.types_instructions  # a simulated person types its own
         s = setup.session
         console = s.console
         if console is None:  # a person at a terminal, with a device that does not read the terminal itself
-            at_terminal = _at_keyboard(s.fast) and not getattr(device, "reads_terminal", False)
+            at_terminal = _at_keyboard(s.fast) and not device.reads_terminal
             # a real arm's reset may be typed there ("reset"), whoever takes the instructions
-            real_arm = not getattr(robot, "can_teleport", True)
+            real_arm = not robot.can_teleport
             console = at_terminal and ((grounding is not None and not at_page and not person) or real_arm)
         options = LoopOptions(control_hz=setup.robot.config.control_hz, fast=s.fast, steps=s.steps,
                               duration_s=s.duration_s, seed=s.seed, task=s.task, instruction=s.instruction,
@@ -211,16 +211,16 @@ def run_session(setup: Setup) -> tuple[dict, Path]:
         try:
             # a missing device is said before anything is asked or written: a device of its own is opened now
             # (the terminal, which the instruction prompt needs as it is, only checked: opened and closed)
-            if not getattr(device, "needs_session", False):
+            if not device.needs_session:
                 loop.open_device()
-                if getattr(device, "reads_terminal", False):
+                if device.reads_terminal:
                     loop.close_device()  # the loop opens it again at the start
             if hub is not None:
                 hub.open()  # a page that cannot serve stops the session here, before anything moves
-            if getattr(controller, "needs_language", False) and not s.instruction and not person and not at_page:
+            if controller.needs_language and not s.instruction and not person and not at_page:
                 if _at_terminal(s.fast):
                     options.instruction = ask_instruction(grounding)
-                elif getattr(device, "reads_terminal", False):  # it takes instructions itself (its banner says how)
+                elif device.reads_terminal:  # it takes instructions itself (its banner says how)
                     log.info("no instruction yet: type one with the device's instruction key; the arm stays still "
                              "until then")
                 elif not console:

@@ -41,7 +41,7 @@ def bench_loop(args: argparse.Namespace) -> int:
         section = build_section(registry, "controller", "controllers", controller_raw)
         controller = section.build()
         grounding = _grounding(registry, section) if args.instruction else None
-        if getattr(controller, "needs_language", False) and grounding is None:
+        if controller.needs_language and grounding is None:
             print(f"lila bench loop: {args.controller!r} needs an instruction; without --instruction every step "
                   "is the zero command, not a decode", file=sys.stderr)
         options = LoopOptions(control_hz=control_hz, fast=True, steps=args.steps, instruction=args.instruction)
