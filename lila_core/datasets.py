@@ -94,13 +94,16 @@ class Dataset:
         """Read and check a dataset; every problem is a LilaError naming the file."""
         folder = Path(folder)
         index_path = folder / "index.json"
-        if not index_path.is_file() and (folder / "meta" / "info.json").is_file():
-            from .lerobot import read  # a LeRobot dataset (a lab's own teleoperation data, or an export)
+        if not index_path.is_file():  # another format a plugin reads (a LeRobot dataset, the original release)
+            from .plugins import registry
 
-            return read(folder)
-        if not index_path.is_file():
-            raise LilaError(f"{folder}: not a dataset (no index.json, nor a LeRobot dataset's meta/info.json); "
-                            f"make one with `lila import-lila` or `lila demos`")
+            formats = registry()
+            for name in formats.names("datasets"):
+                found = formats.get("datasets", name).factory(folder)
+                if found is not None:
+                    return found
+            raise LilaError(f"{folder}: not a dataset (no index.json, and no installed format reads it: "
+                            f"{', '.join(formats.names('datasets')) or 'none'}); make one with `lila demos`")
         index = read_object(index_path)
         if index.get("format") != FORMAT:
             raise LilaError(f"{index_path}: unknown format {index.get('format')!r}; expected {FORMAT}")

@@ -19,11 +19,11 @@ hookspec = pluggy.HookspecMarker(PROJECT)
 hookimpl = pluggy.HookimplMarker(PROJECT)
 
 #: component kinds, in the order ``lila plugins`` lists them; each has a ``register_<kind>`` hook
-KINDS = ("inputs", "robots", "scenes", "groundings", "models", "controllers", "displays")
+KINDS = ("inputs", "robots", "scenes", "groundings", "models", "controllers", "displays", "datasets")
 #: keyword arguments a kind's ``register`` takes beyond ``name, factory, config``
 EXTRAS = {"robots": ("preset",), "models": ("network",)}
 SINGULAR = {"inputs": "input", "robots": "robot", "scenes": "scene", "groundings": "grounding",
-            "models": "model", "controllers": "controller", "displays": "display"}
+            "models": "model", "controllers": "controller", "displays": "display", "datasets": "dataset format"}
 
 
 class Register(Protocol):
@@ -107,6 +107,14 @@ class HookSpecs:
         """Register displays (`lila_core.Display`): what watches a session and talks back, chosen by `ui.type`.
 
         :param register: `register(name, factory, config=Model)`; `factory(config)` returns the display.
+        """
+
+    @hookspec
+    def register_datasets(self, register: Register) -> None:
+        """Register dataset formats that `lila_core.Dataset.load` reads beside its own (a folder without `index.json`).
+
+        :param register: `register(name, factory)`; `factory(folder)` returns a `lila_core.datasets.Dataset`, or
+            None when the folder is not in that format (cheaply: every format is asked in turn).
         """
 
     @hookspec

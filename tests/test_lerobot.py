@@ -1,7 +1,8 @@
-"""LeRobot datasets out and in (lila_core/lerobot.py, `lila export`, docs/ecosystem.md): a round trip through export
-and import keeps what LILA trains on; a session's export has its camera as video on LeRobot's timestamps; and
-LeRobot's own LeRobotDataset loads an export (in a virtual environment of its own, LILA_LEROBOT_PYTHON, which
-.ci/run makes: lerobot pins an older torch; skipped with the reason where it is not there)."""
+"""LeRobot datasets out and in (plugins/lila_data/lerobot.py, `lila export`, docs/ecosystem.md): a round trip
+through export and import keeps what LILA trains on; a session's export has its camera as video on LeRobot's
+timestamps; and LeRobot's own LeRobotDataset loads an export (in a virtual environment of its own,
+LILA_LEROBOT_PYTHON, which .ci/run makes: lerobot pins an older torch; skipped with the reason where it is not
+there)."""
 from __future__ import annotations
 
 import json

@@ -108,7 +108,7 @@ def test_broken_plugin_is_one_line_and_the_rest_work(tmp_path, cli):
     good = next(p for p in listing if p["name"] == "acmegood")
     assert good == {"name": "acmegood", "version": "0.4", "provides": {
         "inputs": ["acme-pad"], "robots": [], "scenes": [], "groundings": [], "models": [], "controllers": [],
-        "displays": []}}
+        "displays": [], "datasets": []}}
     assert "replay" in {p["name"] for p in listing}
 
 

@@ -8,10 +8,10 @@ import pickle
 import numpy as np
 import pytest
 from conftest import LILA_DATA
+from lila_data.release import UnsafePickle, import_release, load_arrays_pickle
 
 from lila_core import LilaError
 from lila_core.datasets import Dataset, Demo
-from lila_core.release import UnsafePickle, import_release, load_arrays_pickle
 
 REAL = LILA_DATA / "lila-demonstrations-mturk"
 needs_data = pytest.mark.skipif(not REAL.is_dir(), reason="real LILA release not present")
@@ -66,7 +66,20 @@ def test_grip_markers_and_states(tmp_path):
     ds = import_release(src)
     demo = ds.demos[0]
     assert demo.task == "pick-cereal" and demo.q.shape == (5, 7) and demo.gripper.tolist() == [2, 4]
+    # the release is a dataset format the data plugin registers: Dataset.load reads the folder as it is
+    direct = Dataset.load(src).demos[0]
+    assert np.array_equal(direct.q, demo.q) and direct.utterances == ["grab the bowl"]
     assert demo.utterances == ["grab the bowl"] and abs(ds.data_hz - 10.0) < 1e-6  # dq 1.0 over steps of 0.1
+
+
+def test_a_folder_no_format_reads_is_refused_naming_the_formats(tmp_path):
+    (tmp_path / "notes.txt").write_text("not demonstrations")
+    with pytest.raises(LilaError, match="no installed format reads it: lerobot, lila-release"):
+        Dataset.load(tmp_path)
+    (tmp_path / "broken.pkl").write_bytes(b"\x80\x03not really")  # the release's format, broken: said so
+    (tmp_path / "broken.jsonl").write_text("")
+    with pytest.raises(LilaError, match="corrupt pickle"):
+        Dataset.load(tmp_path)
 
 
 def test_dataset_roundtrip_and_errors(tmp_path):

@@ -1,5 +1,5 @@
 """``lila export --format lerobot SOURCE OUT``: demonstrations or session folders as a LeRobot dataset
-(lila_core.lerobot has the format). SOURCE is a dataset folder (``lila demos``, ``lila import-lila``), a session
+(lerobot.py here has the format). SOURCE is a dataset folder (``lila demos``, ``lila import-lila``), a session
 folder, or a folder of session folders (``runs/``); each session gives one episode per stretch between its
 resets (as ``lila demos --input`` cuts them), with what passed the safety filter as the action and the camera's
 frames as video where the session recorded them (each held until the next, at the session's rate)."""
@@ -12,13 +12,14 @@ from pathlib import Path
 import numpy as np
 import yaml
 
-from lila_core import ConfigError, LilaError, lerobot
+from lila_core import ConfigError, LilaError
 from lila_core.cli.common import EXIT_OK, print_json
 from lila_core.datasets import Dataset, gripper_closed
 from lila_core.jsonfile import read_object
 from lila_core.pictures import frame_times
 from lila_core.session import read_steps
 
+from . import lerobot
 from .person_demos import stretches
 
 log = logging.getLogger("lila.export")

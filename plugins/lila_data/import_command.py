@@ -7,7 +7,8 @@ from pathlib import Path
 
 from lila_core import ConfigError
 from lila_core.cli.common import EXIT_OK, print_json
-from lila_core.release import import_release
+
+from .release import import_release
 
 log = logging.getLogger("lila.import")
 

@@ -1,4 +1,5 @@
-"""Adds `lila demos`, `lila import-lila` and `lila export`."""
+"""Adds `lila demos`, `lila import-lila` and `lila export`, and two dataset formats `Dataset.load` reads beside
+its own: a LeRobot dataset and the original release's folders."""
 import lila_core
 
 
@@ -9,3 +10,11 @@ def register_commands(cli):
     demos_command.add(cli)
     import_command.add(cli)
     export_command.add(cli)
+
+
+@lila_core.hookimpl
+def register_datasets(register):
+    from . import lerobot, release
+
+    register("lerobot", lerobot.read)
+    register("lila-release", release.read)

@@ -19,7 +19,6 @@ from torch.utils.data import Dataset as TorchDataset
 from lila_core import ConfigError
 from lila_core.cli.common import EXIT_OK, print_json
 from lila_core.datasets import Dataset, Demo
-from lila_core.release import import_release
 
 from .train import Recipe, Trainer, split_by_demo
 
@@ -92,9 +91,7 @@ def load_data(path: str | None) -> Dataset:
     if src is None:
         raise ConfigError("--data: no dataset given and no release found: clone https://github.com/siddk/lila into "
                           "data/lila-release (see the README), or set LILA_DATA to its data/ folder")
-    if (src / "index.json").is_file():
-        return Dataset.load(src)
-    return import_release(src)
+    return Dataset.load(src)  # a dataset folder, or the release's own (its format is the data plugin's)
 
 
 def bench_train(args: argparse.Namespace) -> int:

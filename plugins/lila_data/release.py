@@ -12,8 +12,8 @@ from pathlib import Path
 
 import numpy as np
 
-from .datasets import Dataset, Demo
-from .errors import LilaError
+from lila_core import LilaError
+from lila_core.datasets import Dataset, Demo
 
 GRIP = "<GRIP>"
 _ALLOWED = {
@@ -114,3 +114,12 @@ def import_release(src: Path, style: str | None = None, data_hz: float | None = 
                 raise LilaError(f"{lang_path.name} line {i + 1}: expected {{\"id\": i, \"language\": [strings]}}")
             demos.append(Demo(task=task, q=q, dq=dq, gripper=grips, utterances=utterances, style=style))
     return Dataset(demos=demos, data_hz=data_hz or round(estimate_rate(demos), 2))
+
+
+def read(folder: Path) -> Dataset | None:
+    """The release as a dataset format (``register_datasets``): a folder of ``TASK.pkl`` files with their
+    ``TASK.jsonl``, read as ``import_release`` reads it; None for any other folder."""
+    folder = Path(folder)
+    if not any(folder.glob("*.pkl")) or not any(folder.glob("*.jsonl")):
+        return None
+    return import_release(folder)

@@ -23,7 +23,7 @@ from typing import Any
 
 import numpy as np
 
-from .errors import ConfigError, LilaError
+from lila_core import ConfigError, LilaError
 
 VERSION = "v3.0"
 CHUNK = 1000
@@ -225,13 +225,16 @@ def _task_names(pq, path: Path) -> dict[int, str]:  # type: ignore[no-untyped-de
 
 
 def read(folder: Path):  # type: ignore[no-untyped-def]
-    """A LeRobot dataset of joint states and task texts as a lila :class:`~lila_core.datasets.Dataset`: each
-    episode a demonstration, ``observation.state`` its joint path, its task text the utterance (lila's own task
-    name and utterances when it was exported from here), ``observation.gripper`` (when present) the toggles."""
-    from .datasets import Dataset, Demo, gripper_toggles, read_joint_range
+    """A LeRobot dataset of joint states and task texts as a lila :class:`~lila_core.datasets.Dataset` (None for
+    a folder without ``meta/info.json``: not this format): each episode a demonstration, ``observation.state`` its
+    joint path, its task text the utterance (lila's own task name and utterances when it was exported from here),
+    ``observation.gripper`` (when present) the toggles."""
+    from lila_core.datasets import Dataset, Demo, gripper_toggles, read_joint_range
 
-    pa, pq = _pyarrow()
     folder = Path(folder)
+    if not is_lerobot(folder):
+        return None
+    pa, pq = _pyarrow()
     info_path = folder / "meta" / "info.json"
     try:
         info = json.loads(info_path.read_text())
