@@ -35,6 +35,7 @@ test: $(VENV)/.installed
 # ruff's rules chosen in pyproject.toml ([tool.ruff]); .ci/run calls it before the tests
 lint: $(VENV)/.installed
 	$(VENV)/bin/ruff check .
+	$(VENV)/bin/mypy
 
 test-slow: $(VENV)/.installed
 	@$(MAKE) --no-print-directory test PYTEST_MARK=slow

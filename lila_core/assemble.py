@@ -1,11 +1,11 @@
 """Building components by name for the tools (demos, studies, benchmarks), with the same validation as setups."""
 from __future__ import annotations
 
-from typing import Any
+from typing import Any, cast
 
 from .errors import ConfigError
 from .plugins import Registry
-from .robot import RobotBackend
+from .robot import RobotBackend, RobotConfig
 from .scene import Scene
 from .setups import build_section
 
@@ -36,4 +36,4 @@ def robot_and_scene(registry: Registry, scene_name: str | None, robot_name: str 
         except Exception:
             robot.close()
             raise
-    return robot, scene, robot_section.config.control_hz
+    return robot, scene, cast(RobotConfig, robot_section.config).control_hz

@@ -10,6 +10,7 @@ import json
 import zipfile
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -74,11 +75,12 @@ class Dataset:
 
     def save(self, folder: Path) -> Path:
         folder.mkdir(parents=True, exist_ok=True)
-        entries, counts = [], {}
+        entries: list[dict] = []
+        counts: dict[str, int] = {}
         for demo in self.demos:
             k = counts[demo.task] = counts.get(demo.task, -1) + 1
             name = f"{demo.task}-{k:03d}.npz"
-            arrays = {"q": demo.q, "gripper": np.asarray(demo.gripper, dtype=np.int64)}
+            arrays: dict[str, Any] = {"q": demo.q, "gripper": np.asarray(demo.gripper, dtype=np.int64)}
             if demo.dq is not None:
                 arrays["dq"] = demo.dq
             np.savez_compressed(folder / name, **arrays)
@@ -190,7 +192,7 @@ class DatasetWriter:
 
     def add(self, demo: Demo, **extra: object) -> None:
         name = f"{demo.task}-{self.count(demo.task):03d}.npz"
-        arrays = {"q": demo.q, "gripper": np.asarray(demo.gripper, dtype=np.int64)}
+        arrays: dict[str, Any] = {"q": demo.q, "gripper": np.asarray(demo.gripper, dtype=np.int64)}
         if demo.dq is not None:
             arrays["dq"] = demo.dq
         np.savez_compressed(self.folder / name, **arrays)

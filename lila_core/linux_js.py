@@ -68,9 +68,10 @@ class LinuxJs:
             if now() < self.next_try or not self._open():
                 self.next_try = max(self.next_try, now() + self.reconnect_s)
                 return False
-        while True:
+        fd = self.fd
+        while fd is not None:
             try:
-                chunk = os.read(self.fd, EVENT.size * 64)
+                chunk = os.read(fd, EVENT.size * 64)
             except BlockingIOError:
                 break
             except OSError as exc:  # ENODEV: unplugged

@@ -654,8 +654,9 @@ class ControlLoop:
         limits = self.robot.limits()
         self.joint_range = {"q_min": [float(x) for x in limits.q_min], "q_max": [float(x) for x in limits.q_max]}
         self._safety = SafetyFilter(self.options.safety, limits, self.period, self.clock.now, teleports=teleports)
-        if self.options.instruction and self.grounding is not None:
-            log.info(describe(self.ground(self.options.instruction)))
+        if self.options.instruction and self.grounding is not None and \
+                (grounded := self.ground(self.options.instruction)) is not None:
+            log.info(describe(grounded))
             if self.setting_up is not None and self._set_up(state, 0.0):  # at rest: set up before the clock
                 state = self.robot.state()
         if self.options.console:
@@ -688,6 +689,8 @@ class ControlLoop:
     def advance(self) -> RobotState:
         """One control step of a session begun with :meth:`begin`; returns the state the next step acts on.
         When to stop (a bound, completion) is the caller's to decide."""
+        if self._stepped is None:
+            raise LilaError("advance() before begin()")
         with clock_mod.use(self.clock):
             self._stepped = self._step(self._stepped)
             self._tick(0.0, self.steps)
@@ -698,7 +701,8 @@ class ControlLoop:
         with clock_mod.use(self.clock):
             self.ended_by = reason
             try:
-                self._ramp_down(self._stepped, 0.0)
+                if self._stepped is not None:
+                    self._ramp_down(self._stepped, 0.0)
             finally:
                 self.close_device()
                 if self._worker is not None:

@@ -147,7 +147,7 @@ class PictureRecorder:
             self.renderer.close()
             self.renderer = None
 
-    def finish(self, t: float, ee: np.ndarray | None = None, marks: dict | None = None) -> Path | None:
+    def finish(self, t: float, ee: np.ndarray | list | None = None, marks: dict | None = None) -> Path | None:
         """Write end.png (the arm as the session left it), start.png, the GIF and the trajectory plot
         (``marks``: :func:`trajectory`'s objects, target and held)."""
         self.stop()
@@ -157,7 +157,7 @@ class PictureRecorder:
 
         end = self.capture(t, "end.png", scale=1.0)
         step = max(1, len(self.frames) // self.max_gif)
-        images = [Image.open(p) for p in self.frames[::step]]
+        images: list[Image.Image] = [Image.open(p) for p in self.frames[::step]]
         if end is not None:
             images.append(Image.open(end).resize(images[0].size))
         gif = self.folder / "episode.gif"
@@ -168,7 +168,7 @@ class PictureRecorder:
         return gif
 
 
-def trajectory(path: Path, ee: np.ndarray, objects: dict[str, tuple[float, float, float]] | None = None,
+def trajectory(path: Path, ee: np.ndarray | list, objects: dict[str, tuple[float, float, float]] | None = None,
                target: str | None = None, held: str | None = None) -> Path:
     """The end effector's path from above (x, y) and from the side (x, z), in metres on one scale, its start
     and end labelled; ``objects`` (name: position where the session left it) marked, the task's object

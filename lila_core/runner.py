@@ -6,6 +6,7 @@ import sys
 import time
 from dataclasses import replace
 from pathlib import Path
+from typing import cast
 
 import yaml
 
@@ -14,6 +15,7 @@ from .errors import ConfigError, LilaError
 from .loop import ControlLoop, LoopOptions
 from .pictures import PictureRecorder
 from .plugins import registry
+from .robot import RobotConfig
 from .session import SessionLog, jsonable, read_steps, session_dir
 from .setups import Setup
 
@@ -181,7 +183,7 @@ def run_session(setup: Setup) -> tuple[dict, Path]:
             raise ConfigError(f"session.fast: simulated time needs a simulator; {setup.robot.component.name!r} "
                               "is a real arm and runs in real time (drop --fast)")
         scene = _build(setup.scene, "scene") if setup.scene else None
-        if scene is not None:
+        if scene is not None and setup.scene is not None:
             scene.setup(robot)
             task = setup.session.task
             if task is not None and task not in scene.tasks:
@@ -201,7 +203,7 @@ def run_session(setup: Setup) -> tuple[dict, Path]:
             # a real arm's reset may be typed there ("reset"), whoever takes the instructions
             real_arm = not robot.can_teleport
             console = at_terminal and ((grounding is not None and not at_page and not person) or real_arm)
-        options = LoopOptions(control_hz=setup.robot.config.control_hz, fast=s.fast, steps=s.steps,
+        options = LoopOptions(control_hz=cast(RobotConfig, setup.robot.config).control_hz, fast=s.fast, steps=s.steps,
                               duration_s=s.duration_s, seed=s.seed, task=s.task, instruction=s.instruction,
                               stop_on_complete=s.stop_on_complete, console=console, safety=setup.safety)
         loop = ControlLoop(robot, device, controller, options, scene=scene, grounding=grounding)

@@ -90,7 +90,7 @@ class MemoryLog:
 
 def read_steps(folder: Path) -> list[dict]:
     """The step records of a session folder (a line cut short by a crash is skipped)."""
-    out = []
+    out: list[dict] = []
     path = Path(folder) / "steps.jsonl"
     if not path.is_file():
         return out

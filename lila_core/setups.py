@@ -296,14 +296,18 @@ def default_grounding(registry: Registry, controller: Section, problems: list[st
     return _validate_component(registry, "grounding", "groundings", {"type": name}, problems)
 
 
+def _named(registry: Registry, kind: str, section: object) -> Component | None:
+    """The component a raw setup section names by its ``type`` (None: no such section, or no such name)."""
+    name = section.get("type") if isinstance(section, dict) else None
+    return registry.find(kind, name) if isinstance(name, str) else None
+
+
 def _display_for_input(registry: Registry, data: dict, problems: list[str]) -> None:
     """A device whose frames come from a display (the web page's pad: its factory's ``needs_display``) brings
     that display: ``ui.type`` is filled in when the setup leaves it out, and another type is an error."""
-    device = data.get("input")
-    component = registry.find("inputs", device.get("type")) if isinstance(device, dict) and \
-        isinstance(device.get("type"), str) else None
+    component = _named(registry, "inputs", data.get("input"))
     needed = getattr(component.factory, "needs_display", None) if component is not None else None
-    if needed is None:
+    if component is None or needed is None:
         return
     ui = data.get("ui")
     if ui is None:
@@ -316,10 +320,11 @@ def _display_for_input(registry: Registry, data: dict, problems: list[str]) -> N
 
 def share_model_folder(grounding: Section, controller: Section) -> None:
     """``grounding.bank`` defaults to ``controller.model``: the exemplars the model was trained on."""
-    if "bank" in type(grounding.config).model_fields and grounding.config.bank is None:
+    config: Any = grounding.config  # a grounding's config with a bank field (checked first)
+    if "bank" in type(config).model_fields and config.bank is None:
         model = getattr(controller.config, "model", None)
         if model is not None:
-            grounding.config.bank = model
+            config.bank = model
 
 
 def with_preset(data: dict, registry: Registry) -> dict:
@@ -329,14 +334,12 @@ def with_preset(data: dict, registry: Registry) -> dict:
     filled in when the controller section names none. The setup's own fields win; a section that names another
     ``type`` replaces the preset's whole (``--controller endeff`` drops the preset's LILA model).
     """
-    robot = data.get("robot")
-    component = registry.find("robots", robot.get("type")) if isinstance(robot, dict) and \
-        isinstance(robot.get("type"), str) else None
+    component = _named(registry, "robots", data.get("robot"))
     preset = component.extras.get("preset") if component is not None else None
-    if not preset:
+    if component is None or not preset:
         return data
     base = copy.deepcopy({k: v for k, v in preset.items() if k != "models"})
-    base["robot"] = {**base.get("robot", {}), "type": robot["type"]}
+    base["robot"] = {**base.get("robot", {}), "type": component.name}
     merged = deep_merge(base, data)
     controller = merged.get("controller")
     models = preset.get("models", {})
@@ -372,12 +375,11 @@ def build(data: dict, registry: Registry) -> Setup:
     if ui_off:
         if set(data["ui"]) - {"type"}:
             problems.append(f"ui: type {NO_DISPLAY!r} takes no other fields")
-        device = data.get("input")
-        component = registry.find("inputs", device.get("type")) if isinstance(device, dict) and \
-            isinstance(device.get("type"), str) else None
-        if component is not None and getattr(component.factory, "needs_display", None):
+        component = _named(registry, "inputs", data.get("input"))
+        needed = getattr(component.factory, "needs_display", None) if component is not None else None
+        if component is not None and needed:
             problems.append(f"ui.type: input {component.name!r} is a display's own input; it needs ui.type "
-                            f"{component.factory.needs_display!r}, not {NO_DISPLAY!r}")
+                            f"{needed!r}, not {NO_DISPLAY!r}")
     else:
         _display_for_input(registry, data, problems)
     sections: dict[str, Section | None] = {}
