@@ -15,12 +15,18 @@ import numpy as np
 from lila_core import LilaError
 from lila_core.datasets import Dataset, Demo
 
+try:  # numpy's array rebuilder, the one function a release pickle may call
+    from numpy._core.multiarray import _reconstruct
+except ImportError:  # numpy 1
+    from numpy.core.multiarray import _reconstruct  # type: ignore[no-redef]
+
 GRIP = "<GRIP>"
+#: what a release pickle may name, under either numpy's module path: nothing else is ever looked up
 _ALLOWED = {
-    ("numpy.core.multiarray", "_reconstruct"): ("numpy._core.multiarray", "_reconstruct"),
-    ("numpy._core.multiarray", "_reconstruct"): ("numpy._core.multiarray", "_reconstruct"),
-    ("numpy", "ndarray"): ("numpy", "ndarray"),
-    ("numpy", "dtype"): ("numpy", "dtype"),
+    ("numpy.core.multiarray", "_reconstruct"): _reconstruct,
+    ("numpy._core.multiarray", "_reconstruct"): _reconstruct,
+    ("numpy", "ndarray"): np.ndarray,
+    ("numpy", "dtype"): np.dtype,
 }
 
 
@@ -33,8 +39,7 @@ class ArraysOnlyUnpickler(pickle.Unpickler):
         target = _ALLOWED.get((module, name))
         if target is None:
             raise UnsafePickle(f"refused to load {module}.{name}: only numpy arrays are allowed in a release pickle")
-        mod = __import__(target[0], fromlist=[target[1]])
-        return getattr(mod, target[1])
+        return target
 
 
 def load_arrays_pickle(data: bytes) -> object:
