@@ -105,7 +105,8 @@ class Dataset:
                 if found is not None:
                     return found
             raise LilaError(f"{folder}: not a dataset (no index.json, and no installed format reads it: "
-                            f"{', '.join(formats.names('datasets')) or 'none'}); make one with `lila demos`")
+                            f"{', '.join(formats.names('datasets')) or 'none'}); make one with `lila demos` or "
+                            f"`lila import-lila`")
         index = read_object(index_path)
         if index.get("format") != FORMAT:
             raise LilaError(f"{index_path}: unknown format {index.get('format')!r}; expected {FORMAT}")

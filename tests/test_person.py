@@ -178,6 +178,29 @@ def test_the_person_never_names_anything_privileged(module):
     assert not names & PRIVILEGED
 
 
+#: all that the practice code may touch of the world it is handed, which it passes whole to the core's loop
+PRACTICE_USES = {"robot", "scene", "controller", "tasks", "requests", "control_hz", "can_teleport", "close",
+                 "needs_language"}
+
+
+def test_practice_touches_only_what_it_needs_of_its_world():
+    """Practice is handed a world of its own (robot, scene, controller) to run the core's loop in: apart from the
+    world's parts themselves it may read the scene's task names and phrasings, the robot's rate, and whether the
+    controller takes language, nothing privileged, and it builds no controller or device of its own."""
+    tree = ast.parse((Path(lila_simuser.__file__).parent / "practice.py").read_text())
+    names = {n.attr for n in ast.walk(tree) if isinstance(n, ast.Attribute)}
+    names |= {n.id for n in ast.walk(tree) if isinstance(n, ast.Name)}
+    names |= {a.name for n in ast.walk(tree) if isinstance(n, ast.ImportFrom) for a in n.names}
+    assert not (names & PRIVILEGED) - PRACTICE_USES
+    world_reads = {n.attr for n in ast.walk(tree) if isinstance(n, ast.Attribute)
+                   and isinstance(n.value, ast.Attribute) and isinstance(n.value.value, ast.Name)
+                   and n.value.value.id == "world"}
+    assert world_reads <= PRACTICE_USES, world_reads - PRACTICE_USES
+    loops = [c for c in ast.walk(tree) if isinstance(c, ast.Call) and getattr(c.func, "id", "") == "ControlLoop"]
+    assert len(loops) == 1 and [ast.unparse(a) for a in loops[0].args[:3]] == [
+        "world.robot", "device", "world.controller"]  # the person itself, with the method under practice
+
+
 def _forbid(monkeypatch, calls):
     """Make the expert's waypoints, the physics' grasp (its constraint, ``held``, ``holding``), the grasp points
     and every controller preview raise when code of the simulated-user plugin reads them (the scene and the

@@ -78,7 +78,7 @@ def test_a_folder_no_format_reads_is_refused_naming_the_formats(tmp_path):
         Dataset.load(tmp_path)
     (tmp_path / "broken.pkl").write_bytes(b"\x80\x03not really")  # the release's format, broken: said so
     (tmp_path / "broken.jsonl").write_text("")
-    with pytest.raises(LilaError, match="corrupt pickle"):
+    with pytest.raises(LilaError, match="broken.pkl: corrupt pickle"):
         Dataset.load(tmp_path)
 
 

@@ -103,7 +103,12 @@ def import_release(src: Path, style: str | None = None, data_hz: float | None = 
         lang_path = pkl.with_suffix(".jsonl")
         if not lang_path.is_file():
             raise LilaError(f"{pkl}: missing {lang_path.name} with the utterances")
-        raw = load_arrays_pickle(pkl.read_bytes())
+        try:
+            raw = load_arrays_pickle(pkl.read_bytes())
+        except UnsafePickle as exc:
+            raise UnsafePickle(f"{pkl}: {exc}") from None
+        except LilaError as exc:
+            raise LilaError(f"{pkl}: {exc}") from None
         if not isinstance(raw, list):
             raise LilaError(f"{pkl}: expected a list of demonstrations")
         try:
@@ -122,9 +127,10 @@ def import_release(src: Path, style: str | None = None, data_hz: float | None = 
 
 
 def read(folder: Path) -> Dataset | None:
-    """The release as a dataset format (``register_datasets``): a folder of ``TASK.pkl`` files with their
-    ``TASK.jsonl``, read as ``import_release`` reads it; None for any other folder."""
+    """The release as a dataset format (``register_datasets``): a folder where some ``TASK.pkl`` has its
+    ``TASK.jsonl``, read as ``import_release`` reads it (every pickle then needs its utterances); None for any
+    other folder."""
     folder = Path(folder)
-    if not any(folder.glob("*.pkl")) or not any(folder.glob("*.jsonl")):
+    if not any(p.with_suffix(".jsonl").is_file() for p in folder.glob("*.pkl")):
         return None
     return import_release(folder)

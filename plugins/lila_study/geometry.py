@@ -18,8 +18,8 @@ Jacobian, rotations weighted as everywhere in the inspection (0.1 m per rad). Fr
 - **span**: the second singular value over the first of the state's linear stick-to-twist fit (at ``PROBE``): 1
   when the stick's two axes move the tool equally fast in perpendicular directions, 0 when every input moves it
   along one line (a second axis that adds nothing a person could steer with);
-- **evenness**: the slowest direction's twist over the fastest's at full deflection: how much of the stick is
-  slow; **speed**: the median direction's weighted twist at full deflection (m/s), the pace a full push gives;
+- **evenness**: the slowest direction's twist over the fastest's at full deflection (1: every direction as
+  fast); **speed**: the median direction's weighted twist at full deflection (m/s), the pace a full push gives;
 - **stick_coverage** (of the model, per task): the share of the stick's range whose latents the training
   produced (:func:`stick_coverage`).
 """
@@ -137,7 +137,7 @@ def _spread(at: np.ndarray, full: np.ndarray) -> tuple[float, float, float]:
     stick = probe_inputs(2)[:, MAGNITUDES.index(PROBE)]
     fit, *_ = np.linalg.lstsq(stick, at, rcond=None)  # (2, 6): the stick's two axes as twists
     sv = np.linalg.svd(fit, compute_uv=False)
-    return float(sv[1] / sv[0]), evenness, speed
+    return (float(sv[1] / sv[0]) if sv[0] > _STILL else math.nan), evenness, speed
 
 
 def along(shapes: list[Shape], probes: list[np.ndarray], steps: list[int], inputs: np.ndarray,

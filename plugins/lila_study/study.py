@@ -18,6 +18,7 @@ import numpy as np
 from lila_core import ConfigError
 from lila_core.loop import ControlLoop, LoopOptions
 from lila_core.plugins import Registry
+from lila_core.practice import Practice
 from lila_core.session import MemoryLog, jsonable
 from lila_core.setups import build_section
 
@@ -232,7 +233,7 @@ def episode(m: int, user: int, t: int, experience: dict | None = None, trial: in
     if practised:
         order = practised["order"]
         done.practice_s_by_task = dict(practised["practice_s_by_task"])
-        done.practice_place = order.index(done.task) if done.task in order else None
+        done.practice_place = Practice(order=order).place(done.task)
     return done
 
 
