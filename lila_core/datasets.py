@@ -95,6 +95,8 @@ class Dataset:
     def load(cls, folder: Path) -> Dataset:
         """Read and check a dataset; every problem is a LilaError naming the file."""
         folder = Path(folder)
+        if not folder.is_dir():
+            raise LilaError(f"{folder}: not a dataset: no such folder")
         index_path = folder / "index.json"
         if not index_path.is_file():  # another format a plugin reads (a LeRobot dataset, the original release)
             from .plugins import registry

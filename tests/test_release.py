@@ -92,6 +92,8 @@ def test_dataset_roundtrip_and_errors(tmp_path):
         Dataset.load(tmp_path / "d")
     with pytest.raises(LilaError, match="not a dataset"):
         Dataset.load(tmp_path)
+    with pytest.raises(LilaError, match="not a dataset: no such folder"):
+        Dataset.load(tmp_path / "nowhere")
 
 
 @needs_data
