@@ -217,13 +217,14 @@ def apply_overrides(data: dict, overrides: list[tuple[list[str], Any]]) -> dict:
     return out
 
 
-def _pydantic_problems(prefix: str, exc: ValidationError) -> list[str]:
+def _pydantic_problems(prefix: str, exc: ValidationError, model: type[BaseModel] | None = None) -> list[str]:
     problems = []
     for err in exc.errors():
         loc = ".".join(str(p) for p in (prefix, *err["loc"]) if p != "")
         msg = err["msg"]
         if err["type"] == "extra_forbidden":
-            msg = "unknown key"
+            msg = "unknown key" + (f"; known: {', '.join(sorted(model.model_fields))}"
+                                   if model is not None and len(err["loc"]) == 1 else "")
         elif "input" in err and not isinstance(err["input"], dict | list):
             msg += f" (got {err['input']!r})"
         problems.append(f"{loc}: {msg}")
@@ -279,7 +280,7 @@ def _validate_plain(model: type[BaseModel], section: str, raw: Any, problems: li
     try:
         return model.model_validate(raw or {})
     except ValidationError as exc:
-        problems.extend(_pydantic_problems(section, exc))
+        problems.extend(_pydantic_problems(section, exc, model))
         return None
 
 

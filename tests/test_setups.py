@@ -112,6 +112,7 @@ def _one_error_line(res, fragment: str) -> None:
     (["--input", "joystik"],
      "input.type: unknown input 'joystik'; available: can, gym, joystick, keyboard, replay, sim-user, sip-puff"),
     (["--set", "safety.max_joint_accel=0"], "safety.max_joint_accel: Input should be greater than 0"),
+    (["--set", "session.duration=60"], "session.duration: unknown key; known: console, duration_s, fast,"),
     (["--set", "input.path=/nonexistent/trace.jsonl"], "input.path: Path does not point to a file"),
     (["--set", "session.task=diagonal"], "session.task: unknown task 'diagonal' for scene 'cross'"),
     (["--set", "robot.control_hz"], "expected KEY=VALUE"),
