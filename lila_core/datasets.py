@@ -110,8 +110,7 @@ class Dataset:
                             f"{', '.join(formats.names('datasets')) or 'none'}); make one with `lila demos` or "
                             f"`lila import-lila`")
         index = read_object(index_path)
-        if index.get("format") != FORMAT:
-            raise LilaError(f"{index_path}: unknown format {index.get('format')!r}; expected {FORMAT}")
+        _check_format(index, index_path)
         demos = []
         for i, entry in enumerate(index.get("demos", [])):
             try:
@@ -127,6 +126,14 @@ class Dataset:
         if not isinstance(hz, int | float) or not hz > 0:
             raise LilaError(f"{index_path}: data_hz must be a positive number")
         return cls(demos=demos, data_hz=float(hz), joint_range=read_joint_range(index, index_path, dofs.pop()))
+
+
+def _check_format(index: dict, path: Path) -> None:
+    """An index.json of this format, or a LilaError saying what it holds instead."""
+    if "format" not in index:
+        raise LilaError(f"{path}: no \"format\" field (a dataset's index.json says \"format\": \"{FORMAT}\")")
+    if index["format"] != FORMAT:
+        raise LilaError(f"{path}: unknown format {index['format']!r}; expected {FORMAT}")
 
 
 def read_joint_range(meta: dict, path: Path, dof: int) -> tuple[list[float], list[float]] | None:
@@ -182,8 +189,7 @@ class DatasetWriter:
                 raise ConfigError(f"--out: {self.folder} already holds a dataset; give --resume to add to it, "
                                   f"or another folder")
             index = read_object(index_path)
-            if index.get("format") != FORMAT:
-                raise LilaError(f"{index_path}: unknown format {index.get('format')!r}; expected {FORMAT}")
+            _check_format(index, index_path)
             if abs(float(index.get("data_hz", 0)) - data_hz) > 1e-9:
                 raise LilaError(f"{index_path}: recorded at {index.get('data_hz')} Hz, this run at {data_hz} Hz")
             self.entries = list(index.get("demos", []))

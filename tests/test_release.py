@@ -94,6 +94,10 @@ def test_dataset_roundtrip_and_errors(tmp_path):
         Dataset.load(tmp_path)
     with pytest.raises(LilaError, match="not a dataset: no such folder"):
         Dataset.load(tmp_path / "nowhere")
+    (tmp_path / "empty").mkdir()
+    (tmp_path / "empty" / "index.json").write_text("{}")
+    with pytest.raises(LilaError, match='no "format" field'):
+        Dataset.load(tmp_path / "empty")
 
 
 @needs_data
