@@ -169,13 +169,20 @@ PRIVILEGED = {"subgoals", "held", "holding", "gripped", "grasped", "grasp_point"
               "preview_many", "robot", "scene", "controller", "createConstraint", "SessionContext", "_loop"}
 
 
-@pytest.mark.parametrize("module", ["person.py", "plan.py", "forward.py", "geometry.py"])
-def test_the_person_never_names_anything_privileged(module):
-    tree = ast.parse((Path(lila_simuser.__file__).parent / module).read_text())
+def _source(module: str) -> ast.Module:
+    return ast.parse((Path(lila_simuser.__file__).parent / module).read_text())
+
+
+def _names(tree: ast.Module) -> set[str]:
+    """Every attribute, name and imported name a module's code mentions."""
     names = {n.attr for n in ast.walk(tree) if isinstance(n, ast.Attribute)}
     names |= {n.id for n in ast.walk(tree) if isinstance(n, ast.Name)}
-    names |= {a.name for n in ast.walk(tree) if isinstance(n, ast.ImportFrom) for a in n.names}
-    assert not names & PRIVILEGED
+    return names | {a.name for n in ast.walk(tree) if isinstance(n, ast.ImportFrom) for a in n.names}
+
+
+@pytest.mark.parametrize("module", ["person.py", "plan.py", "forward.py", "geometry.py"])
+def test_the_person_never_names_anything_privileged(module):
+    assert not _names(_source(module)) & PRIVILEGED
 
 
 #: all that the practice code may touch of the world it is handed, which it passes whole to the core's loop
@@ -187,11 +194,8 @@ def test_practice_touches_only_what_it_needs_of_its_world():
     """Practice is handed a world of its own (robot, scene, controller) to run the core's loop in: apart from the
     world's parts themselves it may read the scene's task names and phrasings, the robot's rate, and whether the
     controller takes language, nothing privileged, and it builds no controller or device of its own."""
-    tree = ast.parse((Path(lila_simuser.__file__).parent / "practice.py").read_text())
-    names = {n.attr for n in ast.walk(tree) if isinstance(n, ast.Attribute)}
-    names |= {n.id for n in ast.walk(tree) if isinstance(n, ast.Name)}
-    names |= {a.name for n in ast.walk(tree) if isinstance(n, ast.ImportFrom) for a in n.names}
-    assert not (names & PRIVILEGED) - PRACTICE_USES
+    tree = _source("practice.py")
+    assert not (_names(tree) & PRIVILEGED) - PRACTICE_USES
     world_reads = {n.attr for n in ast.walk(tree) if isinstance(n, ast.Attribute)
                    and isinstance(n.value, ast.Attribute) and isinstance(n.value.value, ast.Name)
                    and n.value.value.id == "world"}
