@@ -75,9 +75,16 @@ set -- $(LILA_ARCHS); for m in lila nolang; do \
 done
 endef
 
+# Held-out demonstrations (3 per task, seed 1000, by RECIPE) that pace and rank models: recorded once into $(DEMOS).
+define held-out
+test -f $(DEMOS)/held-out/index.json || \
+  $(VENV)/bin/lila demos --scene breakfast --per-task 3 --seed 1000 $(LILA_DEMOS) --out $(DEMOS)/held-out
+endef
+
 # The bundled breakfast models (package data of the Panda plugin), regenerated from scratch and seeded: CANDIDATES
 # seeds of LILA and no-language by RECIPE (seed k from its own demonstrations, recorded with seed k, into
-# $(DEMOS)/seed-k), measured by `lila inspect` along held-out demonstrations (3 per task, seed 1000), and for each
+# $(DEMOS)/seed-k), paced (`lila pace`: a full push at end-effector control's 0.15 m/s) and measured by `lila
+# inspect` along held-out demonstrations (3 per task, seed 1000), and for each
 # method the one it ranks first bundled (the rule in docs/lila.md, "Choosing a model"; never chosen by a study);
 # imitation from 30 pure demonstrations with 3x noise. provenance.json fingerprints one demonstration of each
 # dataset (tests/test_bundled_models.py re-records it) and keeps every candidate's ranking.
@@ -93,8 +100,9 @@ models: $(VENV)/.installed
 	  $(call train-pair,$(DEMOS)/seed-$$k/demos-lila,$$k,$(DEMOS)/seed-$$k); \
 	  echo "make models: candidate $$k in $$(( $$(date +%s) - start )) s" >&2; \
 	done; \
-	$(VENV)/bin/lila demos --scene breakfast --per-task 3 --seed 1000 $(LILA_DEMOS) --out $(DEMOS)/held-out; \
+	$(held-out); \
 	for m in lila nolang; do \
+	  $(VENV)/bin/lila pace $(DEMOS)/seed-*/$$m --scene breakfast --demos $(DEMOS)/held-out --write; \
 	  $(VENV)/bin/lila inspect $(DEMOS)/seed-*/$$m --scene breakfast --demos $(DEMOS)/held-out --json \
 	    > $(DEMOS)/geometry-$$m.json; \
 	done; \
@@ -107,7 +115,7 @@ models: $(VENV)/.installed
 
 # More models of each learned method, for studies that measure methods rather than one model each
 # (`lila study --model-seeds K`): folder seed-k (1 .. SEEDS-1) records its own demonstrations and trains, by the
-# same recipe, with seed CANDIDATES+k-1 (imitation's demonstrations with 100+k), into
+# same recipe, with seed CANDIDATES+k-1 (imitation's demonstrations with 100+k), paced as `make models` paces, into
 # $(SEED_DIR)/seed-k/{lila,nolang,imitation}: never one of `make models`' candidates, whose best is the study's
 # seed 0, the bundled one.
 SEEDS ?= 1
@@ -118,6 +126,8 @@ model-seeds: $(VENV)/.installed
 	  $(VENV)/bin/lila demos --scene breakfast --per-task 15 --seed $$seed $(LILA_DEMOS) --out $$dir/demos-lila; \
 	  $(VENV)/bin/lila demos --scene breakfast --style il --per-task 30 --seed $$(( 100 + k )) --out $$dir/demos-il; \
 	  $(call train-pair,$$dir/demos-lila,$$seed,$$dir); \
+	  $(held-out); \
+	  $(VENV)/bin/lila pace $$dir/lila $$dir/nolang --scene breakfast --demos $(DEMOS)/held-out --write; \
 	  $(VENV)/bin/lila train --data $$dir/demos-il --arch imitation --seed $$k --out $$dir/imitation; \
 	  echo "make model-seeds: seed $$k in $$(( $$(date +%s) - start )) s"; \
 	done

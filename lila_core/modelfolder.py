@@ -7,6 +7,7 @@ Every other field belongs to that architecture. Folders written by ``lila train`
 from __future__ import annotations
 
 import json
+import math
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -68,7 +69,8 @@ class TrainedFolder:
     ``normalise``, ``latents`` and ``velocity`` are the conversions every trained decoder applies: states to the
     network's normalised input, the input's [-1, 1] to the training latents' range by ``latent_scale`` (a folder's
     ``stick_map``, when it has one, is its architecture's to apply), and the decoded Δq (which
-    spans on average (1 + W) / 2 data steps for windows 1..W) to rad/s.
+    spans on average (1 + W) / 2 data steps for windows 1..W) to rad/s, times the folder's ``pace`` gain (set by
+    ``lila pace``: one full-deflection speed for every model).
     """
 
     folder: Path
@@ -87,6 +89,7 @@ class TrainedFolder:
     bank: ExemplarBank
     #: the joint limits of the arm the training data came from, or None when the folder does not say
     joint_range: tuple[list[float], list[float]] | None = None
+    pace: float = 1.0
 
     @classmethod
     def read(cls, folder: Path) -> TrainedFolder:
@@ -116,7 +119,8 @@ class TrainedFolder:
                             f"{dims['embedding_dim']}")
         joint_range = read_joint_range(meta, meta_path, dims["state_dim"])
         return cls(folder, meta, read_tensors(weights), meta["arch"], dims["state_dim"], dims["latent_dim"],
-                   dims["hidden_dim"], dims["embedding_dim"], mean, std, scale, data_hz, windows, bank, joint_range)
+                   dims["hidden_dim"], dims["embedding_dim"], mean, std, scale, data_hz, windows, bank, joint_range,
+                   pace_gain(meta, meta_path))
 
     def normalise(self, state: np.ndarray) -> np.ndarray:
         return ((np.atleast_2d(state) - self.state_mean) / self.state_std).astype(np.float32)
@@ -126,7 +130,20 @@ class TrainedFolder:
         return (z[:, : self.latent_dim] * self.latent_scale[: self.latent_dim]).astype(np.float32)
 
     def velocity(self, delta_q: np.ndarray) -> np.ndarray:
-        return np.asarray(delta_q, dtype=np.float64) * (self.data_hz * 2.0 / (1.0 + self.windows))
+        return np.asarray(delta_q, dtype=np.float64) * (self.data_hz * 2.0 / (1.0 + self.windows) * self.pace)
+
+
+def pace_gain(meta: dict, where: Path) -> float:
+    """model.json's ``pace`` gain (1 without one): what ``lila pace`` set so that a full push moves the tool at
+    one speed for every model."""
+    pace = meta.get("pace")
+    try:
+        gain = 1.0 if pace is None else float(pace["gain"])
+    except (TypeError, KeyError, ValueError):
+        gain = math.nan
+    if not (math.isfinite(gain) and gain > 0):
+        raise LilaError(f"{where}: pace needs a finite gain > 0 ({pace!r})")
+    return gain
 
 
 def read_tensors(path: Path) -> dict[str, np.ndarray]:
@@ -155,8 +172,15 @@ def write(folder: Path, tensors: dict[str, np.ndarray], meta: dict) -> Path:
     folder = Path(folder)
     folder.mkdir(parents=True, exist_ok=True)
     save_file({k: np.ascontiguousarray(v) for k, v in tensors.items()}, str(folder / "model.safetensors"))
-    (folder / "model.json").write_text(json.dumps({"format": FORMAT, **meta}, indent=1) + "\n")
-    return folder
+    return write_meta(folder, meta)
+
+
+def write_meta(folder: Path, meta: dict) -> Path:
+    """(Re)write a model folder's model.json whole, through a temporary file so a failure leaves the old one."""
+    tmp = Path(folder) / "model.json.tmp"
+    tmp.write_text(json.dumps({"format": FORMAT, **meta}, indent=1) + "\n")
+    tmp.replace(Path(folder) / "model.json")
+    return Path(folder)
 
 
 def load_bank(source: Path) -> ExemplarBank:

@@ -1,0 +1,131 @@
+"""``lila pace MODEL… --scene SCENE --demos DIR``: every learned stick control at one full-deflection pace.
+
+A latent-action decoder's speed is whatever its training data and stick map happen to give (the ``range`` map
+reaches the latents' median radius, the paper's ``latent_scale`` their 95th percentile), so two models, or two
+methods, can differ by several times in how fast a full push moves the hand, which a study then measures as a
+difference between methods. The rule here is the same for every model: measure the median tool speed (weighted
+twist, rotations at 0.1 m per rad, as everywhere in the inspection) at full deflection along held-out
+demonstrations, per task, take the median over tasks, and store the gain that brings it to ``TARGET_M_S``,
+end-effector control's full-deflection speed (its ``linear_speed`` default), as ``pace`` in model.json.
+Decoders apply it after their own conversion to rad/s; the controller's ``speed`` still multiplies on top.
+"""
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+import numpy as np
+
+from lila_core import ConfigError, LilaError, RobotState
+from lila_core.assemble import robot_and_scene
+from lila_core.cli.common import EXIT_OK, load_plugins, print_json, scene_tasks
+from lila_core.modelfolder import pace_gain, read_meta, write_meta
+
+from . import geometry, inspection
+from .inspect_command import method_for
+from .progress import JobsProgress
+from .study import prepare
+
+TARGET_M_S = 0.15  # end-effector control's linear speed at full deflection (controllers/lila_placo_ee)
+EVERY_S = 0.5
+#: a re-measured pace this far from the target means the model's architecture does not apply ``pace``
+TOLERANCE = 0.02
+
+
+def speeds(robot, scene, controller, grounding, tasks: tuple[str, ...],  # type: ignore[no-untyped-def]
+           demos: list[tuple[str, int, list]], hz: float, every_s: float = EVERY_S) -> dict[str, float]:
+    """Per task, the median over the demonstrations' states (one per ``every_s``) of the median probe
+    direction's weighted tool speed at full deflection (m/s)."""
+    controller.setup(robot)
+    grounded = {t: inspection.grounded_for(grounding, scene, t) for t in tasks}
+    probe = geometry.probe_inputs(max(1, controller.input_axes or 1))
+    every = max(1, int(round(every_s * hz)))
+    found: dict[str, list[float]] = {}
+    jobs = [(t, seed, path) for t, seed, path in demos if t in tasks]
+    shown = JobsProgress(len(jobs), "pace", "demonstration", inspection.log)
+    for task, seed, path in jobs:
+        wide = robot.reset(seed).gripper
+        for q, closed in path[::every]:
+            state = RobotState(q=q, dq=np.zeros_like(q), ee_pose=robot.forward(q), gripper=0.0 if closed else wide,
+                               t=0.0)
+            full = np.linalg.norm(geometry.twists(robot, controller, grounded[task], state, probe)[:, -1], axis=-1)
+            found.setdefault(task, []).append(float(np.median(full)))
+        shown.update()
+    shown.close()
+    return {t: float(np.median(v)) for t, v in found.items()}
+
+
+def run(args: argparse.Namespace) -> int:
+    if not args.target > 0:
+        raise ConfigError("--target: must be > 0 m/s")
+    registry = load_plugins(report=False).registry
+    folders = [Path(m) for m in args.model]
+    methods = [method_for(f) for f in folders]
+    setting, demos = inspection.demo_paths(Path(args.demos))
+    robot, scene, hz = robot_and_scene(registry, args.scene, args.robot, scene_config=setting)
+    results = {}
+    try:
+        tasks = scene_tasks(scene, args.tasks)
+        for folder, method in zip(folders, methods):
+            meta = read_meta(folder)
+            before = pace_gain(meta, folder / "model.json")
+            prepared = prepare(registry, method, args.scene)
+            measured = speeds(robot, scene, prepared.controller, prepared.grounding, tasks, demos, hz)
+            if not measured:
+                raise ConfigError(f"--demos: no demonstration of {', '.join(tasks)} in {args.demos}")
+            speed = float(np.median(list(measured.values())))
+            if not speed > 0:
+                raise LilaError(f"{folder}: its stick moves the tool at no speed along the demonstrations")
+            gain = before * args.target / speed
+            result = {"speed_m_s": speed, "by_task": measured, "gain_before": before, "gain": gain}
+            if args.write:
+                _write(folder, meta, gain, args)
+                prepared = prepare(registry, method, args.scene)
+                after = float(np.median(list(speeds(robot, scene, prepared.controller, prepared.grounding, tasks,
+                                                    demos, hz).values())))
+                result["speed_after_m_s"] = after
+                if abs(after - args.target) > TOLERANCE * args.target:
+                    _write(folder, meta, None, args)
+                    raise LilaError(f"{folder}: with pace {gain:.3f} its speed is {after:.3f} m/s, not "
+                                    f"{args.target:g}: its architecture does not apply model.json's pace "
+                                    "(the folder is left as it was)")
+            results[str(folder)] = result
+    finally:
+        robot.close()
+    if args.json:
+        print_json(results)
+    else:
+        for name, r in results.items():
+            print(f"{name}: {r['speed_m_s']:.3f} m/s at full deflection with pace {r['gain_before']:.3f}; "
+                  f"pace {r['gain']:.3f} gives {args.target:g} m/s" + (" (written)" if args.write else ""))
+    return EXIT_OK
+
+
+def _write(folder: Path, meta: dict, gain: float | None, args: argparse.Namespace) -> None:
+    """model.json with ``pace`` set to ``gain`` (and how it was found), or, for None, as ``meta`` had it."""
+    out = dict(meta)
+    if gain is not None:
+        out["pace"] = {"gain": gain, "target_m_s": args.target, "demos": Path(args.demos).name,
+                       "rule": "median over tasks of the median full-deflection speed along the demonstrations"}
+    write_meta(folder, out)
+
+
+def add(cli) -> None:  # type: ignore[no-untyped-def]
+    p = cli.add_command(
+        "pace", help="set a latent-action model's full-deflection speed (model.json's pace)",
+        description="Measure how fast a full push of the stick moves the tool along held-out demonstrations "
+                    "(median over tasks of the median speed, rotations weighted 0.1 m per rad) and, with "
+                    f"--write, store the gain that makes it --target (default {TARGET_M_S:g} m/s: end-effector "
+                    "control's full-deflection speed), so every learned control is driven at one pace. See "
+                    "docs/lila.md, \"Pace\".")
+    p.add_argument("model", metavar="MODEL", nargs="+", help="latent-action model folders (lila or nolang)")
+    p.add_argument("--scene", required=True, help="the scene the demonstrations were recorded in (e.g. breakfast)")
+    p.add_argument("--demos", required=True, metavar="DIR",
+                   help="held-out demonstrations (`lila demos`; never the model's own training data)")
+    p.add_argument("--robot", help="robot (default: the scene's own)")
+    p.add_argument("--tasks", default="all", help="all, or a comma-separated list of the scene's tasks")
+    p.add_argument("--target", type=float, default=TARGET_M_S, metavar="M_S",
+                   help=f"the full-deflection speed to set (default {TARGET_M_S:g})")
+    p.add_argument("--write", action="store_true", help="write the gain into each model.json (else: measure only)")
+    p.add_argument("--json", action="store_true")
+    p.set_defaults(handler=run)

@@ -1,0 +1,71 @@
+"""`lila pace`: one full-deflection speed for every learned stick control, measured along demonstrations and
+stored in model.json, which the decoder then applies."""
+from __future__ import annotations
+
+import json
+import shutil
+from pathlib import Path
+
+import numpy as np
+import pytest
+from lila_placo_ee.controller import EndEffConfig
+from lila_study import pace
+
+from lila_core import LilaError, load_model
+
+BUNDLED = Path(__file__).resolve().parents[1] / "robots" / "lila_panda_bullet" / "models"
+
+
+def _copy(src: Path, dst: Path, pace_field: object = None) -> Path:
+    shutil.copytree(src, dst)
+    meta = json.loads((dst / "model.json").read_text())
+    meta.pop("pace", None)
+    if pace_field is not None:
+        meta["pace"] = pace_field
+    (dst / "model.json").write_text(json.dumps(meta))
+    return dst
+
+
+def test_the_target_is_end_effector_control_s_full_deflection_speed():
+    assert pace.TARGET_M_S == EndEffConfig().linear_speed
+
+
+def test_the_pace_gain_multiplies_what_the_decoder_commands(tmp_path):
+    plain = load_model(_copy(BUNDLED / "nolang", tmp_path / "plain"))
+    doubled = load_model(_copy(BUNDLED / "nolang", tmp_path / "doubled", {"gain": 2.0}))
+    q = np.array([[0.0, -0.3, 0.0, -2.2, 0.0, 2.0, 0.8]], dtype=np.float32)
+    z = np.array([[0.7, -0.4]], dtype=np.float32)
+    a, b = plain.decode(q, z, None), doubled.decode(q, z, None)
+    assert np.linalg.norm(a) > 1e-3
+    np.testing.assert_allclose(b, 2.0 * a, rtol=1e-6)
+
+
+@pytest.mark.parametrize("bad", [{"gain": -1.0}, {"gain": "fast"}, {"gain": float("nan")}, 3.0, {}])
+def test_a_malformed_pace_is_named(tmp_path, bad):
+    folder = _copy(BUNDLED / "nolang", tmp_path / "bad", bad)
+    with pytest.raises(LilaError, match="pace"):
+        load_model(folder)
+
+
+def test_lila_pace_brings_a_model_to_the_target_and_keeps_it_there(cli, tmp_path):
+    demos = tmp_path / "demos"
+    rec = cli("lila", "demos", "--scene", "breakfast", "--tasks", "pick-banana", "--per-task", "1", "--style", "il",
+              "--seed", "1000", "--out", str(demos), timeout=300)
+    assert rec.returncode == 0, rec.stderr
+    model = _copy(BUNDLED / "lila", tmp_path / "lila")
+    args = ("--scene", "breakfast", "--demos", str(demos), "--tasks", "pick-banana", "--json")
+    measured = cli("lila", "pace", str(model), *args, timeout=300)
+    assert measured.returncode == 0, measured.stderr
+    first = json.loads(measured.stdout)[str(model)]
+    assert first["gain_before"] == 1.0 and "pace" not in json.loads((model / "model.json").read_text())
+    assert abs(first["gain"] * first["speed_m_s"] - pace.TARGET_M_S) < 1e-9
+    written = cli("lila", "pace", str(model), *args, "--write", timeout=300)
+    assert written.returncode == 0, written.stderr
+    after = json.loads(written.stdout)[str(model)]
+    assert abs(after["speed_after_m_s"] - pace.TARGET_M_S) < 0.02 * pace.TARGET_M_S
+    stored = json.loads((model / "model.json").read_text())["pace"]
+    assert stored["gain"] == pytest.approx(first["gain"]) and stored["target_m_s"] == pace.TARGET_M_S
+    again = json.loads(cli("lila", "pace", str(model), *args, timeout=300).stdout)[str(model)]
+    assert again["gain"] == pytest.approx(stored["gain"], rel=0.02)  # already at the target: the same gain
+    slower = cli("lila", "pace", str(model), *args, "--target", "0", timeout=60)
+    assert slower.returncode == 2 and "--target" in slower.stderr
