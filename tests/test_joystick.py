@@ -9,15 +9,15 @@ import sys
 import pytest
 from conftest import BIN, ROOT, read_steps
 from lila_joystick.device import JoystickInput
+from lila_joystick.linux_js import JS_AXIS, JS_BUTTON, JS_INIT, pack
 from lila_joystick.mapping import JoystickConfig, Mapper, deadband
 
 from lila_core import LilaError, clock
-from lila_core.linux_js import JS_AXIS, JS_BUTTON, JS_INIT, pack
 
 FEEDER = r'''
 import os, sys, time
 sys.path.insert(0, sys.argv[2])
-from lila_core.linux_js import pack
+from lila_joystick.linux_js import pack
 fd = os.open(sys.argv[1], os.O_WRONLY)   # blocks until lila-run opens the FIFO
 t0 = time.monotonic()
 ms = lambda: int((time.monotonic() - t0) * 1000)
@@ -48,6 +48,13 @@ def test_mapping_axes_invert_buttons_and_deadman():
     assert f.events == {"enable"}
     f = m.frame({0: 0.4, 2: -1.0}, {0: False, 3: True})  # dead-man released: no motion
     assert f.axes == (0.0, 0.0) and f.events == {"stop"}
+
+
+def test_buttons_read_as_axes_while_held():
+    m = Mapper(JoystickConfig(axes=[0], button_axes=[4, 2], buttons={}, deadband=0.0))
+    assert m.frame({0: 0.5}, {2: True}).axes == (0.5, 0.0, 1.0)
+    assert m.frame({0: 0.5}, {2: True, 4: True}).axes == (0.5, 1.0, 1.0)
+    assert m.frame({0: 0.5}, {}).axes == (0.5, 0.0, 0.0)
 
 
 def test_event_stream_from_a_fifo(tmp_path):

@@ -9,11 +9,11 @@ import time
 import can
 import numpy as np
 import pytest
+from lila_joystick.linux_js import JS_BUTTON, pack
 from lila_sip_puff.decoder import SipPuffDecoder, Thresholds
 from lila_sip_puff.device import SipPuffConfig, SipPuffInput
 
 from lila_core import clock
-from lila_core.linux_js import JS_BUTTON, pack
 
 DT = 0.01
 

@@ -2,8 +2,8 @@
 from __future__ import annotations
 
 from lila_core import InputDevice, InputFrame
-from lila_core.linux_js import LinuxJs
 
+from .linux_js import LinuxJs
 from .mapping import JoystickConfig, Mapper
 from .sdl import SdlJoystick
 

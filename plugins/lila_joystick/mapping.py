@@ -16,6 +16,8 @@ class JoystickConfig(BaseModel):
     scale: float = Field(1.0, gt=0, le=1, description="multiplies every axis after the deadband")
     buttons: dict[int, str] = Field(default_factory=lambda: {0: "gripper", 1: "mode", 2: "reset", 3: "stop"},
                                     description="device button -> event emitted when it is pressed")
+    button_axes: list[int] = Field(default_factory=list, description="device buttons read as further axes after "
+                                   "``axes``: 1 while held, 0 released (switch boxes whose switches are buttons)")
     require_enable: int | None = Field(None, ge=0, description="a dead-man button that must be held to move")
     reconnect_s: float = Field(1.0, gt=0, le=30, description="how often to look for an unplugged device")
 
@@ -56,6 +58,7 @@ class Mapper:
             v = max(-1.0, min(1.0, axes.get(device_axis, 0.0)))
             v = deadband(v, c.deadband) * c.scale
             out.append(-v if i in c.invert else v)
+        out.extend(1.0 if buttons.get(b) else 0.0 for b in c.button_axes)
         events = {event for b, event in c.buttons.items() if buttons.get(b) and not self.previous.get(b)}
         self.previous = dict(buttons)
         if c.require_enable is not None:

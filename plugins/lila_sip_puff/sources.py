@@ -1,5 +1,5 @@
 """Where the pressure comes from: a recorded trace, a CAN signal (through the ``can`` input), or sip/puff
-switches on a joystick (the Linux event stream, ``lila_core.linux_js``)."""
+switches on a joystick (read by the ``joystick`` input)."""
 from __future__ import annotations
 
 import json
@@ -63,13 +63,7 @@ class CanSource:
                 "offset": float(signal.get("offset", 0.0)) / full_kpa}
         raw = {"type": "can", "interface": interface, "channel": channel, "bitrate": bitrate, "profile": None,
                "axes": [axis], "buttons": {}, "deadband": 0.0, "frame_timeout_s": timeout_s}
-        try:
-            self.device = lila_core.build_component("inputs", raw, "input.signal")
-        except lila_core.ConfigError as exc:
-            if lila_core.registry().find("inputs", "can") is None:
-                raise lila_core.ConfigError("input.source: 'can' needs the can input plugin, which is not "
-                                            "installed or is disabled") from None
-            raise exc
+        self.device = _compose("can", raw, "can", "input.signal")
         self.connected = False
 
     def open(self) -> None:
@@ -77,7 +71,7 @@ class CanSource:
 
     def pressure(self) -> float | None:
         frame = self.device.read()
-        self.connected = bool(getattr(self.device, "connected", True)) and frame is not None
+        self.connected = self.device.connected and frame is not None
         return None if frame is None else frame.axes[0] * self.full_kpa
 
     def close(self) -> None:
@@ -86,31 +80,41 @@ class CanSource:
 
 class SwitchSource:
     """Commercial sip/puff switches that present as joystick buttons: each pressed switch reads as a pressure
-    beyond its level's threshold (the Linux joystick event stream)."""
+    beyond its level's threshold. The buttons are read by the registry's ``joystick`` input (composed, not
+    imported), each held button one of its axes."""
 
     def __init__(self, device: str, buttons: dict[str, int], thresholds, reconnect_s: float = 1.0):  # type: ignore[no-untyped-def]
-        from lila_core.linux_js import LinuxJs
-
-        self.js = LinuxJs(device, reconnect_s)
-        self.buttons = buttons
+        self.names = list(buttons)
+        raw = {"type": "joystick", "backend": "linux-js", "device": device, "axes": [], "buttons": {},
+               "button_axes": [buttons[n] for n in self.names], "deadband": 0.0, "reconnect_s": reconnect_s}
+        self.device = _compose("joystick", raw, "switch", "input.device")
         th = thresholds
         self.kpa = {"puff": th.soft_kpa + 0.5 * (th.hard_kpa - th.soft_kpa), "sip": -(th.soft_kpa + 0.5 * (
             th.hard_kpa - th.soft_kpa)), "hard_puff": th.hard_kpa * 1.5, "hard_sip": -th.hard_kpa * 1.5}
 
     def open(self) -> None:
-        self.js.open()
+        self.device.open()
 
     @property
     def connected(self) -> bool:
-        return self.js.connected
+        return self.device.connected
 
     def pressure(self) -> float | None:
-        if not self.js.poll():
+        frame = self.device.read()
+        if frame is None:
             return None
-        pressed = [name for name, b in self.buttons.items() if self.js.buttons.get(b)]
+        pressed = [name for name, held in zip(self.names, frame.axes) if held > 0.5]
         if not pressed:
             return 0.0
         return max((self.kpa[p] for p in pressed), key=abs)
 
     def close(self) -> None:
-        self.js.close()
+        self.device.close()
+
+
+def _compose(kind: str, raw: dict, source: str, where: str) -> lila_core.InputDevice:  # type: ignore[type-arg]
+    """The registry's ``kind`` input built from ``raw``, or a message naming the plugin ``source`` needs."""
+    if lila_core.registry().find("inputs", kind) is None:
+        raise lila_core.ConfigError(f"input.source: {source!r} needs the {kind} input plugin, which is not "
+                                    "installed or is disabled")
+    return lila_core.build_component("inputs", raw, where)

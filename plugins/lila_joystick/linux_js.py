@@ -1,7 +1,7 @@
 """The Linux joystick API's event stream: 8-byte ``struct js_event {u32 time; s16 value; u8 type; u8 number}``.
 
-Public API of the core because several inputs read it (the ``joystick`` input, the ``sip-puff`` input's switch
-box): a stream format and its non-blocking reader, not a device plugin.
+The ``joystick`` input's ``linux-js`` backend (another input that needs a joystick's axes or buttons composes
+the registry's ``joystick`` input, as the ``sip-puff`` input's switch box does; tests feed streams with ``pack``).
 
 Type 0x01 is a button, 0x02 an axis; flag 0x80 marks the initial state the kernel sends on open. The device is
 read non-blocking. An unplugged device (ENODEV) or the end of the stream (a FIFO whose writer closed) makes the
@@ -14,8 +14,7 @@ import glob
 import os
 import struct
 
-from .clock import now
-from .errors import LilaError
+from lila_core import LilaError, now
 
 EVENT = struct.Struct("<IhBB")
 JS_BUTTON, JS_AXIS, JS_INIT = 0x01, 0x02, 0x80
