@@ -23,6 +23,7 @@ import numpy as np
 
 from .grounding import Grounded
 from .inputs import CORE_EVENTS
+from .observer import Observer
 from .pictures import open_renderer, render
 from .session import jsonable
 
@@ -272,7 +273,7 @@ class _Worker:
         self.thread.join(timeout)
 
 
-class DisplayHub:
+class DisplayHub(Observer):
     """The loop's one observer for every display: hands each one the newest record, events and frames."""
 
     def __init__(self, loop, displays: dict[str, Display], controls: list[str]):  # type: ignore[no-untyped-def]
@@ -284,7 +285,7 @@ class DisplayHub:
         self.draws_here = False  # otherwise its synchronous render, in the period's slack
         if self.frame_hz > 0:
             self.renderer = open_renderer(loop.robot, "frames")
-            self.draws_here = self.renderer is None and callable(getattr(loop.robot, "render", None))
+            self.draws_here = self.renderer is None and loop.robot.render is not None
         self.scale = max((d.frame_scale for d in displays.values() if d.frame_hz > 0), default=0.5)
         self.next_frame = 0.0
         self.grounded: Grounded | None = None

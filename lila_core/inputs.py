@@ -47,6 +47,9 @@ class InputDevice(ABC):
     #: the display (a ``register_displays`` name) the device brings when no window shows the arm (the keyboard:
     #: ``web``, the operator's page), unless the setup turns the page off; None: none
     default_display: str | None = None
+    #: the display the device's frames come from (the web page's pad: ``web``): a setup with this input gets that
+    #: display, and no other; None: a device of its own
+    needs_display: str | None = None
     #: True only for a labelled ceiling (the oracle): ``attach`` is handed the whole session (``SessionContext``:
     #: robot, scene, controller), not a person's view. Never set it for a person or a person's device
     privileged: bool = False

@@ -12,6 +12,7 @@ import signal
 import threading
 import time
 from collections import Counter
+from collections.abc import Callable
 from dataclasses import dataclass, field, replace
 
 import numpy as np
@@ -23,6 +24,7 @@ from .errors import LilaError
 from .grounding import Grounded, Grounding
 from .inputs import InputDevice, InputFrame
 from .instructions import Console, InstructionWorker, describe
+from .observer import Observer
 from .robot import Command, RobotBackend, RobotState
 from .safety import SafetyConfig, SafetyFilter
 from .scene import Scene
@@ -138,8 +140,9 @@ class ControlLoop:
         self.last_record: dict | None = None  # the newest step record, for observers
         #: called with the session time after every step (pictures, displays); failures are theirs to handle.
         #: They run after the robot has been commanded, in the slack of the period; their time is reported
-        #: (``observer_p99_ms``) and counts in the loop's own period measurement.
-        self.observers: list = []
+        #: (``observer_p99_ms``) and counts in the loop's own period measurement. An :class:`Observer` is
+        #: also begun before the schedule starts.
+        self.observers: list[Callable[[float], None]] = []
         self.observer_s: list[float] = []
         self.ramp_steps = 0  # logged steps of the final ramp to rest
         self.overruns = 0  # steps whose controller took longer than a period (a fault only in real time)
@@ -662,9 +665,8 @@ class ControlLoop:
         if self.options.console:
             Console(self._console_line).start()
         for observer in self.observers:  # before the schedule starts: e.g. the start picture, full size
-            begin = getattr(observer, "begin", None)
-            if callable(begin):
-                begin()
+            if isinstance(observer, Observer):
+                observer.begin()
         return state
 
     # -- a session its caller steps (simulated time: a gymnasium environment, a program of one's own) ---------

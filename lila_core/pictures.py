@@ -9,6 +9,8 @@ from pathlib import Path
 
 import numpy as np
 
+from .observer import Observer
+
 log = logging.getLogger("lila.pictures")
 #: beside the frames: one line per frame, its file name and session time
 TIMES = "times.jsonl"
@@ -65,13 +67,13 @@ def open_renderer(robot, what: str):  # type: ignore[no-untyped-def]
     """The robot's off-thread :class:`lila_core.Renderer`, or None (none, or it failed to start: ``what`` is
     then drawn on the loop's thread)."""
     try:
-        return getattr(robot, "renderer", lambda: None)()
+        return robot.renderer()
     except Exception as exc:
         log.warning("the robot's renderer failed to start (%s); drawing %s on the loop's thread", exc, what)
         return None
 
 
-class PictureRecorder:
+class PictureRecorder(Observer):
     """Captures ``robot.render()`` every ``every_s`` of session time into ``folder/frames``, captioned."""
 
     def __init__(self, robot, folder: Path, every_s: float = 1.0, max_gif_frames: int = 120,  # type: ignore[no-untyped-def]

@@ -6,7 +6,7 @@ from collections import defaultdict
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from importlib import metadata
-from typing import Any, Protocol
+from typing import Any, Protocol, TypeVar
 
 import pluggy
 from pydantic import BaseModel, ConfigDict
@@ -25,6 +25,8 @@ EXTRAS = {"robots": ("preset",), "models": ("network",)}
 SINGULAR = {"inputs": "input", "robots": "robot", "scenes": "scene", "groundings": "grounding",
             "models": "model", "controllers": "controller", "displays": "display", "datasets": "dataset format"}
 
+
+T = TypeVar("T")
 
 class Register(Protocol):
     """The ``register`` callable every ``register_<kind>`` hook receives (all kinds but models).
@@ -144,6 +146,13 @@ class Component:
 
     def build(self, config: BaseModel) -> Any:
         return self.factory(config)
+
+    def declared(self, interface: type[T]) -> type[T] | None:
+        """The factory as a class of ``interface`` (whose declared class attributes the core may read before
+        building anything), or None for a factory that is a function or another class: it has the
+        interface's defaults."""
+        factory = self.factory
+        return factory if isinstance(factory, type) and issubclass(factory, interface) else None
 
 
 @dataclass

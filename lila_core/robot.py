@@ -148,6 +148,11 @@ class RobotBackend(ABC):
     #: this False and gives ``home``: a ``reset`` event then drives it home through the safety filter instead
     can_teleport: bool = True
     home: np.ndarray | None = None
+    #: True while the backend shows a window of its own (a simulator's GUI): no camera view is drawn for it
+    gui: bool = False
+    #: a camera view, ``render(scale=...)`` -> H×W×3 uint8 (pictures, displays), or None for a robot with no
+    #: camera; a backend that has one defines the method
+    render: Callable[..., np.ndarray] | None = None
 
     @abstractmethod
     def limits(self) -> RobotLimits:

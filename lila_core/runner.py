@@ -76,7 +76,7 @@ def ask_instruction(grounding) -> str | None:  # type: ignore[no-untyped-def]
 def _no_window(robot, setup: Setup) -> bool:  # type: ignore[no-untyped-def]
     """A person's real-time session at a terminal, on a robot that can show a camera view but has no window
     of its own (a simulator run headless, or on a machine with no display)."""
-    camera = callable(getattr(robot, "render", None)) and getattr(robot, "gui", True) is False
+    camera = robot.render is not None and not robot.gui
     return _at_keyboard(setup.session.fast) and camera
 
 
@@ -236,7 +236,7 @@ def run_session(setup: Setup) -> tuple[dict, Path]:
             (folder / "setup.yaml").write_text(yaml.safe_dump(jsonable(setup.recorded()), sort_keys=False))
             loop.log = SessionLog(folder)
             log.info("session folder %s", folder)
-            if setup.log.pictures and callable(getattr(robot, "render", None)):
+            if setup.log.pictures and robot.render is not None:
                 pictures = PictureRecorder(robot, folder, setup.log.picture_every_s, loop=loop)
                 loop.observers.append(pictures)
             if hub is not None:

@@ -12,7 +12,9 @@ from typing import Any, get_args
 import yaml
 from pydantic import BaseModel, ConfigDict, Field, SecretStr, ValidationError
 
+from .controller import Controller
 from .errors import ConfigError
+from .inputs import InputDevice
 from .plugins import SINGULAR, Component, Registry
 from .safety import SafetyConfig
 
@@ -286,7 +288,8 @@ def _validate_plain(model: type[BaseModel], section: str, raw: Any, problems: li
 
 def default_grounding(registry: Registry, controller: Section, problems: list[str]) -> Section | None:
     """A controller that needs language gets the ``sbert`` grounding (or the only one installed) by default."""
-    if not getattr(controller.component.factory, "needs_language", False):
+    declared = controller.component.declared(Controller)
+    if declared is None or not declared.needs_language:
         return None
     names = registry.names("groundings")
     name = "sbert" if "sbert" in names else (names[0] if len(names) == 1 else None)
@@ -307,7 +310,7 @@ def _display_for_input(registry: Registry, data: dict, problems: list[str]) -> N
     """A device whose frames come from a display (the web page's pad: its factory's ``needs_display``) brings
     that display: ``ui.type`` is filled in when the setup leaves it out, and another type is an error."""
     component = _named(registry, "inputs", data.get("input"))
-    needed = getattr(component.factory, "needs_display", None) if component is not None else None
+    needed = _needs_display(component)
     if component is None or needed is None:
         return
     ui = data.get("ui")
@@ -319,11 +322,18 @@ def _display_for_input(registry: Registry, data: dict, problems: list[str]) -> N
         problems.append(f"ui.type: input {component.name!r} needs ui.type {needed!r}, got {ui['type']!r}")
 
 
+def _needs_display(component: Component | None) -> str | None:
+    """The display an input's frames come from (``InputDevice.needs_display``), or None."""
+    declared = component.declared(InputDevice) if component is not None else None
+    return declared.needs_display if declared is not None else None
+
+
 def share_model_folder(grounding: Section, controller: Section) -> None:
     """``grounding.bank`` defaults to ``controller.model``: the exemplars the model was trained on."""
     config: Any = grounding.config  # a grounding's config with a bank field (checked first)
     if "bank" in type(config).model_fields and config.bank is None:
-        model = getattr(controller.config, "model", None)
+        theirs: Any = controller.config
+        model = theirs.model if "model" in type(theirs).model_fields else None
         if model is not None:
             config.bank = model
 
@@ -377,7 +387,7 @@ def build(data: dict, registry: Registry) -> Setup:
         if set(data["ui"]) - {"type"}:
             problems.append(f"ui: type {NO_DISPLAY!r} takes no other fields")
         component = _named(registry, "inputs", data.get("input"))
-        needed = getattr(component.factory, "needs_display", None) if component is not None else None
+        needed = _needs_display(component)
         if component is not None and needed:
             problems.append(f"ui.type: input {component.name!r} is a display's own input; it needs ui.type "
                             f"{needed!r}, not {NO_DISPLAY!r}")
