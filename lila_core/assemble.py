@@ -18,8 +18,7 @@ def robot_and_scene(registry: Registry, scene_name: str | None, robot_name: str 
     if scene_name:
         scene_section = build_section(registry, "scene", "scenes", {"type": scene_name, **(scene_config or {})})
     if robot_name is None:
-        declared = scene_section.component.declared(Scene) if scene_section else None
-        robot_name = declared.default_robot if declared is not None else None
+        robot_name = scene_section.component.declared(Scene, "default_robot") if scene_section else None
     if robot_name is None:
         raise ConfigError("--robot: required (the scene names no default robot)")
     robot_section = build_section(registry, "robot", "robots",

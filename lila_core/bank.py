@@ -3,6 +3,7 @@ from __future__ import annotations
 
 from collections.abc import Callable
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
@@ -43,12 +44,12 @@ class ExemplarBank:
     def index_of(self, utterance: str) -> int:
         return self.utterances.index(utterance)
 
-    def to_json(self) -> dict:
+    def to_json(self) -> dict[str, Any]:
         return {"embedding_model": self.embedding_model, "utterances": self.utterances, "tasks": self.tasks,
                 "embeddings": [[round(float(x), 7) for x in row] for row in self.embeddings]}
 
     @classmethod
-    def from_json(cls, data: dict) -> ExemplarBank:
+    def from_json(cls, data: dict[str, Any]) -> ExemplarBank:
         try:
             return cls(utterances=list(data["utterances"]), tasks=list(data["tasks"]),
                        embeddings=np.asarray(data["embeddings"], dtype=np.float32),

@@ -20,7 +20,7 @@ from .jsonfile import read_object
 FORMAT = "lila-dataset/1"
 
 
-def gripper_toggles(closed) -> np.ndarray:  # type: ignore[no-untyped-def]
+def gripper_toggles(closed: np.ndarray | list[bool]) -> np.ndarray:
     """The step indices at which the gripper toggles (a demonstration's ``gripper``), from whether it is closed
     at each step; closed from the first step is a toggle at 0."""
     c = np.asarray(closed, dtype=bool)
@@ -28,7 +28,7 @@ def gripper_toggles(closed) -> np.ndarray:  # type: ignore[no-untyped-def]
     return np.concatenate([[0], toggles]).astype(np.int64) if len(c) and c[0] else toggles.astype(np.int64)
 
 
-def gripper_closed(toggles, length: int) -> np.ndarray:  # type: ignore[no-untyped-def]
+def gripper_closed(toggles: np.ndarray | list[int], length: int) -> np.ndarray:
     """Whether the gripper is closed at each of ``length`` steps (1.0 or 0.0), from its toggles."""
     marks = np.zeros(length, dtype=int)
     for i in np.asarray(toggles, dtype=int):
@@ -75,7 +75,7 @@ class Dataset:
 
     def save(self, folder: Path) -> Path:
         folder.mkdir(parents=True, exist_ok=True)
-        entries: list[dict] = []
+        entries: list[dict[str, Any]] = []
         counts: dict[str, int] = {}
         for demo in self.demos:
             k = counts[demo.task] = counts.get(demo.task, -1) + 1
@@ -128,7 +128,7 @@ class Dataset:
         return cls(demos=demos, data_hz=float(hz), joint_range=read_joint_range(index, index_path, dofs.pop()))
 
 
-def _check_format(index: dict, path: Path) -> None:
+def _check_format(index: dict[str, Any], path: Path) -> None:
     """An index.json of this format, or a LilaError saying what it holds instead."""
     if "format" not in index:
         raise LilaError(f"{path}: no \"format\" field (a dataset's index.json says \"format\": \"{FORMAT}\")")
@@ -136,7 +136,7 @@ def _check_format(index: dict, path: Path) -> None:
         raise LilaError(f"{path}: unknown format {index['format']!r}; expected {FORMAT}")
 
 
-def read_joint_range(meta: dict, path: Path, dof: int) -> tuple[list[float], list[float]] | None:
+def read_joint_range(meta: dict[str, Any], path: Path, dof: int) -> tuple[list[float], list[float]] | None:
     """A file's optional ``joint_range`` ({"q_min": [...], "q_max": [...]}, one value per joint), checked."""
     raw = meta.get("joint_range")
     if raw is None:
@@ -150,7 +150,7 @@ def read_joint_range(meta: dict, path: Path, dof: int) -> tuple[list[float], lis
     return lo, hi
 
 
-def _load_demo(folder: Path, entry: dict) -> Demo:
+def _load_demo(folder: Path, entry: dict[str, Any]) -> Demo:
     path = folder / entry["file"]
     with np.load(path, allow_pickle=False) as npz:
         q = np.asarray(npz["q"], dtype=np.float64)
@@ -179,8 +179,8 @@ class DatasetWriter:
         self.folder = Path(folder)
         self.data_hz = data_hz
         self.joint_range = joint_range
-        self.entries: list[dict] = []
-        self.progress: dict = {}
+        self.entries: list[dict[str, Any]] = []
+        self.progress: dict[str, Any] = {}
         index_path = self.folder / "index.json"
         if index_path.is_file():
             if not resume:

@@ -74,7 +74,7 @@ class GraspCheck:
         self.closed_at: float | None = None
         self.said = False
 
-    def step(self, record: dict) -> str | None:
+    def step(self, record: dict[str, Any]) -> str | None:
         width = record.get("gripper_width")
         if width is None:
             return None
@@ -200,14 +200,14 @@ class Display(ABC):
         here, and raises :class:`lila_core.LilaError` with a clear message when it cannot."""
 
     @abstractmethod
-    def step(self, record: dict) -> None:
+    def step(self, record: dict[str, Any]) -> None:
         """Every step's record (the ``steps.jsonl`` fields, JSON-ready) plus ``progress``: the scene's subtasks
         achieved so far. A display that falls behind is given the newest records and told how many it missed."""
 
     def frame(self, image: np.ndarray, t: float) -> None:
         """A camera frame (H×W×3 uint8) at session time ``t``, about ``frame_hz`` times a second."""
 
-    def event(self, name: str, info: dict) -> None:
+    def event(self, name: str, info: dict[str, Any]) -> None:
         """A session event: ``started`` (tasks, controls), ``grounded`` (see :func:`grounded_info`),
         ``warning`` (message), ``ended`` (the summary)."""
 
@@ -365,14 +365,15 @@ class DisplayHub(Observer):
             return
         took = time.perf_counter() - t0
         self.next_frame = now + max(1.0 / self.frame_hz, 10 * took)
-        self._frames(image, now)
+        if image is not None:
+            self._frames(image, now)
 
     def _frames(self, image: np.ndarray, now: float) -> None:
         for w in self.workers:
             if w.display.frame_hz > 0:
                 w.put("frame", (image, now))
 
-    def finish(self, summary: dict | None, timeout: float = 2.0) -> None:
+    def finish(self, summary: dict[str, Any] | None, timeout: float = 2.0) -> None:
         """Tell every display the session ended, let it drain, and close it."""
         if not self.opened:
             return

@@ -85,10 +85,10 @@ class InputDevice(ABC):
 
         return Practice()
 
-    def experience(self) -> dict | None:
+    def experience(self) -> dict[str, Any] | None:
         """What practice taught, for a study that practises once per person and method and hands it to each
         episode's fresh device of the same person (``recall``); None: nothing to hand on."""
         return None
 
-    def recall(self, experience: dict) -> None:
+    def recall(self, experience: dict[str, Any]) -> None:
         """Take back what ``experience`` gave, before an episode."""

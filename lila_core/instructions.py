@@ -11,6 +11,7 @@ import sys
 import threading
 from collections import deque
 from collections.abc import Callable
+from typing import TextIO
 
 from .grounding import Grounded, Grounding
 
@@ -93,7 +94,7 @@ class InstructionWorker:
 class Console:
     """Reads instructions, one per line, from stdin in a background thread."""
 
-    def __init__(self, submit: Callable[[str], None], stream=None):  # type: ignore[no-untyped-def]
+    def __init__(self, submit: Callable[[str], None], stream: TextIO | None = None) -> None:
         self.submit, self.stream = submit, stream or sys.stdin
         self.thread = threading.Thread(target=self._run, name="lila-console", daemon=True)
 

@@ -3,11 +3,12 @@ from __future__ import annotations
 
 import json
 from pathlib import Path
+from typing import Any
 
 from .errors import LilaError
 
 
-def read_object(path: Path) -> dict:
+def read_object(path: Path) -> dict[str, Any]:
     """The JSON object in ``path``; a LilaError for unreadable text, invalid JSON or a non-object."""
     try:
         data = json.loads(Path(path).read_text())

@@ -14,6 +14,7 @@ import time
 from collections import Counter
 from collections.abc import Callable
 from dataclasses import dataclass, field, replace
+from typing import Any
 
 import numpy as np
 
@@ -92,7 +93,7 @@ class LoopOptions:
     safety: SafetyConfig = field(default_factory=SafetyConfig)
 
 
-def _clean_axes(axes: tuple) -> tuple[float, ...]:
+def _clean_axes(axes: tuple[Any, ...]) -> tuple[float, ...]:
     """Axes for the controller: non-finite values become 0 (the safety filter has latched on them), the rest
     clipped to [-1, 1]."""
     out = []
@@ -137,7 +138,7 @@ class ControlLoop:
         self.arranged_for: str | None = None  # the task the scene is laid out for this episode
         self.setting_up: str | None = None  # a task asked for, to be set up once the arm is at rest
         self._set_up_asked: float | None = None  # when that set-up was first tried
-        self.last_record: dict | None = None  # the newest step record, for observers
+        self.last_record: dict[str, Any] | None = None  # the newest step record, for observers
         #: called with the session time after every step (pictures, displays); failures are theirs to handle.
         #: They run after the robot has been commanded, in the slack of the period; their time is reported
         #: (``observer_p99_ms``) and counts in the loop's own period measurement. An :class:`Observer` is
@@ -147,7 +148,7 @@ class ControlLoop:
         self.ramp_steps = 0  # logged steps of the final ramp to rest
         self.overruns = 0  # steps whose controller took longer than a period (a fault only in real time)
         #: the arm's joint limits (``q_min``, ``q_max``) once the session started (the summary's ``joint_range``)
-        self.joint_range: dict | None = None
+        self.joint_range: dict[str, Any] | None = None
         self.homing: np.ndarray | None = None  # a robot that cannot teleport, going home after a reset
         self._homing_best: tuple[float, float] | None = None  # the closest it came, and when
         self.robot_faults = 0  # stops the robot made itself (RobotBackend.fault), each said once
@@ -698,7 +699,7 @@ class ControlLoop:
             self._tick(0.0, self.steps)
         return self._stepped
 
-    def finish(self, reason: str = "ended") -> dict:
+    def finish(self, reason: str = "ended") -> dict[str, Any]:
         """End a stepped session: the ramp to rest, the device closed, the summary (written when logging)."""
         with clock_mod.use(self.clock):
             self.ended_by = reason
@@ -715,7 +716,7 @@ class ControlLoop:
                     self.log.close()
         return summary
 
-    def run(self) -> dict:
+    def run(self) -> dict[str, Any]:
         """Run until a bound, Ctrl-C or completion; always writes the summary. Returns it."""
         reason, error = "ended", None
         self.clock = clock_mod.SimClock() if self.options.fast else clock_mod.Clock()
@@ -770,7 +771,7 @@ class ControlLoop:
                             f"session ended by an error after {self.steps} steps: {error}")
         return summary
 
-    def summary(self, wall: float, reason: str, error: str | None = None) -> dict:
+    def summary(self, wall: float, reason: str, error: str | None = None) -> dict[str, Any]:
         sim_time = self.steps * self.period
         out = {
             "steps": self.steps,

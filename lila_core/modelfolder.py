@@ -10,6 +10,7 @@ import json
 import math
 from dataclasses import dataclass
 from pathlib import Path
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -19,12 +20,15 @@ from .errors import ConfigError, LilaError
 from .jsonfile import read_object
 from .model import LatentActionModel
 
+if TYPE_CHECKING:
+    from .plugins import Registry
+
 FORMAT = "lila-model/1"
 TRAINED_FIELDS = ("arch", "state_dim", "latent_dim", "hidden_dim", "embedding_dim", "state_mean", "state_std",
                   "latent_scale", "data_hz", "windows", "bank")
 
 
-def read_meta(folder: Path) -> dict:
+def read_meta(folder: Path) -> dict[str, Any]:
     """``model.json`` of a folder, with its ``arch`` checked; a LilaError naming the problem otherwise."""
     folder = Path(folder)
     meta_path = folder / "model.json"
@@ -36,7 +40,7 @@ def read_meta(folder: Path) -> dict:
     return meta
 
 
-def load_model(folder: Path, registry=None, where: str = "controller.model") -> LatentActionModel:  # type: ignore[no-untyped-def]
+def load_model(folder: Path, registry: Registry | None = None, where: str = "controller.model") -> LatentActionModel:
     """The model in ``folder``, built by the plugin that registers its ``arch``."""
     from .plugins import registry as active_registry
     from .setups import build_section
@@ -74,7 +78,7 @@ class TrainedFolder:
     """
 
     folder: Path
-    meta: dict
+    meta: dict[str, Any]
     tensors: dict[str, np.ndarray]
     arch: str
     state_dim: int
@@ -133,7 +137,7 @@ class TrainedFolder:
         return np.asarray(delta_q, dtype=np.float64) * (self.data_hz * 2.0 / (1.0 + self.windows) * self.pace)
 
 
-def pace_gain(meta: dict, where: Path) -> float:
+def pace_gain(meta: dict[str, Any], where: Path) -> float:
     """model.json's ``pace`` gain (1 without one): what ``lila pace`` set so that a full push moves the tool at
     one speed for every model."""
     pace = meta.get("pace")
@@ -163,7 +167,7 @@ def read_tensors(path: Path) -> dict[str, np.ndarray]:
     return tensors
 
 
-def write(folder: Path, tensors: dict[str, np.ndarray], meta: dict) -> Path:
+def write(folder: Path, tensors: dict[str, np.ndarray], meta: dict[str, Any]) -> Path:
     """Write a model folder: the weights as safetensors, ``meta`` (which must name ``arch``) as model.json."""
     from safetensors.numpy import save_file
 
@@ -175,7 +179,7 @@ def write(folder: Path, tensors: dict[str, np.ndarray], meta: dict) -> Path:
     return write_meta(folder, meta)
 
 
-def write_meta(folder: Path, meta: dict) -> Path:
+def write_meta(folder: Path, meta: dict[str, Any]) -> Path:
     """(Re)write a model folder's model.json whole, through a temporary file so a failure leaves the old one."""
     tmp = Path(folder) / "model.json.tmp"
     tmp.write_text(json.dumps({"format": FORMAT, **meta}, indent=1) + "\n")

@@ -6,10 +6,12 @@ from __future__ import annotations
 import json
 import logging
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
 from .observer import Observer
+from .robot import Renderer, RobotBackend
 
 log = logging.getLogger("lila.pictures")
 #: beside the frames: one line per frame, its file name and session time
@@ -55,15 +57,17 @@ def caption(image, lines: list[str]):  # type: ignore[no-untyped-def]
     return img
 
 
-def render(robot, scale: float):  # type: ignore[no-untyped-def]
+def render(robot: RobotBackend, scale: float) -> np.ndarray | None:
     """``robot.render(scale=...)``, or ``robot.render()`` for a robot whose render takes no scale."""
+    if robot.render is None:
+        return None
     try:
         return robot.render(scale=scale)
     except TypeError:
         return robot.render()
 
 
-def open_renderer(robot, what: str):  # type: ignore[no-untyped-def]
+def open_renderer(robot: RobotBackend, what: str) -> Renderer | None:
     """The robot's off-thread :class:`lila_core.Renderer`, or None (none, or it failed to start: ``what`` is
     then drawn on the loop's thread)."""
     try:
@@ -76,15 +80,15 @@ def open_renderer(robot, what: str):  # type: ignore[no-untyped-def]
 class PictureRecorder(Observer):
     """Captures ``robot.render()`` every ``every_s`` of session time into ``folder/frames``, captioned."""
 
-    def __init__(self, robot, folder: Path, every_s: float = 1.0, max_gif_frames: int = 120,  # type: ignore[no-untyped-def]
-                 loop=None, frame_scale: float = 0.5):  # type: ignore[no-untyped-def]
+    def __init__(self, robot: RobotBackend, folder: Path, every_s: float = 1.0, max_gif_frames: int = 120,
+                 loop: Any = None, frame_scale: float = 0.5) -> None:
         self.robot, self.folder, self.every_s, self.max_gif = robot, folder, every_s, max_gif_frames
         self.frame_scale = frame_scale
         self.loop = loop
         self.frames: list[Path] = []
         self.next_t = 0.0
         self.failed = False
-        self.renderer = None  # the robot's off-thread camera (RobotBackend.renderer), when it has one
+        self.renderer: Renderer | None = None  # the robot's off-thread camera (RobotBackend.renderer), when it has one
         self.requested_t = 0.0
 
     def _lines(self, t: float) -> list[str]:
@@ -95,7 +99,8 @@ class PictureRecorder(Observer):
         progress = "  ".join(f"{k} {'yes' if v else '-'}" for k, v in loop.achieved.items())
         return [f"{t:5.1f} s   {said}", progress or (loop.task or "")]
 
-    def capture(self, t: float, name: str | None = None, scale: float | None = None, image=None) -> Path | None:  # type: ignore[no-untyped-def]
+    def capture(self, t: float, name: str | None = None, scale: float | None = None,
+                image: np.ndarray | None = None) -> Path | None:
         """A captioned frame; the frames of the running session are rendered at ``frame_scale`` so a capture
         fits in the slack of a control period, start.png and end.png at full size."""
         try:
@@ -149,7 +154,8 @@ class PictureRecorder(Observer):
             self.renderer.close()
             self.renderer = None
 
-    def finish(self, t: float, ee: np.ndarray | list | None = None, marks: dict | None = None) -> Path | None:
+    def finish(self, t: float, ee: np.ndarray | list[Any] | None = None,
+               marks: dict[str, Any] | None = None) -> Path | None:
         """Write end.png (the arm as the session left it), start.png, the GIF and the trajectory plot
         (``marks``: :func:`trajectory`'s objects, target and held)."""
         self.stop()
@@ -170,7 +176,7 @@ class PictureRecorder(Observer):
         return gif
 
 
-def trajectory(path: Path, ee: np.ndarray | list, objects: dict[str, tuple[float, float, float]] | None = None,
+def trajectory(path: Path, ee: np.ndarray | list[Any], objects: dict[str, tuple[float, float, float]] | None = None,
                target: str | None = None, held: str | None = None) -> Path:
     """The end effector's path from above (x, y) and from the side (x, z), in metres on one scale, its start
     and end labelled; ``objects`` (name: position where the session left it) marked, the task's object

@@ -6,7 +6,7 @@ from collections import defaultdict
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from importlib import metadata
-from typing import Any, Protocol, TypeVar
+from typing import TYPE_CHECKING, Any, Protocol
 
 import pluggy
 from pydantic import BaseModel, ConfigDict
@@ -21,12 +21,16 @@ hookimpl = pluggy.HookimplMarker(PROJECT)
 #: component kinds, in the order ``lila plugins`` lists them; each has a ``register_<kind>`` hook
 KINDS = ("inputs", "robots", "scenes", "groundings", "models", "controllers", "displays", "datasets")
 #: keyword arguments a kind's ``register`` takes beyond ``name, factory, config``
-EXTRAS = {"robots": ("preset",), "models": ("network",)}
+#: what a kind's register takes beyond the factory and config; a scene's are its class's declared attributes, for a
+#: factory that is a function (imports its scene lazily): ``Component.declared`` reads them
+EXTRAS = {"robots": ("preset",), "models": ("network",), "scenes": ("default_robot", "models")}
 SINGULAR = {"inputs": "input", "robots": "robot", "scenes": "scene", "groundings": "grounding",
             "models": "model", "controllers": "controller", "displays": "display", "datasets": "dataset format"}
 
 
-T = TypeVar("T")
+if TYPE_CHECKING:
+    from .cli.main import Commands
+
 
 class Register(Protocol):
     """The ``register`` callable every ``register_<kind>`` hook receives (all kinds but models).
@@ -147,12 +151,17 @@ class Component:
     def build(self, config: BaseModel) -> Any:
         return self.factory(config)
 
-    def declared(self, interface: type[T]) -> type[T] | None:
-        """The factory as a class of ``interface`` (whose declared class attributes the core may read before
-        building anything), or None for a factory that is a function or another class: it has the
-        interface's defaults."""
+    def declared(self, interface: type, name: str) -> Any:
+        """A class attribute ``interface`` declares (``Controller.needs_language``, ``Scene.default_robot``), read
+        before anything is built: as given to ``register`` (a function factory's), else as the factory class
+        sets it, else the interface's default."""
+        if not any(name in vars(base) for base in interface.__mro__):
+            raise AttributeError(f"{interface.__name__} declares no {name!r}")
+        if name in self.extras:
+            return self.extras[name]
         factory = self.factory
-        return factory if isinstance(factory, type) and issubclass(factory, interface) else None
+        cls = factory if isinstance(factory, type) and issubclass(factory, interface) else interface
+        return getattr(cls, name)
 
 
 @dataclass
@@ -162,7 +171,7 @@ class PluginInfo:
     version: str
     provides: dict[str, list[str]] = field(default_factory=lambda: {k: [] for k in KINDS})
 
-    def as_json(self) -> dict:
+    def as_json(self) -> dict[str, Any]:
         return {"name": self.name, "version": self.version, "provides": self.provides}
 
 
@@ -265,7 +274,7 @@ class PluginManager:
         self._collect(only=name)
 
     def _collect(self, only: str | None = None) -> None:
-        impls: dict[str, list[tuple[str, Callable]]] = defaultdict(list)
+        impls: dict[str, list[tuple[str, Callable[..., Any]]]] = defaultdict(list)
         for kind in KINDS:
             for impl in getattr(self.pm.hook, f"register_{kind}").get_hookimpls():
                 if only is None or impl.plugin_name == only:
@@ -315,11 +324,11 @@ class PluginManager:
                                      {k: v for k, v in extras.items() if v is not None}))
         return register
 
-    def call_commands(self, cli: Any) -> None:
+    def call_commands(self, cli: Commands) -> None:
         """Let every plugin add its sub-commands (listed under ``commands`` by ``lila plugins``); a failing
         plugin is reported and skipped."""
         for impl in self.pm.hook.register_commands.get_hookimpls():
-            before = set(getattr(cli, "names", ()))
+            before = set(cli.names)
             info = self._info.get(impl.plugin_name)
             try:
                 impl.function(cli=cli)
@@ -328,4 +337,4 @@ class PluginManager:
                                    f'({info.dist if info else "?"} {info.version if info else "?"}): {exc}')
                 continue
             if info is not None:
-                info.provides.setdefault("commands", []).extend(sorted(set(getattr(cli, "names", ())) - before))
+                info.provides.setdefault("commands", []).extend(sorted(cli.names - before))

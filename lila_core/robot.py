@@ -48,7 +48,7 @@ class Command:
     joint_velocity: np.ndarray | None = None
     ee_twist: np.ndarray | None = None
     gripper: bool | None = None
-    info: dict = field(default_factory=dict)
+    info: dict[str, Any] = field(default_factory=dict)
 
     @classmethod
     def zero(cls, dof: int) -> Command:

@@ -6,23 +6,27 @@ import sys
 import time
 from dataclasses import replace
 from pathlib import Path
-from typing import cast
+from typing import Any, cast
 
 import yaml
 
+from .controller import Controller
 from .display import NO_MODES, Display, DisplayHub
 from .errors import ConfigError, LilaError
+from .grounding import Grounding
+from .inputs import InputDevice
 from .loop import ControlLoop, LoopOptions
 from .pictures import PictureRecorder
 from .plugins import registry
-from .robot import RobotConfig
+from .robot import RobotBackend, RobotConfig
+from .scene import Scene
 from .session import SessionLog, jsonable, read_steps, session_dir
-from .setups import Setup
+from .setups import Section, Setup
 
 log = logging.getLogger("lila.run")
 
 
-def _build(section, what: str):  # type: ignore[no-untyped-def]
+def _build(section: Section, what: str) -> Any:
     try:
         return section.build()
     except (ConfigError, LilaError):
@@ -41,7 +45,7 @@ def _at_terminal(fast: bool) -> bool:
     return _at_keyboard(fast) and sys.stderr.isatty()
 
 
-def _controls(device, controller) -> list[str]:  # type: ignore[no-untyped-def]
+def _controls(device: InputDevice, controller: Controller) -> list[str]:
     """The device's banner, and a word where the controller makes one of its keys do nothing."""
     try:
         lines = list(device.controls())
@@ -52,7 +56,7 @@ def _controls(device, controller) -> list[str]:  # type: ignore[no-untyped-def]
     return lines
 
 
-def ask_instruction(grounding) -> str | None:  # type: ignore[no-untyped-def]
+def ask_instruction(grounding: Grounding) -> str | None:
     """Ask on the terminal until an instruction is accepted (an empty line starts without one)."""
     while True:
         try:
@@ -73,14 +77,14 @@ def ask_instruction(grounding) -> str | None:  # type: ignore[no-untyped-def]
         print(f"  not understood (closest: {options}); please rephrase", file=sys.stderr)
 
 
-def _no_window(robot, setup: Setup) -> bool:  # type: ignore[no-untyped-def]
+def _no_window(robot: RobotBackend, setup: Setup) -> bool:
     """A person's real-time session at a terminal, on a robot that can show a camera view but has no window
     of its own (a simulator run headless, or on a machine with no display)."""
     camera = robot.render is not None and not robot.gui
     return _at_keyboard(setup.session.fast) and camera
 
 
-def _displays(setup: Setup, robot, device) -> dict[str, Display]:  # type: ignore[no-untyped-def]
+def _displays(setup: Setup, robot: RobotBackend, device: InputDevice) -> dict[str, Display]:
     """The setup's display; without one, a person's real-time session is shown in the terminal (when the
     ``terminal`` display is installed and logging is not quieted), and a person who would not see the arm is
     sent to a view of it: a device that declares ``default_display`` (the keyboard: the page) brings it unless
@@ -91,12 +95,12 @@ def _displays(setup: Setup, robot, device) -> dict[str, Display]:  # type: ignor
     at_terminal = not setup.session.fast and log.isEnabledFor(logging.INFO) and terminal is not None
     if setup.ui is not None:
         chosen = {setup.ui.component.name: _build(setup.ui, "display")}
-        if at_terminal and "terminal" not in chosen and _at_keyboard(setup.session.fast):
-            chosen["terminal"] = terminal.build(terminal.config())  # type: ignore[union-attr]
+        if at_terminal and terminal is not None and "terminal" not in chosen and _at_keyboard(setup.session.fast):
+            chosen["terminal"] = terminal.build(terminal.config())
         return chosen
-    if not at_terminal:
+    if not at_terminal or terminal is None:
         return {}
-    shown: dict[str, Display] = {"terminal": terminal.build(terminal.config())}  # type: ignore[union-attr]
+    shown: dict[str, Display] = {"terminal": terminal.build(terminal.config())}
     if _no_window(robot, setup):
         wanted = device.default_display
         view = found.find("displays", wanted) if wanted and not setup.ui_off else None
@@ -113,7 +117,7 @@ def _displays(setup: Setup, robot, device) -> dict[str, Display]:  # type: ignor
     return shown
 
 
-def _warm_up(grounding, hub: DisplayHub | None) -> None:  # type: ignore[no-untyped-def]
+def _warm_up(grounding: Grounding, hub: DisplayHub | None) -> None:
     """Load the grounding's model before the loop starts, so the first instruction typed on a display is answered
     in milliseconds; loading it during the session (seconds of a busy interpreter) would make the loop miss
     its periods."""
@@ -131,11 +135,12 @@ def _warm_up(grounding, hub: DisplayHub | None) -> None:  # type: ignore[no-unty
         hub.notify("the language model is ready: say what the arm should do")
 
 
-def _practise(setup: Setup, robot, device, grounding) -> None:  # type: ignore[no-untyped-def]
+def _practise(setup: Setup, robot: RobotBackend, device: InputDevice, grounding: Grounding | None) -> None:
     """A simulated person practises the method on the same scene first, in headless worlds of its own built from
     the setup, under its safety settings (simulated time, before the session's first step). Never beside a
     robot that cannot be reset: a real arm is never practised on, nor a second connection opened to it."""
-    if not device.practice_s or setup.scene is None:
+    scene_section = setup.scene
+    if not device.practice_s or scene_section is None:
         return
     if not robot.can_teleport:
         log.warning("the simulated person does not practise beside a robot that cannot be reset (a real arm)")
@@ -147,7 +152,7 @@ def _practise(setup: Setup, robot, device, grounding) -> None:  # type: ignore[n
 
     def world() -> World:
         robot = _build(replace(setup.robot, config=headless), "robot")
-        scene = _build(setup.scene, "scene")
+        scene = _build(scene_section, "scene")
         scene.setup(robot)
         return World(robot, scene, _build(setup.controller, "controller"))
 
@@ -160,7 +165,7 @@ def _practise(setup: Setup, robot, device, grounding) -> None:  # type: ignore[n
              time.perf_counter() - started)
 
 
-def _marks(scene, task: str | None) -> dict:  # type: ignore[no-untyped-def]
+def _marks(scene: Scene | None, task: str | None) -> dict[str, Any]:
     """The objects where the session left them, and the task's object and target, for trajectory.png."""
     if scene is None:
         return {}
@@ -175,7 +180,7 @@ def _marks(scene, task: str | None) -> dict:  # type: ignore[no-untyped-def]
     return {"objects": objects, "target": sheet.target if sheet else None, "held": sheet.object if sheet else None}
 
 
-def run_session(setup: Setup) -> tuple[dict, Path]:
+def run_session(setup: Setup) -> tuple[dict[str, Any], Path]:
     """Build robot, scene, input, controller and grounding, run the loop, and return (summary, session folder)."""
     robot = _build(setup.robot, "robot")
     try:
@@ -208,7 +213,7 @@ def run_session(setup: Setup) -> tuple[dict, Path]:
                               stop_on_complete=s.stop_on_complete, console=console, safety=setup.safety)
         loop = ControlLoop(robot, device, controller, options, scene=scene, grounding=grounding)
         hub = DisplayHub(loop, displays, _controls(device, controller)) if displays else None
-        summary: dict | None = None
+        summary: dict[str, Any] | None = None
         pictures: PictureRecorder | None = None
         try:
             # a missing device is said before anything is asked or written: a device of its own is opened now
@@ -220,7 +225,7 @@ def run_session(setup: Setup) -> tuple[dict, Path]:
             if hub is not None:
                 hub.open()  # a page that cannot serve stops the session here, before anything moves
             if controller.needs_language and not s.instruction and not person and not at_page:
-                if _at_terminal(s.fast):
+                if _at_terminal(s.fast) and grounding is not None:
                     options.instruction = ask_instruction(grounding)
                 elif device.reads_terminal:  # it takes instructions itself (its banner says how)
                     log.info("no instruction yet: type one with the device's instruction key; the arm stays still "

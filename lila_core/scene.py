@@ -3,7 +3,10 @@ from __future__ import annotations
 
 from abc import ABC, abstractmethod
 from dataclasses import dataclass
-from typing import TYPE_CHECKING, Literal, Protocol
+from pathlib import Path
+from typing import TYPE_CHECKING, ClassVar, Literal, Protocol
+
+import numpy as np
 
 from .robot import Command, RobotBackend, RobotState
 
@@ -38,6 +41,9 @@ class Scene(ABC):
     tasks: tuple[str, ...]
     subtasks: tuple[str, ...] = ("complete",)  # the scored subset of reach, grasp, bring, complete
     default_robot: str | None = None
+    #: the model folder of each learned controller trained on this scene (controller type -> folder), which a
+    #: study uses for a method given without one
+    models: ClassVar[dict[str, Path]] = {}
     #: where a person at the robot looks from (world frame; None: not said): a position along that line of sight
     #: is judged worse than across it
     viewpoint: tuple[float, float, float] | None = None
@@ -89,7 +95,7 @@ class Scene(ABC):
         """Held-out phrasings a simulated user types for ``task``; by default the annotations."""
         return self.annotations(task)
 
-    def expert(self, robot: RobotBackend, task: str, style: str, rng) -> Expert:  # type: ignore[no-untyped-def]
+    def expert(self, robot: RobotBackend, task: str, style: str, rng: np.random.Generator) -> Expert:
         """A scripted demonstrator of ``task`` in ``style``: 'il' pure forward, 'paper' the paper's back off and
         repeat, 'lila' this project's earlier back-and-forth (a scene may treat the last two alike)."""
         raise NotImplementedError(f"{type(self).__name__} has no scripted expert")

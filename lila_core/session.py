@@ -52,12 +52,12 @@ class SessionLog:
         self._steps = open(folder / "steps.jsonl", "a", encoding="utf-8")
         self.count = 0
 
-    def append(self, record: dict) -> None:
+    def append(self, record: dict[str, Any]) -> None:
         self._steps.write(json.dumps(jsonable(record), allow_nan=False, separators=(",", ":")) + "\n")
         self._steps.flush()
         self.count += 1
 
-    def write_summary(self, summary: dict) -> Path:
+    def write_summary(self, summary: dict[str, Any]) -> Path:
         path = self.folder / "summary.json"
         tmp = path.with_suffix(".json.tmp")
         tmp.write_text(json.dumps(jsonable(summary), indent=2, allow_nan=False) + "\n")
@@ -73,24 +73,24 @@ class MemoryLog:
     """The session log's interface, kept in memory (studies read the steps back without touching disk)."""
 
     def __init__(self) -> None:
-        self.steps: list[dict] = []
-        self.summary: dict | None = None
+        self.steps: list[dict[str, Any]] = []
+        self.summary: dict[str, Any] | None = None
         self.count = 0
 
-    def append(self, record: dict) -> None:
+    def append(self, record: dict[str, Any]) -> None:
         self.steps.append(record)
         self.count += 1
 
-    def write_summary(self, summary: dict) -> None:
+    def write_summary(self, summary: dict[str, Any]) -> None:
         self.summary = summary
 
     def close(self) -> None:
         """Nothing to release."""
 
 
-def read_steps(folder: Path) -> list[dict]:
+def read_steps(folder: Path) -> list[dict[str, Any]]:
     """The step records of a session folder (a line cut short by a crash is skipped)."""
-    out: list[dict] = []
+    out: list[dict[str, Any]] = []
     path = Path(folder) / "steps.jsonl"
     if not path.is_file():
         return out

@@ -70,13 +70,13 @@ class Setup:
     safety: SafetyConfig
     log: LogConfig
     session: SessionConfig
-    data: dict
+    data: dict[str, Any]
     #: the display (``ui:``), or None: the runner shows a person's session in the terminal
     ui: Section | None = None
     #: ``ui.type: none``: no display but the terminal's status line (never the page a device may bring)
     ui_off: bool = False
 
-    def recorded(self) -> dict:
+    def recorded(self) -> dict[str, Any]:
         """The setup as the session folder keeps it: every field a component declares secret (pydantic's
         ``SecretStr``, e.g. the page's ``ui.token``) written as ``<set>``, never its value."""
         out = copy.deepcopy(self.data)
@@ -92,7 +92,7 @@ class Setup:
         return out
 
 
-def _read_yaml(path: Path) -> dict:
+def _read_yaml(path: Path) -> dict[str, Any]:
     try:
         text = path.read_text()
     except FileNotFoundError:
@@ -113,7 +113,7 @@ def _read_yaml(path: Path) -> dict:
     return data
 
 
-def deep_merge(base: dict, over: dict) -> dict:
+def deep_merge(base: dict[str, Any], over: dict[str, Any]) -> dict[str, Any]:
     """``over`` wins; mappings merge key by key, a changed component ``type`` replaces its whole section."""
     out = copy.deepcopy(base)
     for key, value in over.items():
@@ -125,7 +125,7 @@ def deep_merge(base: dict, over: dict) -> dict:
     return out
 
 
-def _type_changes(old: dict, new: dict) -> bool:
+def _type_changes(old: dict[str, Any], new: dict[str, Any]) -> bool:
     return "type" in new and "type" in old and new["type"] != old["type"]
 
 
@@ -133,12 +133,12 @@ def _type_changes(old: dict, new: dict) -> bool:
 ORIGINS = "_origins"
 
 
-def _origins(data: dict, folder: Path) -> dict[str, str]:
+def _origins(data: dict[str, Any], folder: Path) -> dict[str, str]:
     return {f"{section}.{key}": str(folder) for section, body in data.items() if isinstance(body, dict)
             for key in body}
 
 
-def load_file(path: str | Path, _chain: tuple[Path, ...] = ()) -> dict:
+def load_file(path: str | Path, _chain: tuple[Path, ...] = ()) -> dict[str, Any]:
     """Read a setup and everything it ``extends`` (relative to the file), deep-merged.
 
     Path fields are resolved later against the folder of the file that states them (see :func:`build`)."""
@@ -155,7 +155,7 @@ def load_file(path: str | Path, _chain: tuple[Path, ...] = ()) -> dict:
         parents = [parents]
     if not isinstance(parents, list) or not all(isinstance(p, str) for p in parents):
         raise ConfigError(f"{path}: extends: must be a file name or a list of file names")
-    merged: dict = {}
+    merged: dict[str, Any] = {}
     for parent in parents:
         merged = deep_merge(merged, load_file(path.parent / parent, (*_chain, resolved)))
     return deep_merge(merged, data)
@@ -172,7 +172,8 @@ def _is_path(annotation: Any) -> bool:
     return any(_is_path(a) for a in get_args(annotation))
 
 
-def absolute_paths(section: str, raw: dict, model: type[BaseModel], origins: dict[str, str]) -> dict:
+def absolute_paths(section: str, raw: dict[str, Any], model: type[BaseModel],
+                   origins: dict[str, str]) -> dict[str, Any]:
     """``raw`` with its relative path fields made absolute, against the folder of the file that stated each one
     (the working directory for ``--set``, the command line and the embedded default), before validation, so
     ``FilePath`` checks look in the right place and the session's saved setup records where files really are."""
@@ -198,7 +199,7 @@ def parse_override(text: str) -> tuple[list[str], Any]:
     return key.strip().split("."), value
 
 
-def apply_overrides(data: dict, overrides: list[tuple[list[str], Any]]) -> dict:
+def apply_overrides(data: dict[str, Any], overrides: list[tuple[list[str], Any]]) -> dict[str, Any]:
     """Apply parsed overrides; ``type`` changes go first so a new component does not inherit old keys."""
     ordered = sorted(overrides, key=lambda kv: 0 if kv[0][-1] == "type" and len(kv[0]) == 2 else 1)
     out = copy.deepcopy(data)
@@ -244,7 +245,7 @@ def build_section(registry: Registry, section: str, kind: str, raw: Any) -> Sect
 
 def _validate_component(registry: Registry, section: str, kind: str, raw: Any,
                         problems: list[str], origins: dict[str, str] | None = None,
-                        resolved: dict | None = None) -> Section | None:
+                        resolved: dict[str, Any] | None = None) -> Section | None:
     if not isinstance(raw, dict):
         problems.append(f"{section}: must be a mapping with a 'type', got {raw!r}")
         return None
@@ -288,8 +289,7 @@ def _validate_plain(model: type[BaseModel], section: str, raw: Any, problems: li
 
 def default_grounding(registry: Registry, controller: Section, problems: list[str]) -> Section | None:
     """A controller that needs language gets the ``sbert`` grounding (or the only one installed) by default."""
-    declared = controller.component.declared(Controller)
-    if declared is None or not declared.needs_language:
+    if not controller.component.declared(Controller, "needs_language"):
         return None
     names = registry.names("groundings")
     name = "sbert" if "sbert" in names else (names[0] if len(names) == 1 else None)
@@ -306,7 +306,7 @@ def _named(registry: Registry, kind: str, section: object) -> Component | None:
     return registry.find(kind, name) if isinstance(name, str) else None
 
 
-def _display_for_input(registry: Registry, data: dict, problems: list[str]) -> None:
+def _display_for_input(registry: Registry, data: dict[str, Any], problems: list[str]) -> None:
     """A device whose frames come from a display (the web page's pad: its factory's ``needs_display``) brings
     that display: ``ui.type`` is filled in when the setup leaves it out, and another type is an error."""
     component = _named(registry, "inputs", data.get("input"))
@@ -324,8 +324,7 @@ def _display_for_input(registry: Registry, data: dict, problems: list[str]) -> N
 
 def _needs_display(component: Component | None) -> str | None:
     """The display an input's frames come from (``InputDevice.needs_display``), or None."""
-    declared = component.declared(InputDevice) if component is not None else None
-    return declared.needs_display if declared is not None else None
+    return component.declared(InputDevice, "needs_display") if component is not None else None
 
 
 def share_model_folder(grounding: Section, controller: Section) -> None:
@@ -338,7 +337,7 @@ def share_model_folder(grounding: Section, controller: Section) -> None:
             config.bank = model
 
 
-def with_preset(data: dict, registry: Registry) -> dict:
+def with_preset(data: dict[str, Any], registry: Registry) -> dict[str, Any]:
     """The setup on top of its robot's preset (docs/setups.md, "Robot presets").
 
     A preset is a partial setup the robot plugin registers, plus ``models``: a model folder per controller type,
@@ -359,7 +358,7 @@ def with_preset(data: dict, registry: Registry) -> dict:
     return merged
 
 
-def _unknown_robots_presets(data: dict, registry: Registry) -> set[str]:
+def _unknown_robots_presets(data: dict[str, Any], registry: Registry) -> set[str]:
     """With an unknown robot type, the sections some known robot's preset would supply: their absence is a
     knock-on of the misspelled robot (already said), not a problem of its own. Sections no preset supplies (the
     input) are still reported."""
@@ -374,7 +373,7 @@ def _unknown_robots_presets(data: dict, registry: Registry) -> set[str]:
     return supplied - {"robot", "models"}
 
 
-def build(data: dict, registry: Registry) -> Setup:
+def build(data: dict[str, Any], registry: Registry) -> Setup:
     """Validate a merged setup against the installed components; raises ConfigError with every problem."""
     problems: list[str] = []
     origins = data.get(ORIGINS, {})
@@ -411,7 +410,7 @@ def build(data: dict, registry: Registry) -> Setup:
             if scene_raw is not None:
                 scene_raw = {"type": scene_raw} if isinstance(scene_raw, str) else scene_raw
                 scene = _validate_component(registry, "robot.scene", "scenes", scene_raw, problems)
-        resolved: dict = {}
+        resolved: dict[str, Any] = {}
         sections[section] = _validate_component(registry, section, kind, raw, problems, origins, resolved)
         if isinstance(data.get(section), dict):
             data[section].update({k: v for k, v in resolved.items() if k in data[section]})

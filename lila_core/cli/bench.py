@@ -4,14 +4,20 @@ from __future__ import annotations
 import argparse
 import math
 import sys
+from typing import TYPE_CHECKING
 
 from .. import clock
 from ..assemble import robot_and_scene
 from ..errors import ConfigError
+from ..grounding import Grounding
 from ..inputs import InputDevice, InputFrame
 from ..loop import ControlLoop, LoopOptions
-from ..setups import build_section, default_grounding, share_model_folder
+from ..plugins import Registry
+from ..setups import Section, build_section, default_grounding, share_model_folder
 from .common import EXIT_OK, load_plugins, print_json
+
+if TYPE_CHECKING:
+    from .main import Commands
 
 
 class SweepInput(InputDevice):
@@ -22,7 +28,7 @@ class SweepInput(InputDevice):
         return InputFrame(axes=(math.sin(2 * math.pi * 0.4 * t), math.cos(2 * math.pi * 0.23 * t)))
 
 
-def _grounding(registry, controller):  # type: ignore[no-untyped-def]
+def _grounding(registry: Registry, controller: Section) -> Grounding:
     """The grounding a setup would give this controller (its model's own exemplars)."""
     problems: list[str] = []
     section = default_grounding(registry, controller, problems)
@@ -60,7 +66,7 @@ def bench_loop(args: argparse.Namespace) -> int:
     return EXIT_OK
 
 
-def add(cli) -> None:  # type: ignore[no-untyped-def]
+def add(cli: Commands) -> None:
     p = cli.add_command("bench", help="speed benchmarks (loop, and those plugins add)")
     cli.bench = p.add_subparsers(dest="bench", metavar="BENCH")
     loop = cli.add_bench("loop", help="the control loop, headless, in simulated time",
@@ -75,4 +81,9 @@ def add(cli) -> None:  # type: ignore[no-untyped-def]
     loop.add_argument("--steps", type=int, default=20000)
     loop.add_argument("--json", action="store_true")
     loop.set_defaults(handler=bench_loop)
-    p.set_defaults(handler=lambda args: (p.print_help(), 2)[1])
+
+    def usage(args: argparse.Namespace) -> int:
+        p.print_help()
+        return 2
+
+    p.set_defaults(handler=usage)

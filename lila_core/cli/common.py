@@ -10,6 +10,7 @@ from collections.abc import Callable
 
 from ..errors import ConfigError, LilaError
 from ..plugins import PluginManager
+from ..scene import Scene
 from ..session import jsonable
 
 EXIT_OK, EXIT_RUNTIME, EXIT_USAGE, EXIT_INTERRUPTED = 0, 1, 2, 130
@@ -70,7 +71,7 @@ def guarded(prog: str, body: Callable[[], int]) -> int:
         return EXIT_RUNTIME
 
 
-def scene_tasks(scene, text: str) -> tuple[str, ...]:  # type: ignore[no-untyped-def]
+def scene_tasks(scene: Scene, text: str) -> tuple[str, ...]:
     """The tasks a tool's ``--tasks`` names: ``all``, or a comma-separated list of the scene's tasks."""
     if text == "all":
         return tuple(scene.tasks)

@@ -14,11 +14,11 @@ class Commands:
     """What ``register_commands(cli)`` receives: ``cli.add_command(name, help=...)`` (and ``cli.add_bench``)
     return an argparse parser; set its handler with ``parser.set_defaults(handler=fn)``, ``fn(args) -> int``."""
 
-    def __init__(self, subparsers: argparse._SubParsersAction, manager: PluginManager):
+    def __init__(self, subparsers: argparse._SubParsersAction[argparse.ArgumentParser], manager: PluginManager):
         self._sub = subparsers
         self.manager = manager
         self.names: set[str] = set()
-        self.bench: argparse._SubParsersAction  # set by the built-in bench command
+        self.bench: argparse._SubParsersAction[argparse.ArgumentParser]  # set by the built-in bench command
 
     def add_bench(self, name: str, *, help: str, description: str | None = None) -> argparse.ArgumentParser:
         """A ``lila bench NAME`` benchmark; set its handler like a command's."""

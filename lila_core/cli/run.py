@@ -4,6 +4,7 @@ from __future__ import annotations
 import argparse
 import logging
 import sys
+from typing import Any
 
 from .. import setups
 from ..defaults import default_setup
@@ -73,7 +74,7 @@ def overrides(args: argparse.Namespace) -> list[tuple[list[str], object]]:
     return out
 
 
-def _outcome(summary: dict) -> str:
+def _outcome(summary: dict[str, Any]) -> str:
     """Whether the session's task was done, for its last line ("" without a task)."""
     if not summary.get("task"):
         return ""

@@ -9,7 +9,7 @@ import sys
 import time
 from pathlib import Path
 
-from lila_core import ConfigError
+from lila_core import ConfigError, Scene
 from lila_core.assemble import robot_and_scene
 from lila_core.cli.common import EXIT_OK, load_plugins, print_json, scene_tasks
 from lila_core.setups import build_section, parse_override
@@ -176,7 +176,7 @@ def _models_per_method(registry, methods: list[Method], args: argparse.Namespace
     seed-1 .. seed-(K-1) from ``--models-dir`` (``make model-seeds SEEDS=K``) beside the bundled one."""
     if args.model_seeds < 1:
         raise ConfigError("--model-seeds: must be ≥ 1")
-    bundled = getattr(registry.get("scenes", args.scene).factory, "models", {}) if registry.find(
+    bundled = registry.get("scenes", args.scene).declared(Scene, "models") if registry.find(
         "scenes", args.scene) else {}
     out: list[Method] = []
     for m in methods:

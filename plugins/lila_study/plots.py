@@ -77,7 +77,7 @@ def control_space(path: Path, robot, scene, panels, control_hz: float, seconds: 
         controller.setup(robot)
         n_axes = controller.input_axes or 2
         holds = [tuple(s * (i == k) for i in range(n_axes)) for k in range(min(n_axes, 2)) for s in (1.0, -1.0)]
-        conditioned = bool(getattr(controller, "needs_language", False))
+        conditioned = bool(controller.needs_language)
         for t, task in enumerate(scene.tasks):
             goals = _goal_points(scene, task)
             if len(goals):

@@ -15,7 +15,7 @@ from pathlib import Path
 
 import numpy as np
 
-from lila_core import ConfigError
+from lila_core import ConfigError, Scene
 from lila_core.loop import ControlLoop, LoopOptions
 from lila_core.plugins import Registry
 from lila_core.practice import Practice
@@ -102,13 +102,13 @@ def prepare(registry: Registry, method: Method, scene: str | None = None) -> Pre
     """Build a method's controller (and grounding); a learned method without a model gets the scene's bundled
     one (a scene factory's ``models``: controller type -> model folder)."""
     raw = {"type": method.controller}
-    bundled = getattr(registry.get("scenes", scene).factory, "models", {}) if scene else {}
+    bundled = registry.get("scenes", scene).declared(Scene, "models") if scene else {}
     model = method.model if method.model is not None else bundled.get(method.controller)
     if model is not None:
         raw["model"] = str(model)
     controller = build_section(registry, f"--method {method.label}", "controllers", raw).build()
     grounding = None
-    if getattr(controller, "needs_language", False):
+    if controller.needs_language:
         if registry.find("groundings", "sbert") is None:
             raise ConfigError(f"--method {method.label}: needs a grounding, and sbert is not installed")
         grounding = build_section(registry, "grounding", "groundings",

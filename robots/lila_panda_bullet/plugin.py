@@ -23,10 +23,6 @@ def _scene(config):  # type: ignore[no-untyped-def]
     return BreakfastScene(config)
 
 
-_scene.default_robot = "panda-bullet"
-_scene.models = PRESET["models"]  # the bundled model of each learned controller, for `lila study`
-
-
 @lila_core.hookimpl
 def register_robots(register):
     from .config import PandaConfig
@@ -38,4 +34,5 @@ def register_robots(register):
 def register_scenes(register):
     from .config import BreakfastConfig
 
-    register("breakfast", _scene, config=BreakfastConfig)
+    # the scene imports PyBullet only when built: its class's declared attributes are given here
+    register("breakfast", _scene, config=BreakfastConfig, default_robot="panda-bullet", models=PRESET["models"])
