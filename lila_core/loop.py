@@ -23,6 +23,7 @@ from .controller import Controller
 from .display import completed
 from .errors import LilaError
 from .grounding import Grounded, Grounding
+from .homing import Homing
 from .inputs import InputDevice, InputFrame
 from .instructions import Console, InstructionWorker, describe
 from .observer import Observer
@@ -40,8 +41,6 @@ log = logging.getLogger("lila.loop")
 REST_SPEED = 0.02
 #: how long the arm may take to come to rest for a set-up before the session says so
 SET_UP_PATIENCE_S = 3.0
-#: how long a real arm driving home may go without getting closer before homing is given up
-HOMING_PATIENCE_S = 1.5
 #: what a display's reset says on an arm that cannot teleport: recovering and homing a real arm are the
 #: person's own act at the arm (the terminal's way is added where the session reads the terminal)
 RESET_AT_THE_ARM = "reset not done: on a real arm, reset from your input device (its reset button)"
@@ -149,8 +148,7 @@ class ControlLoop:
         self.overruns = 0  # steps whose controller took longer than a period (a fault only in real time)
         #: the arm's joint limits (``q_min``, ``q_max``) once the session started (the summary's ``joint_range``)
         self.joint_range: dict[str, Any] | None = None
-        self.homing: np.ndarray | None = None  # a robot that cannot teleport, going home after a reset
-        self._homing_best: tuple[float, float] | None = None  # the closest it came, and when
+        self.homing = Homing(self._warn)  # a robot that cannot teleport, going home after a reset
         self.robot_faults = 0  # stops the robot made itself (RobotBackend.fault), each said once
         self._posted: set[str] = set()  # core events a display sent, applied at the next step
         self._confirmed = False  # a reset typed at the terminal, which counts as the person's own at the arm
@@ -355,7 +353,7 @@ class ControlLoop:
             self.robot.recover()
         if "stop" in events:
             self.setting_up = None  # STOP is not the moment to lay out the scene
-            self.homing = None  # nor to go on driving home
+            self.homing.stop()  # nor to go on driving home
         if "reset" in events:
             state, said_reset = self._reset(state)
             self._reset_step = self.teleports  # laying the scene out again may take longer than a period
@@ -374,12 +372,12 @@ class ControlLoop:
             state = self.robot.state()  # the scene's physics ran (the arm held): the state it left
         t0 = time.perf_counter()
         command: Command | None
-        auto = "set-up" if self.setting_up is not None else "homing" if self.homing is not None else None
+        auto = "set-up" if self.setting_up is not None else "homing" if self.homing.active else None
         try:
             if self.setting_up is not None:
                 command = Command.zero(self.robot.dof)
-            elif self.homing is not None:
-                command = self._home_command(state)
+            elif self.homing.active:
+                command = self.homing.command(state, self.clock.now())
             else:
                 command = self.controller.act(state, ctl_frame, self.grounded)
             if not isinstance(command, Command):
@@ -461,8 +459,7 @@ class ControlLoop:
                 self.achieved = {}
                 objects = ", the objects are back where they started"
         elif home is not None:
-            self.homing = np.asarray(home, dtype=float)  # a real arm goes home through the filter
-            self._homing_best = None
+            self.homing.start(home)  # a real arm goes home through the filter
             arm = "the arm goes home"
         else:  # an arm that is only ever moved through the filter, and has nowhere to go
             self._warn("nohome", f"reset: {type(self.robot).__name__} cannot teleport and has no home pose; "
@@ -484,25 +481,6 @@ class ControlLoop:
         said = f"reset: {arm}{objects}; {told}"
         log.info(said)
         return state, said
-
-    def _home_command(self, state: RobotState) -> Command:
-        """Toward the home pose at a walking pace (the safety filter ramps and limits it like any command). An
-        arm that stops getting closer (blocked, or held by its own limits) is given up on after
-        ``HOMING_PATIENCE_S``, and said so: the stick is the person's again."""
-        error = self.homing - np.asarray(state.q, dtype=float)
-        far = float(np.max(np.abs(error)))
-        now = self.clock.now()
-        if self._homing_best is None or far < self._homing_best[0] - 0.005:
-            self._homing_best = (far, now)
-        if far < 0.01 or now - self._homing_best[1] > HOMING_PATIENCE_S:
-            self.homing, self._homing_best = None, None
-            if far < 0.01:
-                log.info("home pose reached")
-            else:
-                self._warn("homing", f"the arm stopped short of its home pose ({far:.2f} rad away, no closer for "
-                                     f"{HOMING_PATIENCE_S:g} s): homing given up, the stick moves it again")
-            return Command.zero(self.robot.dof)
-        return Command(joint_velocity=np.clip(2.0 * error, -0.5, 0.5))
 
     def _record(self, now: float, state: RobotState, frame: InputFrame | None, events: frozenset[str],
                 command: Command | None, safe: Command, safety_events: list[str], ramp: bool = False,

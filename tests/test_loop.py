@@ -249,7 +249,7 @@ def test_a_robot_that_cannot_teleport_goes_home_through_the_filter(tmp_path):
 def test_an_arm_blocked_on_its_way_home_is_given_back_to_the_stick(tmp_path):
     """Homing that stops getting closer (a joint blocked) is given up on after HOMING_PATIENCE_S, said once,
     and the stick moves the arm again."""
-    from lila_core.loop import HOMING_PATIENCE_S
+    from lila_core.homing import HOMING_PATIENCE_S
 
     frames = [InputFrame(axes=(1.0, 1.0))] * 20 + [InputFrame(axes=(0.0, 0.0), events=frozenset({"reset"}))] + \
         [InputFrame(axes=(0.0, 0.0))] * 70 + [InputFrame(axes=(0.0, 1.0))] * 20

@@ -1,0 +1,46 @@
+"""A real arm's way home (the loop's homing part), on its own: a walking pace toward home, done when there, given
+up and said when it stops getting closer, stopped by STOP."""
+from __future__ import annotations
+
+import numpy as np
+
+from lila_core import RobotState
+from lila_core.homing import HOMING_PATIENCE_S, SPEED, Homing
+
+
+def _at(q):
+    q = np.asarray(q, dtype=float)
+    return RobotState(q=q, dq=np.zeros_like(q), ee_pose=np.zeros(7), gripper=0.0, t=0.0)
+
+
+def test_homing_drives_toward_home_at_a_walking_pace_and_ends_there():
+    warned = []
+    h = Homing(lambda key, msg: warned.append(key))
+    h.start(np.zeros(3))
+    v = h.command(_at([1.0, -0.1, 0.0]), now=0.0).joint_velocity
+    assert v[0] == -SPEED and abs(v[1] - 0.2) < 1e-12 and v[2] == 0.0 and h.active  # toward home, the far joint capped
+    q, t = np.array([1.0, -0.1, 0.0]), 0.0
+    while h.active and t < 10:
+        q = q + h.command(_at(q), now=t).joint_velocity * 0.05
+        t += 0.05
+    assert not h.active and np.max(np.abs(q)) < 0.011 and not warned
+
+
+def test_an_arm_that_gets_no_closer_is_given_up_on_and_said_once():
+    warned = []
+    h = Homing(lambda key, msg: warned.append((key, msg)))
+    h.start(np.zeros(2))
+    blocked = _at([0.5, 0.0])  # the command is sent, the arm does not move
+    t = 0.0
+    while h.active:
+        cmd = h.command(blocked, now=t)
+        t += 0.05
+    assert HOMING_PATIENCE_S <= t <= HOMING_PATIENCE_S + 0.1
+    assert np.all(cmd.joint_velocity == 0) and len(warned) == 1 and "0.50 rad away" in warned[0][1]
+
+
+def test_stop_ends_homing():
+    h = Homing(lambda key, msg: None)
+    h.start(np.ones(2))
+    h.stop()
+    assert not h.active
