@@ -206,14 +206,14 @@ def test_the_trajectory_picture_marks_the_objects_and_the_target(tmp_path):
 @pytest.mark.slow
 def test_a_recorded_session_replays_deterministically(cli, tmp_path):
     """Determinism: a practised simulated person's recorded session (tests/data/sim-person-pick-banana.jsonl, its
-    steps' axes and events from the default session, `lila-run --fast --seed 0`, with the bundle of issue 32)
-    replayed on its layout with the bundled LILA model plays its inputs step for step and reaches the recorded
-    result, pick-banana complete (at 47.4 s; the person closed the gripper at 23.3 s, opened it at 25.0 s, closed it
-    again at 36.7 s and let go at 46.2 s). A change to the arm, the scene or the model breaks it, and the session
+    steps' axes and events from the default session, `lila-run --fast --seed 4 --set input.seed=4`, with the
+    paced bundle of issue 32) replayed on its layout with the bundled LILA model plays its inputs step for step and
+    reaches the recorded result, pick-banana complete (at 53.7 s; the person closed the gripper at 27.9 s and let
+    go at 52.5 s). A change to the arm, the scene or the model breaks it, and the session
     is recorded again; whether the person can do the task is the closed-loop test below."""
     trace = Path(__file__).parent / "data" / "sim-person-pick-banana.jsonl"
     res = cli("lila-run", "--robot", "panda-bullet", "--input", "replay", "--set", f"input.path={trace}",
-              "--instruction", "put the banana in the basket", "--seed", "0", "--fast", "--duration", "60",
+              "--instruction", "put the banana in the basket", "--seed", "4", "--fast", "--duration", "60",
               "--ui", "none", "--set", "log.pictures=false", "--set", "session.stop_on_complete=true", "--json",
               "--log", str(tmp_path / "s"), timeout=300)
     assert res.returncode == 0, res.stderr
@@ -224,8 +224,8 @@ def test_a_recorded_session_replays_deterministically(cli, tmp_path):
     summary = json.loads(res.stdout)
     assert summary["task"] == "pick-banana" and summary["subtasks"]["complete"], summary["subtasks"]
     # the same arm, scene and model complete it at the same step, with the hand where it was then
-    assert summary["steps"] == 948, summary["steps"]
-    np.testing.assert_allclose(played[-1]["ee"], [0.48913, 0.28318, 0.11099], atol=2e-5)
+    assert summary["steps"] == 1074, summary["steps"]
+    np.testing.assert_allclose(played[-1]["ee"], [0.41881, 0.38726, 0.06076], atol=2e-5)
 
 
 #: the people (input.seed) and layouts (--seed) the default session's task is tried with: the first six, not chosen
@@ -234,9 +234,9 @@ PERSON_SEEDS = tuple(range(6))
 
 @pytest.mark.slow
 @pytest.mark.xfail(strict=True, raises=AssertionError, reason=(
-    "today's person with the bundled LILA model completes pick-banana for 4 of 12 people, each on its own layout "
-    "(seeds 0-11, measured 2026-12-24: 0, 1, 3, 11; with each look misjudged afresh, see_drift_s=0, also 4 of 12: "
-    "1, 2, 5, 11); of these six, 3"))
+    "today's person with the paced bundled LILA model (issue 32) completes pick-banana for 2 of 10 people, each on "
+    "its own layout (seeds 0-9, measured 2026-12-24: 4 and 7, in 53.7 and 57.5 s; four more brought the banana "
+    "over the basket and did not let it go inside); of these six, 1"))
 def test_the_simulated_person_completes_pick_banana_on_most_layouts(tmp_path):
     """Closed loop: the default session (`lila-run --fast`: 3 minutes of practice, then "put the banana in the
     basket" with the bundled LILA model, a minute at most), each time with another person and another layout
@@ -467,8 +467,9 @@ def _cosine(a: np.ndarray, b: np.ndarray) -> float:
 
 @pytest.mark.slow
 @pytest.mark.xfail(strict=True, raises=AssertionError, reason=(
-    "the bundle of issue 32: 2 s of Up move the hand (+0.02, +0.03, -0.05) m and Down (-0.02, +0.03, -0.01) m; the "
-    "stick's y is its latents' minor axis, which the range map does not stretch beyond the training latents"))
+    "the paced bundle of issue 32: 2 s of Up move the hand (+0.03, +0.05, -0.07) m and Down (-0.04, +0.05, -0.07) m "
+    "(2026-12-24); the stick's y is its latents' minor axis, which the range map does not stretch beyond the "
+    "training latents"))
 def test_opposite_keys_move_the_hand_opposite_ways_with_the_bundled_model(keys_from_home):
     """A newcomer's first test of a key is its opposite: from home, with "put the banana in the basket", 2 s of
     Up take the hand out, 2 s of Down back, their motions more than 104 degrees apart (the threshold set before
