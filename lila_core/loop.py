@@ -31,16 +31,13 @@ from .robot import Command, RobotBackend, RobotState
 from .safety import SafetyConfig, SafetyFilter
 from .scene import Scene
 from .session import MemoryLog, SessionLog
+from .setting_up import SettingUp
 from .speech import screen
 from .stats import percentile_ms
 from .view import Look, PersonView
 
 log = logging.getLogger("lila.loop")
 
-#: joint speed (rad/s) below which the arm counts as at rest, for a scene's set-up
-REST_SPEED = 0.02
-#: how long the arm may take to come to rest for a set-up before the session says so
-SET_UP_PATIENCE_S = 3.0
 #: what a display's reset says on an arm that cannot teleport: recovering and homing a real arm are the
 #: person's own act at the arm (the terminal's way is added where the session reads the terminal)
 RESET_AT_THE_ARM = "reset not done: on a real arm, reset from your input device (its reset button)"
@@ -135,8 +132,7 @@ class ControlLoop:
         self.instruction = options.instruction
         self.controller_done = False  # a controller that finished its job (a scripted expert) ends the session
         self.arranged_for: str | None = None  # the task the scene is laid out for this episode
-        self.setting_up: str | None = None  # a task asked for, to be set up once the arm is at rest
-        self._set_up_asked: float | None = None  # when that set-up was first tried
+        self.set_up = SettingUp(self._warn)  # a task asked for, to be laid out once the arm is at rest
         self.last_record: dict[str, Any] | None = None  # the newest step record, for observers
         #: called with the session time after every step (pictures, displays); failures are theirs to handle.
         #: They run after the robot has been commanded, in the slack of the period; their time is reported
@@ -238,8 +234,8 @@ class ControlLoop:
         return self.gripper_closed if self._hand_told else None
 
     def set_grounded(self, result: Grounded) -> None:
-        if self.setting_up is not None and not (result.accepted and result.task == self.setting_up):
-            self.setting_up = None  # the person said something newer: that set-up is not wanted any more
+        if self.set_up.pending is not None and not (result.accepted and result.task == self.set_up.pending):
+            self.set_up.cancel()  # the person said something newer: that set-up is not wanted any more
         self.grounded = result
         self.instruction = result.utterance
         if result.embedding is not None and not np.all(np.isfinite(result.embedding)):
@@ -252,31 +248,21 @@ class ControlLoop:
             self._warn(f"task:{result.task}", f"instruction grounded to task {result.task!r}, which scene "
                                               f"{type(self.scene).__name__} does not have; nothing is scored")
         elif result.task != self.arranged_for:
-            self.setting_up = result.task  # set up at the first step the arm is at rest (see _set_up)
-            self._set_up_asked = None
+            self.set_up.ask(result.task)  # set up at the first step the arm is at rest (see _set_up)
         else:
-            self.setting_up = None  # the newest instruction wins: back to the task the scene is laid out for
+            self.set_up.cancel()  # the newest instruction wins: back to the task the scene is laid out for
             self.task = result.task
 
     def _set_up(self, state: RobotState, now: float) -> bool:
-        """Lay the scene out for the task an instruction asked for, once the arm is at rest: the loop commands
-        zero through the filter (its ramp, logged) until then, and the scene's own physics steps run with the
-        arm's drives holding zero, so nothing moves the arm outside the filter. True once set up; an arm that
-        does not come to rest keeps being held (and the person is told once)."""
-        at_rest = not np.any(self._safety.previous) and float(np.max(np.abs(state.dq), initial=0.0)) < REST_SPEED
-        if self._set_up_asked is None:
-            self._set_up_asked = now
-            if not at_rest:
-                log.info("holding the arm until it is at rest, to set the scene up for %s", self.setting_up)
-        if not at_rest:
-            if now - self._set_up_asked > SET_UP_PATIENCE_S:
-                self._warn(f"rest:{self.setting_up}", f"the arm has not come to rest in {SET_UP_PATIENCE_S:g} s; "
-                                                      f"it is held still until it does, to set up {self.setting_up}")
+        """Lay the scene out for the task an instruction asked for, once the arm is at rest (``SettingUp``): the
+        scene's own physics steps run with the arm's drives holding zero, so nothing moves the arm outside the
+        filter. True once set up; the new task is scored from here."""
+        task = self.set_up.ready(state, self._safety.previous, now)
+        if task is None or self.scene is None:
             return False
-        task, self.setting_up = self.setting_up, None
-        self.scene.arrange(task)  # type: ignore[union-attr, arg-type]
+        self.scene.arrange(task)
         self.arranged_for = self.task = task
-        self.achieved = {}  # the new task is scored from here
+        self.achieved = {}
         log.info("the scene is set up for %s (the arm held at rest)", task)
         return True
 
@@ -352,7 +338,7 @@ class ControlLoop:
         if "reset" in events:  # the robot's own recovery: on the person's reset only
             self.robot.recover()
         if "stop" in events:
-            self.setting_up = None  # STOP is not the moment to lay out the scene
+            self.set_up.cancel()  # STOP is not the moment to lay out the scene
             self.homing.stop()  # nor to go on driving home
         if "reset" in events:
             state, said_reset = self._reset(state)
@@ -368,13 +354,13 @@ class ControlLoop:
         held = self._last_frame if fresh and self._last_frame is not None else InputFrame(axes=())
         ctl_frame = InputFrame(axes=_clean_axes(held.axes), events=events, t=now)
 
-        if self.setting_up is not None and self._set_up(state, now):  # the scene's time, not the controller's
+        if self.set_up.pending is not None and self._set_up(state, now):  # the scene's time, not the controller's
             state = self.robot.state()  # the scene's physics ran (the arm held): the state it left
         t0 = time.perf_counter()
         command: Command | None
-        auto = "set-up" if self.setting_up is not None else "homing" if self.homing.active else None
+        auto = "set-up" if self.set_up.pending is not None else "homing" if self.homing.active else None
         try:
-            if self.setting_up is not None:
+            if self.set_up.pending is not None:
                 command = Command.zero(self.robot.dof)
             elif self.homing.active:
                 command = self.homing.command(state, self.clock.now())
@@ -451,7 +437,8 @@ class ControlLoop:
                 self.scene.reset(self.seed)  # the session's own layout again
                 # for the task asked for last (a set-up still waiting for the arm to rest included): the arm
                 # was just put home, at rest
-                task, self.setting_up = self.setting_up or self.arranged_for, None
+                task = self.set_up.pending or self.arranged_for
+                self.set_up.cancel()
                 if task is not None:
                     self.scene.arrange(task)
                     self.arranged_for = self.task = task
@@ -639,7 +626,7 @@ class ControlLoop:
         if self.options.instruction and self.grounding is not None and \
                 (grounded := self.ground(self.options.instruction)) is not None:
             log.info(describe(grounded))
-            if self.setting_up is not None and self._set_up(state, 0.0):  # at rest: set up before the clock
+            if self.set_up.pending is not None and self._set_up(state, 0.0):  # at rest: set up before the clock
                 state = self.robot.state()
         if self.options.console:
             Console(self._console_line).start()

@@ -401,12 +401,12 @@ def test_a_newer_instruction_a_refusal_or_a_stop_cancels_a_waiting_set_up():
     lp.arranged_for = "up"
     asked = Grounded("go right", "go right", None, "right", 0.9, True)
     lp.set_grounded(asked)
-    assert lp.setting_up == "right"
+    assert lp.set_up.pending == "right"
     lp.set_grounded(Grounded("no, don't", None, None, None, 0.0, False, reason="negated", kind="negated"))
-    assert lp.setting_up is None  # the person said something newer
+    assert lp.set_up.pending is None  # the person said something newer
     lp.set_grounded(asked)
     lp.set_grounded(Grounded("go up", "go up", None, "up", 0.9, True))
-    assert lp.setting_up is None and lp.task == "up"  # back to the task the scene is laid out for
+    assert lp.set_up.pending is None and lp.task == "up"  # back to the task the scene is laid out for
 
 
 class CtrlC(Scripted):

@@ -1,16 +1,18 @@
-"""A real arm's way home (the loop's homing part), on its own: a walking pace toward home, done when there, given
-up and said when it stops getting closer, stopped by STOP."""
+"""The loop's parts on their own: a real arm's way home (a walking pace toward home, done when there, given up and
+said when it stops getting closer, stopped by STOP) and a task's set-up (laid out only once the arm is at rest)."""
 from __future__ import annotations
 
 import numpy as np
 
 from lila_core import RobotState
 from lila_core.homing import HOMING_PATIENCE_S, SPEED, Homing
+from lila_core.setting_up import REST_SPEED, SET_UP_PATIENCE_S, SettingUp
 
 
-def _at(q):
+def _at(q, dq=None):
     q = np.asarray(q, dtype=float)
-    return RobotState(q=q, dq=np.zeros_like(q), ee_pose=np.zeros(7), gripper=0.0, t=0.0)
+    dq = np.zeros_like(q) if dq is None else np.asarray(dq, dtype=float)
+    return RobotState(q=q, dq=dq, ee_pose=np.zeros(7), gripper=0.0, t=0.0)
 
 
 def test_homing_drives_toward_home_at_a_walking_pace_and_ends_there():
@@ -44,3 +46,23 @@ def test_stop_ends_homing():
     h.start(np.ones(2))
     h.stop()
     assert not h.active
+
+
+def test_a_task_is_set_up_only_once_the_arm_is_at_rest_and_a_slow_rest_is_said_once():
+    warned = []
+    s = SettingUp(lambda key, msg: warned.append(key))
+    s.ask("pour-coffee")
+    moving = _at([0.0, 0.0], dq=[2 * REST_SPEED, 0.0])
+    assert s.ready(moving, np.zeros(2), now=0.0) is None and s.pending == "pour-coffee"
+    assert s.ready(_at([0.0, 0.0]), np.array([0.1, 0.0]), now=0.1) is None  # still commanded: not at rest
+    for k in range(3):
+        s.ready(moving, np.zeros(2), now=SET_UP_PATIENCE_S + 0.1 * (k + 1))
+    assert warned and set(warned) == {"rest:pour-coffee"}  # the loop's warn says it once per key
+    assert s.ready(_at([0.0, 0.0]), np.zeros(2), now=5.0) == "pour-coffee" and s.pending is None
+
+
+def test_a_cancelled_set_up_is_not_pending():
+    s = SettingUp(lambda key, msg: None)
+    s.ask("pick-banana")
+    s.cancel()
+    assert s.pending is None
