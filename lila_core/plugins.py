@@ -21,8 +21,6 @@ hookimpl = pluggy.HookimplMarker(PROJECT)
 #: component kinds, in the order ``lila plugins`` lists them; each has a ``register_<kind>`` hook
 KINDS = ("inputs", "robots", "scenes", "groundings", "models", "controllers", "displays", "datasets")
 #: keyword arguments a kind's ``register`` takes beyond ``name, factory, config``
-#: what a kind's register takes beyond the factory and config; a scene's are its class's declared attributes, for a
-#: factory that is a function (imports its scene lazily): ``Component.declared`` reads them
 EXTRAS = {"robots": ("preset",), "models": ("network",), "scenes": ("default_robot", "models")}
 SINGULAR = {"inputs": "input", "robots": "robot", "scenes": "scene", "groundings": "grounding",
             "models": "model", "controllers": "controller", "displays": "display", "datasets": "dataset format"}

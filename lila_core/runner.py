@@ -147,8 +147,8 @@ def _practise(setup: Setup, robot: RobotBackend, device: InputDevice, grounding:
         return
     from .practice import World
 
-    headless = setup.robot.config.model_copy(update={"headless": True}) if hasattr(setup.robot.config, "headless") \
-        else setup.robot.config
+    config = setup.robot.config
+    headless = config.model_copy(update={"headless": True}) if "headless" in type(config).model_fields else config
 
     def world() -> World:
         robot = _build(replace(setup.robot, config=headless), "robot")

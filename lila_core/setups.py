@@ -287,15 +287,23 @@ def _validate_plain(model: type[BaseModel], section: str, raw: Any, problems: li
         return None
 
 
+def only_grounding(registry: Registry) -> str | None:
+    """The grounding a setup that names none gets: the one installed (found as a third party's would be; with
+    several, the setup's ``grounding.type`` chooses), or None."""
+    names = registry.names("groundings")
+    return names[0] if len(names) == 1 else None
+
+
 def default_grounding(registry: Registry, controller: Section, problems: list[str]) -> Section | None:
-    """A controller that needs language gets the ``sbert`` grounding (or the only one installed) by default."""
+    """A controller that needs language gets the grounding installed by default (with several: none, and the
+    problem says to choose one)."""
     if not controller.component.declared(Controller, "needs_language"):
         return None
-    names = registry.names("groundings")
-    name = "sbert" if "sbert" in names else (names[0] if len(names) == 1 else None)
+    name = only_grounding(registry)
     if name is None:
-        problems.append(f"grounding: controller {controller.component.name!r} needs a grounding; "
-                        f"{'none is installed' if not names else 'choose one of ' + ', '.join(names)}")
+        names = registry.names("groundings")
+        choose = f"choose one of {', '.join(names)} with grounding.type" if names else "none is installed"
+        problems.append(f"grounding: controller {controller.component.name!r} needs a grounding; {choose}")
         return None
     return _validate_component(registry, "grounding", "groundings", {"type": name}, problems)
 

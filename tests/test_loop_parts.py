@@ -48,7 +48,7 @@ def test_stop_ends_homing():
     assert not h.active
 
 
-def test_a_task_is_set_up_only_once_the_arm_is_at_rest_and_a_slow_rest_is_said_once():
+def test_a_task_is_set_up_only_once_the_arm_is_at_rest_and_a_slow_rest_is_said():
     warned = []
     s = SettingUp(lambda key, msg: warned.append(key))
     s.ask("pour-coffee")
@@ -57,7 +57,7 @@ def test_a_task_is_set_up_only_once_the_arm_is_at_rest_and_a_slow_rest_is_said_o
     assert s.ready(_at([0.0, 0.0]), np.array([0.1, 0.0]), now=0.1) is None  # still commanded: not at rest
     for k in range(3):
         s.ready(moving, np.zeros(2), now=SET_UP_PATIENCE_S + 0.1 * (k + 1))
-    assert warned and set(warned) == {"rest:pour-coffee"}  # the loop's warn says it once per key
+    assert warned and set(warned) == {"rest:pour-coffee"}  # one key: the loop's warn says it once
     assert s.ready(_at([0.0, 0.0]), np.zeros(2), now=5.0) == "pour-coffee" and s.pending is None
 
 

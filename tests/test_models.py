@@ -225,9 +225,10 @@ def test_the_bundled_models_decode_bit_for_bit_as_they_did():
         model = TrainedModel.from_folder(ROOT / "robots" / "lila_panda_bullet" / "models" / arch)
         v = model.decode(q, z, model.bank.embeddings[0] if model.conditioned else None)
         digests[arch] = hashlib.sha256(v.astype(np.float64).tobytes()).hexdigest()[:16]
-    # the bundle of issue 32 (recipe paper-odd, make models' first-ranked of five); the one before (recipe ours)
-    # hashed to lila 6e960206d66eda15, nolang 3dbbaa0ff15b7686
-    assert digests == {"lila": "e87173898d83d0c2", "nolang": "0ca0871e6b77bb1b"}
+    # the bundle of issue 32 (recipe paper-odd, make models' first-ranked of five), paced (`lila pace`: gains 2.385,
+    # 2.078); unpaced it hashed to lila e87173898d83d0c2, nolang 0ca0871e6b77bb1b; the one before (recipe ours) to
+    # lila 6e960206d66eda15, nolang 3dbbaa0ff15b7686
+    assert digests == {"lila": "ea70f542d1dd4bd0", "nolang": "3bd37507f8147134"}
 
 
 def test_training_at_the_release_rate_takes_every_other_state():

@@ -69,3 +69,34 @@ def test_lila_pace_brings_a_model_to_the_target_and_keeps_it_there(cli, tmp_path
     assert again["gain"] == pytest.approx(stored["gain"], rel=0.02)  # already at the target: the same gain
     slower = cli("lila", "pace", str(model), *args, "--target", "0", timeout=60)
     assert slower.returncode == 2 and "--target" in slower.stderr
+
+
+def test_a_failed_or_missed_write_leaves_the_folder_as_it_was(tmp_path):
+    import argparse
+
+    from lila_study.inspect_command import method_for
+
+    from lila_core.cli.common import load_plugins
+
+    model = _copy(BUNDLED / "nolang", tmp_path / "nolang")
+    before = (model / "model.json").read_text()
+    args = argparse.Namespace(target=pace.TARGET_M_S, demos=str(tmp_path / "demos"), scene="breakfast")
+    registry = load_plugins(report=False).registry
+
+    def interrupted(prepared):
+        raise KeyboardInterrupt
+
+    with pytest.raises(KeyboardInterrupt):
+        pace._write_checked(registry, method_for(model), model, json.loads(before), 2.0, args, interrupted)
+    assert (model / "model.json").read_text().replace(" ", "").replace("\n", "") == \
+        before.replace(" ", "").replace("\n", "")
+    with pytest.raises(LilaError, match="does not apply"):  # the speed measured with the gain is off the target
+        pace._write_checked(registry, method_for(model), model, json.loads(before), 2.0, args,
+                            lambda prepared: {"pick-banana": 0.5 * pace.TARGET_M_S})
+    assert "pace" not in json.loads((model / "model.json").read_text())
+
+
+def test_an_infinite_target_is_refused(cli, tmp_path):
+    res = cli("lila", "pace", str(BUNDLED / "nolang"), "--scene", "breakfast", "--demos", str(tmp_path),
+              "--target", "inf", timeout=60)
+    assert res.returncode == 2 and "finite" in res.stderr

@@ -4,14 +4,17 @@ A latent-action decoder's speed is whatever its training data and stick map happ
 reaches the latents' median radius, the paper's ``latent_scale`` their 95th percentile), so two models, or two
 methods, can differ by several times in how fast a full push moves the hand, which a study then measures as a
 difference between methods. The rule here is the same for every model: measure the median tool speed (weighted
-twist, rotations at 0.1 m per rad, as everywhere in the inspection) at full deflection along held-out
-demonstrations, per task, take the median over tasks, and store the gain that brings it to ``TARGET_M_S``,
-end-effector control's full-deflection speed (its ``linear_speed`` default), as ``pace`` in model.json.
+twist, rotations at 0.1 m per rad, as everywhere in the inspection) commanded at full deflection (before the
+safety filter) along held-out demonstrations, per task, take the median over tasks, and store the gain that
+brings it to ``TARGET_M_S``, end-effector control's full-deflection speed (its ``linear_speed`` default), as
+``pace`` in model.json.
 Decoders apply it after their own conversion to rad/s; the controller's ``speed`` still multiplies on top.
 """
 from __future__ import annotations
 
 import argparse
+import logging
+import math
 from pathlib import Path
 
 import numpy as np
@@ -25,6 +28,8 @@ from . import geometry, inspection
 from .inspect_command import method_for
 from .progress import JobsProgress
 from .study import prepare
+
+log = logging.getLogger("lila.study")
 
 TARGET_M_S = 0.15  # end-effector control's linear speed at full deflection (controllers/lila_placo_ee)
 EVERY_S = 0.5
@@ -56,8 +61,8 @@ def speeds(robot, scene, controller, grounding, tasks: tuple[str, ...],  # type:
 
 
 def run(args: argparse.Namespace) -> int:
-    if not args.target > 0:
-        raise ConfigError("--target: must be > 0 m/s")
+    if not (math.isfinite(args.target) and args.target > 0):
+        raise ConfigError("--target: must be a finite speed > 0 m/s")
     registry = load_plugins(report=False).registry
     folders = [Path(m) for m in args.model]
     methods = [method_for(f) for f in folders]
@@ -73,22 +78,19 @@ def run(args: argparse.Namespace) -> int:
             measured = speeds(robot, scene, prepared.controller, prepared.grounding, tasks, demos, hz)
             if not measured:
                 raise ConfigError(f"--demos: no demonstration of {', '.join(tasks)} in {args.demos}")
+            missing = [t for t in tasks if t not in measured]
+            if missing:
+                log.warning("%s: no demonstration of %s in %s: paced on the other tasks", folder,
+                            ", ".join(missing), args.demos)
             speed = float(np.median(list(measured.values())))
-            if not speed > 0:
+            gain = before * args.target / speed if speed > 0 else math.inf
+            if not math.isfinite(gain):
                 raise LilaError(f"{folder}: its stick moves the tool at no speed along the demonstrations")
-            gain = before * args.target / speed
             result = {"speed_m_s": speed, "by_task": measured, "gain_before": before, "gain": gain}
             if args.write:
-                _write(folder, meta, gain, args)
-                prepared = prepare(registry, method, args.scene)
-                after = float(np.median(list(speeds(robot, scene, prepared.controller, prepared.grounding, tasks,
-                                                    demos, hz).values())))
-                result["speed_after_m_s"] = after
-                if abs(after - args.target) > TOLERANCE * args.target:
-                    _write(folder, meta, None, args)
-                    raise LilaError(f"{folder}: with pace {gain:.3f} its speed is {after:.3f} m/s, not "
-                                    f"{args.target:g}: its architecture does not apply model.json's pace "
-                                    "(the folder is left as it was)")
+                result["speed_after_m_s"] = _write_checked(registry, method, folder, meta, gain, args,
+                                                           lambda p: speeds(robot, scene, p.controller, p.grounding,
+                                                                            tasks, demos, hz))
             results[str(folder)] = result
     finally:
         robot.close()
@@ -99,6 +101,24 @@ def run(args: argparse.Namespace) -> int:
             print(f"{name}: {r['speed_m_s']:.3f} m/s at full deflection with pace {r['gain_before']:.3f}; "
                   f"pace {r['gain']:.3f} gives {args.target:g} m/s" + (" (written)" if args.write else ""))
     return EXIT_OK
+
+
+def _write_checked(registry, method, folder: Path, meta: dict, gain: float, args: argparse.Namespace,  # type: ignore[no-untyped-def]
+                   measure) -> float:
+    """Write ``gain`` and measure the speed again with it; on a speed off the target, or any failure on the way
+    (an interrupt included), the folder's model.json is put back as it was."""
+    _write(folder, meta, gain, args)
+    try:
+        after = float(np.median(list(measure(prepare(registry, method, args.scene)).values())))
+    except BaseException:
+        _write(folder, meta, None, args)
+        raise
+    if abs(after - args.target) > TOLERANCE * args.target:
+        _write(folder, meta, None, args)
+        raise LilaError(f"{folder}: with pace {gain:.3f} its speed is {after:.3f} m/s, not {args.target:g}: its "
+                        "architecture does not apply model.json's pace (the folder is left as it was)")
+    log.info("%s: pace %.3f written (%.3f m/s at full deflection)", folder, gain, after)
+    return after
 
 
 def _write(folder: Path, meta: dict, gain: float | None, args: argparse.Namespace) -> None:
