@@ -29,7 +29,7 @@ from .inspect_command import method_for
 from .progress import JobsProgress
 from .study import prepare
 
-log = logging.getLogger("lila.study")
+log = logging.getLogger("lila.pace")
 
 TARGET_M_S = 0.15  # end-effector control's linear speed at full deflection (controllers/lila_placo_ee)
 EVERY_S = 0.5
@@ -41,13 +41,16 @@ def speeds(robot, scene, controller, grounding, tasks: tuple[str, ...],  # type:
            demos: list[tuple[str, int, list]], hz: float, every_s: float = EVERY_S) -> dict[str, float]:
     """Per task, the median over the demonstrations' states (one per ``every_s``) of the median probe
     direction's weighted tool speed at full deflection (m/s)."""
-    controller.setup(robot)
+    try:
+        controller.setup(robot)
+    except LilaError as exc:  # a model for another arm: the arguments do not fit together
+        raise ConfigError(f"MODEL: {exc}") from None
     grounded = {t: inspection.grounded_for(grounding, scene, t) for t in tasks}
     probe = geometry.probe_inputs(max(1, controller.input_axes or 1))
     every = max(1, int(round(every_s * hz)))
     found: dict[str, list[float]] = {}
     jobs = [(t, seed, path) for t, seed, path in demos if t in tasks]
-    shown = JobsProgress(len(jobs), "pace", "demonstration", inspection.log)
+    shown = JobsProgress(len(jobs), "pace", "demonstration", log)
     for task, seed, path in jobs:
         wide = robot.reset(seed).gripper
         for q, closed in path[::every]:
@@ -136,7 +139,9 @@ def add(cli) -> None:  # type: ignore[no-untyped-def]
         description="Measure how fast a full push of the stick moves the tool along held-out demonstrations "
                     "(median over tasks of the median speed, rotations weighted 0.1 m per rad) and, with "
                     f"--write, store the gain that makes it --target (default {TARGET_M_S:g} m/s: end-effector "
-                    "control's full-deflection speed), so every learned control is driven at one pace. See "
+                    "control's full-deflection speed), so every learned control is driven at one pace. The speed "
+                    "depends on the demonstrations' tasks and style: pace along held-out demonstrations of every "
+                    "task, recorded the way the model's own were (make models uses build/models/held-out). See "
                     "docs/lila.md, \"Pace\".")
     p.add_argument("model", metavar="MODEL", nargs="+", help="latent-action model folders (lila or nolang)")
     p.add_argument("--scene", required=True, help="the scene the demonstrations were recorded in (e.g. breakfast)")
