@@ -409,7 +409,8 @@ def build(data: dict[str, Any], registry: Registry) -> Setup:
             sections[section] = None
             continue
         if raw is None:
-            problems.append(f"{section}: missing; available: {', '.join(registry.names(kind)) or 'none'}")
+            problems.append(f"{section}: missing; available: {', '.join(registry.names(kind)) or 'none'} "
+                            f"(--set {section}.type=NAME, or --{section} NAME)")
             sections[section] = None
             continue
         if section == "robot" and isinstance(raw, dict) and "scene" in raw:

@@ -87,6 +87,7 @@ def test_a_misspelled_robot_is_said_once_not_the_sections_its_preset_would_suppl
     res = cli("lila-run", "--robot", "panda-bulet", "--log", str(tmp_path / "s"))
     assert res.returncode == 2 and "controller: missing" not in res.stderr
     assert "input: missing" in res.stderr and "unknown robot 'panda-bulet'" in res.stderr
+    assert "--input NAME" in res.stderr  # and how to give one
 
 
 def test_a_folder_without_a_model_is_a_usage_error_everywhere(cli, tmp_path):
