@@ -3,6 +3,7 @@ from __future__ import annotations
 
 import json
 import os
+import signal
 import subprocess
 import sys
 import tempfile
@@ -14,6 +15,10 @@ os.environ.setdefault("HF_HUB_OFFLINE", "1")
 os.environ.setdefault("MPLBACKEND", "Agg")
 # one embedding cache per test session: the first use really runs the model, later ones reuse its vectors
 os.environ["LILA_CACHE"] = tempfile.mkdtemp(prefix="lila-cache-")
+# the suite started as a background job (`make test-slow &`) inherits SIGINT ignored, and so would every lila-run it
+# starts, which keeps an ignored SIGINT ignored by design: the tests that press Ctrl-C press it as at a terminal
+if signal.getsignal(signal.SIGINT) is signal.SIG_IGN:
+    signal.signal(signal.SIGINT, signal.default_int_handler)
 
 ROOT = Path(__file__).resolve().parents[1]
 BIN = Path(sys.executable).parent
