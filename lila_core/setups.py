@@ -7,7 +7,7 @@ from __future__ import annotations
 import copy
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, get_args
+from typing import TYPE_CHECKING, Any, get_args
 
 import yaml
 from pydantic import BaseModel, ConfigDict, Field, SecretStr, ValidationError
@@ -17,6 +17,9 @@ from .errors import ConfigError
 from .inputs import InputDevice
 from .plugins import SINGULAR, Component, Registry
 from .safety import SafetyConfig
+
+if TYPE_CHECKING:
+    from .grounding import Grounding
 
 #: section -> registry kind; ``robot.scene`` names a scene, the rest of ``robot`` configures the robot
 SECTIONS = {"robot": "robots", "input": "inputs", "controller": "controllers", "grounding": "groundings",
@@ -333,6 +336,18 @@ def _display_for_input(registry: Registry, data: dict[str, Any], problems: list[
 def _needs_display(component: Component | None) -> str | None:
     """The display an input's frames come from (``InputDevice.needs_display``), or None."""
     return component.declared(InputDevice, "needs_display") if component is not None else None
+
+
+def grounding_for(registry: Registry, controller: Section, where: str) -> Grounding:
+    """The grounding a setup would give this controller, built, with its model's own exemplars (a tool's, which
+    has no setup); a ConfigError when the controller reads no instruction or no single grounding is installed."""
+    problems: list[str] = []
+    section = default_grounding(registry, controller, problems)
+    if section is None:
+        raise ConfigError(problems or [f"{where}: no grounding for controller {controller.component.name!r} (it "
+                                       "reads no instruction)"])
+    share_model_folder(section, controller)
+    return section.build()
 
 
 def share_model_folder(grounding: Section, controller: Section) -> None:

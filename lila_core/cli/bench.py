@@ -8,12 +8,9 @@ from typing import TYPE_CHECKING
 
 from .. import clock
 from ..assemble import robot_and_scene
-from ..errors import ConfigError
-from ..grounding import Grounding
 from ..inputs import InputDevice, InputFrame
 from ..loop import ControlLoop, LoopOptions
-from ..plugins import Registry
-from ..setups import Section, build_section, default_grounding, share_model_folder
+from ..setups import build_section, grounding_for
 from .common import EXIT_OK, load_plugins, print_json
 
 if TYPE_CHECKING:
@@ -28,17 +25,6 @@ class SweepInput(InputDevice):
         return InputFrame(axes=(math.sin(2 * math.pi * 0.4 * t), math.cos(2 * math.pi * 0.23 * t)))
 
 
-def _grounding(registry: Registry, controller: Section) -> Grounding:
-    """The grounding a setup would give this controller (its model's own exemplars)."""
-    problems: list[str] = []
-    section = default_grounding(registry, controller, problems)
-    if section is None:
-        raise ConfigError(problems or [f"--instruction: no grounding for controller {controller.component.name!r}"
-                                       " (it reads no instruction)"])
-    share_model_folder(section, controller)
-    return section.build()
-
-
 def bench_loop(args: argparse.Namespace) -> int:
     registry = load_plugins(report=False).registry
     robot, scene, control_hz = robot_and_scene(registry, args.scene, args.robot)
@@ -46,7 +32,7 @@ def bench_loop(args: argparse.Namespace) -> int:
         controller_raw = {"type": args.controller, **({"model": args.model} if args.model else {})}
         section = build_section(registry, "controller", "controllers", controller_raw)
         controller = section.build()
-        grounding = _grounding(registry, section) if args.instruction else None
+        grounding = grounding_for(registry, section, "--instruction") if args.instruction else None
         if controller.needs_language and grounding is None:
             print(f"lila bench loop: {args.controller!r} needs an instruction; without --instruction every step "
                   "is the zero command, not a decode", file=sys.stderr)

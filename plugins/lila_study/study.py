@@ -20,7 +20,7 @@ from lila_core.loop import ControlLoop, LoopOptions
 from lila_core.plugins import Registry
 from lila_core.practice import Practice
 from lila_core.session import MemoryLog, jsonable
-from lila_core.setups import build_section, only_grounding
+from lila_core.setups import build_section, grounding_for
 
 from .metrics import log_dimensionless_jerk, mean_jerk, wilson_interval
 from .progress import JobsProgress
@@ -106,17 +106,9 @@ def prepare(registry: Registry, method: Method, scene: str | None = None) -> Pre
     model = method.model if method.model is not None else bundled.get(method.controller)
     if model is not None:
         raw["model"] = str(model)
-    controller = build_section(registry, f"--method {method.label}", "controllers", raw).build()
-    grounding = None
-    if controller.needs_language:
-        name = only_grounding(registry)
-        if name is None:
-            installed = registry.names("groundings")
-            raise ConfigError(f"--method {method.label}: needs a grounding; "
-                              + (f"several are installed ({', '.join(installed)}): disable all but one with "
-                                 "LILA_DISABLE_PLUGINS" if installed else "none is installed"))
-        bank = {"bank": str(model)} if "bank" in registry.get("groundings", name).config.model_fields else {}
-        grounding = build_section(registry, "grounding", "groundings", {"type": name, **bank}).build()
+    section = build_section(registry, f"--method {method.label}", "controllers", raw)
+    controller = section.build()
+    grounding = grounding_for(registry, section, f"--method {method.label}") if controller.needs_language else None
     return Prepared(method, controller, grounding)
 
 
