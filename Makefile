@@ -61,8 +61,14 @@ RECIPE_ARCHS_paper := lila nolang
 RECIPE_DEMOS_paper-odd := $(RECIPE_DEMOS_paper)
 RECIPE_TRAIN_paper-odd := $(RECIPE_TRAIN_paper) --stick range
 RECIPE_ARCHS_paper-odd := lila-odd nolang-odd
+RECIPE_DEMOS_paper-odd-varied := $(RECIPE_DEMOS_paper) --set robot.reset_noise=0.1 --set scene.randomize=0.04
+RECIPE_TRAIN_paper-odd-varied := $(RECIPE_TRAIN_paper-odd)
+RECIPE_ARCHS_paper-odd-varied := $(RECIPE_ARCHS_paper-odd)
+RECIPE_DEMOS_paper-odd-noise := $(RECIPE_DEMOS_paper)
+RECIPE_TRAIN_paper-odd-noise := --data-hz 10 --noise-std 0.03 --stick range
+RECIPE_ARCHS_paper-odd-noise := $(RECIPE_ARCHS_paper-odd)
 ifeq ($(RECIPE_DEMOS_$(RECIPE)),)
-$(error RECIPE=$(RECIPE): give paper-odd, paper or ours)
+$(error RECIPE=$(RECIPE): give paper-odd, paper-odd-varied, paper-odd-noise, paper or ours)
 endif
 LILA_DEMOS = $(RECIPE_DEMOS_$(RECIPE))
 LILA_TRAIN = $(RECIPE_TRAIN_$(RECIPE))

@@ -214,6 +214,11 @@ class Display(ABC):
     def close(self) -> None:
         """The session is over; release what ``start`` acquired. Called once, also after errors."""
 
+    def for_device(self) -> Any:
+        """What an input device whose frames come from this display (its ``needs_display`` names it) is handed
+        once the display started, before the device opens (``InputDevice.from_display``); None: nothing."""
+        return None
+
 
 class _Worker:
     """One display's thread and its bounded, ordered queue: when the display falls behind, its oldest record

@@ -61,6 +61,10 @@ class InputDevice(ABC):
         """Before ``open``: the session's ``PersonView`` (what a person at the robot sees), or the whole
         ``SessionContext`` for a ``privileged`` device. The default keeps nothing."""
 
+    def from_display(self, source: Any) -> None:
+        """Before ``open``, for a device that ``needs_display``: what that display hands it
+        (``Display.for_device``; the web page's pad is handed the page it reads). The default keeps nothing."""
+
     def open(self) -> None:
         """Acquire the device. Raise :class:`lila_core.LilaError` with a clear message when it is missing."""
 

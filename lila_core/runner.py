@@ -224,6 +224,8 @@ def run_session(setup: Setup) -> tuple[dict[str, Any], Path]:
                     loop.close_device()  # the loop opens it again at the start
             if hub is not None:
                 hub.open()  # a page that cannot serve stops the session here, before anything moves
+            if device.needs_display is not None and (source := displays.get(device.needs_display)) is not None:
+                device.from_display(source.for_device())  # the page's pad gets the page it reads
             if controller.needs_language and not s.instruction and not person and not at_page:
                 if _at_terminal(s.fast) and grounding is not None:
                     options.instruction = ask_instruction(grounding)

@@ -409,6 +409,7 @@ def test_one_pad_hold_to_move_and_the_notice_in_a_real_browser(tmp_path):
     display, session = WebDisplay(WebConfig(port=0, token=TOKEN)), _EnableSession()
     display.start(session)
     pad = WebPad(PadConfig(fresh_s=2.0))  # the other page's one position stays fresh while the browser acts
+    pad.from_display(display.for_device())
     pad.open()
     sockets = contextlib.ExitStack()
 

@@ -125,6 +125,7 @@ def test_the_page_may_send_instructions_and_core_events_only(page):
 def test_the_pad_is_an_input_whose_silence_stops_the_arm(page):
     display, _ = page
     pad = WebPad(PadConfig(fresh_s=0.15))
+    pad.from_display(display.for_device())  # as the session hands it the page it serves
     pad.open()
     assert pad.read() is None  # nothing sent yet: no data, which the loop treats as stale input
 
@@ -374,6 +375,7 @@ def _eventually(check, timeout: float = 5.0) -> bool:  # type: ignore[no-untyped
 def test_one_page_drives_the_pad_the_others_watch_until_they_take_over(page):
     display, session = page
     pad = WebPad(PadConfig(fresh_s=1.0))
+    pad.from_display(display.for_device())
     pad.open()
 
     def axes() -> tuple[float, ...] | None:
@@ -427,10 +429,19 @@ def test_with_require_enable_the_pad_s_frames_carry_enable_only_while_held(tmp_p
     event is refused (the dead-man switch is the device's own)."""
     said: dict = {}
 
+    port = _free_port()
+
     def operate() -> None:
-        assert _eventually(lambda: server.current() is not None and server.current().hello["pad"], 30)
-        with connect(f"ws://127.0.0.1:{server.current().port}/ws?token={TOKEN}") as ws:
-            said["hello"] = _until(ws, "hello")
+        said["hello"] = {}
+        deadline = time.monotonic() + 30
+        while not said["hello"].get("pad") and time.monotonic() < deadline:  # the page serves; its pad in use
+            try:
+                with connect(f"ws://127.0.0.1:{port}/ws?token={TOKEN}") as ws:
+                    said["hello"] = _until(ws, "hello")
+            except OSError:
+                time.sleep(0.05)
+        with connect(f"ws://127.0.0.1:{port}/ws?token={TOKEN}") as ws:
+            _until(ws, "hello")
             begun = time.monotonic()
             while (now := time.monotonic() - begun) < 2.0:
                 ws.send(json.dumps({"type": "pad", "axes": [1.0, 0.0], "enable": now < 1.0}))
@@ -440,7 +451,7 @@ def test_with_require_enable_the_pad_s_frames_carry_enable_only_while_held(tmp_p
                 time.sleep(0.05)
 
     data = {"robot": {"type": "cross2d", "scene": "cross"}, "input": {"type": "web"},
-            "controller": {"type": "direct"}, "ui": {"type": "web", "port": 0, "token": TOKEN},
+            "controller": {"type": "direct"}, "ui": {"type": "web", "port": port, "token": TOKEN},
             "safety": {"require_enable": True}, "session": {"duration_s": 2.6}, "log": {"dir": str(tmp_path / "s")}}
     operator = threading.Thread(target=operate, daemon=True)
     operator.start()
@@ -457,6 +468,12 @@ def test_with_require_enable_the_pad_s_frames_carry_enable_only_while_held(tmp_p
     assert steps[max(held)]["q"][0] > steps[min(held)]["q"][0] + 0.1  # held: it moved
     # released (or "enabled" by a display), it holds: from the step after the last held command on, never moves
     assert len({tuple(steps[i]["q"]) for i in released[1:]}) == 1
+
+
+def _free_port() -> int:
+    with socket.socket() as sock:
+        sock.bind(("127.0.0.1", 0))
+        return sock.getsockname()[1]
 
 
 def _certificate(folder: Path) -> tuple[Path, Path]:

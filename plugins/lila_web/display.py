@@ -168,6 +168,10 @@ class WebDisplay(Display):
         if self.page is not None:
             self.page.publish({**info, "type": name})
 
+    def for_device(self) -> OperatorPage | None:
+        """The page the session serves, for the web input's pad."""
+        return self.page
+
     def close(self) -> None:
         if self.page is not None:
             time.sleep(0.2)  # let the last status and "ended" reach the open pages

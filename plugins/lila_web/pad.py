@@ -38,8 +38,10 @@ class WebPad(InputDevice):
         return ["web pad: drag the pad on the page (or focus it and hold the arrow keys) to move; "
                 "the page's buttons: gripper, mode, reset, STOP (Esc)"]
 
+    def from_display(self, source: server.OperatorPage | None) -> None:
+        self.page = source
+
     def open(self) -> None:
-        self.page = server.current()
         if self.page is None:
             raise LilaError("input 'web' reads the operator's page: run with --ui web")
         self.page.enable_pad()
@@ -56,7 +58,4 @@ class WebPad(InputDevice):
         if t is None or time.perf_counter() - t > self.config.fresh_s:
             return None  # no fresh position: a press without one is dropped, never taken as fresh input
         return InputFrame(axes=axes, events=presses | ({"enable"} if enable else set()))
-
-    def close(self) -> None:
-        self.page = None
 

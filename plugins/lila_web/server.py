@@ -42,14 +42,6 @@ MAX_CLIENTS_KEPT = 256
 #: the page's buttons that, when the page's pad is the session's input, come in the pad's own frames
 PAD_BUTTONS = frozenset({"reset", "gripper", "mode"})
 
-_current: OperatorPage | None = None
-
-
-def current() -> OperatorPage | None:
-    """The page this session serves (the web input's pad reads from it), or None."""
-    return _current
-
-
 def is_loopback(host: str) -> bool:
     if host == "localhost":
         return True
@@ -469,7 +461,6 @@ class OperatorPage:
         """Bind (a port in use is a clear error), serve in a background thread, and wait until it answers."""
         import uvicorn
 
-        global _current
         family = socket.AF_INET6 if ":" in self.host else socket.AF_INET
         sock = socket.socket(family, socket.SOCK_STREAM)
         sock.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
@@ -504,12 +495,8 @@ class OperatorPage:
                 self._server.should_exit = True
                 raise LilaError(f"ui: the page's server did not start within {timeout:.0f} s")
             time.sleep(0.01)
-        _current = self
 
     def close(self, timeout: float = 3.0) -> None:
-        global _current
-        if _current is self:
-            _current = None
         if self._server is not None:
             self._server.should_exit = True
         if self._thread is not None:
