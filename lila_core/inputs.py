@@ -53,6 +53,9 @@ class InputDevice(ABC):
     #: True only for a labelled ceiling (the oracle): ``attach`` is handed the whole session (``SessionContext``:
     #: robot, scene, controller), not a person's view. Never set it for a person or a person's device
     privileged: bool = False
+    #: True: the device plays a study's operator (a simulated person, or a labelled ceiling): its config takes a
+    #: ``seed``, and it types its own instruction; ``lila study`` builds its users from the one installed
+    plays_person: bool = False
     #: simulated seconds the device practises the method before a session (a simulated person); 0: it does not,
     #: and ``practise`` is never called
     practice_s: float = 0.0

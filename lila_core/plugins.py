@@ -21,7 +21,7 @@ hookimpl = pluggy.HookimplMarker(PROJECT)
 #: component kinds, in the order ``lila plugins`` lists them; each has a ``register_<kind>`` hook
 KINDS = ("inputs", "robots", "scenes", "groundings", "models", "controllers", "displays", "datasets")
 #: keyword arguments a kind's ``register`` takes beyond ``name, factory, config``
-EXTRAS = {"robots": ("preset",), "models": ("network",), "scenes": ("default_robot", "models")}
+EXTRAS = {"inputs": ("plays_person",), "robots": ("preset",), "models": ("network",), "scenes": ("default_robot", "models")}
 SINGULAR = {"inputs": "input", "robots": "robot", "scenes": "scene", "groundings": "grounding",
             "models": "model", "controllers": "controller", "displays": "display", "datasets": "dataset format"}
 
@@ -65,7 +65,8 @@ class HookSpecs:
     def register_inputs(self, register: Register) -> None:
         """Register input devices (`lila_core.InputDevice`), chosen by `input.type`.
 
-        :param register: `register(name, factory, config=Model)`; `factory(config)` returns the device.
+        :param register: `register(name, factory, config=Model, plays_person=None)`; `factory(config)` returns
+            the device; `plays_person` declares a factory function's device a study's operator.
         """
 
     @hookspec

@@ -130,3 +130,34 @@ def test_disable_plugins(tmp_path, cli):
 def test_plugins_human_listing(cli):
     res = cli("lila", "plugins")
     assert res.returncode == 0 and "cross2d 0.1.0" in res.stdout and "scenes: cross" in res.stdout
+
+
+def test_a_study_finds_its_simulated_person_by_declared_role_not_by_name():
+    """``plays_person`` (a class attribute, or given to ``register`` for a factory function) is how a study finds
+    the input its users are built from: the built-in one alone, a choice among several, never a device of
+    another kind."""
+    from lila_core.setups import simulated_person
+
+    manager = PluginManager()
+    assert simulated_person(manager.registry) == "sim-user"
+    with pytest.raises(ConfigError, match="not a simulated person; installed: sim-user"):
+        simulated_person(manager.registry, "keyboard")
+
+    class Mine(lila_core.InputDevice):
+        plays_person = True
+
+        def read(self):
+            return None
+
+    class Plugin:
+        @lila_core.hookimpl
+        def register_inputs(self, register):
+            register("my-person", lambda config: Mine())  # a function: the role is given to register
+            register("my-class-person", Mine)
+
+    manager.add_plugin(Plugin(), "mine")
+    with pytest.raises(ConfigError, match="several simulated persons.*--user type=NAME"):
+        simulated_person(manager.registry)
+    assert simulated_person(manager.registry, "my-class-person") == "my-class-person"
+    with pytest.raises(ConfigError, match="my-person: not a simulated person"):
+        simulated_person(manager.registry, "my-person")  # a function that did not declare it

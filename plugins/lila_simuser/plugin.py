@@ -16,4 +16,4 @@ def sim_user(config: SimUserConfig):  # type: ignore[no-untyped-def]
 
 @lila_core.hookimpl
 def register_inputs(register):
-    register("sim-user", sim_user, config=SimUserConfig)
+    register("sim-user", sim_user, config=SimUserConfig, plays_person=True)

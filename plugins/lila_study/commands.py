@@ -12,7 +12,7 @@ from pathlib import Path
 from lila_core import ConfigError, Scene
 from lila_core.assemble import robot_and_scene
 from lila_core.cli.common import EXIT_OK, load_plugins, print_json, scene_tasks
-from lila_core.setups import build_section, parse_override
+from lila_core.setups import build_section, parse_override, simulated_person
 
 from .resume import plan_json, read_back
 from .study import PROTOCOLS, Method, Plan, aggregate, prepare, run_study, trials
@@ -28,8 +28,6 @@ def study(args: argparse.Namespace) -> int:
     if not methods:
         raise ConfigError("--method: give at least one, e.g. --method lila-1:lila=models/lila-1d")
     methods = _models_per_method(registry, methods, args)
-    if registry.find("inputs", "sim-user") is None:
-        raise ConfigError("the sim-user input plugin is not installed")
     if args.workers is not None and args.workers < 1:
         raise ConfigError("--workers: must be ≥ 1")
     if args.resume and not args.out:
@@ -40,13 +38,14 @@ def study(args: argparse.Namespace) -> int:
     for kv in args.user:
         path, value = parse_override(kv)
         user[".".join(path)] = value
+    operator = simulated_person(registry, user.get("type"))  # the operators' input, by its declared role
     persons = [p.strip() for p in args.persons.split(",") if p.strip()] if args.persons else []
     if persons and "preset" in user:
         raise ConfigError("--persons and --user preset=…: give the operators one way")
     if len(set(persons)) != len(persons):
         raise ConfigError(f"--persons: each operator once ({args.persons})")
     for person in persons or [None]:  # a bad field or operator fails here, before any episode
-        build_section(registry, "--user", "inputs", {"type": "sim-user", **user,
+        build_section(registry, "--user", "inputs", {**user, "type": operator,
                                                      **({"preset": person} if person else {})})
     if len(persons) <= 1:
         result, timing, _ = _run(registry, methods, args, {**user, **({"preset": persons[0]} if persons else {})},

@@ -1,8 +1,8 @@
 """Simulated-user studies: every method × user × task is one episode of the real control loop.
 
-Each episode runs in simulated time with the ``sim-user`` input, ends when the scene scores the task complete or
-after ``max_s``, and yields the subtasks achieved, the time taken and the jerk of the inputs and of the end
-effector. A language-conditioned method gets the user's typed request, grounded against the model's bank.
+Each episode runs in simulated time with the installed simulated person (the input that declares
+``plays_person``), ends when the scene scores the task complete or after ``max_s``, and yields the subtasks
+achieved, the time taken and the jerk of the inputs and of the end effector. A language-conditioned method gets the user's typed request, grounded against the model's bank.
 """
 from __future__ import annotations
 
@@ -20,7 +20,7 @@ from lila_core.loop import ControlLoop, LoopOptions
 from lila_core.plugins import Registry
 from lila_core.practice import Practice
 from lila_core.session import MemoryLog, jsonable
-from lila_core.setups import build_section, grounding_for
+from lila_core.setups import build_section, grounding_for, simulated_person
 
 from .metrics import log_dimensionless_jerk, mean_jerk, wilson_interval
 from .progress import JobsProgress
@@ -176,8 +176,9 @@ def _start(plan: Plan) -> None:
 
 
 def _person(registry: Registry, plan: Plan, seed: int):  # type: ignore[no-untyped-def]
-    return build_section(registry, "input", "inputs",
-                         {"type": "sim-user", "seed": seed, **dict(plan.user_config)}).build()
+    config = {"seed": seed, **dict(plan.user_config)}
+    config.setdefault("type", simulated_person(registry))
+    return build_section(registry, "input", "inputs", config).build()
 
 
 def practice(m: int, user: int) -> tuple[dict | None, dict]:
