@@ -21,7 +21,8 @@ hookimpl = pluggy.HookimplMarker(PROJECT)
 #: component kinds, in the order ``lila plugins`` lists them; each has a ``register_<kind>`` hook
 KINDS = ("inputs", "robots", "scenes", "groundings", "models", "controllers", "displays", "datasets")
 #: keyword arguments a kind's ``register`` takes beyond ``name, factory, config``
-EXTRAS = {"inputs": ("plays_person",), "robots": ("preset",), "models": ("network",), "scenes": ("default_robot", "models")}
+EXTRAS = {"inputs": ("plays_person",), "robots": ("preset",), "models": ("network",),
+          "scenes": ("default_robot", "models")}
 SINGULAR = {"inputs": "input", "robots": "robot", "scenes": "scene", "groundings": "grounding",
             "models": "model", "controllers": "controller", "displays": "display", "datasets": "dataset format"}
 

@@ -113,7 +113,7 @@ def add_recipe_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--group-size", type=int, help="samples per utterance group (default 512)")
     p.add_argument("--groups-per-batch", type=int, help="utterance groups per gradient step (default 16)")
     p.add_argument("--embedding-model", default="default", help="sentence-transformers model (default: embedded)")
-    p.add_argument("--grounding", default="sbert", help="the grounding plugin that embeds the utterances")
+    p.add_argument("--grounding", help="the grounding plugin that embeds the utterances (default: the one installed)")
     p.add_argument("--schedule", choices=["cosine", "constant"], help="learning-rate schedule (default cosine)")
     p.add_argument("--stick", choices=["scale", "range"],
                    help="where the stick sends the decoder: scale (±1 is the 95th percentile of |z|, the paper's) or "

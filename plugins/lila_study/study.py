@@ -2,7 +2,8 @@
 
 Each episode runs in simulated time with the installed simulated person (the input that declares
 ``plays_person``), ends when the scene scores the task complete or after ``max_s``, and yields the subtasks
-achieved, the time taken and the jerk of the inputs and of the end effector. A language-conditioned method gets the user's typed request, grounded against the model's bank.
+achieved, the time taken and the jerk of the inputs and of the end effector. A language-conditioned method
+gets the user's typed request, grounded against the model's bank.
 """
 from __future__ import annotations
 
