@@ -194,6 +194,12 @@ class Display(ABC):
     frame_scale: float = 0.5
     #: True when the person types instructions here, so the session does not ask for one on the terminal
     takes_instructions: bool = False
+    #: True: the person's status line at the terminal (the built-in ``terminal``): a real-time session at a terminal
+    #: shows it by default, also beside the display the setup chose (read before it is built)
+    status_line: bool = False
+    #: True: it shows the person the arm's camera (the operator's page): a session whose robot has no window of its
+    #: own names it (``--ui NAME``) when it is not shown
+    shows_arm: bool = False
 
     def start(self, session: DisplaySession) -> None:
         """Called once before the first step, on the session's thread: a display that serves something binds

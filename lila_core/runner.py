@@ -17,7 +17,7 @@ from .grounding import Grounding
 from .inputs import InputDevice
 from .loop import ControlLoop, LoopOptions
 from .pictures import PictureRecorder
-from .plugins import registry
+from .plugins import Component, Registry, registry
 from .robot import RobotBackend, RobotConfig
 from .scene import Scene
 from .session import SessionLog, jsonable, read_steps, session_dir
@@ -91,16 +91,16 @@ def _displays(setup: Setup, robot: RobotBackend, device: InputDevice) -> dict[st
     ``ui.type: none``, and otherwise one line says that ``--ui web`` shows the arm. A person at the terminal keeps
     its status line beside a display the setup chose (a newcomer with ``--ui web`` lost the gripper's messages)."""
     found = registry()
-    terminal = found.find("displays", "terminal")
+    terminal = _declaring(found, "status_line")
     at_terminal = not setup.session.fast and log.isEnabledFor(logging.INFO) and terminal is not None
     if setup.ui is not None:
         chosen = {setup.ui.component.name: _build(setup.ui, "display")}
-        if at_terminal and terminal is not None and "terminal" not in chosen and _at_keyboard(setup.session.fast):
-            chosen["terminal"] = terminal.build(terminal.config())
+        if at_terminal and terminal is not None and terminal.name not in chosen and _at_keyboard(setup.session.fast):
+            chosen[terminal.name] = terminal.build(terminal.config())
         return chosen
     if not at_terminal or terminal is None:
         return {}
-    shown: dict[str, Display] = {"terminal": terminal.build(terminal.config())}
+    shown: dict[str, Display] = {terminal.name: terminal.build(terminal.config())}
     if _no_window(robot, setup):
         wanted = device.default_display
         view = found.find("displays", wanted) if wanted and not setup.ui_off else None
@@ -111,10 +111,17 @@ def _displays(setup: Setup, robot: RobotBackend, device: InputDevice) -> dict[st
             shown[view.name] = view.build(config)
             log.info("no window shows the arm here: the operator's page does (the link below; --ui none "
                      "turns it off, --ui web --set ui.port=N serves it on a port of your choice)")
-        elif found.find("displays", "web") is not None:
-            log.info("no window shows the arm here: add --ui web to see it in a browser (pictures of the "
-                     "session go to its folder)")
+        elif (camera := _declaring(found, "shows_arm")) is not None:
+            log.info("no window shows the arm here: add --ui %s to see it (pictures of the session go to its "
+                     "folder)", camera.name)
     return shown
+
+
+def _declaring(found: Registry, role: str) -> Component | None:
+    """The first installed display (by name) that declares ``role`` (``Display.status_line``, ``shows_arm``),
+    found as a third party's would be."""
+    return next((c for n in found.names("displays")
+                 if (c := found.find("displays", n)) is not None and c.declared(Display, role)), None)
 
 
 def _warm_up(grounding: Grounding, hub: DisplayHub | None) -> None:

@@ -177,7 +177,7 @@ def test_the_keyboard_on_a_windowless_panda_opens_the_page_and_says_how_it_ended
     status, said = at_terminal([*args, "--ui", "none", "--instruction", "put the banana in the basket",
                                 "--duration", "1", "--log", str(tmp_path / "b")])
     assert status == 0, said
-    assert "operator page" not in said and "add --ui web to see it in a browser" in said
+    assert "operator page" not in said and "add --ui web to see it" in said
     assert "no instruction yet" not in said and "put the banana in the basket' 1.00" in said  # the status line
 
     # the page chosen by name (a port of one's choice, over SSH): the terminal keeps its status line beside it

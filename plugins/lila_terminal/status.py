@@ -32,6 +32,8 @@ class TerminalConfig(BaseModel):
 
 
 class StatusLine(Display):
+    status_line = True
+
     def __init__(self, config: TerminalConfig | None = None, stream: TextIO | None = None):
         self.stream = stream or sys.stderr
         self.live = bool(getattr(self.stream, "isatty", lambda: False)())

@@ -62,6 +62,7 @@ class WebConfig(BaseModel):
 
 class WebDisplay(Display):
     takes_instructions = True
+    shows_arm = True
 
     def __init__(self, config: WebConfig):
         self.config = config
