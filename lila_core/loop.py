@@ -29,6 +29,7 @@ from .instructions import Console, InstructionWorker, describe
 from .observer import Observer
 from .robot import Command, RobotBackend, RobotState
 from .safety import SafetyConfig, SafetyFilter
+from .scoring import Scoring
 from .scene import Scene
 from .session import MemoryLog, SessionLog
 from .setting_up import SettingUp
@@ -118,7 +119,7 @@ class ControlLoop:
         self.task = options.task
         self.gripper_closed = False
         self.safety_counts: Counter[str] = Counter()
-        self.achieved: dict[str, bool] = {}
+        self.scoring = Scoring()  # what this attempt at the task achieved
         self.controller_s: list[float] = []
         self.safety_s: list[float] = []
         self.periods: list[float] = []
@@ -262,7 +263,7 @@ class ControlLoop:
             return False
         self.scene.arrange(task)
         self.arranged_for = self.task = task
-        self.achieved = {}
+        self.scoring.restart()
         log.info("the scene is set up for %s (the arm held at rest)", task)
         return True
 
@@ -443,7 +444,7 @@ class ControlLoop:
                     self.scene.arrange(task)
                     self.arranged_for = self.task = task
                 state = self.robot.state()
-                self.achieved = {}
+                self.scoring.restart()
                 objects = ", the objects are back where they started"
         elif home is not None:
             self.homing.start(home)  # a real arm goes home through the filter
@@ -495,14 +496,14 @@ class ControlLoop:
         if self.log is not None:
             self.log.append(self.last_record)
 
+    @property
+    def achieved(self) -> dict[str, bool]:
+        """The subtasks this attempt at the task achieved (``Scoring``), for displays and callers."""
+        return self.scoring.achieved
+
     def _score(self, state: RobotState) -> None:
-        if self.scene is None or self.task is None:
-            return
-        done = self.achieved.get("complete", False)
-        for name, ok in self.scene.score(state, self.task).items():
-            self.achieved[name] = self.achieved.get(name, False) or bool(ok)
-        if self.achieved.get("complete") and not done:  # said once per attempt: the session itself runs on
-            log.info(completed(self.task, self.options.stop_on_complete))
+        if self.scoring.score(self.scene, self.task, state) and self.task is not None:
+            log.info(completed(self.task, self.options.stop_on_complete))  # once per attempt: the session runs on
 
     def _done(self) -> str | None:
         o = self.options
@@ -510,7 +511,7 @@ class ControlLoop:
             return "steps"
         if o.duration_s is not None and self.clock.now() >= o.duration_s - 1e-9:
             return "duration"
-        if o.stop_on_complete and self.achieved.get("complete"):
+        if o.stop_on_complete and self.scoring.complete:
             return "complete"
         if self.controller_done:
             return "done"

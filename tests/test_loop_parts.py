@@ -1,5 +1,6 @@
 """The loop's parts on their own: a real arm's way home (a walking pace toward home, done when there, given up and
-said when it stops getting closer, stopped by STOP) and a task's set-up (laid out only once the arm is at rest)."""
+said when it stops getting closer, stopped by STOP), a task's set-up (laid out only once the arm is at rest) and
+scoring (what an attempt achieved, kept until a reset)."""
 from __future__ import annotations
 
 import numpy as np
@@ -66,3 +67,29 @@ def test_a_cancelled_set_up_is_not_pending():
     s.ask("pick-banana")
     s.cancel()
     assert s.pending is None
+
+
+class _Scene:
+    """Scores by a script: each step's scores in turn."""
+
+    def __init__(self, steps):
+        self.steps = iter(steps)
+
+    def score(self, state, task):
+        return next(self.steps)
+
+
+def test_scoring_keeps_what_an_attempt_achieved_and_says_completion_once_per_attempt():
+    from lila_core.scoring import Scoring
+
+    scoring = Scoring()
+    scene = _Scene([{"grasp": True, "complete": False}, {"grasp": False, "complete": True},
+                    {"grasp": False, "complete": False}, {"grasp": False, "complete": True}])
+    state = _at([0.0])
+    assert not scoring.score(scene, "t", state) and scoring.achieved == {"grasp": True, "complete": False}
+    assert scoring.score(scene, "t", state) and scoring.complete  # the step it first completes
+    assert not scoring.score(scene, "t", state)  # a banana dropped after the basket: still achieved, said once
+    assert scoring.achieved == {"grasp": True, "complete": True}
+    scoring.restart()  # a reset, or a new task laid out: afresh
+    assert scoring.achieved == {} and scoring.score(scene, "t", state)
+    assert not scoring.score(None, "t", state) and not scoring.score(scene, None, state)  # nothing to score
