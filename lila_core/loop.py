@@ -29,8 +29,8 @@ from .instructions import Console, InstructionWorker, describe
 from .observer import Observer
 from .robot import Command, RobotBackend, RobotState
 from .safety import SafetyConfig, SafetyFilter
-from .scoring import Scoring
 from .scene import Scene
+from .scoring import Scoring
 from .session import MemoryLog, SessionLog
 from .setting_up import SettingUp
 from .speech import screen
