@@ -48,6 +48,9 @@ def test_disabling_a_plugin_removes_it_and_the_rest_says_what_is_missing(tmp_pat
     assert res.returncode == 2 and "invalid choice: 'ground'" in res.stderr
     (tmp_path / "ds").mkdir()
     res = run("lila", "train", "--data", str(tmp_path / "ds"), "--out", str(tmp_path / "m"), env=env)
+    assert res.returncode == 2 and "no grounding plugin is installed to embed the utterances" in res.stderr
+    res = run("lila", "train", "--data", str(tmp_path / "ds"), "--out", str(tmp_path / "m"), "--grounding", "sbert",
+              env=env)
     assert res.returncode == 2 and "unknown grounding 'sbert'" in res.stderr
 
 
