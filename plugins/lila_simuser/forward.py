@@ -67,8 +67,12 @@ class Experience:
         self.inputs: dict[tuple[float, ...], int] = {}
         self.tasks: dict[str | None, int] = {}
         self._distinct = np.zeros((0, 0))  # the inputs' table as an array, rebuilt when an input is new
+        self._x: np.ndarray | None
+        self._u: np.ndarray | None
+        self._v: np.ndarray | None
         self._x, self._u, self._v = (np.asarray(a, dtype=float) for a in (x, u, v)) if x is not None else (None,) * 3
-        self._codes = None if u is None else np.array([self._code(row) for row in self._u], dtype=int)
+        self._codes = None if u is None or self._u is None else np.array([self._code(row) for row in self._u],
+                                                                         dtype=int)
         self._task = None if tasks is None else np.array([self.tasks.setdefault(t, len(self.tasks)) for t in tasks],
                                                          dtype=int)
         self._fit: tuple[np.ndarray, np.ndarray] | None = None
@@ -93,10 +97,13 @@ class Experience:
             keep = slice(max(0, len(xs) - self.limit), None)  # the oldest go first: what it does now matters most
             self._x, self._u, self._v, self._codes, self._task = xs[keep], us[keep], vs[keep], codes[keep], tasks[keep]
             self._new, self._fit = [], None
+        # an experience is made with observations (ForwardModel.load) or given one (observe) before it is read
+        assert self._x is not None and self._u is not None and self._v is not None
         return self._x, self._u, self._v
 
     def task_codes(self) -> np.ndarray:
         self.arrays()
+        assert self._task is not None  # kept with the observations
         return self._task
 
     def task_names(self) -> list[str | None]:
@@ -111,6 +118,7 @@ class Experience:
         self.arrays()
         if len(self._distinct) != len(self.inputs):  # a new input was held: only then is the table rebuilt
             self._distinct = np.array(list(self.inputs))
+        assert self._codes is not None  # kept with the observations
         return self._codes, self._distinct
 
     def design(self, u: np.ndarray, task: np.ndarray) -> np.ndarray:
@@ -126,6 +134,7 @@ class Experience:
         """(coefficients of motion on the features, P×F×6; each observation's error under them, N×F×6)."""
         _, us, vs = self.arrays()
         if self._fit is None:
+            assert self._task is not None  # kept with the observations
             f = self.design(us, self._task)
             flat = vs.reshape(len(vs), -1)
             shared = us.shape[1] + 2

@@ -23,6 +23,7 @@ from __future__ import annotations
 
 import math
 from collections import deque
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -31,6 +32,10 @@ from lila_core import InputDevice, InputFrame, LilaError, RobotState, Subgoal
 
 from .config import SimUserConfig
 from .stick import candidates
+
+if TYPE_CHECKING:
+    from lila_core.loop import SessionContext
+    from lila_core.scene import Scene
 
 #: a rollout follows the previewed motion in steps this long (the oracle's 0.6 s horizon: three previews of every
 #: input; at 0.1 s its end-effector studies spent four fifths of their time in the QP solves of its previews)
@@ -47,10 +52,22 @@ class OracleUser(InputDevice):
         self.config = config
         self.types_instructions = bool(config.request)  # the session need not ask anyone for one
         self.rng = np.random.default_rng(config.seed)
-        self.context = None
+        self.context: SessionContext | None = None
 
-    def attach(self, context) -> None:  # type: ignore[no-untyped-def]
+    def attach(self, context: SessionContext) -> None:
         self.context = context
+
+    @property
+    def _session(self) -> SessionContext:
+        """The session handed to ``attach`` (``open`` has checked it, and its scene, before any read)."""
+        assert self.context is not None
+        return self.context
+
+    @property
+    def _scene(self) -> Scene:
+        scene = self._session.scene
+        assert scene is not None  # open() has checked it
+        return scene
 
     # -- the episode ---------------------------------------------------------------------------------------------
     def open(self) -> None:
@@ -68,7 +85,8 @@ class OracleUser(InputDevice):
         self.busy_until = lila_core.now()  # a reaction under way: stick released until then
         self.queued: list[tuple[float, str]] = []  # (time, event) to press
         self.next_decision = lila_core.now()
-        self.tries, self.since_grasp, self.stuck_s, self.stalled_s = 0, None, 0.0, 0.0
+        self.tries, self.stuck_s, self.stalled_s = 0, 0.0, 0.0
+        self.since_grasp: float | None = None
         self.backs = 0  # times it went back a waypoint to come again another way
         self.pressed_at = -math.inf  # when `mode` was last pressed
         self.ban_mode = controller.mode
@@ -83,8 +101,8 @@ class OracleUser(InputDevice):
         self.turning = False  # whether the current waypoint turns the tool (a pour)
 
     def _goals(self) -> list[Subgoal]:
-        task = self.context.task
-        return self.context.scene.subgoals(task) if task else []
+        task = self._session.task
+        return self._scene.subgoals(task) if task else []
 
     def _press(self, event: str, now: float) -> None:
         """Release the stick, and press after a reaction time."""
@@ -95,7 +113,7 @@ class OracleUser(InputDevice):
 
     def read(self) -> InputFrame | None:
         now = lila_core.now()
-        state = self.context.robot.state()
+        state = self._session.robot.state()
         self.history.append((now, state))
         while len(self.history) > 1 and self.history[1][0] <= now - self.config.delay_s:
             self.history.popleft()
@@ -115,7 +133,7 @@ class OracleUser(InputDevice):
         if self._recover(goals, seen, now):
             return
         goal = goals[self.phase]
-        closed = self.context.gripper_closed
+        closed = self._session.gripper_closed
         if goal.kind in ("grasp", "release"):
             want = goal.kind == "grasp"
             self.phase += 1
@@ -153,7 +171,9 @@ class OracleUser(InputDevice):
 
     def _recover(self, goals: list[Subgoal], seen: RobotState, now: float) -> bool:
         """A grasp that did not take, or a dropped object: open, back off, go back to the approach."""
-        held = self.context.scene.held(self.context.task)
+        task = self._session.task
+        assert task is not None  # goals (from the task) are not empty here: _act has returned on none
+        held = self._scene.held(task)
         grasp_i = next((i for i, g in enumerate(goals) if g.kind == "grasp"), None)
         release_i = next((i for i, g in enumerate(goals) if g.kind == "release"), len(goals))
         if held is None or grasp_i is None or not (grasp_i < self.phase <= release_i):
@@ -171,7 +191,7 @@ class OracleUser(InputDevice):
         p = self._pose(seen)
         self.retreat = Subgoal("move", (float(p[0]), float(p[1]), float(p[2] + 0.06)), None, 0.03)
         self.phase = 0
-        if self.context.gripper_closed:
+        if self._session.gripper_closed:
             self._press("gripper", now)
         return True
 
@@ -188,12 +208,16 @@ class OracleUser(InputDevice):
         before = next((g for g in reversed(goals[:i]) if g.orientation is not None), None)
         if before is None:
             return "turn"
+        assert before.orientation is not None  # chosen for having one
         dot = abs(float(np.dot(goal.orientation, before.orientation)))
         return "turn" if 2 * math.acos(min(1.0, dot)) > 0.3 else "no"
 
     # -- judging inputs --------------------------------------------------------------------------------------
     def _pose(self, state: RobotState) -> np.ndarray:
-        pose = self.context.robot.forward(state.q)
+        return self._forward(state.q)
+
+    def _forward(self, q: np.ndarray) -> np.ndarray:
+        pose = self._session.robot.forward(q)
         if pose is None:
             raise LilaError("sim-user: the robot has no forward kinematics to judge inputs by")
         return pose
@@ -218,7 +242,7 @@ class OracleUser(InputDevice):
                  horizon_s: float | None = None) -> list[np.ndarray | None]:
         """Where each input would take the tool over the horizon: the previewed motion followed in steps of
         ``ROLLOUT_STEP_S`` (rollout), or this step's velocity extrapolated (linear)."""
-        controller, robot, grounded = self.context.controller, self.context.robot, self.context.grounded
+        controller, robot, grounded = self._session.controller, self._session.robot, self._session.grounded
         h = horizon_s or self.config.horizon_s
         steps = max(1, int(round(h / ROLLOUT_STEP_S))) if self.config.judge == "rollout" else 1
         dt = h / steps
@@ -227,7 +251,7 @@ class OracleUser(InputDevice):
         states = [state] * len(frames)
         for k in range(steps):
             if k:
-                states = [RobotState(q=q, dq=np.zeros_like(q), ee_pose=robot.forward(q), gripper=state.gripper,
+                states = [RobotState(q=q, dq=np.zeros_like(q), ee_pose=self._forward(q), gripper=state.gripper,
                                      t=state.t) for q in qs]
             commands = controller.preview_each(states, frames, grounded)
             for i, cmd in enumerate(commands):
@@ -246,12 +270,12 @@ class OracleUser(InputDevice):
         if off < self.config.dead_zone_m and turn <= 0:
             return zero
         frames = [InputFrame(axes=c) for c in self.candidates]
-        modal = self.context.controller.mode is not None
+        modal = self._session.controller.mode is not None
         if modal:  # the same inputs after one press of `mode` (a mode-switching controller)
             frames += [InputFrame(axes=c, events=frozenset({"mode"})) for c in self.candidates]
         n = len(self.candidates)
-        if self.context.controller.mode != self.ban_mode:  # what did not work in one mode may in another
-            self.banned, self.last, self.ban_mode = {}, None, self.context.controller.mode
+        if self._session.controller.mode != self.ban_mode:  # what did not work in one mode may in another
+            self.banned, self.last, self.ban_mode = {}, None, self._session.controller.mode
         self._learn(base, now)
         least = 0.25 * self.config.dead_zone_m
         gains = self._gains(state, frames, goal, base, now)

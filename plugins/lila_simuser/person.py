@@ -67,6 +67,18 @@ class SimPerson(InputDevice):
     def attach(self, view: PersonView) -> None:
         self.view = view
 
+    @property
+    def _view(self) -> PersonView:
+        """The view handed to ``attach`` (``open`` has checked it, before any read)."""
+        assert self.view is not None
+        return self.view
+
+    @property
+    def _plan(self) -> TaskPlan:
+        """The plan of the task under way (``_act`` makes it before it judges a goal by it)."""
+        assert self.plan is not None
+        return self.plan
+
     # -- practice, and what it leaves for a study that runs practice once per person and method ------------------
     def practise(self, make_world, grounding, seed, safety=None, tasks=None):  # type: ignore[no-untyped-def]
         from .practice import practise
@@ -152,7 +164,7 @@ class SimPerson(InputDevice):
     def _remember(self, objects: dict[str, Seen], tool: tuple[float, ...], closed: bool) -> None:
         """Object permanence: each object seen is remembered (and, in the closed hand, where it sits in it); one
         not seen now is added back where it was last seen, carried by the hand if it was in it."""
-        sheet = self.view.sheet()
+        sheet = self._view.sheet()
         contents = sheet.contents if sheet is not None else None
         hand_p, hand_q = np.asarray(tool[:3]), tool[3:7]
         r = rotation(hand_q)
@@ -185,7 +197,7 @@ class SimPerson(InputDevice):
 
     def _task_of(self, look: Look) -> str | None:
         """The task an input's effect belongs to: as the console understood it, else the person's own."""
-        return look.understood if look.understood is not None else self.view.task
+        return look.understood if look.understood is not None else self._view.task
 
     def _seen(self, now: float) -> Look:
         """What it sees now: the world as it was ``delay_s`` ago."""
@@ -205,7 +217,7 @@ class SimPerson(InputDevice):
     # -- reading the device --------------------------------------------------------------------------------------
     def read(self) -> InputFrame | None:
         now = lila_core.now()
-        look = self._perceive(self.view.look())
+        look = self._perceive(self._view.look())
         self.looks.append(look)
         self.frames[look.t] = self._frames(look)
         self._learn(now)
@@ -264,9 +276,9 @@ class SimPerson(InputDevice):
 
     # -- acting --------------------------------------------------------------------------------------------------
     def _act(self, seen: Look, now: float) -> None:
-        task = self.view.task
+        task = self._view.task
         if self.plan is None or self.plan.sheet.task != task:
-            sheet = self.view.sheet()
+            sheet = self._view.sheet()
             if sheet is None or sheet.object not in seen.objects or sheet.target not in seen.objects:
                 return
             self.plan = TaskPlan(sheet, self.config)
@@ -306,7 +318,7 @@ class SimPerson(InputDevice):
         self._decide(seen, goal, now, off, turn)
 
     def _errors(self, seen: Look, goal: Goal) -> tuple[float, float]:
-        off = float(goal.off(self.plan.point(seen, goal.point)))
+        off = float(goal.off(self._plan.point(seen, goal.point)))
         if goal.orientation is None:
             return off, 0.0
         return off, max(0.0, float(turn_error(rotation(seen.tool[3:7]), goal.orientation)) - goal.slack)
@@ -317,7 +329,7 @@ class SimPerson(InputDevice):
         h = self.config.horizon_s
         motion, support = self.model.predict(key, np.asarray(seen.q), inputs, self.frames.get(seen.t))
         tool = np.asarray(seen.tool[:3])
-        point = self.plan.point(seen, goal.point)
+        point = self._plan.point(seen, goal.point)
         arm = point - tool
         r0 = rotation(seen.tool[3:7])
         moved = point + (motion[:, :3] + np.cross(motion[:, 3:], arm)) * h
@@ -394,8 +406,8 @@ class SimPerson(InputDevice):
         self.stuck_s, self.progress = 0.0, None
         near = c.near_factor if not goal.exact else min(1.5, c.near_factor)
         if off <= goal.tolerance * near and not goal.turning:
-            self.plan.reached(seen, now)
-        elif self.backs < c.tries and self.plan.back(seen, now):
+            self._plan.reached(seen, now)
+        elif self.backs < c.tries and self._plan.back(seen, now):
             self.backs += 1
         self._hold(np.zeros(self.n_axes), now)
 

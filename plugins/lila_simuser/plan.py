@@ -18,6 +18,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from lila_core.errors import LilaError
 from lila_core.view import Look, TaskSheet
 
 from .geometry import angle_between, from_rotvec, matrix
@@ -99,10 +100,13 @@ class TaskPlan:
 
     def part(self, look: Look) -> tuple[np.ndarray, np.ndarray]:
         """The part to hold, in the world, and the horizontal direction across it."""
+        hold = self.sheet.hold
+        if hold is None:
+            raise LilaError(f"sim-user: the task sheet of {self.sheet.task!r} names no part to hold (TaskSheet.hold)")
         p, r = self._object(look)
-        across = r @ np.asarray(self.sheet.hold.across)
+        across = r @ np.asarray(hold.across)
         across[2] = 0.0
-        return p + r @ np.asarray(self.sheet.hold.offset), across / max(1e-9, float(np.linalg.norm(across)))
+        return p + r @ np.asarray(hold.offset), across / max(1e-9, float(np.linalg.norm(across)))
 
     def lip(self, look: Look) -> np.ndarray:
         p, r = self._object(look)
