@@ -8,8 +8,11 @@ any installed robot and scene (``robot=``, ``scene=``).
 """
 from __future__ import annotations
 
+from types import ModuleType
+
 ENVS = {"lila/PandaBreakfast-v0": {"robot": "panda-bullet", "scene": "breakfast"}, "lila/Session-v0": {}}
 
+gymnasium: ModuleType | None
 try:  # the `gym` extra; without it the plugin still loads (its `gym` input), and no environment is registered
     import gymnasium
 except ImportError:

@@ -21,6 +21,7 @@ def bench_gym(args: argparse.Namespace) -> int:
                   max_seconds=1e6)  # never truncated within the bench
     try:
         env.reset(seed=0)
+        assert env.loop is not None  # reset() began a session (and each reset after begins the next)
         action = np.zeros(env.action_space.shape, dtype=np.float32)
         action[env.axes] = -1.0  # the gripper open, as the loop's sweep leaves it
         t0 = time.perf_counter()

@@ -17,15 +17,16 @@ action goes through the control's input, the controller and the safety filter, e
 """
 from __future__ import annotations
 
-from typing import Any
+from typing import Any, cast
 
 import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
-from lila_core import ConfigError, setups
+from lila_core import ConfigError, RobotState, setups
 from lila_core.loop import ControlLoop, LoopOptions
 from lila_core.plugins import PluginManager
+from lila_core.robot import RobotConfig
 
 from .device import ActionInput
 
@@ -72,32 +73,33 @@ class LilaEnv(gym.Env):
             raise
         self.device = ActionInput(fed=True)
         self.instruction = instruction
-        self.control_hz = float(self.setup.robot.config.control_hz)
+        self.control_hz = float(cast(RobotConfig, self.setup.robot.config).control_hz)
         self.max_steps = int(round(max_seconds * self.control_hz))
         self.image, self.image_scale, self.render_mode = image, image_scale, render_mode
         self.loop: ControlLoop | None = None
-        self.state = None
+        self.state: RobotState | None = None
         self._mode_high = False
         self._layout(None)  # the table once, to size the observation
         self.object_names = sorted(n for n in self.scene.visible() if not n.startswith("marble-"))
         self.controller.setup(self.robot)
         self.axes = int(getattr(self.controller, "input_axes", None) or 2)
         self.modes = getattr(self.controller, "mode", None) is not None
-        self.action_space = spaces.Box(-1.0, 1.0, (self.axes + 1 + self.modes,), np.float32)
+        self.action_space: spaces.Box = spaces.Box(-1.0, 1.0, (self.axes + 1 + self.modes,), np.float32)
         limits = self.robot.limits()
         q_lo, q_hi = np.asarray(limits.q_min) - SLACK, np.asarray(limits.q_max) + SLACK
         dq_hi = 2.0 * np.asarray(limits.dq_max)
         pose = np.array([REACH] * 3 + [1.0] * 4, dtype=np.float32)
-        obs = {"q": spaces.Box(q_lo.astype(np.float32), q_hi.astype(np.float32), dtype=np.float32),
-               "dq": spaces.Box((-dq_hi).astype(np.float32), dq_hi.astype(np.float32), dtype=np.float32),
-               "tool": spaces.Box(-pose, pose, dtype=np.float32),
-               "gripper": spaces.Box(0.0, np.array([0.2, 1.0], dtype=np.float32), dtype=np.float32),
-               "objects": spaces.Box(-np.tile(pose, (len(self.object_names), 1)),
-                                     np.tile(pose, (len(self.object_names), 1)), dtype=np.float32)}
+        obs: dict[str, spaces.Space[Any]] = {
+            "q": spaces.Box(q_lo.astype(np.float32), q_hi.astype(np.float32), dtype=np.float32),
+            "dq": spaces.Box((-dq_hi).astype(np.float32), dq_hi.astype(np.float32), dtype=np.float32),
+            "tool": spaces.Box(-pose, pose, dtype=np.float32),
+            "gripper": spaces.Box(0.0, np.array([0.2, 1.0], dtype=np.float32), dtype=np.float32),
+            "objects": spaces.Box(-np.tile(pose, (len(self.object_names), 1)),
+                                  np.tile(pose, (len(self.object_names), 1)), dtype=np.float32)}
         if image:
             frame = self.robot.render(scale=image_scale)
             obs["image"] = spaces.Box(0, 255, frame.shape, np.uint8)
-        self.observation_space = spaces.Dict(obs)
+        self.observation_space: spaces.Dict = spaces.Dict(obs)
 
     def _layout(self, seed: int | None) -> None:
         self.robot.reset(seed)
@@ -124,7 +126,8 @@ class LilaEnv(gym.Env):
         self.device.set((0.0,) * self.axes)
         self.state = loop.begin()
         self.loop = loop  # only a session that began is one to finish
-        self._mode_high, self._achieved = False, {}
+        self._mode_high = False
+        self._achieved: dict[str, bool] = {}
         return self._observe(), self._info()
 
     def step(self, action):  # type: ignore[no-untyped-def]
@@ -162,20 +165,22 @@ class LilaEnv(gym.Env):
     # -- what the agent sees -------------------------------------------------------------------------------------
     def _observe(self) -> dict:
         st, seen = self.state, self.scene.visible()
+        assert st is not None and self.loop is not None  # reset() began a session
         objects = np.array([[*seen[n].position, *seen[n].orientation] if n in seen else [0.0] * 7
                             for n in self.object_names], dtype=np.float32).reshape(len(self.object_names), 7)
-        space = self.observation_space
         obs = {"q": np.asarray(st.q, dtype=np.float32), "dq": np.asarray(st.dq, dtype=np.float32),
                "tool": np.asarray(st.ee_pose, dtype=np.float32),
                "gripper": np.array([st.gripper, float(self.loop.gripper_closed)], dtype=np.float32),
                "objects": objects}
-        obs = {k: np.clip(v, space[k].low, space[k].high) for k, v in obs.items()}
+        boxes = {k: cast(spaces.Box, self.observation_space[k]) for k in obs}  # each made a Box in __init__
+        obs = {k: np.clip(v, boxes[k].low, boxes[k].high) for k, v in obs.items()}
         if self.image:
             obs["image"] = self.robot.render(scale=self.image_scale)
         return obs
 
     def _info(self) -> dict:
         loop = self.loop
+        assert loop is not None  # reset() began a session
         g = loop.grounded
         record = loop.last_record or {}
         return {"task": loop.task, "subtasks": dict(loop.achieved), "safety": list(record.get("safety", [])),
