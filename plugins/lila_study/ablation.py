@@ -60,6 +60,8 @@ def ablation(args: argparse.Namespace) -> int:
     out.mkdir(parents=True, exist_ok=True)
     robot, scene, _ = robot_and_scene(load_plugins(report=False).registry, args.scene, None)
     try:
+        if scene is None:  # no scene named (an empty --scene)
+            raise ConfigError("--scene: required")
         tasks = scene_tasks(scene, args.tasks)
     finally:
         robot.close()

@@ -57,7 +57,7 @@ def study(args: argparse.Namespace) -> int:
         return EXIT_OK
     from . import verdicts
 
-    runs = {}
+    runs: dict[str, tuple[dict, dict, list]] = {}  # (results, timing, episodes) under each operator
     for person in persons:
         log.info("the study under %s (%d of %d)", person, len(runs) + 1, len(persons))
         runs[person] = _run(registry, methods, args, {**user, "preset": person},
@@ -102,6 +102,8 @@ def _run(registry, methods: list[Method], args: argparse.Namespace, user: dict, 
     started = time.perf_counter()
     robot, scene, hz = robot_and_scene(registry, args.scene, args.robot)
     try:
+        if scene is None:  # no scene named (an empty --scene)
+            raise ConfigError("--scene: required")
         # the pictures and the control-space section show each method's first model (its others: `lila inspect`)
         prepared = [prepare(registry, m, args.scene) for m in methods if m.seed == 0]
         tasks = scene_tasks(scene, args.tasks)
@@ -135,7 +137,7 @@ def _run(registry, methods: list[Method], args: argparse.Namespace, user: dict, 
 
 
 def _write(out: Path, args: argparse.Namespace, result: dict, timing: dict, episodes: list, robot, scene,  # type: ignore[no-untyped-def]
-           hz: float, prepared: list, tasks: list[str]) -> None:
+           hz: float, prepared: list, tasks: tuple[str, ...]) -> None:
     """A study folder: results, timing, episodes, states, pictures and the report (with ``--inspect`` each
     latent-action model's control space at the expert's and the study's states)."""
     (out / "results.json").write_text(json.dumps(result, indent=2) + "\n")

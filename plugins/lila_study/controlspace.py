@@ -119,6 +119,7 @@ def phases(goals: list[Subgoal]) -> list[str]:
         elif i == release - 1 and release < len(goals):
             names.append("place")
         else:
+            assert lifted is not None  # a move after the lift: the grasp has a waypoint after it
             change = _axis_turn(g, lifted) - _axis_turn(goals[i - 1], lifted)
             names.append("tilt" if change > 0.3 else "untilt" if change < -0.3 else "carry")
     return names
@@ -191,7 +192,7 @@ class Progress:
         elif self.closed and not gripper_closed:
             placed = self.release is not None and (self.i >= self.release or float(np.linalg.norm(
                 pose[:3] - np.asarray(self.goals[self.release].position[:3]))) < RELEASED_M)
-            self.i = self.release + 1 if placed else 0
+            self.i = self.release + 1 if placed and self.release is not None else 0
         self.closed = gripper_closed
         while self.i < len(self.goals) and self.goals[self.i].kind == "move" and self._passed(pose, self.i):
             self.i += 1

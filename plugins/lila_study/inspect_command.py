@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 import json
 from pathlib import Path
+from typing import Any
 
 from lila_core import ConfigError, LilaError
 from lila_core.assemble import robot_and_scene
@@ -48,6 +49,8 @@ def run(args: argparse.Namespace) -> int:
     robot, scene, hz = robot_and_scene(registry, args.scene, args.robot, scene_config=setting)
     results = {}
     try:
+        if scene is None:  # no scene named (an empty --scene)
+            raise ConfigError("--scene: required")
         if not inspection.has_expert(scene):
             raise ConfigError(f"--scene {args.scene}: it has no scripted expert to follow")
         tasks = scene_tasks(scene, args.tasks)
@@ -66,8 +69,8 @@ def run(args: argparse.Namespace) -> int:
         robot.close()
     many = len(results) > 1
     source = "study" if args.study else "demos" if demos else "expert"
-    combined = {"models": results, "spread": inspection.spread(results),
-                "ranking": inspection.rank(results, source)} if many else results[str(folders[0])]
+    combined: dict[str, Any] = {"models": results, "spread": inspection.spread(results),
+                                "ranking": inspection.rank(results, source)} if many else results[str(folders[0])]
     if args.out:
         out = Path(args.out)
         out.mkdir(parents=True, exist_ok=True)

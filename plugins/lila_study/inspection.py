@@ -313,7 +313,7 @@ def rank(results: dict[str, dict], source: str) -> list[dict]:
             values[1] = None if values[1] is None else -values[1]
             known = [v for v in values if v is not None]
             scores[task] = float(np.mean(known)) if known else 0.0
-        worst = min(scores, key=scores.get) if scores else None
+        worst = min(scores, key=scores.__getitem__) if scores else None
         ranked.append({"model": name, "score": scores[worst] if worst else 0.0, "worst_task": worst,
                        "tasks": scores})
     return sorted(ranked, key=lambda r: -r["score"])

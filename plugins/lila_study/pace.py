@@ -73,6 +73,8 @@ def run(args: argparse.Namespace) -> int:
     robot, scene, hz = robot_and_scene(registry, args.scene, args.robot, scene_config=setting)
     results = {}
     try:
+        if scene is None:  # no scene named (an empty --scene)
+            raise ConfigError("--scene: required")
         tasks = scene_tasks(scene, args.tasks)
         for folder, method in zip(folders, methods):
             meta = read_meta(folder)

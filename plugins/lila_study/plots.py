@@ -107,9 +107,9 @@ def control_space(path: Path, robot, scene, panels, control_hz: float, seconds: 
                         break
                     q = np.clip(q + np.clip(v, -limits.dq_max, limits.dq_max) * dt, limits.q_min, limits.q_max)
                     pts.append(robot.forward(q)[:2])
-                pts = np.asarray(pts)
+                xy = np.asarray(pts)
                 colour = COLOURS[(t if conditioned else h // 2) % len(COLOURS)]
-                ax.plot(pts[:, 0], pts[:, 1], color=colour, lw=2, ls="-" if h % 2 == 0 else "--",
+                ax.plot(xy[:, 0], xy[:, 1], color=colour, lw=2, ls="-" if h % 2 == 0 else "--",
                         label=f"{name}: axis {h // 2 + 1} {'+' if h % 2 == 0 else '−'}")
         ax.set_title(label)
         ax.set_aspect("equal")

@@ -7,6 +7,7 @@ import base64
 import html
 import math
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -35,7 +36,7 @@ def wilcoxon_rows(episodes, methods: list[str]) -> list[dict]:  # type: ignore[n
     Holm's correction across all of them (``p_holm``) and the rank-biserial effect size (``effect``)."""
     from scipy.stats import wilcoxon
 
-    rows = []
+    rows: list[dict[str, Any]] = []
     ref = methods[0]
     for other in methods[1:]:
         for name, key in (("complete", lambda e: float(e.subtasks.get("complete", False))),

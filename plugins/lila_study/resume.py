@@ -14,6 +14,7 @@ import logging
 import math
 from collections.abc import Sequence
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -37,7 +38,7 @@ def plan_json(plan: Plan) -> dict:
 
 
 def _episode(line: dict) -> Episode:
-    fields = {k: (math.nan if k in _FLOATS and v is None else v) for k, v in line.items()}
+    fields: dict[str, Any] = {k: (math.nan if k in _FLOATS and v is None else v) for k, v in line.items()}
     return Episode(**fields, trajectory=np.zeros((0, 3)))
 
 

@@ -13,10 +13,11 @@ import logging
 import math
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 
-from lila_core import ConfigError, Scene
+from lila_core import ConfigError, Controller, Grounding, Scene
 from lila_core.loop import ControlLoop, LoopOptions
 from lila_core.plugins import Registry
 from lila_core.practice import Practice
@@ -25,6 +26,11 @@ from lila_core.setups import build_section, grounding_for, simulated_person
 
 from .metrics import log_dimensionless_jerk, mean_jerk, wilson_interval
 from .progress import JobsProgress
+
+if TYPE_CHECKING:
+    from concurrent.futures import ProcessPoolExecutor
+
+    from .on_ray import RayExecutor
 
 log = logging.getLogger("lila.study")
 
@@ -95,8 +101,8 @@ class Prepared:
     """A method's controller and (for language-conditioned ones) grounding, built afresh for each episode."""
 
     method: Method
-    controller: object
-    grounding: object | None
+    controller: Controller
+    grounding: Grounding | None
 
 
 def prepare(registry: Registry, method: Method, scene: str | None = None) -> Prepared:
@@ -200,6 +206,7 @@ def practice(m: int, user: int) -> tuple[dict | None, dict]:
 
     def world() -> World:  # built once by practise(), which resets it for every attempt
         robot, scene, _ = robot_and_scene(registry, plan.scene, plan.robot)
+        assert scene is not None  # a study's plan names its scene (commands._run built it first)
         return World(robot, scene, prepared.controller)
 
     tasks = list(dict.fromkeys(plan.tasks[t] for u, t, _ in trials(plan) if u == user))
@@ -272,6 +279,7 @@ def _episode(registry: Registry, plan: Plan, prepared: Prepared, robot, scene, h
     grounded_task = None if loop.grounded is None else loop.grounded.task
     if loop.grounded is not None and not loop.grounded.accepted:
         log.info("%s user %d: %r was refused", method.label, user, request)
+    stats: dict[str, float] = getattr(device, "stats", dict)()  # a simulated person's own counts, if it keeps any
     digest = hashlib.sha256()
     for s in memory.steps:
         digest.update(json.dumps(jsonable(s), sort_keys=True).encode())
@@ -281,7 +289,7 @@ def _episode(registry: Registry, plan: Plan, prepared: Prepared, robot, scene, h
                    grounding_failure=grounding is not None and (not accepted or grounded_task != task),
                    ldj_ee=log_dimensionless_jerk(ee, period), overruns=int(summary.get("overruns", 0)),
                    log_hash=digest.hexdigest(), trial=trial,
-                   mode_switch_s=float(getattr(device, "stats", dict)().get("mode_switch_s", 0.0)), seed=ep_seed,
+                   mode_switch_s=float(stats.get("mode_switch_s", 0.0)), seed=ep_seed,
                    model=method.seed,
                    q=np.array([s["q"] for s in steps], dtype=np.float32),
                    closed=np.array([bool(s["gripper"]) for s in steps], dtype=bool))
@@ -320,7 +328,7 @@ def run_study(plan: Plan, workers: int = 1, executor: str = "pool", address: str
         raise ValueError("a study plan names its tasks")
     pairs = [(m, u) for m in range(len(plan.methods)) for u in range(plan.users)]
     jobs = [(m, u, t, k) for m in range(len(plan.methods)) for u, t, k in trials(plan)]
-    pool = None
+    pool: RayExecutor | ProcessPoolExecutor | None = None
     if executor == "ray":
         from .on_ray import RayExecutor
 
