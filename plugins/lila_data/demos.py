@@ -11,6 +11,7 @@ import lila_core
 from lila_core import Command, Controller, Grounded, InputDevice, InputFrame, RobotBackend, RobotState, Scene
 from lila_core.datasets import Demo
 from lila_core.loop import ControlLoop, LoopOptions
+from lila_core.scene import Expert
 from lila_core.session import MemoryLog
 
 
@@ -32,7 +33,7 @@ class ExpertController(Controller):
 
     def __init__(self, scene: Scene, task: str, style: str, seed: int):
         self.scene, self.task, self.style, self.seed = scene, task, style, seed
-        self.expert = None
+        self.expert: Expert | None = None
         self.finished_at: float | None = None
 
     def setup(self, robot: RobotBackend) -> None:
@@ -43,6 +44,7 @@ class ExpertController(Controller):
         self.finished_at = None
 
     def act(self, state: RobotState, frame: InputFrame, grounded: Grounded | None) -> Command:
+        assert self.expert is not None  # reset() made it: the loop resets a controller before it acts
         command = self.expert.act(state) if self.finished_at is None else None
         if command is not None:
             return command

@@ -55,6 +55,7 @@ def _attempt(task: str, style: str, seed: int, utterances: list[str], max_s: flo
     robot, scene, hz = robot_and_scene(_worker["registry"], _worker["scene"], _worker["robot"], configs["robot"],
                                        configs["scene"])
     try:
+        assert scene is not None  # the worker's scene is the one demos() built (and checked) before starting it
         rec = record(robot, scene, task, style, seed, hz, utterances, max_s, whole)
         if rec.completed and replays(robot, scene, rec, seed, hz):
             return rec.demo
@@ -94,6 +95,8 @@ def demos(args: argparse.Namespace) -> int:
     configs = settings(args.set)
     robot, scene, hz = robot_and_scene(registry, args.scene, args.robot, configs["robot"], configs["scene"])
     try:
+        if scene is None:  # no scene named (an empty --scene)
+            raise ConfigError("--scene: required")
         tasks = list(scene_tasks(scene, args.tasks))
         utterances = _utterances(scene, tasks, args.annotations)
         limits = robot.limits()

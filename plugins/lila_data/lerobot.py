@@ -135,7 +135,9 @@ def write(out: Path, episodes: list[Episode], fps: float, robot_type: str | None
     task_of = {t: i for i, t in enumerate(texts)}
     video = any(e.frames for e in episodes)
     joints = [f"joint_{j + 1}" for j in range(n)]
-    start, rows, columns, shape = 0, [], {}, None
+    start, shape = 0, None
+    rows: list[dict[str, Any]] = []
+    columns: dict[str, list[np.ndarray]] = {}  # each statistic's values, episode by episode
     for k, e in enumerate(episodes):
         t_len = len(e.q)
         c, f = _file(k)

@@ -13,6 +13,7 @@ import argparse
 import logging
 from dataclasses import dataclass
 from pathlib import Path
+from typing import cast
 
 import numpy as np
 
@@ -20,6 +21,7 @@ from lila_core import ConfigError, LilaError, setups
 from lila_core.cli.common import load_plugins
 from lila_core.datasets import DatasetWriter, Demo, gripper_toggles
 from lila_core.jsonfile import read_object
+from lila_core.robot import RobotConfig
 from lila_core.runner import run_session
 from lila_core.session import read_steps, session_dir
 
@@ -119,7 +121,7 @@ def record_person(args: argparse.Namespace) -> dict:
                          style="person"))
     total = 0
     if kept:  # nothing kept, nothing written: the folder stays free for the next try
-        writer = DatasetWriter(out, float(setup.robot.config.control_hz), resume=args.resume,
+        writer = DatasetWriter(out, float(cast(RobotConfig, setup.robot.config).control_hz), resume=args.resume,
                                joint_range=(joint_range["q_min"], joint_range["q_max"]) if joint_range else None)
         for demo in kept:
             writer.add(demo, session=str(folder))

@@ -55,7 +55,8 @@ def load_arrays_pickle(data: bytes) -> object:
 def _parse_demo(raw: object, where: str) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     if not isinstance(raw, list):
         raise LilaError(f"{where}: a demonstration must be a list, got {type(raw).__name__}")
-    rows, grips = [], []
+    rows: list[np.ndarray] = []
+    grips: list[int] = []
     for item in raw:
         if isinstance(item, str):
             if item != GRIP:
