@@ -44,7 +44,7 @@ def trainable_network(arch: str):  # type: ignore[no-untyped-def]
     """The ``network`` callable an installed plugin registered for ``arch``; a ConfigError naming the choices."""
     reg = registry()
     component = reg.find("models", arch)
-    trainable = [n for n in reg.names("models") if "network" in reg.find("models", n).extras]
+    trainable = [n for n in reg.names("models") if "network" in reg.get("models", n).extras]
     if component is None or "network" not in component.extras:
         what = "is not installed" if component is None else "registers no network to train"
         raise ConfigError(f"--arch: {arch!r} {what}; trainable architectures: {', '.join(trainable) or 'none'}")

@@ -53,7 +53,7 @@ class LatentAutoencoder(nn.Module):
         self.dec_film = FilmGenerator(embedding_dim, hidden) if film else None
 
     def films(self, embedding: torch.Tensor | None):
-        if self.enc_film is None or embedding is None:
+        if self.enc_film is None or self.dec_film is None or embedding is None:  # both built, or neither
             return None, None
         return self.enc_film(embedding), self.dec_film(embedding)
 
@@ -114,7 +114,8 @@ class ImitationPolicy(nn.Module):
         return F.mse_loss(self.act(s, self.film(embedding)), a), torch.zeros((), dtype=s.dtype)
 
 
-def build(arch: str, state_dim: int, latent_dim: int, hidden: int, embedding_dim: int) -> nn.Module:
+def build(arch: str, state_dim: int, latent_dim: int, hidden: int,
+          embedding_dim: int) -> LatentAutoencoder | ImitationPolicy:
     if arch in ("lila", "nolang", "lila-odd", "nolang-odd"):
         return LatentAutoencoder(state_dim, latent_dim, hidden, embedding_dim, film=arch.startswith("lila"),
                                  odd=arch.endswith("-odd"))

@@ -7,14 +7,16 @@ once per instruction and cached.
 from __future__ import annotations
 
 from pathlib import Path
+from typing import Any, cast
 
 import numpy as np
 import torch
 
 from lila_core import LatentActionModel, LilaError
+from lila_core.bank import ExemplarBank
 
 from .folder import LoadedModel
-from .nets import CONDITIONED
+from .nets import CONDITIONED, ImitationPolicy, LatentAutoencoder
 from .stick import ANY, StickMap
 
 
@@ -26,10 +28,10 @@ class TrainedModel(LatentActionModel):
         self.arch = loaded.arch
         self.state_dim, self.latent_dim = self.fields.state_dim, self.fields.latent_dim
         self.conditioned = loaded.arch in CONDITIONED
-        self.bank = self.fields.bank
+        self.bank: ExemplarBank = self.fields.bank
         self.joint_range = self.fields.joint_range
         self._film_key: bytes | None = None
-        self._film = None
+        self._film: tuple[Any, Any] | None = None
         stick = self.fields.meta.get("stick_map")
         self.stick = StickMap(stick) if stick is not None and self.latent_dim == 2 else None
 
@@ -50,7 +52,9 @@ class TrainedModel(LatentActionModel):
         if key != self._film_key:
             t = torch.from_numpy(e).reshape(-1, e.shape[-1])
             net = self.loaded.net
-            self._film = net.films(t) if self.arch != "imitation" else (net.film(t), None)
+            # the net is the arch's (nets.build): an imitation policy, else a latent autoencoder
+            self._film = (cast(LatentAutoencoder, net).films(t) if self.arch != "imitation"
+                          else (cast(ImitationPolicy, net).film(t), None))
             self._film_key = key
         return self._film
 
@@ -80,9 +84,9 @@ class TrainedModel(LatentActionModel):
         s3 = s.unsqueeze(1) if grouped else s.unsqueeze(0)
         net = self.loaded.net
         if self.arch == "imitation":
-            out = net.act(s3, films[0])
+            out = cast(ImitationPolicy, net).act(s3, films[0])
         else:
             zt = torch.from_numpy(self._latents(z, emb))
             z3 = zt.unsqueeze(1) if grouped else zt.unsqueeze(0)
-            out = net.decode(s3, z3, None if films is None else films[1])
+            out = cast(LatentAutoencoder, net).decode(s3, z3, None if films is None else films[1])
         return self.fields.velocity(out.reshape(s.shape[0], -1).numpy())

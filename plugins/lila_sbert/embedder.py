@@ -10,10 +10,14 @@ import logging
 import os
 import threading
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from lila_core import LilaError
+
+if TYPE_CHECKING:
+    from sentence_transformers import SentenceTransformer
 
 log = logging.getLogger("lila.sbert")
 DEFAULT = "all-MiniLM-L6-v2"
@@ -51,7 +55,7 @@ class Embedder:
     def __init__(self, name: str):
         self.requested = name
         self.name = canonical(name)
-        self.model = None
+        self.model: SentenceTransformer | None = None  # loaded on the first text not in the cache
         safe = "".join(c if c.isalnum() or c in "-_." else "_" for c in self.name)
         self.cache_path = cache_dir() / f"{safe}.npz"
         self.cache: dict[str, np.ndarray] = {}
@@ -94,6 +98,7 @@ class Embedder:
         if missing:
             if self.model is None:
                 self._load()
+            assert self.model is not None  # _load() loaded it, or raised
             out = self.model.encode(missing, batch_size=64, convert_to_numpy=True, normalize_embeddings=True,
                                     show_progress_bar=False)
             self.cache.update(zip(missing, np.asarray(out, dtype=np.float32)))

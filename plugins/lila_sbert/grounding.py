@@ -51,12 +51,14 @@ class SbertGrounding(Grounding):
     def _result(self, utterance: str, embedding: np.ndarray) -> Grounded:
         if not utterance.strip() or not np.all(np.isfinite(embedding)):
             return Grounded(utterance, None, None, None, 0.0, False)
-        hits = self.bank.nearest(embedding, self.config.top_k)
+        bank = self.bank
+        assert bank is not None  # ground_many() has checked it
+        hits = bank.nearest(embedding, self.config.top_k)
         best, sim = hits[0]
-        alternatives = tuple((self.bank.utterances[i], self.bank.tasks[i], s) for i, s in hits)
-        exemplar = self.bank.utterances[best]
-        return Grounded(utterance=utterance, exemplar=exemplar, embedding=self.bank.embeddings[best],
-                        task=self.bank.tasks[best], similarity=sim, accepted=sim >= self.config.min_similarity,
+        alternatives = tuple((bank.utterances[i], bank.tasks[i], s) for i, s in hits)
+        exemplar = bank.utterances[best]
+        return Grounded(utterance=utterance, exemplar=exemplar, embedding=bank.embeddings[best],
+                        task=bank.tasks[best], similarity=sim, accepted=sim >= self.config.min_similarity,
                         alternatives=alternatives)
 
     def ground_many(self, utterances: list[str]) -> list[Grounded]:
