@@ -168,7 +168,7 @@ class DisplaySession:
         """Why the session ends (as ``summary.json`` will say), once its final ramp to rest has begun."""
         return self._loop.ended_by
 
-    def submit_instruction(self, text: str) -> None:
+    def submit_instruction(self, text: object) -> None:
         """Ground ``text`` in the background; the answer arrives as a ``grounded`` event. Raises ValueError
         for anything but a non-empty string of at most :data:`MAX_INSTRUCTION` characters."""
         if not isinstance(text, str) or not text.strip() or len(text) > MAX_INSTRUCTION:

@@ -8,10 +8,14 @@ from __future__ import annotations
 import logging
 import threading
 import time
+from typing import TYPE_CHECKING, Any
 
 from lila_core import LilaError
 
 from .layout import Signal
+
+if TYPE_CHECKING:
+    import can
 
 log = logging.getLogger("lila.can")
 
@@ -27,15 +31,15 @@ class CanReader:
         self.last_frame: float | None = None
         self.error: str | None = None
         self.lock = threading.Lock()
-        self.bus = None
-        self.notifier = None
+        self.bus: can.BusABC | None = None
+        self.notifier: can.Notifier | None = None
 
     def open(self) -> None:
         try:
             import can
         except ImportError:
             raise LilaError("can: python-can is not installed (pip install python-can)") from None
-        kwargs = {"interface": self.interface, "channel": self.channel}
+        kwargs: dict[str, Any] = {"interface": self.interface, "channel": self.channel}
         if self.bitrate:
             kwargs["bitrate"] = self.bitrate
         try:

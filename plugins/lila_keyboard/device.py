@@ -122,13 +122,15 @@ class KeyboardInput(InputDevice):
         termios.tcsetattr(self.fd, termios.TCSANOW, attrs)
 
     def _drain(self) -> bytes | None:
-        chunks = []
+        fd = self.fd
+        assert fd is not None  # read() has checked it
+        chunks: list[bytes] = []
         while True:
-            ready, _, _ = select.select([self.fd], [], [], 0)
+            ready, _, _ = select.select([fd], [], [], 0)
             if not ready:
                 break
             try:
-                data = os.read(self.fd, 1024)  # type: ignore[arg-type]
+                data = os.read(fd, 1024)
             except BlockingIOError:
                 break
             except OSError:

@@ -58,7 +58,7 @@ class SipPuffInput(InputDevice):
         if c.source == "trace":
             if c.path is None:
                 raise ConfigError("input.path: required with source: trace")
-            self.source = TraceSource(c.path)
+            self.source: TraceSource | CanSource | SwitchSource = TraceSource(c.path)
         elif c.source == "can":
             if c.full_kpa <= c.hard_kpa:
                 raise ConfigError("input.full_kpa: must exceed hard_kpa")

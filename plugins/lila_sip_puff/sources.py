@@ -5,6 +5,7 @@ from __future__ import annotations
 import json
 import logging
 from pathlib import Path
+from typing import Any
 
 import lila_core
 from lila_core import LilaError
@@ -25,7 +26,8 @@ class TraceSource:
             raise LilaError(f"sip-puff: no such trace {self.path}")
         if not self.samples:  # read once: a session may open its device twice (see InputDevice)
             self._load()
-        self.start, self.i = None, 0  # it plays from the first read, the session's first step
+        self.start: float | None = None  # it plays from the first read, the session's first step
+        self.i = 0
         self.connected = True
 
     def _load(self) -> None:
@@ -61,8 +63,9 @@ class CanSource:
         self.full_kpa = full_kpa
         axis = {**signal, "scale": float(signal.get("scale", 1.0)) / full_kpa,
                 "offset": float(signal.get("offset", 0.0)) / full_kpa}
-        raw = {"type": "can", "interface": interface, "channel": channel, "bitrate": bitrate, "profile": None,
-               "axes": [axis], "buttons": {}, "deadband": 0.0, "frame_timeout_s": timeout_s}
+        raw: dict[str, Any] = {"type": "can", "interface": interface, "channel": channel, "bitrate": bitrate,
+                               "profile": None, "axes": [axis], "buttons": {}, "deadband": 0.0,
+                               "frame_timeout_s": timeout_s}
         self.device = _compose("can", raw, "can", "input.signal")
         self.connected = False
 
