@@ -66,6 +66,7 @@ class EndEffController(Controller):
         if not np.any(twist):
             return np.zeros(7)
         jac = self.robot.jacobian(q)
+        assert jac is not None  # setup() has checked that the robot has a Jacobian
         m = manipulability(jac)
         c = self.config
         if m < c.halt_manipulability:

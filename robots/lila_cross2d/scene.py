@@ -43,7 +43,11 @@ class CrossScene(Scene):
 
     def visible(self) -> dict[str, Seen]:
         """The four marks at the ends of the cross."""
-        return {task: Seen((*(float(x) for x in self.goal(task)), 0.0)) for task in self.tasks}
+        marks: dict[str, Seen] = {}
+        for task in self.tasks:
+            gx, gy = self.goal(task)
+            marks[task] = Seen((float(gx), float(gy), 0.0))
+        return marks
 
     def sheet(self, task: str) -> TaskSheet:
         return TaskSheet(task=task, kind="reach", object=task, target=task,

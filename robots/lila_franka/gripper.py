@@ -3,6 +3,7 @@ the fingers move (seconds), which the session's loop never waits for. Closing is
 fingers stop on what they hold, pressing with ``force``), never a width to reach through the object."""
 from __future__ import annotations
 
+import ctypes
 import multiprocessing as mp
 import signal
 
@@ -38,7 +39,7 @@ class Hand:
         ctx = mp.get_context("spawn")
         self.commands = ctx.Queue()
         self.width = ctx.Value("d", OPEN_WIDTH)
-        self.error = ctx.Array("c", 300)
+        self.error = ctx.Array(ctypes.c_char, 300)  # the typecode "c"'s type: a string with a .value
         self.process = ctx.Process(target=run, args=(host, force, self.commands, self.width, self.error),
                                    daemon=True, name="lila-franka-hand")
         previous = signal.signal(signal.SIGINT, signal.SIG_IGN)  # the child starts with Ctrl-C ignored

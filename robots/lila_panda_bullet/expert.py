@@ -13,7 +13,8 @@ import numpy as np
 
 from lila_core import Command, RobotState, Subgoal
 
-from .kinematics import HOME, quat_from_matrix
+from .kinematics import HOME
+from .scene import quat
 
 SPEED, TURN = 0.12, 0.6  # m/s, rad/s
 HOLD_S = 0.6  # gripper closing / opening time
@@ -56,7 +57,7 @@ def sweeping(goals: list[Subgoal], rng: np.random.Generator) -> list[Subgoal]:
             turned = g.orientation
             if g.orientation is not None:
                 twist = _rotate(np.array([0.0, 0.0, 1.0]), float(rng.choice([-1, 1]) * rng.uniform(0.3, 0.7)))
-                turned = tuple(float(x) for x in quat_from_matrix(twist @ _matrix(g.orientation)))
+                turned = quat(twist @ _matrix(g.orientation))
             out += [Subgoal("move", back, turned, 0.03), Subgoal("move", g.position, g.orientation, 0.02)]
         if i > 0 and goals[i - 1].kind == "grasp" and g.kind == "move":
             low = (g.position[0], g.position[1], g.position[2] - float(rng.uniform(0.05, 0.09)))
@@ -107,7 +108,7 @@ class PandaExpert:
         if style == "paper":
             home = self.kin.tool_T(HOME)
             self.goals = repeating(goals, Subgoal("move", tuple(float(x) for x in home[:3, 3]),
-                                                  tuple(float(x) for x in quat_from_matrix(home[:3, :3])), 0.03))
+                                                  quat(home[:3, :3]), 0.03))
         else:
             self.goals = sweeping(goals, rng) if style == "lila" else goals
         self.dt = 1.0 / robot.control_hz

@@ -89,7 +89,8 @@ SHEET_WORDS = {
 def quat(r: np.ndarray) -> tuple[float, float, float, float]:
     from .kinematics import quat_from_matrix
 
-    return tuple(float(x) for x in quat_from_matrix(r))
+    x, y, z, w = (float(v) for v in quat_from_matrix(r))
+    return x, y, z, w
 
 
 def rot_x(angle: float) -> np.ndarray:
@@ -114,7 +115,7 @@ class BreakfastScene(Scene):
 
     def __init__(self, config: BreakfastConfig):
         self.config = config
-        self.robot = None
+        self.robot: RobotBackend | None = None
         self.bodies: dict[str, int] = {}
         self.marble_ids: list[int] = []
         self.gripped: tuple[int, int] | None = None  # (object body, constraint id)
@@ -137,7 +138,8 @@ class BreakfastScene(Scene):
         # it (camera_top), the one from above
         top = bool(getattr(getattr(robot, "config", None), "camera_top", True))
         self.eyes = [self._eye(*ANGLED_VIEW)] + ([self._eye(*TOP_VIEW[:3], -89.9)] if top else [])
-        self.viewpoint = tuple(float(x) for x in self.eyes[0])
+        x, y, z = (float(v) for v in self.eyes[0])
+        self.viewpoint = (x, y, z)
 
     def _eye(self, target, distance: float, yaw: float, pitch: float) -> np.ndarray:  # type: ignore[no-untyped-def]
         """Where a camera given as PyBullet's (target, distance, yaw, pitch) is."""
