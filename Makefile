@@ -32,10 +32,12 @@ PYTEST_MARK ?= not slow
 test: $(VENV)/.installed
 	HF_HUB_OFFLINE=1 MPLBACKEND=Agg $(VENV)/bin/pytest -q -m "$(PYTEST_MARK)" $(PYTEST_ARGS)
 
-# ruff's rules chosen in pyproject.toml ([tool.ruff]); .ci/run calls it before the tests
+# ruff's rules chosen in pyproject.toml ([tool.ruff]), mypy strict on the core (pyproject.toml's [tool.mypy]) and
+# non-strict on the plugins, robots and controllers (mypy-plugins.ini); .ci/run calls it before the tests
 lint: $(VENV)/.installed
 	$(VENV)/bin/ruff check .
 	$(VENV)/bin/mypy
+	$(VENV)/bin/mypy --config-file mypy-plugins.ini
 
 test-slow: $(VENV)/.installed
 	@$(MAKE) --no-print-directory test PYTEST_MARK=slow
