@@ -49,6 +49,9 @@ test-slow: $(VENV)/.installed
 #   (--stick range);
 # - paper: the paper's back off and repeat from home on the scene's usual layouts, trained at the original
 #   release's 10 Hz with the paper's state noise 0.01 rad, the paper's decoders and stick scale;
+# - paper-odd-varied: as paper-odd, the demonstrations from start postures varied about home and on layouts varied
+#   twice as much as a session's (as ours);
+# - paper-odd-noise: as paper-odd, trained with state noise 0.03 rad (as ours);
 # - ours (the bundled models' until issue 32): this project's back-and-forth style, each from a start posture
 #   varied about home, on layouts varied twice as much as a session's, state noise 0.03 rad, every window also run
 #   backwards (--reverse: an input's opposite undoes its motion).
