@@ -54,7 +54,7 @@ class InputDevice(ABC):
     #: robot, scene, controller), not a person's view. Never set it for a person or a person's device
     privileged: bool = False
     #: True: the device plays a study's operator (a simulated person, or a labelled ceiling): its config takes a
-    #: ``seed``, and it types its own instruction; ``lila study`` builds its users from the one installed
+    #: ``seed`` (and the study's ``--user`` fields); ``lila study`` builds its users from the one installed
     plays_person: bool = False
     #: simulated seconds the device practises the method before a session (a simulated person); 0: it does not,
     #: and ``practise`` is never called

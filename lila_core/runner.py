@@ -225,7 +225,7 @@ def run_session(setup: Setup) -> tuple[dict[str, Any], Path]:
         try:
             # a missing device is said before anything is asked or written: a device of its own is opened now
             # (the terminal, which the instruction prompt needs as it is, only checked: opened and closed)
-            if not device.needs_session:
+            if not device.needs_session and device.needs_display is None:  # a display's device: once it started
                 loop.open_device()
                 if device.reads_terminal:
                     loop.close_device()  # the loop opens it again at the start

@@ -100,7 +100,7 @@ def bench_train(args: argparse.Namespace) -> int:
     torch.set_num_threads(args.threads)
     t0 = time.perf_counter()
     dataset = load_data(args.data)
-    bank = dataset_bank(dataset, None, "default")
+    bank = dataset_bank(dataset, args.grounding, "default")
     recipe = Recipe(arch=args.arch, epochs=args.epochs, seed=0)
     trainer = Trainer(dataset, bank, recipe)
     build_s = time.perf_counter() - t0

@@ -146,6 +146,7 @@ def add(cli) -> None:  # type: ignore[no-untyped-def]
                    help="instead train the per-sample pipeline this many full epochs and report its validation "
                         "loss (about 11 minutes an epoch on the real data)")
     b.add_argument("--threads", type=int, default=2)
+    b.add_argument("--grounding", help="the grounding plugin that embeds the utterances (default: the one installed)")
     b.add_argument("--json", action="store_true")
     b.set_defaults(handler=_bench_train)
 

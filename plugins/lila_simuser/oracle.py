@@ -42,6 +42,7 @@ if TYPE_CHECKING:
 ROLLOUT_STEP_S = 0.2
 
 class OracleUser(InputDevice):
+    plays_person = True
     """The oracle operator: a labelled ceiling, never a person (``preset: oracle``)."""
 
     privileged = True  # it is given the whole session, not a person's view

@@ -45,6 +45,7 @@ HELD_M = 0.12
 
 
 class SimPerson(InputDevice):
+    plays_person = True
     privileged = False
     needs_session = True  # it opens onto the session's view
     watches = True  # and looks at it before every read

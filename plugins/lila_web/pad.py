@@ -43,7 +43,7 @@ class WebPad(InputDevice):
 
     def open(self) -> None:
         if self.page is None:
-            raise LilaError("input 'web' reads the operator's page: run with --ui web")
+            raise LilaError(f"input 'web' reads the operator's page: run with --ui {self.needs_display}")
         self.page.enable_pad()
 
     @property
