@@ -172,6 +172,19 @@ def _practise(setup: Setup, robot: RobotBackend, device: InputDevice, grounding:
              time.perf_counter() - started)
 
 
+def _person_has_a_task(setup: Setup, device: InputDevice, grounding: Grounding | None, scene: Scene) -> None:
+    """A simulated person whose session names no task learns it from an instruction (its own request, or
+    ``--instruction``) grounded to one; without either it would wait for ever, so the setup is refused."""
+    tasks = ", ".join(scene.tasks)
+    if grounding is None:
+        raise ConfigError(f"session.task: controller {setup.controller.component.name!r} reads no instruction, so the "
+                          f"simulated person ({setup.input.component.name!r}) has no task: say it with --set "
+                          f"session.task=NAME ({tasks})")
+    if not (device.types_instructions or setup.session.instruction):
+        raise ConfigError(f"session.task: the simulated person ({setup.input.component.name!r}) has no request to "
+                          f"make: give one with --instruction TEXT, or the task with --set session.task=NAME ({tasks})")
+
+
 def _marks(scene: Scene | None, task: str | None) -> dict[str, Any]:
     """The objects where the session left them, and the task's object and target, for trajectory.png."""
     if scene is None:
@@ -204,6 +217,8 @@ def run_session(setup: Setup) -> tuple[dict[str, Any], Path]:
         device = _build(setup.input, "input")
         controller = _build(setup.controller, "controller")
         grounding = _build(setup.grounding, "grounding") if setup.grounding else None
+        if device.plays_person and scene is not None and setup.session.task is None:
+            _person_has_a_task(setup, device, grounding, scene)
         _practise(setup, robot, device, grounding)
         displays = _displays(setup, robot, device)
         at_page = any(d.takes_instructions for d in displays.values())  # the person types them on a display

@@ -455,3 +455,20 @@ def test_on_the_panda_what_is_in_the_opaque_cup_or_covered_is_not_seen():
         sim.removeBody(lid)
     finally:
         robot.close()
+
+
+def test_a_simulated_person_with_no_task_to_learn_is_refused_not_left_waiting(tmp_path, capsys):
+    """End-effector control reads no instruction: a simulated person's request would ground to no task and it
+    would wait for ever (a newcomer's `--controller endeff --input sim-user` ran 20,000 steps and was killed).
+    The setup is refused at once with the field to give; with the task it runs."""
+    from lila_core.cli.run import main
+
+    code = main(["--controller", "endeff", "--input", "sim-user", "--fast", "--log", str(tmp_path / "a")])
+    assert code == 2 and "--set session.task=NAME (pick-banana" in capsys.readouterr().err
+    assert not (tmp_path / "a").exists()  # refused before anything was written
+    code = main(["--controller", "lila", "--input", "sim-user", "--fast", "--log", str(tmp_path / "b")])
+    assert code == 2 and "has no request to make: give one with --instruction TEXT" in capsys.readouterr().err
+    code = main(["--controller", "endeff", "--input", "sim-user", "--set", "input.practice_s=0", "--set",
+                 "session.task=pick-banana", "--duration", "1", "--fast", "--set", "log.pictures=false", "--log",
+                 str(tmp_path / "c")])
+    assert code == 0

@@ -30,9 +30,11 @@ def parser() -> argparse.ArgumentParser:
     p.add_argument("--config", metavar="FILE", help="setup YAML (may 'extends' others)")
     p.add_argument("--set", metavar="KEY=VALUE", action="append", default=[], dest="sets",
                    help="override a field, e.g. --set robot.control_hz=30 (repeatable; values read as YAML)")
-    p.add_argument("--robot", metavar="R", help="shorthand for --set robot.type=R")
-    p.add_argument("--input", metavar="I", help="shorthand for --set input.type=I")
-    p.add_argument("--controller", metavar="C", help="shorthand for --set controller.type=C")
+    own = ("; without --config, --robot, --input or --controller starts a person's own session from the robot's preset "
+           "instead of the embedded default (give the input too), where --set keeps the default")
+    p.add_argument("--robot", metavar="R", help="shorthand for --set robot.type=R" + own)
+    p.add_argument("--input", metavar="I", help="shorthand for --set input.type=I" + own)
+    p.add_argument("--controller", metavar="C", help="shorthand for --set controller.type=C" + own)
     p.add_argument("--model", metavar="DIR", help="shorthand for --set controller.model=DIR")
     p.add_argument("--ui", metavar="D", help="shorthand for --set ui.type=D: how the session is shown, e.g. "
                                              "'web' (the operator's page in a browser), 'terminal' or 'none' (the "
