@@ -238,15 +238,16 @@ def add(cli) -> None:  # type: ignore[no-untyped-def]
                         "the study's states (lila inspect; minutes on one core); later: lila inspect MODEL --study OUT")
     p.add_argument("--user", action="append", default=[], metavar="KEY=VALUE",
                    help="a field of the simulated user, for every method alike (e.g. preset=novice, judge=linear)")
-    p.add_argument("--seed", type=int, default=0, help="the study's seed: layouts and users follow it")
+    p.add_argument("--seed", type=int, default=0, help="the study's seed: layouts and users follow it (default 0)")
     p.add_argument("--max-seconds", type=float, default=60.0,
-                   help="longest episode (simulated time): a minute of a person's patience")
+                   help="longest episode (simulated time; default 60 s: a minute of a person's patience)")
     p.add_argument("--workers", type=int, help="episodes run in this many processes (default: one per core)")
     p.add_argument("--executor", choices=("pool", "ray"), default="pool",
                    help="where episodes run: a local process pool (default), or Ray (pip install 'lila[ray]'), "
                         "for studies of hundreds of simulated people; the results are the same")
     p.add_argument("--address", metavar="ADDR", help="with --executor ray: the Ray cluster to join (default: "
                                                      "start a local instance with --workers CPUs)")
-    p.add_argument("--out", metavar="DIR", help="write results.json, episodes.jsonl and pictures here")
-    p.add_argument("--json", action="store_true")
+    p.add_argument("--out", metavar="DIR", help="write results.json, episodes.jsonl and pictures here (default: "
+                                                "nothing written, the results printed)")
+    p.add_argument("--json", action="store_true", help="print the results as JSON on stdout (progress stays on stderr)")
     p.set_defaults(handler=study)
