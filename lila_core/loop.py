@@ -87,6 +87,9 @@ class LoopOptions:
     #: episode against the person's intent, so a mis-grounded request is never another task's success
     fixed_task: bool = False
     console: bool = False  # read instructions from stdin during the session
+    #: SIGTERM ends the session as Ctrl-C does (a session that is its process's own, lila-run's; never a pool's
+    #: worker, which its pool stops with SIGTERM)
+    on_sigterm: bool = False
     safety: SafetyConfig = field(default_factory=SafetyConfig)
 
 
@@ -520,8 +523,9 @@ class ControlLoop:
         return None
 
     def _on_sigint(self, signum: int, frame: object) -> None:
-        """The first Ctrl-C ends the session at the next step, where nothing is half done (a KeyboardInterrupt
-        raised mid-step could leave a lock held and the ramp-down waiting on it); a second one is the default."""
+        """The first Ctrl-C (or SIGTERM) ends the session at the next step, where nothing is half done (a
+        KeyboardInterrupt raised mid-step could leave a lock held and the ramp-down waiting on it); a second one ends
+        it at once, still with the ramp and the summary."""
         if self._interrupted:
             raise KeyboardInterrupt
         self._interrupted = True
@@ -689,11 +693,13 @@ class ControlLoop:
         with clock_mod.use(self.clock):
             state = self._prepare()
             wall0 = anchor = time.perf_counter()
-            previous, installed = None, False
-            # only where Python handles signals (the main thread), and never over an ignored SIGINT
-            if threading.current_thread() is threading.main_thread() and \
-                    signal.getsignal(signal.SIGINT) is not signal.SIG_IGN:
-                previous, installed = signal.signal(signal.SIGINT, self._on_sigint), True
+            # Ctrl-C, and with on_sigterm SIGTERM (`timeout`, a service manager), end the session at the next step with
+            # its ramp and summary; only where Python handles signals (the main thread), never over an ignored one
+            previous: dict[int, Any] = {}
+            if threading.current_thread() is threading.main_thread():
+                for sig in (signal.SIGINT, signal.SIGTERM) if self.options.on_sigterm else (signal.SIGINT,):
+                    if signal.getsignal(sig) is not signal.SIG_IGN:
+                        previous[sig] = signal.signal(sig, self._on_sigint)
             try:
                 self.open_device()
                 # loading models, laying out the scene and opening the device take no session time
@@ -722,8 +728,8 @@ class ControlLoop:
                     except Exception:
                         pass
             finally:
-                if installed:
-                    signal.signal(signal.SIGINT, previous if previous is not None else signal.SIG_DFL)
+                for signum, handler in previous.items():
+                    signal.signal(signum, handler if handler is not None else signal.SIG_DFL)
                 wall = time.perf_counter() - wall0
                 self.close_device()
                 if self._worker is not None:

@@ -232,7 +232,8 @@ def run_session(setup: Setup) -> tuple[dict[str, Any], Path]:
             console = at_terminal and ((grounding is not None and not at_page and not person) or real_arm)
         options = LoopOptions(control_hz=cast(RobotConfig, setup.robot.config).control_hz, fast=s.fast, steps=s.steps,
                               duration_s=s.duration_s, seed=s.seed, task=s.task, instruction=s.instruction,
-                              stop_on_complete=s.stop_on_complete, console=console, safety=setup.safety)
+                              stop_on_complete=s.stop_on_complete, console=console, safety=setup.safety,
+                              on_sigterm=True)
         loop = ControlLoop(robot, device, controller, options, scene=scene, grounding=grounding)
         hub = DisplayHub(loop, displays, _controls(device, controller)) if displays else None
         summary: dict[str, Any] | None = None

@@ -102,6 +102,18 @@ def test_ctrl_c_ends_cleanly_with_the_robot_stopped(tmp_path):
     assert not any(steps[-1]["cmd_safe"])  # the log ends at rest
 
 
+def test_sigterm_ends_like_ctrl_c_with_the_ramp_and_the_summary(tmp_path):
+    """`timeout`, a service manager or `kill` send SIGTERM: the session ends as at Ctrl-C, never without its
+    summary (a newcomer's `timeout 300 lila-run ...` left a folder without one)."""
+    proc, folder = _real_time_session(tmp_path)
+    before = len(read_steps(folder))
+    proc.send_signal(signal.SIGTERM)
+    out, err = proc.communicate(timeout=20)
+    assert proc.returncode == 130, err
+    summary = json.loads((folder / "summary.json").read_text())
+    assert summary["ended_by"] == "interrupted" and summary["final_speed"] == 0.0 and summary["steps"] >= before
+
+
 def test_killed_session_keeps_every_step(tmp_path):
     proc, folder = _real_time_session(tmp_path)
     proc.kill()
@@ -418,12 +430,25 @@ class CtrlC(Scripted):
         return super().read()
 
 
+class Term(Scripted):
+    """Sends this process SIGTERM at its tenth read."""
+
+    def read(self):
+        if self.i == 10:
+            os.kill(os.getpid(), signal.SIGTERM)
+        return super().read()
+
+
 def test_ctrl_c_ends_the_session_at_the_next_step_and_the_handler_is_put_back():
-    before = signal.getsignal(signal.SIGINT)
+    before, term_before = signal.getsignal(signal.SIGINT), signal.getsignal(signal.SIGTERM)
     lp, _ = loop(CtrlC([InputFrame(axes=(0.5, 0.0))]), steps=200)
     summary = lp.run()
     assert summary["ended_by"] == "interrupted" and summary["steps"] == 11  # the step it came in finished
     assert summary["final_speed"] == 0.0 and signal.getsignal(signal.SIGINT) is before
+    lp, _ = loop(Term([InputFrame(axes=(0.5, 0.0))]), steps=200, on_sigterm=True)  # a session of its own process
+    summary = lp.run()
+    assert summary["ended_by"] == "interrupted" and summary["steps"] == 11
+    assert signal.getsignal(signal.SIGTERM) is term_before  # SIGTERM's handler is put back too
 
 
 def test_an_ignored_ctrl_c_stays_ignored():
