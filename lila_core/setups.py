@@ -7,7 +7,7 @@ from __future__ import annotations
 import copy
 from dataclasses import dataclass
 from pathlib import Path
-from typing import TYPE_CHECKING, Any, cast, get_args
+from typing import TYPE_CHECKING, Any, get_args
 
 import yaml
 from pydantic import BaseModel, ConfigDict, Field, SecretStr, ValidationError
@@ -295,22 +295,6 @@ def only_grounding(registry: Registry) -> str | None:
     several, the setup's ``grounding.type`` chooses), or None."""
     names = registry.names("groundings")
     return names[0] if len(names) == 1 else None
-
-
-def simulated_person(registry: Registry, name: str | None = None) -> str:
-    """The input a study builds its operators from: ``name`` when given, else the one installed input that
-    declares ``plays_person`` (found as a third party's would be); a ConfigError says which to choose."""
-    persons = [n for n in registry.names("inputs")
-               if cast(Component, registry.find("inputs", n)).declared(InputDevice, "plays_person")]
-    if name is not None:
-        if name not in persons:
-            raise ConfigError(f"--user type={name}: not a simulated person; installed: {', '.join(persons) or 'none'}")
-        return name
-    if len(persons) != 1:
-        raise ConfigError("no simulated person is installed (an input that declares plays_person)" if not persons
-                          else f"several simulated persons are installed ({', '.join(persons)}): choose one with "
-                               "--user type=NAME")
-    return persons[0]
 
 
 def default_grounding(registry: Registry, controller: Section, problems: list[str]) -> Section | None:

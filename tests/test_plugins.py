@@ -136,7 +136,7 @@ def test_a_study_finds_its_simulated_person_by_declared_role_not_by_name():
     """``plays_person`` (a class attribute, or given to ``register`` for a factory function) is how a study finds
     the input its users are built from: the built-in one alone, a choice among several, never a device of
     another kind."""
-    from lila_core.setups import simulated_person
+    from lila_study.operators import simulated_person
 
     manager = PluginManager()
     assert simulated_person(manager.registry) == "sim-user"

@@ -12,8 +12,9 @@ from pathlib import Path
 from lila_core import ConfigError, Scene
 from lila_core.assemble import robot_and_scene
 from lila_core.cli.common import EXIT_OK, load_plugins, print_json, scene_tasks
-from lila_core.setups import build_section, parse_override, simulated_person
+from lila_core.setups import build_section, parse_override
 
+from .operators import simulated_person
 from .resume import plan_json, read_back
 from .study import PROTOCOLS, Method, Plan, aggregate, prepare, run_study, trials
 

@@ -22,9 +22,10 @@ from lila_core.loop import ControlLoop, LoopOptions
 from lila_core.plugins import Registry
 from lila_core.practice import Practice
 from lila_core.session import MemoryLog, jsonable
-from lila_core.setups import build_section, grounding_for, simulated_person
+from lila_core.setups import build_section, grounding_for
 
 from .metrics import log_dimensionless_jerk, mean_jerk, wilson_interval
+from .operators import simulated_person
 from .progress import JobsProgress
 
 if TYPE_CHECKING:
