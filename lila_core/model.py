@@ -18,6 +18,10 @@ from .bank import ExemplarBank
 class LatentActionModel(ABC):
     """A decoder ``(state, z, embedding) -> joint velocities (rad/s)``; batched, numpy in and out."""
 
+    #: what ``decode`` returns: ``"joint_velocity"`` (B×state_dim, rad/s), or ``"tool_twist"`` (B×6: the tool's
+    #: linear velocity in m/s, then its angular velocity in rad/s, both in the world frame at the tool), which a
+    #: controller that solves the arm's kinematics turns into joint velocities
+    action: str = "joint_velocity"
     state_dim: int
     latent_dim: int  # 0 for a policy that reads no latent input (imitation)
     conditioned: bool  # whether the decoder reads the language embedding
@@ -29,7 +33,7 @@ class LatentActionModel(ABC):
 
     @abstractmethod
     def decode(self, state: np.ndarray, z: np.ndarray, embedding: np.ndarray | None) -> np.ndarray:
-        """Joint velocities in rad/s, B×state_dim.
+        """Joint velocities in rad/s, B×state_dim (or tool twists, B×6, for a ``"tool_twist"`` model).
 
         :param state: B×state_dim joint positions.
         :param z: B×latent_dim latents in the input's own range [-1, 1]; scaling to a training range is the

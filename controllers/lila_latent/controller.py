@@ -25,13 +25,15 @@ log = logging.getLogger("lila.latent")
 class LearnedConfig(BaseModel):
     model_config = ConfigDict(extra="forbid")
     model: Path = Field(description="model folder (`lila train`, or any architecture a plugin registers)")
-    speed: float = Field(1.0, gt=0, le=5, description="multiplies the decoded joint velocities")
+    speed: float = Field(1.0, gt=0, le=5, description="multiplies the decoded motion")
     force: bool = Field(False, description="drive a model recorded on an arm with other joint limits anyway")
 
 
 class LearnedController(Controller):
     #: True: drives a policy (latent_dim 0) by deflection; False: the axes are the latent action
     policy: bool = False
+    #: what this controller's models decode (``LatentActionModel.action``)
+    action: str = "joint_velocity"
 
     def __init__(self, config: LearnedConfig):
         self.config = config
@@ -46,8 +48,13 @@ class LearnedController(Controller):
             want = "a policy with no latent input" if self.policy else "a latent-action decoder (latent_dim >= 1)"
             raise ConfigError(f"controller.model: the {name} controller drives {want}; {config.model} has "
                               f"latent_dim {self.model.latent_dim}")
+        action = getattr(self.model, "action", "joint_velocity")  # declared on LatentActionModel, with its default
+        if action != self.action:
+            kind = "lila-tool or nolang-tool" if action == "tool_twist" else "lila or nolang"
+            raise ConfigError(f"controller.model: {config.model} decodes {action}, not {self.action}; drive it with "
+                              f"--controller {kind}")
         if bool(self.model.conditioned) != self.needs_language and not self.policy:
-            other = "lila" if self.model.conditioned else "nolang"
+            other = ("lila" if self.model.conditioned else "nolang") + ("-tool" if action == "tool_twist" else "")
             raise ConfigError(f"controller.model: {config.model} is {'' if self.model.conditioned else 'not '}"
                               f"language-conditioned; drive it with --controller {other}")
         self.mode = None
@@ -82,7 +89,8 @@ class LearnedController(Controller):
         return grounded.embedding
 
     def _decode(self, q: np.ndarray, axes: np.ndarray, embedding: np.ndarray | None) -> np.ndarray:
-        """rad/s (B×n) at one state (n) or one state per input (B×n) for B inputs (B×k axes in [-1, 1])."""
+        """rad/s (B×n), times ``speed``, at one state (n) or one state per input (B×n) for B inputs (B×k axes in
+        [-1, 1])."""
         b, d = axes.shape[0], self.model.latent_dim
         z = np.zeros((b, d), dtype=np.float32)
         k = min(axes.shape[1], d)
@@ -90,9 +98,14 @@ class LearnedController(Controller):
         q = np.asarray(q, dtype=np.float32)
         states = q if q.ndim == 2 else np.repeat(q[None], b, axis=0)
         v = np.asarray(self.model.decode(states, z, embedding), dtype=np.float64)
-        if v.shape != (b, self.model.state_dim):
-            raise LilaError(f"the model returned velocities of shape {v.shape}, expected {(b, self.model.state_dim)}")
-        return v
+        width = self.model.state_dim if self.action == "joint_velocity" else 6
+        if v.shape != (b, width):
+            raise LilaError(f"the model returned {self.action} of shape {v.shape}, expected {(b, width)}")
+        return self._joints(states, v * self.config.speed)
+
+    def _joints(self, states: np.ndarray, decoded: np.ndarray) -> np.ndarray:
+        """Joint velocities from what the model decoded: the same, for a model of joint velocities."""
+        return decoded
 
     def preview(self, state: RobotState, frame: InputFrame, grounded: Grounded | None) -> Command:
         dof = self.model.state_dim
@@ -105,7 +118,7 @@ class LearnedController(Controller):
             v = self._decode(state.q, np.zeros((1, 0)), embedding)[0] * gate
         else:
             v = self._decode(state.q, axes, embedding)[0]
-        return Command(joint_velocity=v * self.config.speed)
+        return Command(joint_velocity=v)
 
     def act(self, state: RobotState, frame: InputFrame, grounded: Grounded | None) -> Command:
         return self.preview(state, frame, grounded)
@@ -124,7 +137,7 @@ class LearnedController(Controller):
         for i, f in enumerate(frames):
             k = min(len(f.axes), axes.shape[1])
             axes[i, :k] = f.axes[:k]
-        v = self._decode(np.stack([s.q for s in states]), axes, embedding) * self.config.speed
+        v = self._decode(np.stack([s.q for s in states]), axes, embedding)
         v[~np.any(axes, axis=1)] = 0.0
         return [Command(joint_velocity=row) for row in v]
 

@@ -33,45 +33,32 @@ def manipulability(jac: np.ndarray) -> float:
     return float(np.sqrt(max(np.linalg.det(jac @ jac.T), 0.0)))
 
 
-class EndEffController(Controller):
-    input_axes = 2
+class TwistSolver:
+    """A tool twist to joint velocities: one QP step of the arm's placo model toward the tool moved by twist × dt,
+    slowed below ``slow`` manipulability and halted below ``halt``. Shared by every controller whose command is
+    the tool's motion (``endeff``, and the latent controllers of tool-space decoders)."""
 
-    def __init__(self, config: EndEffConfig):
-        self.config = config
-        self.mode_index = 0
-        self.mode = "x-y"
-
-    def setup(self, robot: RobotBackend) -> None:
+    def __init__(self, robot: RobotBackend, who: str, slow: float, halt: float):
         description = robot.description()
         if description is None or robot.jacobian(np.zeros(robot.dof)) is None:
-            raise LilaError(f"the endeff controller needs a robot with a kinematic description and a Jacobian; "
+            raise LilaError(f"the {who} controller needs a robot with a kinematic description and a Jacobian; "
                             f"{type(robot).__name__} has none")
         if len(description.joints) != robot.dof:
             raise LilaError(f"the robot's description names {len(description.joints)} joints, it drives {robot.dof}")
-        self.robot = robot
+        self.robot, self.slow, self.halt = robot, slow, halt
         self.period = 1.0 / robot.control_hz
         self.arm = PlacoArm(description, self.period)
 
-    def reset(self, state: RobotState) -> None:
-        self.mode_index, self.mode = 0, "x-y"
-
-    def twist(self, frame: InputFrame, mode_index: int) -> np.ndarray:
-        twist = np.zeros(6)
-        for axis_name, value in zip(MODES[mode_index], frame.axes[:2]):
-            k = AXIS[axis_name]
-            twist[k] = value * (self.config.linear_speed if k < 3 else self.config.angular_speed)
-        return twist
-
-    def _solve(self, q: np.ndarray, twist: np.ndarray) -> np.ndarray:
+    def solve(self, q: np.ndarray, twist: np.ndarray) -> np.ndarray:
+        """Joint velocities (rad/s) that move the tool by ``twist`` (m/s, rad/s; world frame, at the tool)."""
         if not np.any(twist):
-            return np.zeros(7)
+            return np.zeros(self.robot.dof)
         jac = self.robot.jacobian(q)
-        assert jac is not None  # setup() has checked that the robot has a Jacobian
+        assert jac is not None  # checked when built
         m = manipulability(jac)
-        c = self.config
-        if m < c.halt_manipulability:
-            return np.zeros(7)
-        twist = twist * min(1.0, (m - c.halt_manipulability) / (c.slow_manipulability - c.halt_manipulability))
+        if m < self.halt:
+            return np.zeros(self.robot.dof)
+        twist = twist * min(1.0, (m - self.halt) / (self.slow - self.halt))
         T = self.arm.tool(q)
         target = T.copy()
         target[:3, 3] += twist[:3] * self.period
@@ -87,14 +74,37 @@ class EndEffController(Controller):
             raise LilaError("IK produced a non-finite solution")
         return dq
 
+
+class EndEffController(Controller):
+    input_axes = 2
+
+    def __init__(self, config: EndEffConfig):
+        self.config = config
+        self.mode_index = 0
+        self.mode = "x-y"
+
+    def setup(self, robot: RobotBackend) -> None:
+        c = self.config
+        self.solver = TwistSolver(robot, "endeff", c.slow_manipulability, c.halt_manipulability)
+
+    def reset(self, state: RobotState) -> None:
+        self.mode_index, self.mode = 0, "x-y"
+
+    def twist(self, frame: InputFrame, mode_index: int) -> np.ndarray:
+        twist = np.zeros(6)
+        for axis_name, value in zip(MODES[mode_index], frame.axes[:2]):
+            k = AXIS[axis_name]
+            twist[k] = value * (self.config.linear_speed if k < 3 else self.config.angular_speed)
+        return twist
+
     def preview(self, state: RobotState, frame: InputFrame, grounded: Grounded | None) -> Command:
         mode = (self.mode_index + ("mode" in frame.events)) % len(MODES)
         twist = self.twist(frame, mode)
-        return Command(joint_velocity=self._solve(np.asarray(state.q, dtype=float), twist), ee_twist=twist)
+        return Command(joint_velocity=self.solver.solve(np.asarray(state.q, dtype=float), twist), ee_twist=twist)
 
     def act(self, state: RobotState, frame: InputFrame, grounded: Grounded | None) -> Command:
         if "mode" in frame.events:
             self.mode_index = (self.mode_index + 1) % len(MODES)
             self.mode = "-".join(MODES[self.mode_index])
         twist = self.twist(frame, self.mode_index)
-        return Command(joint_velocity=self._solve(np.asarray(state.q, dtype=float), twist), ee_twist=twist)
+        return Command(joint_velocity=self.solver.solve(np.asarray(state.q, dtype=float), twist), ee_twist=twist)

@@ -15,7 +15,7 @@ from lila_core.plugins import registry
 
 from .banks import dataset_bank, embedding_grounding
 
-BUILTIN = ("lila", "nolang", "imitation", "lila-odd", "nolang-odd")
+BUILTIN = ("lila", "nolang", "imitation", "lila-odd", "nolang-odd", "lila-tool", "nolang-tool")
 
 log = logging.getLogger("lila.train")
 REPORT = ("train_loss", "val_loss", "epochs", "samples_per_epoch", "seconds", "samples_per_s")
@@ -26,7 +26,7 @@ def recipe_from(args: argparse.Namespace):  # type: ignore[no-untyped-def]
 
     r = Recipe(arch=args.arch, seed=args.seed, latent_dim=0 if args.arch == "imitation" else 2)
     for name in ("latent_dim", "epochs", "lr", "windows", "group_size", "groups_per_batch", "hidden", "schedule",
-                 "noise_std", "rounds", "reverse", "stick"):
+                 "noise_std", "rounds", "reverse", "stick", "robot"):
         value = getattr(args, name, None)
         if value is not None:
             setattr(r, name, value)
@@ -66,12 +66,33 @@ def at_rate(dataset: Dataset, hz: float) -> Dataset:
     return replace(dataset, demos=demos, data_hz=dataset.data_hz / k)
 
 
+def kinematics_of(robot_name: str):  # type: ignore[no-untyped-def]
+    """The kinematics (``samples.Kinematics``) of an installed robot, for a decoder of the tool's motion, and a
+    function that closes the robot."""
+    from lila_core.assemble import robot_and_scene
+
+    robot, _, _ = robot_and_scene(registry(), None, robot_name)
+    if robot.forward(np.zeros(robot.dof)) is None or robot.jacobian(np.zeros(robot.dof)) is None:
+        robot.close()
+        raise ConfigError(f"--robot {robot_name}: it has no kinematics (forward and jacobian) to learn the tool's "
+                          "motion with")
+
+    def kinematics(q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        return np.asarray(robot.forward(q)), np.asarray(robot.jacobian(q))
+    return kinematics, robot.close
+
+
 def train(args: argparse.Namespace) -> int:
     from . import folder
+    from .nets import TOOL
     from .train import Trainer
 
     if args.out is None:
         raise ConfigError("--out: required (the model folder to write)")
+    if (args.arch in TOOL) != bool(args.robot):
+        raise ConfigError(f"--robot: {'required' if args.arch in TOOL else 'only'} for a decoder of the tool's "
+                          f"motion ({', '.join(TOOL)}): the arm whose kinematics turn the demonstrations' joint "
+                          "motions into the tool's")
     network = trainable_network(args.arch)
     grounding = embedding_grounding(args.grounding, args.embedding_model)
     try:
@@ -81,7 +102,11 @@ def train(args: argparse.Namespace) -> int:
     if args.data_hz is not None:
         dataset = at_rate(dataset, args.data_hz)
     bank = dataset_bank(dataset, grounding, args.embedding_model)
-    trainer = Trainer(dataset, bank, recipe_from(args), network)
+    kinematics, close = kinematics_of(args.robot) if args.robot else (None, lambda: None)
+    try:
+        trainer = Trainer(dataset, bank, recipe_from(args), network, kinematics)
+    finally:
+        close()
     log.info("%d training samples from %d demonstrations (%d held out), %d of them per epoch in whole groups of "
              "one utterance, built in %.1f s", len(trainer.train), trainer.n_train_demos, trainer.n_val_demos,
              trainer.samples_per_epoch, trainer.build_s)
@@ -98,8 +123,12 @@ def train(args: argparse.Namespace) -> int:
 def add_recipe_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--arch", default="lila", help="an installed architecture: lila (FiLM CAE), nolang (CAE), "
                                                   "imitation, lila-odd and nolang-odd (their decoders odd in z: "
-                                                  "opposite inputs, opposite motions), or one a plugin registers "
+                                                  "opposite inputs, opposite motions), lila-tool and nolang-tool "
+                                                  "(odd decoders of the tool's motion, driven through end-effector "
+                                                  "control's QP; need --robot), or one a plugin registers "
                                                   "(see `lila plugins`)")
+    p.add_argument("--robot", help="for lila-tool / nolang-tool: the robot whose kinematics give the tool's motion "
+                                   "along the demonstrations (e.g. panda-bullet)")
     p.add_argument("--latent-dim", type=int, help="latent (joystick) dimensions (default 2; 0 for imitation)")
     p.add_argument("--epochs", type=int, help="passes over the augmented set (default 20)")
     p.add_argument("--seed", type=int, default=0, help="seed: same data + seed = same model")

@@ -11,7 +11,7 @@ from lila_core import LilaError
 from lila_core.bank import ExemplarBank
 from lila_core.modelfolder import TrainedFolder, write
 
-from .nets import ARCHS, build
+from .nets import ARCHS, TOOL, TOOL_DIM, build
 
 
 def save(trained, bank: ExemplarBank, data_hz: float, folder: Path, tasks: list[str],  # type: ignore[no-untyped-def]
@@ -25,7 +25,8 @@ def save(trained, bank: ExemplarBank, data_hz: float, folder: Path, tasks: list[
         "hidden_dim": r.hidden, "embedding_dim": bank.dim, "embedding_model": bank.embedding_model,
         "state_mean": trained.state_mean.tolist(), "state_std": trained.state_std.tolist(),
         "latent_scale": np.asarray(trained.latent_scale).tolist(), "data_hz": data_hz,
-        "windows": r.effective_windows(), "action": "delta_q", "tasks": tasks,
+        "windows": r.effective_windows(), "action": "delta_q" if trained.tool_std is None else "delta_tool",
+        "tasks": tasks,
         "recipe": dict(vars(r)),
         "metrics": {k: v for k, v in trained.metrics.items() if k != "history"},
         "history": trained.metrics.get("history", []),
@@ -34,6 +35,8 @@ def save(trained, bank: ExemplarBank, data_hz: float, folder: Path, tasks: list[
     for name in ("latent_support", "stick_map", "stick_coverage"):
         if getattr(trained, name) is not None:
             meta[name] = getattr(trained, name)
+    if trained.tool_std is not None:
+        meta["tool_std"] = np.asarray(trained.tool_std).tolist()
     if joint_range is not None:
         meta["joint_range"] = {"q_min": list(joint_range[0]), "q_max": list(joint_range[1])}
     return write(folder, tensors, meta)
@@ -56,3 +59,12 @@ class LoadedModel:
                             f"dimensions (mismatched: {', '.join((problems + extra)[:4])})")
         self.net.load_state_dict({k: torch.from_numpy(v) for k, v in f.tensors.items()})
         self.net.eval()
+        #: a tool-space decoder's per-axis scale of its output (``Trainer.tool_std``), else None
+        self.tool_std: np.ndarray | None = None
+        if f.arch in TOOL:
+            try:
+                self.tool_std = np.asarray(f.meta["tool_std"], dtype=np.float64).reshape(TOOL_DIM)
+            except (KeyError, TypeError, ValueError):
+                raise LilaError(f"{folder}/model.json: a {f.arch} model needs tool_std, {TOOL_DIM} numbers") from None
+            if not np.all(np.isfinite(self.tool_std) & (self.tool_std > 0)):
+                raise LilaError(f"{folder}/model.json: tool_std must be positive and finite")

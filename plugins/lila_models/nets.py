@@ -9,9 +9,14 @@ import torch
 import torch.nn.functional as F
 from torch import nn
 
-ARCHS = ("lila", "nolang", "imitation", "lila-odd", "nolang-odd")
+ARCHS = ("lila", "nolang", "imitation", "lila-odd", "nolang-odd", "lila-tool", "nolang-tool")
 #: the architectures that read the instruction's embedding
-CONDITIONED = ("lila", "imitation", "lila-odd")
+CONDITIONED = ("lila", "imitation", "lila-odd", "lila-tool")
+#: decoders odd in z (``LatentAutoencoder``'s ``odd``)
+ODD = ("lila-odd", "nolang-odd", "lila-tool", "nolang-tool")
+#: decoders whose output is the tool's motion over a window (``TOOL_DIM``: the position's change, then the
+#: rotation vector of the orientation's change, both in the world frame), not the joints'
+TOOL, TOOL_DIM = ("lila-tool", "nolang-tool"), 6
 
 
 class FilmGenerator(nn.Module):
@@ -37,18 +42,19 @@ class LatentAutoencoder(nn.Module):
 
     ``odd``: the decoder is g(s, z) − g(s, −z) for the paper's decoder g, so opposite inputs command exactly
     opposite motions and z = 0 commands none, by construction rather than by a loss term (the z = 0 term is then
-    zero and not computed).
+    zero and not computed). ``action_dim``: the action's size when it is not the state's (a tool's motion).
     """
 
     def __init__(self, state_dim: int, latent_dim: int, hidden: int = 30, embedding_dim: int = 384,
-                 film: bool = True, odd: bool = False):
+                 film: bool = True, odd: bool = False, action_dim: int | None = None):
         super().__init__()
         self.state_dim, self.latent_dim, self.hidden, self.odd = state_dim, latent_dim, hidden, odd
-        self.enc_in = nn.Sequential(nn.Linear(2 * state_dim, hidden), nn.GELU(), nn.Linear(hidden, hidden))
+        self.action_dim = action = action_dim or state_dim
+        self.enc_in = nn.Sequential(nn.Linear(state_dim + action, hidden), nn.GELU(), nn.Linear(hidden, hidden))
         self.enc_out = nn.Linear(hidden, latent_dim)
         self.dec_first = nn.Linear(state_dim + latent_dim, hidden)
         self.dec_mid = nn.Linear(hidden, hidden)
-        self.dec_out = nn.Linear(hidden, state_dim)
+        self.dec_out = nn.Linear(hidden, action)
         self.enc_film = FilmGenerator(embedding_dim, hidden) if film else None
         self.dec_film = FilmGenerator(embedding_dim, hidden) if film else None
 
@@ -116,9 +122,9 @@ class ImitationPolicy(nn.Module):
 
 def build(arch: str, state_dim: int, latent_dim: int, hidden: int,
           embedding_dim: int) -> LatentAutoencoder | ImitationPolicy:
-    if arch in ("lila", "nolang", "lila-odd", "nolang-odd"):
+    if arch in ARCHS and arch != "imitation":
         return LatentAutoencoder(state_dim, latent_dim, hidden, embedding_dim, film=arch.startswith("lila"),
-                                 odd=arch.endswith("-odd"))
+                                 odd=arch in ODD, action_dim=TOOL_DIM if arch in TOOL else None)
     if arch == "imitation":
         return ImitationPolicy(state_dim, hidden, embedding_dim)
     raise ValueError(f"unknown architecture {arch!r}; expected one of {', '.join(ARCHS)}")

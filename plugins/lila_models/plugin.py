@@ -32,7 +32,7 @@ def _network(arch: str):  # type: ignore[no-untyped-def]
 
 @lila_core.hookimpl
 def register_models(register):
-    for arch in ("lila", "nolang", "imitation", "lila-odd", "nolang-odd"):  # nets.ARCHS (torch loads on use)
+    for arch in ("lila", "nolang", "imitation", "lila-odd", "nolang-odd", "lila-tool", "nolang-tool"):  # nets.ARCHS
         register(arch, _factory(arch), config=ModelConfig, network=_network(arch))
 
 

@@ -1,7 +1,8 @@
 """The built-in architectures at control time, behind ``lila_core.LatentActionModel``.
 
 ``decode`` takes latents in [-1, 1], scales them to the range the encoder produced in training, decodes Δq over
-the training windows and converts it to rad/s. FiLM parameters depend only on the exemplar, so they are computed
+the training windows and converts it to rad/s (a tool-space decoder, ``nets.TOOL``: the tool's motion over the
+windows, to a twist in m/s and rad/s). FiLM parameters depend only on the exemplar, so they are computed
 once per instruction and cached.
 """
 from __future__ import annotations
@@ -28,6 +29,7 @@ class TrainedModel(LatentActionModel):
         self.arch = loaded.arch
         self.state_dim, self.latent_dim = self.fields.state_dim, self.fields.latent_dim
         self.conditioned = loaded.arch in CONDITIONED
+        self.action = "tool_twist" if loaded.tool_std is not None else "joint_velocity"
         self.bank: ExemplarBank = self.fields.bank
         self.joint_range = self.fields.joint_range
         self._film_key: bytes | None = None
@@ -89,4 +91,5 @@ class TrainedModel(LatentActionModel):
             zt = torch.from_numpy(self._latents(z, emb))
             z3 = zt.unsqueeze(1) if grouped else zt.unsqueeze(0)
             out = cast(LatentAutoencoder, net).decode(s3, z3, None if films is None else films[1])
-        return self.fields.velocity(out.reshape(s.shape[0], -1).numpy())
+        decoded = out.reshape(s.shape[0], -1).numpy()
+        return self.fields.velocity(decoded if self.loaded.tool_std is None else decoded * self.loaded.tool_std)

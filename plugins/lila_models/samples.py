@@ -4,9 +4,13 @@ A sample is (state row, window w, noise draw, utterance): its input is the noisy
 recomputed action q[i + w] − (q[i] + ε) (and, with ``reverse``, q[i] − (q[i + w] + ε)). Each demonstration's noise
 (σ = 0.01 by default) is drawn once per
 augmentation round and shared by its windows and utterances, as in the original pipeline.
+
+For a decoder of the tool's motion (``ToolPath``) the target is the same recomputed action in the tool's space:
+the tool's motion from q[i] to q[i + w] less what the noise moved it, J(q[i]) ε, to first order (σ is small).
 """
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
@@ -14,6 +18,41 @@ import torch
 
 from lila_core.bank import ExemplarBank
 from lila_core.datasets import Demo
+
+#: the arm's kinematics at joint positions q: (tool pose: position + quaternion xyzw, 6×n Jacobian, linear rows
+#: first, world frame), as ``RobotBackend.forward`` and ``jacobian`` give them
+Kinematics = Callable[[np.ndarray], tuple[np.ndarray, np.ndarray]]
+
+
+@dataclass
+class ToolPath:
+    """The tool's pose and Jacobian at every clean state (the rows of ``Samples.clean``)."""
+
+    position: torch.Tensor  # M×3
+    quat: torch.Tensor      # M×4, xyzw
+    jacobian: torch.Tensor  # M×6×n
+
+    @classmethod
+    def of(cls, clean: np.ndarray, kinematics: Kinematics) -> ToolPath:
+        poses, jacs = zip(*(kinematics(q) for q in clean.astype(np.float64)))
+        pose = np.asarray(poses, dtype=np.float32)
+        return cls(torch.from_numpy(pose[:, :3].copy()), torch.from_numpy(pose[:, 3:7].copy()),
+                   torch.from_numpy(np.asarray(jacs, dtype=np.float32)))
+
+    def motion(self, src: torch.Tensor, dst: torch.Tensor, noise: torch.Tensor) -> torch.Tensor:
+        """The tool's motion from the noisy state at ``src`` to the clean one at ``dst``: (Δposition, rotation
+        vector of R_dst R_srcᵀ) less J(q_src) ε."""
+        a, b = self.quat[src], self.quat[dst]
+        # b ⊗ a⁻¹ (xyzw): the rotation from a to b, about world axes
+        av, aw, bv, bw = -a[..., :3], a[..., 3:], b[..., :3], b[..., 3:]
+        v = bw * av + aw * bv + torch.cross(bv, av, dim=-1)
+        w = bw * aw - (bv * av).sum(-1, keepdim=True)
+        v, w = torch.where(w < 0, -v, v), w.abs()
+        norm = v.norm(dim=-1, keepdim=True)
+        angle = 2.0 * torch.atan2(norm, w)
+        rotvec = v * torch.where(norm > 1e-8, angle / norm.clamp_min(1e-12), torch.full_like(norm, 2.0))
+        moved = torch.cat([self.position[dst] - self.position[src], rotvec], -1)
+        return moved - (self.jacobian[src] @ noise.unsqueeze(-1)).squeeze(-1)
 
 
 @dataclass
@@ -26,6 +65,7 @@ class Samples:
     utt: torch.Tensor        # S: exemplar index in the bank
     order: torch.Tensor      # S: sample indices sorted by utterance
     bounds: dict[int, tuple[int, int]]  # utterance -> its [start, end) range in ``order``
+    tool: ToolPath | None = None  # for a decoder of the tool's motion: its targets are the tool's
 
     def __len__(self) -> int:
         return int(self.src.shape[0])
@@ -34,13 +74,17 @@ class Samples:
         return self.clean[self.src[idx]] + self.noise[self.noise_row[idx]]
 
     def actions(self, idx: torch.Tensor, noisy: torch.Tensor) -> torch.Tensor:
+        if self.tool is not None:
+            src = self.src[idx]
+            return self.tool.motion(src, self.dst[idx], noisy - self.clean[src])
         return self.clean[self.dst[idx]] - noisy
 
 
 def build_samples(demos: list[Demo], bank: ExemplarBank, windows: int, rounds: int, noise_std: float,
-                  seed: int, reverse: bool = False) -> Samples:
+                  seed: int, reverse: bool = False, kinematics: Kinematics | None = None) -> Samples:
     """``reverse`` adds each window run backwards, q[i + w] + ε to q[i]: joint motion undone is motion too, so
-    the latent space gains the way back along every demonstration (one input's opposite then undoes it)."""
+    the latent space gains the way back along every demonstration (one input's opposite then undoes it).
+    ``kinematics``: the targets are the tool's motions (``ToolPath``), not the joints'."""
     rng = np.random.default_rng(seed)
     key = {(u, t): i for i, (u, t) in enumerate(zip(bank.utterances, bank.tasks))}
     clean = np.concatenate([d.q for d in demos]).astype(np.float32)
@@ -75,7 +119,8 @@ def build_samples(demos: list[Demo], bank: ExemplarBank, windows: int, rounds: i
             bounds[u] = (start, start + c)
         start += c
     return Samples(clean=torch.from_numpy(clean), noise=torch.from_numpy(noise), src=cat(src), noise_row=cat(nrow),
-                   dst=cat(dst), utt=utt_t, order=order, bounds=bounds)
+                   dst=cat(dst), utt=utt_t, order=order, bounds=bounds,
+                   tool=None if kinematics is None else ToolPath.of(clean, kinematics))
 
 
 def epoch_groups(samples: Samples, group_size: int, generator: torch.Generator) -> tuple[torch.Tensor, torch.Tensor]:

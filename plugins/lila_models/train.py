@@ -20,8 +20,8 @@ from lila_core.bank import ExemplarBank
 from lila_core.datasets import Dataset, Demo
 
 from . import stick
-from .nets import CONDITIONED
-from .samples import Samples, build_samples, epoch_groups
+from .nets import CONDITIONED, ODD, TOOL
+from .samples import Kinematics, Samples, build_samples, epoch_groups
 from .stick import StickMap
 
 log = logging.getLogger("lila.train")
@@ -50,6 +50,7 @@ class Recipe:
     schedule: str = "cosine"  # "cosine": anneal lr to 0 over the run; "constant": the original code's
     stick: str = "scale"  # "scale": ±1 is the 95th percentile of |z| (the paper's); "range": stick.fit's map
     seed: int = 0
+    robot: str | None = None  # the arm whose kinematics a tool-space decoder learned its targets with (provenance)
 
     #: architectures without a latent input (policies) have no latent scale
     def has_latent(self) -> bool:
@@ -77,6 +78,7 @@ class Trained:
     latent_support: dict | None = None  # Trainer.latent_support; None for a policy
     stick_map: dict | None = None  # stick.fit's, for Recipe.stick == "range"
     stick_coverage: dict[str, float] | None = None  # Trainer.stick_coverage; None for a policy
+    tool_std: np.ndarray | None = None  # a tool-space decoder's per-axis action scale (Trainer.tool_std)
 
 
 def support_cells(in_box: np.ndarray, grid: int) -> np.ndarray:
@@ -101,7 +103,10 @@ class Trainer:
     """Trains any architecture's network (``network(spec)``, a ``lila_core.TrainableNetwork``) on the
     vectorised samples; the built-ins pass their own builders exactly as a plugin's are passed."""
 
-    def __init__(self, dataset: Dataset, bank: ExemplarBank, recipe: Recipe, network=None):  # type: ignore[no-untyped-def]
+    def __init__(self, dataset: Dataset, bank: ExemplarBank, recipe: Recipe, network=None,  # type: ignore[no-untyped-def]
+                 kinematics: Kinematics | None = None):
+        """``kinematics``: the arm's, for a decoder of the tool's motion (``nets.TOOL``), which learns the tool's
+        motions along the demonstrations instead of the joints'."""
         if not all(d.utterances for d in dataset.demos):
             raise LilaError("every demonstration needs at least one utterance to train on")
         if recipe.stick not in ("scale", "range"):
@@ -109,21 +114,28 @@ class Trainer:
         if recipe.stick == "range" and recipe.has_latent() and recipe.latent_dim != 2:
             raise LilaError("the range stick map needs --latent-dim 2")
         self.recipe, self.bank = recipe, bank
-        self.odd = recipe.arch.endswith("-odd")
+        self.odd = recipe.arch in ODD
         self.net_conditioned = recipe.arch in CONDITIONED
+        if (recipe.arch in TOOL) != (kinematics is not None):
+            raise LilaError(f"a {recipe.arch} model {'needs' if recipe.arch in TOOL else 'takes no'} the arm's "
+                            "kinematics (lila train --robot: a decoder of the tool's motion learns it from them)")
         torch.manual_seed(recipe.seed)
         t0 = time.perf_counter()
         train, val = split_by_demo(dataset, recipe.val_fraction)
         self.n_train_demos, self.n_val_demos = len(train), len(val)
         w, r = recipe.effective_windows(), recipe.augmentation_rounds()
-        self.train = build_samples(train, bank, w, r, recipe.noise_std, recipe.seed, recipe.reverse)
-        self.val = build_samples(val, bank, w, 1, recipe.noise_std, recipe.seed + 1, recipe.reverse) if val else None
+        self.train = build_samples(train, bank, w, r, recipe.noise_std, recipe.seed, recipe.reverse, kinematics)
+        self.val = (build_samples(val, bank, w, 1, recipe.noise_std, recipe.seed + 1, recipe.reverse, kinematics)
+                    if val else None)
         states = self.train.clean
         self.mean = states.mean(0)
         self.std = states.std(0).clamp_min(1e-3)
         probe = torch.arange(0, len(self.train), max(1, len(self.train) // 50000))  # ~50k evenly spread samples
         sample_actions = self.train.actions(probe, self.train.states(probe))
         self.action_scale = float(1.0 / sample_actions.abs().mean().clamp_min(1e-6))
+        #: a tool's motion mixes metres and radians: each axis is learned in units of its own spread, both as the
+        #: encoder's input and as the decoder's target (the model multiplies it back)
+        self.tool_std = sample_actions.std(0).clamp_min(1e-6) if kinematics is not None else None
         self.embeddings = torch.from_numpy(bank.embeddings)
         if network is None:
             from .nets import network as builtin
@@ -141,6 +153,9 @@ class Trainer:
     def _inputs(self, samples: Samples, idx: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
         noisy = samples.states(idx)
         a = samples.actions(idx, noisy)
+        if self.tool_std is not None:
+            a = a / self.tool_std
+            return (noisy - self.mean) / self.std, a, a
         return (noisy - self.mean) / self.std, a * self.action_scale, a
 
     def _losses(self, samples: Samples, idx: torch.Tensor, owners: torch.Tensor):
@@ -267,7 +282,8 @@ class Trainer:
                    "samples_per_s": seen / train_s if train_s > 0 else 0.0, "build_s": self.build_s,
                    "train_demos": self.n_train_demos, "val_demos": self.n_val_demos, "history": history}
         out = Trained(net=self.net, recipe=self.recipe, state_dim=self.state_dim, state_mean=self.mean.numpy(),
-                      state_std=self.std.numpy(), latent_scale=np.zeros(0), metrics=metrics)
+                      state_std=self.std.numpy(), latent_scale=np.zeros(0), metrics=metrics,
+                      tool_std=None if self.tool_std is None else self.tool_std.numpy())
         if self.recipe.has_latent():
             z_t, utt = self._latents()
             z, tasks = z_t.numpy(), np.asarray(self.bank.tasks)[utt.numpy()]

@@ -17,7 +17,8 @@ from .study import Method, prepare
 
 
 def method_for(folder: Path) -> Method:
-    """The controller that drives a model folder: lila when it is language-conditioned, nolang when not."""
+    """The controller that drives a model folder: lila when it is language-conditioned, nolang when not (their
+    ``-tool`` kin for a decoder of the tool's motion)."""
     try:
         model = load_model(folder, where="MODEL")
     except ConfigError:
@@ -27,7 +28,8 @@ def method_for(folder: Path) -> Method:
     if model.latent_dim == 0:
         raise ConfigError(f"MODEL: {folder} is a policy (latent_dim 0): it has no stick input whose control space "
                           "could be measured")
-    return Method(folder.name, "lila" if model.conditioned else "nolang", folder)
+    tool = "-tool" if getattr(model, "action", "joint_velocity") == "tool_twist" else ""
+    return Method(folder.name, ("lila" if model.conditioned else "nolang") + tool, folder)
 
 
 def run(args: argparse.Namespace) -> int:
