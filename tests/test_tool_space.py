@@ -145,3 +145,8 @@ def test_the_tool_controllers_refuse_a_joint_space_model(tmp_path):
 def test_lila_train_asks_for_the_robot_of_a_tool_space_decoder(cli, tmp_path):
     res = cli("lila", "train", "--data", str(tmp_path), "--arch", "lila-tool", "--out", str(tmp_path / "m"))
     assert res.returncode == 2 and "--robot: required" in res.stderr
+    res = cli("lila", "train", "--data", str(tmp_path), "--arch", "lila-odd", "--robot", "panda-bullet",
+              "--out", str(tmp_path / "m"))
+    assert res.returncode == 2 and "--robot: only for" in res.stderr
+    res = cli("lila", "train", "--data", str(tmp_path), "--threads", "0", "--out", str(tmp_path / "m"))
+    assert res.returncode == 2 and "--threads" in res.stderr

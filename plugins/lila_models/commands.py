@@ -93,6 +93,12 @@ def train(args: argparse.Namespace) -> int:
         raise ConfigError(f"--robot: {'required' if args.arch in TOOL else 'only'} for a decoder of the tool's "
                           f"motion ({', '.join(TOOL)}): the arm whose kinematics turn the demonstrations' joint "
                           "motions into the tool's")
+    if args.threads is not None:
+        if args.threads < 1:
+            raise ConfigError("--threads: give 1 or more")
+        import torch
+
+        torch.set_num_threads(args.threads)
     network = trainable_network(args.arch)
     grounding = embedding_grounding(args.grounding, args.embedding_model)
     try:
@@ -157,6 +163,9 @@ def add(cli) -> None:  # type: ignore[no-untyped-def]
     p.add_argument("--data", required=True, metavar="DIR", help="dataset folder")
     p.add_argument("--out", metavar="DIR", help="model folder to write")
     p.add_argument("--json", action="store_true", help="losses and speed as JSON on stdout")
+    p.add_argument("--threads", type=int, metavar="N",
+                   help="CPU threads to train with (default: torch's, one per core); 1 beside other heavy work: two "
+                        "threads sharing two busy cores trained about 20 times slower here than one")
     p.add_argument("--data-hz", type=float, metavar="HZ",
                    help="train on every k-th state, at this rate (default: the dataset's own; the original release "
                         "is at 10 Hz, `lila demos` at the loop's 20)")

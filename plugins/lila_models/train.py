@@ -248,7 +248,6 @@ class Trainer:
         return sum(((hi - lo) // self.group) * self.group for lo, hi in self.train.bounds.values())
 
     def run(self, progress: bool = True) -> Trained:
-        torch.set_num_threads(max(1, torch.get_num_threads()))
         gen = torch.Generator().manual_seed(self.recipe.seed)
         per_epoch = self.samples_per_epoch
         if self.recipe.schedule == "cosine":
