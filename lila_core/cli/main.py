@@ -6,7 +6,6 @@ import sys
 from collections.abc import Callable
 
 from ..plugins import KINDS, PluginManager
-from . import bench
 from .common import EXIT_OK, EXIT_USAGE, guarded, load_plugins, print_json, setup_logging
 
 
@@ -18,7 +17,7 @@ class Commands:
         self._sub = subparsers
         self.manager = manager
         self.names: set[str] = set()
-        self.bench: argparse._SubParsersAction[argparse.ArgumentParser]  # set by the built-in bench command
+        self.bench: argparse._SubParsersAction[argparse.ArgumentParser]  # `lila bench`'s, see build_parser
 
     def add_bench(self, name: str, *, help: str, description: str | None = None) -> argparse.ArgumentParser:
         """A ``lila bench NAME`` benchmark; set its handler like a command's."""
@@ -59,7 +58,14 @@ def build_parser(manager: PluginManager) -> argparse.ArgumentParser:
     p = cli.add_command("plugins", help="list installed plugins and what each provides")
     p.add_argument("--json", action="store_true", help="machine-readable list on stdout")
     p.set_defaults(handler=_plugins(manager))
-    bench.add(cli)
+    bench = cli.add_command("bench", help="speed benchmarks (the ones plugins add: loop, gym, train, ...)")
+    cli.bench = bench.add_subparsers(dest="bench", metavar="BENCH")
+
+    def bench_usage(args: argparse.Namespace) -> int:
+        bench.print_help()
+        return EXIT_USAGE
+
+    bench.set_defaults(handler=bench_usage)
     manager.call_commands(cli)
     return parser
 

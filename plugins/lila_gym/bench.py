@@ -1,19 +1,57 @@
-"""``lila bench gym``: steps per second through the gymnasium environment against the bare loop
-(``lila bench loop``'s) on the same robot, scene and controller, in one process, one after the other."""
+"""``lila bench loop`` and ``lila bench gym``: the control loop's speed, headless in simulated time, on a
+deterministic input sweep, and the gymnasium environment's steps per second against the bare loop's on the same
+robot, scene and controller, in one process, one after the other. Numbers, never timed tests."""
 from __future__ import annotations
 
 import argparse
+import math
+import sys
 import time
 
-from lila_core.cli.common import EXIT_OK, print_json
+from lila_core import InputDevice, InputFrame, clock
+from lila_core.assemble import robot_and_scene
+from lila_core.cli.common import EXIT_OK, load_plugins, print_json
+from lila_core.loop import ControlLoop, LoopOptions
+from lila_core.setups import build_section, grounding_for
+
+
+class SweepInput(InputDevice):
+    """A deterministic two-axis sweep (incommensurate sines), so every benchmark run sees the same input."""
+
+    def read(self) -> InputFrame:
+        t = clock.now()
+        return InputFrame(axes=(math.sin(2 * math.pi * 0.4 * t), math.cos(2 * math.pi * 0.23 * t)))
+
+
+def bench_loop(args: argparse.Namespace) -> int:
+    registry = load_plugins(report=False).registry
+    robot, scene, control_hz = robot_and_scene(registry, args.scene, args.robot)
+    try:
+        controller_raw = {"type": args.controller, **({"model": args.model} if args.model else {})}
+        section = build_section(registry, "controller", "controllers", controller_raw)
+        controller = section.build()
+        grounding = grounding_for(registry, section, "--instruction") if args.instruction else None
+        if controller.needs_language and grounding is None:
+            print(f"lila bench loop: {args.controller!r} needs an instruction; without --instruction every step "
+                  "is the zero command, not a decode", file=sys.stderr)
+        options = LoopOptions(control_hz=control_hz, fast=True, steps=args.steps, instruction=args.instruction)
+        summary = ControlLoop(robot, SweepInput(), controller, options, scene=scene, grounding=grounding).run()
+    finally:
+        robot.close()
+    result = {k: summary[k] for k in ("controller_p50_ms", "controller_p99_ms", "safety_p99_ms", "realtime_factor")}
+    result = {"loop_hz": summary["loop_hz_mean"], **result, "steps": summary["steps"], "robot": args.robot,
+              "controller": args.controller}
+    if args.json:
+        print_json(result)
+    else:
+        print(f"{args.robot} + {args.controller}: {result['loop_hz']:.0f} steps/s, "
+              f"{result['realtime_factor']:.1f}x real time, controller p50 {result['controller_p50_ms']:.3f} ms "
+              f"p99 {result['controller_p99_ms']:.3f} ms, safety p99 {result['safety_p99_ms']:.3f} ms")
+    return EXIT_OK
 
 
 def bench_gym(args: argparse.Namespace) -> int:
     import numpy as np
-
-    from lila_core import clock
-    from lila_core.cli.bench import SweepInput
-    from lila_core.loop import ControlLoop, LoopOptions
 
     from .env import LilaEnv
 
@@ -53,6 +91,18 @@ def bench_gym(args: argparse.Namespace) -> int:
 
 
 def add(cli) -> None:  # type: ignore[no-untyped-def]
+    loop = cli.add_bench("loop", help="the control loop, headless, in simulated time",
+                         description="Runs the loop headless in fast mode on a deterministic input sweep and "
+                                     "reports steps/s, real-time factor and controller/safety latencies.")
+    loop.add_argument("--robot", default="cross2d")
+    loop.add_argument("--scene", default=None, help="attach a scene (its scoring is then part of each step)")
+    loop.add_argument("--controller", default="direct")
+    loop.add_argument("--model", default=None, help="model folder for learned controllers")
+    loop.add_argument("--instruction", metavar="TEXT", help="ground this first, for a language-conditioned "
+                                                             "controller (e.g. lila): its steps then decode")
+    loop.add_argument("--steps", type=int, default=20000)
+    loop.add_argument("--json", action="store_true")
+    loop.set_defaults(handler=bench_loop)
     b = cli.add_bench("gym", help="the gymnasium environment's steps/s against the bare loop's",
                       description="Steps the gymnasium environment on the loop bench's input sweep, then runs the "
                                   "bare loop (as `lila bench loop`) on the same robot, scene and controller, and "
