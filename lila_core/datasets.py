@@ -20,14 +20,6 @@ from .jsonfile import read_object
 FORMAT = "lila-dataset/1"
 
 
-def gripper_toggles(closed: np.ndarray | list[bool]) -> np.ndarray:
-    """The step indices at which the gripper toggles (a demonstration's ``gripper``), from whether it is closed
-    at each step; closed from the first step is a toggle at 0."""
-    c = np.asarray(closed, dtype=bool)
-    toggles = np.flatnonzero(c[1:] != c[:-1]) + 1
-    return np.concatenate([[0], toggles]).astype(np.int64) if len(c) and c[0] else toggles.astype(np.int64)
-
-
 def gripper_closed(toggles: np.ndarray | list[int], length: int) -> np.ndarray:
     """Whether the gripper is closed at each of ``length`` steps (1.0 or 0.0), from its toggles."""
     marks = np.zeros(length, dtype=int)
@@ -79,16 +71,8 @@ class Dataset:
         counts: dict[str, int] = {}
         for demo in self.demos:
             k = counts[demo.task] = counts.get(demo.task, -1) + 1
-            name = f"{demo.task}-{k:03d}.npz"
-            arrays: dict[str, Any] = {"q": demo.q, "gripper": np.asarray(demo.gripper, dtype=np.int64)}
-            if demo.dq is not None:
-                arrays["dq"] = demo.dq
-            np.savez_compressed(folder / name, **arrays)
-            entries.append({"file": name, "task": demo.task, "utterances": demo.utterances, "style": demo.style})
-        index = {"format": FORMAT, "data_hz": self.data_hz, "demos": entries}
-        if self.joint_range is not None:
-            index["joint_range"] = {"q_min": list(self.joint_range[0]), "q_max": list(self.joint_range[1])}
-        (folder / "index.json").write_text(json.dumps(index, indent=1) + "\n")
+            entries.append(write_demo(folder, f"{demo.task}-{k:03d}.npz", demo))
+        write_index(folder, self.data_hz, entries, self.joint_range)
         return folder
 
     @classmethod
@@ -110,7 +94,7 @@ class Dataset:
                             f"{', '.join(formats.names('datasets')) or 'none'}); make one with `lila demos` or "
                             f"`lila import-lila`")
         index = read_object(index_path)
-        _check_format(index, index_path)
+        check_format(index, index_path)
         demos = []
         for i, entry in enumerate(index.get("demos", [])):
             try:
@@ -128,7 +112,7 @@ class Dataset:
         return cls(demos=demos, data_hz=float(hz), joint_range=read_joint_range(index, index_path, dofs.pop()))
 
 
-def _check_format(index: dict[str, Any], path: Path) -> None:
+def check_format(index: dict[str, Any], path: Path) -> None:
     """An index.json of this format, or a LilaError saying what it holds instead."""
     if "format" not in index:
         raise LilaError(f"{path}: no \"format\" field (a dataset's index.json says \"format\": \"{FORMAT}\")")
@@ -167,54 +151,22 @@ def _load_demo(folder: Path, entry: dict[str, Any]) -> Demo:
                 style=entry.get("style"))
 
 
-class DatasetWriter:
-    """Writes a dataset one demonstration at a time, so an interrupted recording keeps what it made.
+def write_demo(folder: Path, name: str, demo: Demo) -> dict[str, Any]:
+    """One demonstration's ``.npz`` in ``folder``, as ``name``; returns its ``index.json`` entry."""
+    arrays: dict[str, Any] = {"q": demo.q, "gripper": np.asarray(demo.gripper, dtype=np.int64)}
+    if demo.dq is not None:
+        arrays["dq"] = demo.dq
+    np.savez_compressed(folder / name, **arrays)
+    return {"file": name, "task": demo.task, "utterances": demo.utterances, "style": demo.style}
 
-    Each demonstration's ``.npz`` is written first, then ``index.json`` is replaced atomically; ``progress``
-    (free-form, e.g. attempts per task) is kept in the index so a later run can resume where this one stopped.
-    """
 
-    def __init__(self, folder: Path, data_hz: float, resume: bool = False,
-                 joint_range: tuple[list[float], list[float]] | None = None):
-        self.folder = Path(folder)
-        self.data_hz = data_hz
-        self.joint_range = joint_range
-        self.entries: list[dict[str, Any]] = []
-        self.progress: dict[str, Any] = {}
-        index_path = self.folder / "index.json"
-        if index_path.is_file():
-            if not resume:
-                from .errors import ConfigError
-
-                raise ConfigError(f"--out: {self.folder} already holds a dataset; give --resume to add to it, "
-                                  f"or another folder")
-            index = read_object(index_path)
-            _check_format(index, index_path)
-            if abs(float(index.get("data_hz", 0)) - data_hz) > 1e-9:
-                raise LilaError(f"{index_path}: recorded at {index.get('data_hz')} Hz, this run at {data_hz} Hz")
-            self.entries = list(index.get("demos", []))
-            self.progress = dict(index.get("progress", {}))
-        self.folder.mkdir(parents=True, exist_ok=True)
-
-    def count(self, task: str) -> int:
-        return sum(e["task"] == task for e in self.entries)
-
-    def add(self, demo: Demo, **extra: object) -> None:
-        name = f"{demo.task}-{self.count(demo.task):03d}.npz"
-        arrays: dict[str, Any] = {"q": demo.q, "gripper": np.asarray(demo.gripper, dtype=np.int64)}
-        if demo.dq is not None:
-            arrays["dq"] = demo.dq
-        np.savez_compressed(self.folder / name, **arrays)
-        self.entries.append({"file": name, "task": demo.task, "utterances": demo.utterances, "style": demo.style,
-                             **extra})
-        self.flush()
-
-    def flush(self) -> None:
-        # in a fixed order (task, then seed when recorded), whichever demonstration finished first
-        self.entries.sort(key=lambda e: (e["task"], e.get("seed", -1), e["file"]))
-        index = {"format": FORMAT, "data_hz": self.data_hz, "demos": self.entries, "progress": self.progress}
-        if self.joint_range is not None:
-            index["joint_range"] = {"q_min": list(self.joint_range[0]), "q_max": list(self.joint_range[1])}
-        tmp = self.folder / "index.json.tmp"
-        tmp.write_text(json.dumps(index, indent=1) + "\n")
-        tmp.replace(self.folder / "index.json")
+def write_index(folder: Path, data_hz: float, entries: list[dict[str, Any]],
+                joint_range: tuple[list[float], list[float]] | None = None, **extra: Any) -> None:
+    """``index.json`` of these entries, replaced atomically (a reader never sees half of it); ``extra`` fields
+    (a recording's ``progress``) are kept beside the format's own."""
+    index: dict[str, Any] = {"format": FORMAT, "data_hz": data_hz, "demos": entries, **extra}
+    if joint_range is not None:
+        index["joint_range"] = {"q_min": list(joint_range[0]), "q_max": list(joint_range[1])}
+    tmp = folder / "index.json.tmp"
+    tmp.write_text(json.dumps(index, indent=1) + "\n")
+    tmp.replace(folder / "index.json")

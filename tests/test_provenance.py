@@ -6,8 +6,9 @@ import json
 
 import numpy as np
 from lila_data.provenance import bundle, fingerprint, main
+from lila_data.writer import DatasetWriter
 
-from lila_core.datasets import DatasetWriter, Demo
+from lila_core.datasets import Demo
 
 
 def candidate(root, k: int) -> None:

@@ -18,11 +18,11 @@ from lila_core import ConfigError
 from lila_core import annotations as ann
 from lila_core.assemble import robot_and_scene
 from lila_core.cli.common import EXIT_OK, EXIT_RUNTIME, load_plugins, print_json, scene_tasks
-from lila_core.datasets import DatasetWriter
 from lila_core.setups import parse_override
 
 from .demos import record, replays
 from .person_demos import DEFAULT_CONTROLLER, record_person
+from .writer import DatasetWriter
 
 log = logging.getLogger("lila.demos")
 _worker: dict = {}

@@ -231,7 +231,9 @@ def read(folder: Path):  # type: ignore[no-untyped-def]
     a folder without ``meta/info.json``: not this format): each episode a demonstration, ``observation.state`` its
     joint path, its task text the utterance (lila's own task name and utterances when it was exported from here),
     ``observation.gripper`` (when present) the toggles."""
-    from lila_core.datasets import Dataset, Demo, gripper_toggles, read_joint_range
+    from lila_core.datasets import Dataset, Demo, read_joint_range
+
+    from .writer import gripper_toggles
 
     folder = Path(folder)
     if not is_lerobot(folder):

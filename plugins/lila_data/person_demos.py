@@ -19,11 +19,13 @@ import numpy as np
 
 from lila_core import ConfigError, LilaError, setups
 from lila_core.cli.common import load_plugins
-from lila_core.datasets import DatasetWriter, Demo, gripper_toggles
+from lila_core.datasets import Demo
 from lila_core.jsonfile import read_object
 from lila_core.robot import RobotConfig
 from lila_core.runner import run_session
 from lila_core.session import read_steps, session_dir
+
+from .writer import DatasetWriter, gripper_toggles
 
 log = logging.getLogger("lila.demos")
 
