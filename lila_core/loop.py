@@ -677,13 +677,7 @@ class ControlLoop:
                 if self._stepped is not None:
                     self._ramp_down(self._stepped, 0.0)
             finally:
-                self.close_device()
-                if self._worker is not None:
-                    self._worker.close()
-                summary = self.summary(time.perf_counter() - self._wall0, reason)
-                if self.log is not None:
-                    self.log.write_summary(summary)
-                    self.log.close()
+                summary = self._end(time.perf_counter() - self._wall0, reason)
         return summary
 
     def run(self) -> dict[str, Any]:
@@ -730,17 +724,22 @@ class ControlLoop:
             finally:
                 for signum, handler in previous.items():
                     signal.signal(signum, handler if handler is not None else signal.SIG_DFL)
-                wall = time.perf_counter() - wall0
-                self.close_device()
-                if self._worker is not None:
-                    self._worker.close()
-                summary = self.summary(wall, reason, error)
-                if self.log is not None:
-                    self.log.write_summary(summary)
-                    self.log.close()
+                summary = self._end(time.perf_counter() - wall0, reason, error)
         if error is not None:
             raise LilaError(error if self.steps == 0 else
                             f"session ended by an error after {self.steps} steps: {error}")
+        return summary
+
+    def _end(self, wall: float, reason: str, error: str | None = None) -> dict[str, Any]:
+        """After the final ramp (or its failure): the device closed, the grounding thread stopped, the summary
+        written when logging. Returns the summary."""
+        self.close_device()
+        if self._worker is not None:
+            self._worker.close()
+        summary = self.summary(wall, reason, error)
+        if self.log is not None:
+            self.log.write_summary(summary)
+            self.log.close()
         return summary
 
     def summary(self, wall: float, reason: str, error: str | None = None) -> dict[str, Any]:
