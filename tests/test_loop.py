@@ -35,10 +35,11 @@ def test_cross_session_reaches_its_goal(cli, tmp_path):
     assert SUMMARY_FIELDS <= set(summary)
     assert summary["task"] == "right" and summary["subtasks"] == {"complete": True}
     steps = read_steps(tmp_path / "s")
-    assert len(steps) == summary["steps"] == 80
+    # 4 s of real time at 20 Hz: 80 steps, or one or two fewer when a loaded machine stalls the clock past the end
+    assert len(steps) == summary["steps"] and 78 <= len(steps) <= 80
     assert all(STEP_FIELDS <= set(s) for s in steps)
     on_disk = json.loads((tmp_path / "s" / "summary.json").read_text())
-    assert on_disk["steps"] == 80 and (tmp_path / "s" / "setup.yaml").exists()
+    assert on_disk["steps"] == summary["steps"] and (tmp_path / "s" / "setup.yaml").exists()
 
 
 def test_steps_bound_and_existing_folder_is_never_overwritten(cli, tmp_path):

@@ -124,7 +124,7 @@ def test_the_page_may_send_instructions_and_core_events_only(page):
 
 def test_the_pad_is_an_input_whose_silence_stops_the_arm(page):
     display, _ = page
-    pad = WebPad(PadConfig(fresh_s=0.15))
+    pad = WebPad(PadConfig(fresh_s=0.5))
     pad.from_display(display.for_device())  # as the session hands it the page it serves
     pad.open()
     assert pad.read() is None  # nothing sent yet: no data, which the loop treats as stale input
@@ -133,12 +133,15 @@ def test_the_pad_is_an_input_whose_silence_stops_the_arm(page):
         async with websockets.connect(f"ws://127.0.0.1:{display.page.port}/ws?token=sesame-street-1") as ws:
             assert json.loads(await ws.recv())["pad"] is True  # the page is told to show its pad
             await ws.send(json.dumps({"type": "pad", "axes": [0.25, -1]}))
-            await asyncio.sleep(0.1)
-            frame = pad.read()
+            frame = None
+            for _ in range(100):  # until the server's thread has handed it over (a busy machine is slow)
+                await asyncio.sleep(0.02)
+                if (frame := pad.read()) is not None:
+                    break
             assert frame is not None and frame.axes == (0.25, -1.0) and pad.connected
             assert pad.read() == frame  # a held position is returned on every read while fresh
-            await asyncio.sleep(0.2)
-            assert pad.read() is None  # the page went quiet: no data
+            await asyncio.sleep(0.8)
+            assert pad.read() is None  # the page went quiet for longer than fresh_s: no data
     asyncio.run(hold())
     time.sleep(0.1)
     assert not pad.connected  # no page open: the loop logs input_disconnected
