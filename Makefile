@@ -107,7 +107,11 @@ endef
 MODELS := robots/lila_panda_bullet/models
 DEMOS := build/models
 CANDIDATES ?= 5
+# the bundled models and the study's seeds are driven by lila and nolang: a recipe of tool-space decoders has none
+BUNDLED_RECIPE = @test "$(RECIPE)" != paper-tool || { echo "make $@: RECIPE=paper-tool's decoders are driven by \
+  lila-tool / nolang-tool, not by the lila / nolang the bundled models and study seeds serve; use make recipe-seeds" >&2; exit 2; }
 models: $(VENV)/.installed
+	$(BUNDLED_RECIPE)
 	@test $(CANDIDATES) -ge 2 || { echo "make models: CANDIDATES=$(CANDIDATES): give 2 or more (they are ranked)" >&2; exit 2; }
 	@start=$$(date +%s); set -e; \
 	rm -rf $(DEMOS); \
@@ -137,6 +141,7 @@ models: $(VENV)/.installed
 SEEDS ?= 1
 SEED_DIR ?= build/model-seeds
 model-seeds: $(VENV)/.installed
+	$(BUNDLED_RECIPE)
 	@set -e; for k in $$(seq 1 $$(( $(SEEDS) - 1 ))); do \
 	  start=$$(date +%s); dir=$(SEED_DIR)/seed-$$k; rm -rf $$dir; seed=$$(( $(CANDIDATES) + k - 1 )); \
 	  $(VENV)/bin/lila demos --scene breakfast --per-task 15 --seed $$seed $(LILA_DEMOS) --out $$dir/demos-lila; \

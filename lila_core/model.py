@@ -13,14 +13,14 @@ from typing import Any, Protocol
 import numpy as np
 
 from .bank import ExemplarBank
+from .errors import LilaError
 
 
 class LatentActionModel(ABC):
     """A decoder ``(state, z, embedding) -> joint velocities (rad/s)``; batched, numpy in and out."""
 
-    #: what ``decode`` returns: ``"joint_velocity"`` (B×state_dim, rad/s), or ``"tool_twist"`` (B×6: the tool's
-    #: linear velocity in m/s, then its angular velocity in rad/s, both in the world frame at the tool), which a
-    #: controller that solves the arm's kinematics turns into joint velocities
+    #: what the model decodes: ``"joint_velocity"`` (``decode``), or ``"tool_twist"`` (``decode_twist``: the tool's
+    #: motion, for a controller that solves the arm's kinematics; its ``decode`` raises ``LilaError``)
     action: str = "joint_velocity"
     state_dim: int
     latent_dim: int  # 0 for a policy that reads no latent input (imitation)
@@ -33,7 +33,7 @@ class LatentActionModel(ABC):
 
     @abstractmethod
     def decode(self, state: np.ndarray, z: np.ndarray, embedding: np.ndarray | None) -> np.ndarray:
-        """Joint velocities in rad/s, B×state_dim (or tool twists, B×6, for a ``"tool_twist"`` model).
+        """Joint velocities in rad/s, B×state_dim.
 
         :param state: B×state_dim joint positions.
         :param z: B×latent_dim latents in the input's own range [-1, 1]; scaling to a training range is the
@@ -41,6 +41,11 @@ class LatentActionModel(ABC):
         :param embedding: one sentence embedding (E) for every row, one per row (B×E), or None for an
             unconditioned model.
         """
+
+    def decode_twist(self, state: np.ndarray, z: np.ndarray, embedding: np.ndarray | None) -> np.ndarray:
+        """For a ``"tool_twist"`` model, whose ``decode`` refuses: the tool's twists, B×6 (linear velocity in m/s,
+        then angular velocity in rad/s, both in the world frame at the tool), from ``decode``'s arguments."""
+        raise LilaError(f"a {self.action} model decodes no tool twist")
 
 
 @dataclass(frozen=True)

@@ -7,6 +7,7 @@ Every other field belongs to that architecture. Folders written by ``lila train`
 from __future__ import annotations
 
 import json
+import logging
 import math
 from dataclasses import dataclass
 from pathlib import Path
@@ -22,6 +23,9 @@ from .model import LatentActionModel
 
 if TYPE_CHECKING:
     from .plugins import Registry
+    from .robot import RobotBackend
+
+log = logging.getLogger("lila.model")
 
 FORMAT = "lila-model/1"
 TRAINED_FIELDS = ("arch", "state_dim", "latent_dim", "hidden_dim", "embedding_dim", "state_mean", "state_std",
@@ -64,6 +68,31 @@ def load_model(folder: Path, registry: Registry | None = None, where: str = "con
         raise LilaError(f"{folder}: the {meta['arch']!r} plugin returned no LatentActionModel "
                         f"(missing {', '.join(missing)})")
     return model
+
+
+def fit_to_arm(model: LatentActionModel, robot: RobotBackend, folder: Path, force: bool,
+               where: str = "controller.model") -> None:
+    """Refuse ``model`` on ``robot`` unless it drives the robot's joints inside the limits it was recorded with
+    (``LatentActionModel.joint_range``); ``force`` drives a model of other limits anyway, with a warning."""
+    if robot.dof != model.state_dim:
+        raise LilaError(f"the model in {folder} drives {model.state_dim} joints, the robot has {robot.dof}")
+    recorded = model.joint_range
+    if recorded is None:
+        return
+    limits = robot.limits()
+    off = [j for j in range(robot.dof) if abs(recorded[0][j] - limits.q_min[j]) > 1e-3
+           or abs(recorded[1][j] - limits.q_max[j]) > 1e-3]
+    if not off:
+        return
+    j = off[0]
+    why = (f"the model in {folder} was recorded on an arm whose joint limits differ from this robot's (joint "
+           f"{j + 1}: [{recorded[0][j]:.4f}, {recorded[1][j]:.4f}] there, [{limits.q_min[j]:.4f}, "
+           f"{limits.q_max[j]:.4f}] here; {len(off)} joint(s) differ): its motions were learned inside the other "
+           "arm's range")
+    if not force:
+        raise ConfigError(f"{where}: {why}. Record demonstrations on this arm and train a model for it, or set "
+                          f"{where.rsplit('.', 1)[0]}.force=true to drive it anyway")
+    log.warning("%s; driven anyway (%s.force)", why, where.rsplit(".", 1)[0])
 
 
 @dataclass

@@ -35,8 +35,11 @@ def test_cross_session_reaches_its_goal(cli, tmp_path):
     assert SUMMARY_FIELDS <= set(summary)
     assert summary["task"] == "right" and summary["subtasks"] == {"complete": True}
     steps = read_steps(tmp_path / "s")
-    # 4 s of real time at 20 Hz: 80 steps, or one or two fewer when a loaded machine stalls the clock past the end
-    assert len(steps) == summary["steps"] and 78 <= len(steps) <= 80
+    # 4 s of real time at 20 Hz: 80 steps. A loaded machine loses one when the first step's one-time work re-anchors
+    # the schedule (excused from the warning), and more only with the loop saying it fell behind
+    n = len(steps)
+    behind = any("falling behind" in w for w in summary["warnings"])
+    assert n == summary["steps"] and (n in (79, 80) or (behind and n >= 76)), (n, summary["warnings"])
     assert all(STEP_FIELDS <= set(s) for s in steps)
     on_disk = json.loads((tmp_path / "s" / "summary.json").read_text())
     assert on_disk["steps"] == summary["steps"] and (tmp_path / "s" / "setup.yaml").exists()

@@ -105,41 +105,101 @@ def test_a_tool_space_model_decodes_opposite_twists_for_opposite_inputs(tool_mod
     assert model.action == "tool_twist" and model.conditioned
     q = np.stack([ds.demos[0].q[5], ds.demos[1].q[20]])
     z = np.array([[0.6, -0.3], [0.2, 0.9]])
-    twist = model.decode(q, z, bank.embeddings[0])
+    twist = model.decode_twist(q, z, bank.embeddings[0])
     assert twist.shape == (2, 6) and np.all(np.isfinite(twist)) and np.abs(twist).max() > 1e-4
-    assert np.allclose(model.decode(q, -z, bank.embeddings[0]), -twist, atol=1e-6)
+    assert np.allclose(model.decode_twist(q, -z, bank.embeddings[0]), -twist, atol=1e-6)
+    with pytest.raises(LilaError, match="decode_twist"):  # the contract's decode is joint velocities: refused
+        model.decode(q, z, bank.embeddings[0])
+
+
+def test_the_twist_is_the_networks_output_in_metres_and_radians_per_second(tool_model):
+    """Each axis back in its own units (tool_std), over the windows' mean span at the data rate, times pace."""
+    from lila_models.runtime import TrainedModel
+
+    from lila_core.modelfolder import read_meta, write_meta
+
+    path, bank, ds = tool_model
+    model = TrainedModel.from_folder(path, "lila-tool")
+    q, z = ds.demos[0].q[5:7], np.array([[0.6, -0.3], [-0.5, 0.4]])
+    with torch.no_grad():
+        e = torch.from_numpy(bank.embeddings[:1].astype(np.float32))
+        raw = model.loaded.net.decode(torch.from_numpy(model.fields.normalise(q)).unsqueeze(0),
+                                      torch.from_numpy(model._latents(z, bank.embeddings[:1])).unsqueeze(0),
+                                      model.loaded.net.films(e)[1])[0].numpy()
+    meta = read_meta(path)
+    std, per_s = np.asarray(meta["tool_std"]), meta["data_hz"] * 2 / (1 + meta["windows"])
+    twist = model.decode_twist(q, z, bank.embeddings[0])
+    assert np.allclose(twist, raw * std * per_s, rtol=1e-5, atol=1e-9)
+    write_meta(path, {**meta, "pace": {"gain": 2.5}})
+    try:
+        paced = TrainedModel.from_folder(path, "lila-tool").decode_twist(q, z, bank.embeddings[0])
+    finally:
+        write_meta(path, meta)
+    assert np.allclose(paced, 2.5 * twist, rtol=1e-5)
+
+
+def _grounded(bank, utterance):  # type: ignore[no-untyped-def]
+    from lila_core import Grounded
+
+    i = bank.utterances.index(utterance)
+    return Grounded(utterance, utterance, bank.embeddings[i], bank.tasks[i], 1.0, True)
 
 
 def test_lila_tool_turns_the_decoded_twist_into_joint_velocities_with_the_qp(panda, tool_model):
     from lila_latent.controller import LearnedConfig, LilaController
-    from lila_latent.tool import LilaToolController, ToolConfig
-
-    from lila_core import Grounded
+    from lila_placo_ee.latent import LatentToolConfig, LilaToolController, NoLangToolController
 
     path, bank, _ = tool_model
-    ctl = LilaToolController(ToolConfig(model=path))
+    ctl = LilaToolController(LatentToolConfig(model=path))
     ctl.setup(panda)
     state = panda.reset(0)
-    grounded = Grounded("sweep it", "sweep it", bank.embeddings[bank.utterances.index("sweep it")], "sweep", 1.0, True)
-    twist = ctl.model.decode(state.q[None], np.array([[0.8, 0.0]]), grounded.embedding)[0]
-    dq = ctl.act(state, InputFrame(axes=(0.8, 0.0)), grounded).joint_velocity
-    moved = panda.jacobian(state.q) @ dq
+    grounded = _grounded(bank, "sweep it")
+    assert not np.any(ctl.act(state, InputFrame(axes=(0.8, 0.0)), None).joint_velocity)  # no instruction: still
+    twist = ctl.model.decode_twist(state.q[None], np.array([[0.8, 0.0]]), grounded.embedding)[0]
+    command = ctl.act(state, InputFrame(axes=(0.8, 0.0)), grounded)
+    moved = panda.jacobian(state.q) @ command.joint_velocity
     cos = float(moved[:3] @ twist[:3] / (np.linalg.norm(moved[:3]) * np.linalg.norm(twist[:3])))
     assert cos > 0.98 and 0.8 < np.linalg.norm(moved[:3]) / np.linalg.norm(twist[:3]) < 1.2
+    assert np.allclose(command.ee_twist, twist)
     batch = ctl.preview_many(state, [InputFrame(axes=(0.8, 0.0)), InputFrame(axes=(0.0, 0.0))], grounded)
-    assert np.allclose(batch[0].joint_velocity, dq, atol=1e-9) and not np.any(batch[1].joint_velocity)
+    assert np.allclose(batch[0].joint_velocity, command.joint_velocity, atol=1e-9)
+    assert not np.any(batch[1].joint_velocity)
+    fast = LilaToolController(LatentToolConfig(model=path, speed=1.5))
+    fast.setup(panda)
+    assert np.allclose(fast.act(state, InputFrame(axes=(0.8, 0.0)), grounded).ee_twist, 1.5 * twist)
     with pytest.raises(ConfigError, match="lila-tool"):
         LilaController(LearnedConfig(model=path))
+    with pytest.raises(ConfigError, match="drive it with --controller lila-tool"):
+        NoLangToolController(LatentToolConfig(model=path))
 
 
-def test_the_tool_controllers_refuse_a_joint_space_model(tmp_path):
-    from lila_latent.tool import LilaToolController, ToolConfig
+def test_the_tool_controllers_refuse_a_joint_space_model_and_a_halt_above_the_slow_down(tmp_path):
+    from lila_placo_ee.latent import LatentToolConfig, LilaToolController
+    from pydantic import ValidationError
     from test_models import train_small
 
     trained, bank, ds = train_small(arch="lila-odd", latent=2)
     path = folder.save(trained, bank, ds.data_hz, tmp_path / "lila-odd", ds.tasks)
-    with pytest.raises(ConfigError, match="--controller lila or nolang"):
-        LilaToolController(ToolConfig(model=path))
+    with pytest.raises(ConfigError, match="not the tool's motion"):
+        LilaToolController(LatentToolConfig(model=path))
+    with pytest.raises(ValidationError, match="slows before it halts"):
+        LatentToolConfig(model=path, slow_manipulability=0.01, halt_manipulability=0.02)
+
+
+def test_the_speed_multiplies_a_joint_space_models_velocities(tmp_path):
+    from lila_latent.controller import LearnedConfig, NoLangController
+    from test_models import train_small
+
+    trained, bank, ds = train_small(arch="nolang-odd", latent=2)
+    path = folder.save(trained, bank, ds.data_hz, tmp_path / "nolang-odd", ds.tasks)
+    q = ds.demos[0].q[5]
+    from lila_core import RobotState
+
+    state = RobotState(q=q, dq=np.zeros(3), ee_pose=np.zeros(7), gripper=0.0, t=0.0)
+    frame = InputFrame(axes=(0.6, -0.2))
+    slow = NoLangController(LearnedConfig(model=path)).act(state, frame, None).joint_velocity
+    fast = NoLangController(LearnedConfig(model=path, speed=2.0)).act(state, frame, None).joint_velocity
+    assert np.abs(slow).max() > 0 and np.allclose(fast, 2.0 * slow)
 
 
 def test_lila_train_asks_for_the_robot_of_a_tool_space_decoder(cli, tmp_path):
@@ -150,3 +210,9 @@ def test_lila_train_asks_for_the_robot_of_a_tool_space_decoder(cli, tmp_path):
     assert res.returncode == 2 and "--robot: only for" in res.stderr
     res = cli("lila", "train", "--data", str(tmp_path), "--threads", "0", "--out", str(tmp_path / "m"))
     assert res.returncode == 2 and "--threads" in res.stderr
+    from test_models import synthetic
+
+    synthetic().save(tmp_path / "three-joints")
+    res = cli("lila", "train", "--data", str(tmp_path / "three-joints"), "--arch", "lila-tool", "--robot",
+              "panda-bullet", "--out", str(tmp_path / "m"))
+    assert res.returncode == 2 and "--robot panda-bullet: it has 7 joints, the demonstrations 3" in res.stderr

@@ -10,30 +10,25 @@ releasing it stops the arm.
 """
 from __future__ import annotations
 
-import logging
 from pathlib import Path
 
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field
 
 from lila_core import Command, ConfigError, Controller, Grounded, InputFrame, LilaError, RobotBackend, RobotState
-from lila_core.modelfolder import load_model
-
-log = logging.getLogger("lila.latent")
+from lila_core.modelfolder import fit_to_arm, load_model
 
 
 class LearnedConfig(BaseModel):
     model_config = ConfigDict(extra="forbid")
     model: Path = Field(description="model folder (`lila train`, or any architecture a plugin registers)")
-    speed: float = Field(1.0, gt=0, le=5, description="multiplies the decoded motion")
+    speed: float = Field(1.0, gt=0, le=5, description="multiplies the decoded joint velocities")
     force: bool = Field(False, description="drive a model recorded on an arm with other joint limits anyway")
 
 
 class LearnedController(Controller):
     #: True: drives a policy (latent_dim 0) by deflection; False: the axes are the latent action
     policy: bool = False
-    #: what this controller's models decode (``LatentActionModel.action``)
-    action: str = "joint_velocity"
 
     def __init__(self, config: LearnedConfig):
         self.config = config
@@ -48,13 +43,12 @@ class LearnedController(Controller):
             want = "a policy with no latent input" if self.policy else "a latent-action decoder (latent_dim >= 1)"
             raise ConfigError(f"controller.model: the {name} controller drives {want}; {config.model} has "
                               f"latent_dim {self.model.latent_dim}")
-        action = getattr(self.model, "action", "joint_velocity")  # declared on LatentActionModel, with its default
-        if action != self.action:
-            kind = "lila-tool or nolang-tool" if action == "tool_twist" else "lila or nolang"
-            raise ConfigError(f"controller.model: {config.model} decodes {action}, not {self.action}; drive it with "
-                              f"--controller {kind}")
+        if self.model.action != "joint_velocity":
+            how = ("drive it with --controller lila-tool or nolang-tool" if self.model.action == "tool_twist"
+                   else "this controller drives joint velocities")
+            raise ConfigError(f"controller.model: {config.model} decodes {self.model.action}; {how}")
         if bool(self.model.conditioned) != self.needs_language and not self.policy:
-            other = ("lila" if self.model.conditioned else "nolang") + ("-tool" if action == "tool_twist" else "")
+            other = "lila" if self.model.conditioned else "nolang"
             raise ConfigError(f"controller.model: {config.model} is {'' if self.model.conditioned else 'not '}"
                               f"language-conditioned; drive it with --controller {other}")
         self.mode = None
@@ -62,24 +56,7 @@ class LearnedController(Controller):
         self.input_axes = self.model.latent_dim or 1
 
     def setup(self, robot: RobotBackend) -> None:
-        if robot.dof != self.model.state_dim:
-            raise LilaError(f"the model in {self.config.model} drives {self.model.state_dim} joints, the robot "
-                            f"has {robot.dof}")
-        recorded = getattr(self.model, "joint_range", None)
-        if recorded is not None:
-            limits = robot.limits()
-            off = [j for j in range(robot.dof) if abs(recorded[0][j] - limits.q_min[j]) > 1e-3
-                   or abs(recorded[1][j] - limits.q_max[j]) > 1e-3]
-            if off:
-                j = off[0]
-                why = (f"the model in {self.config.model} was recorded on an arm whose joint limits differ from "
-                       f"this robot's (joint {j + 1}: [{recorded[0][j]:.4f}, {recorded[1][j]:.4f}] there, "
-                       f"[{limits.q_min[j]:.4f}, {limits.q_max[j]:.4f}] here; {len(off)} joint(s) differ): its "
-                       "motions were learned inside the other arm's range")
-                if not self.config.force:
-                    raise ConfigError(f"controller.model: {why}. Record demonstrations on this arm and train "
-                                      "a model for it, or set controller.force=true to drive it anyway")
-                log.warning("%s; driven anyway (controller.force)", why)
+        fit_to_arm(self.model, robot, self.config.model, self.config.force)
 
     def _embedding(self, grounded: Grounded | None) -> np.ndarray | None:
         if not self.model.conditioned:
@@ -98,14 +75,9 @@ class LearnedController(Controller):
         q = np.asarray(q, dtype=np.float32)
         states = q if q.ndim == 2 else np.repeat(q[None], b, axis=0)
         v = np.asarray(self.model.decode(states, z, embedding), dtype=np.float64)
-        width = self.model.state_dim if self.action == "joint_velocity" else 6
-        if v.shape != (b, width):
-            raise LilaError(f"the model returned {self.action} of shape {v.shape}, expected {(b, width)}")
-        return self._joints(states, v * self.config.speed)
-
-    def _joints(self, states: np.ndarray, decoded: np.ndarray) -> np.ndarray:
-        """Joint velocities from what the model decoded: the same, for a model of joint velocities."""
-        return decoded
+        if v.shape != (b, self.model.state_dim):
+            raise LilaError(f"the model returned velocities of shape {v.shape}, expected {(b, self.model.state_dim)}")
+        return v * self.config.speed
 
     def preview(self, state: RobotState, frame: InputFrame, grounded: Grounded | None) -> Command:
         dof = self.model.state_dim

@@ -11,7 +11,7 @@ It knows the arm only through ``RobotBackend``: the URDF of ``robot.description(
 from __future__ import annotations
 
 import numpy as np
-from pydantic import BaseModel, ConfigDict, Field
+from pydantic import BaseModel, ConfigDict, Field, model_validator
 
 from lila_core import Command, Controller, Grounded, InputFrame, LilaError, RobotBackend, RobotState
 
@@ -21,12 +21,24 @@ MODES = (("x", "y"), ("z", "roll"), ("pitch", "yaw"))
 AXIS = {"x": 0, "y": 1, "z": 2, "roll": 3, "pitch": 4, "yaw": 5}
 
 
-class EndEffConfig(BaseModel):
+class Singularity(BaseModel):
+    """Where a twist is slowed and halted near a singularity (``TwistSolver``)."""
+
     model_config = ConfigDict(extra="forbid")
-    linear_speed: float = Field(0.15, gt=0, le=0.25, description="m/s at full deflection")
-    angular_speed: float = Field(0.5, gt=0, le=1.0, description="rad/s at full deflection")
     slow_manipulability: float = Field(0.04, gt=0, description="below this manipulability, slow down")
     halt_manipulability: float = Field(0.01, gt=0, description="below this, refuse to move further in")
+
+    @model_validator(mode="after")
+    def _slow_above_halt(self) -> Singularity:
+        if self.slow_manipulability <= self.halt_manipulability:
+            raise ValueError(f"slow_manipulability ({self.slow_manipulability:g}) must be above "
+                             f"halt_manipulability ({self.halt_manipulability:g}): the arm slows before it halts")
+        return self
+
+
+class EndEffConfig(Singularity):
+    linear_speed: float = Field(0.15, gt=0, le=0.25, description="m/s at full deflection")
+    angular_speed: float = Field(0.5, gt=0, le=1.0, description="rad/s at full deflection")
 
 
 def manipulability(jac: np.ndarray) -> float:
@@ -35,17 +47,18 @@ def manipulability(jac: np.ndarray) -> float:
 
 class TwistSolver:
     """A tool twist to joint velocities: one QP step of the arm's placo model toward the tool moved by twist × dt,
-    slowed below ``slow`` manipulability and halted below ``halt``. Shared by every controller whose command is
-    the tool's motion (``endeff``, and the latent controllers of tool-space decoders)."""
+    slowed and halted near a singularity (``Singularity``). Shared by this plugin's controllers, whose command is
+    the tool's motion: ``endeff`` and ``lila-tool`` / ``nolang-tool`` (``latent.py``)."""
 
-    def __init__(self, robot: RobotBackend, who: str, slow: float, halt: float):
+    def __init__(self, robot: RobotBackend, who: str, singularity: Singularity):
         description = robot.description()
         if description is None or robot.jacobian(np.zeros(robot.dof)) is None:
             raise LilaError(f"the {who} controller needs a robot with a kinematic description and a Jacobian; "
                             f"{type(robot).__name__} has none")
         if len(description.joints) != robot.dof:
             raise LilaError(f"the robot's description names {len(description.joints)} joints, it drives {robot.dof}")
-        self.robot, self.slow, self.halt = robot, slow, halt
+        self.robot = robot
+        self.slow, self.halt = singularity.slow_manipulability, singularity.halt_manipulability
         self.period = 1.0 / robot.control_hz
         self.arm = PlacoArm(description, self.period)
 
@@ -84,8 +97,7 @@ class EndEffController(Controller):
         self.mode = "x-y"
 
     def setup(self, robot: RobotBackend) -> None:
-        c = self.config
-        self.solver = TwistSolver(robot, "endeff", c.slow_manipulability, c.halt_manipulability)
+        self.solver = TwistSolver(robot, "endeff", self.config)
 
     def reset(self, state: RobotState) -> None:
         self.mode_index, self.mode = 0, "x-y"

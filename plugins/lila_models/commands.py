@@ -3,8 +3,10 @@ from __future__ import annotations
 
 import argparse
 import logging
+from collections.abc import Callable
 from dataclasses import replace
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -15,7 +17,11 @@ from lila_core.plugins import registry
 
 from .banks import dataset_bank, embedding_grounding
 
-BUILTIN = ("lila", "nolang", "imitation", "lila-odd", "nolang-odd", "lila-tool", "nolang-tool")
+if TYPE_CHECKING:
+    from .samples import Kinematics  # torch loads on first use, not when the command is listed
+
+#: the architectures `lila bench train` trains (a tool-space decoder needs a robot's kinematics, which it has not)
+BENCH_ARCHS = ("lila", "nolang", "imitation", "lila-odd", "nolang-odd")
 
 log = logging.getLogger("lila.train")
 REPORT = ("train_loss", "val_loss", "epochs", "samples_per_epoch", "seconds", "samples_per_s")
@@ -66,16 +72,26 @@ def at_rate(dataset: Dataset, hz: float) -> Dataset:
     return replace(dataset, demos=demos, data_hz=dataset.data_hz / k)
 
 
-def kinematics_of(robot_name: str):  # type: ignore[no-untyped-def]
-    """The kinematics (``samples.Kinematics``) of an installed robot, for a decoder of the tool's motion, and a
-    function that closes the robot."""
+def kinematics_of(robot_name: str, dataset: Dataset) -> tuple[Kinematics, Callable[[], None]]:
+    """The kinematics of an installed robot, for a decoder of the tool's motion, and a function that closes the
+    robot; a ConfigError when it cannot be the arm the demonstrations were recorded on."""
     from lila_core.assemble import robot_and_scene
 
     robot, _, _ = robot_and_scene(registry(), None, robot_name)
-    if robot.forward(np.zeros(robot.dof)) is None or robot.jacobian(np.zeros(robot.dof)) is None:
+    why = None
+    if robot.dof != dataset.dof:
+        why = f"it has {robot.dof} joints, the demonstrations {dataset.dof}"
+    elif robot.forward(np.zeros(robot.dof)) is None or robot.jacobian(np.zeros(robot.dof)) is None:
+        why = "it has no kinematics (forward and jacobian) to learn the tool's motion with"
+    elif dataset.joint_range is not None:
+        limits = robot.limits()
+        if not (np.allclose(dataset.joint_range[0], limits.q_min, atol=1e-3)
+                and np.allclose(dataset.joint_range[1], limits.q_max, atol=1e-3)):
+            log.warning("--robot %s: its joint limits differ from those the demonstrations were recorded with; "
+                        "its kinematics are used anyway", robot_name)
+    if why is not None:
         robot.close()
-        raise ConfigError(f"--robot {robot_name}: it has no kinematics (forward and jacobian) to learn the tool's "
-                          "motion with")
+        raise ConfigError(f"--robot {robot_name}: {why}")
 
     def kinematics(q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         return np.asarray(robot.forward(q)), np.asarray(robot.jacobian(q))
@@ -107,9 +123,9 @@ def train(args: argparse.Namespace) -> int:
         raise ConfigError(f"--data: {exc}") from None
     if args.data_hz is not None:
         dataset = at_rate(dataset, args.data_hz)
-    bank = dataset_bank(dataset, grounding, args.embedding_model)
-    kinematics, close = kinematics_of(args.robot) if args.robot else (None, lambda: None)
+    kinematics, close = kinematics_of(args.robot, dataset) if args.robot else (None, lambda: None)
     try:
+        bank = dataset_bank(dataset, grounding, args.embedding_model)
         trainer = Trainer(dataset, bank, recipe_from(args), network, kinematics)
     finally:
         close()
@@ -176,7 +192,7 @@ def add(cli) -> None:  # type: ignore[no-untyped-def]
                                   "the per-sample pipeline on the same data for --reference-seconds.")
     b.add_argument("--data", help="dataset or release folder (default: lila-demonstrations-mturk in $LILA_DATA, or in "
                         "data/lila-release/data, the README's clone of the original release)")
-    b.add_argument("--arch", default="lila", choices=BUILTIN)
+    b.add_argument("--arch", default="lila", choices=BENCH_ARCHS)
     b.add_argument("--epochs", type=int, default=20, help="epochs of the vectorised recipe (default: the full 20)")
     b.add_argument("--reference-seconds", type=float, default=30.0,
                    help="time the per-sample pipeline for this long (0 skips it)")

@@ -76,8 +76,20 @@ class TrainedModel(LatentActionModel):
             tasks = tasks * len(z) if len(tasks) == 1 else tasks
         return self.stick.latents(z, tasks)
 
-    @torch.no_grad()
     def decode(self, state: np.ndarray, z: np.ndarray, embedding: np.ndarray | None) -> np.ndarray:
+        if self.action != "joint_velocity":
+            raise LilaError(f"{self.loaded.folder}: a {self.arch} model decodes the tool's motion (decode_twist), "
+                            "not joint velocities")
+        return self._decoded(state, z, embedding)
+
+    def decode_twist(self, state: np.ndarray, z: np.ndarray, embedding: np.ndarray | None) -> np.ndarray:
+        if self.action != "tool_twist":
+            raise LilaError(f"{self.loaded.folder}: a {self.arch} model decodes joint velocities, not the tool's "
+                            "motion")
+        return self._decoded(state, z, embedding)
+
+    @torch.no_grad()
+    def _decoded(self, state: np.ndarray, z: np.ndarray, embedding: np.ndarray | None) -> np.ndarray:
         s = torch.from_numpy(self.fields.normalise(state))
         emb = None if embedding is None else np.atleast_2d(embedding)
         films = self._films(emb)

@@ -28,8 +28,10 @@ def method_for(folder: Path) -> Method:
     if model.latent_dim == 0:
         raise ConfigError(f"MODEL: {folder} is a policy (latent_dim 0): it has no stick input whose control space "
                           "could be measured")
-    tool = "-tool" if getattr(model, "action", "joint_velocity") == "tool_twist" else ""
-    return Method(folder.name, ("lila" if model.conditioned else "nolang") + tool, folder)
+    kinds = {"joint_velocity": "", "tool_twist": "-tool"}  # lila / nolang, or lila-tool / nolang-tool
+    if model.action not in kinds:
+        raise ConfigError(f"MODEL: {folder} decodes {model.action}, which no built-in latent-action controller drives")
+    return Method(folder.name, ("lila" if model.conditioned else "nolang") + kinds[model.action], folder)
 
 
 def run(args: argparse.Namespace) -> int:
