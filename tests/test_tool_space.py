@@ -167,8 +167,10 @@ def test_lila_tool_turns_the_decoded_twist_into_joint_velocities_with_the_qp(pan
     fast = LilaToolController(LatentToolConfig(model=path, speed=1.5))
     fast.setup(panda)
     assert np.allclose(fast.act(state, InputFrame(axes=(0.8, 0.0)), grounded).ee_twist, 1.5 * twist)
-    with pytest.raises(ConfigError, match="lila-tool"):
+    with pytest.raises(ConfigError, match="a tool-space decoder .*; drive it with --controller lila-tool$"):
         LilaController(LearnedConfig(model=path))
+    with pytest.raises(ConfigError, match="none is bundled"):
+        LilaToolController(LatentToolConfig())
     with pytest.raises(ConfigError, match="drive it with --controller lila-tool"):
         NoLangToolController(LatentToolConfig(model=path))
 

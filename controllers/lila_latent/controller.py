@@ -43,10 +43,13 @@ class LearnedController(Controller):
             want = "a policy with no latent input" if self.policy else "a latent-action decoder (latent_dim >= 1)"
             raise ConfigError(f"controller.model: the {name} controller drives {want}; {config.model} has "
                               f"latent_dim {self.model.latent_dim}")
+        if self.model.action == "tool_twist":
+            other = "lila-tool" if self.model.conditioned else "nolang-tool"
+            raise ConfigError(f"controller.model: {config.model} is a tool-space decoder (its output is the tool's "
+                              f"motion, not the joints'); drive it with --controller {other}")
         if self.model.action != "joint_velocity":
-            how = ("drive it with --controller lila-tool or nolang-tool" if self.model.action == "tool_twist"
-                   else "this controller drives joint velocities")
-            raise ConfigError(f"controller.model: {config.model} decodes {self.model.action}; {how}")
+            raise ConfigError(f"controller.model: {config.model} decodes {self.model.action}; this controller "
+                              "drives joint velocities")
         if bool(self.model.conditioned) != self.needs_language and not self.policy:
             other = "lila" if self.model.conditioned else "nolang"
             raise ConfigError(f"controller.model: {config.model} is {'' if self.model.conditioned else 'not '}"

@@ -20,7 +20,8 @@ from .controller import Singularity, TwistSolver
 
 
 class LatentToolConfig(Singularity):
-    model: Path = Field(description="model folder of a tool-space decoder (`lila train --arch lila-tool`)")
+    model: Path | None = Field(None, description="model folder of a tool-space decoder (`lila train --arch "
+                                                 "lila-tool --robot panda-bullet`; none is bundled)")
     speed: float = Field(1.0, gt=0, le=5, description="multiplies the decoded twist")
     force: bool = Field(False, description="drive a model recorded on an arm with other joint limits anyway")
 
@@ -30,13 +31,17 @@ class LatentToolController(Controller):
 
     def __init__(self, config: LatentToolConfig):
         self.config, self.mode = config, None
+        name = "lila-tool" if self.needs_language else "nolang-tool"
+        if config.model is None:
+            raise ConfigError(f"controller.model: required: {name} drives a tool-space decoder, and none is bundled; "
+                              f"train one (lila train --arch {name} --robot panda-bullet) and give --model DIR")
+        self.folder: Path = config.model
         try:
             self.model = load_model(config.model)
         except ConfigError:
             raise
         except LilaError as exc:
             raise ConfigError(f"controller.model: {exc}") from None
-        name = "lila-tool" if self.needs_language else "nolang-tool"
         if self.model.action != "tool_twist":
             raise ConfigError(f"controller.model: {config.model} decodes {self.model.action}, not the tool's motion; "
                               f"{name} drives a tool-space decoder (lila train --arch lila-tool or nolang-tool)")
@@ -49,7 +54,7 @@ class LatentToolController(Controller):
         self.input_axes = self.model.latent_dim
 
     def setup(self, robot: RobotBackend) -> None:
-        fit_to_arm(self.model, robot, self.config.model, self.config.force)
+        fit_to_arm(self.model, robot, self.folder, self.config.force)
         self.solver = TwistSolver(robot, "lila-tool" if self.needs_language else "nolang-tool", self.config)
 
     def _twists(self, states: np.ndarray, frames: list[InputFrame], grounded: Grounded | None) -> np.ndarray:

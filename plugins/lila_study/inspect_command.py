@@ -104,8 +104,8 @@ def add(cli) -> None:  # type: ignore[no-untyped-def]
                     "consistency, scaling, alignment, linearity, and the stick's coverage of the training latents. "
                     "Several models: each, and the mean ± sd over them. See docs/lila.md.")
     p.add_argument("model", metavar="MODEL", nargs="+",
-                   help="a latent-action model folder (lila or nolang); several: each measured, and the mean ± sd "
-                        "over them (e.g. the seeds of one recipe)")
+                   help="a latent-action model folder (driven by lila, nolang, lila-tool or nolang-tool, as it "
+                        "decodes); several: each measured, and the mean ± sd over them (e.g. the seeds of one recipe)")
     p.add_argument("--scene", required=True, help="the scene whose tasks are followed (e.g. breakfast)")
     p.add_argument("--robot", help="robot (default: the scene's own)")
     p.add_argument("--tasks", default="all", help="all, or a comma-separated list of the scene's tasks")

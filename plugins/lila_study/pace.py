@@ -145,7 +145,8 @@ def add(cli) -> None:  # type: ignore[no-untyped-def]
                     "depends on the demonstrations' tasks and style: pace along held-out demonstrations of every "
                     "task, recorded the way the model's own were (make models uses build/models/held-out). See "
                     "docs/lila.md, \"Pace\".")
-    p.add_argument("model", metavar="MODEL", nargs="+", help="latent-action model folders (lila or nolang)")
+    p.add_argument("model", metavar="MODEL", nargs="+",
+                   help="latent-action model folders (lila, nolang, lila-tool or nolang-tool ones)")
     p.add_argument("--scene", required=True, help="the scene the demonstrations were recorded in (e.g. breakfast)")
     p.add_argument("--demos", required=True, metavar="DIR",
                    help="held-out demonstrations (`lila demos`; never the model's own training data)")
