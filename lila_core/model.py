@@ -45,7 +45,7 @@ class LatentActionModel(ABC):
     def decode_twist(self, state: np.ndarray, z: np.ndarray, embedding: np.ndarray | None) -> np.ndarray:
         """For a ``"tool_twist"`` model, whose ``decode`` refuses: the tool's twists, B×6 (linear velocity in m/s,
         then angular velocity in rad/s, both in the world frame at the tool), from ``decode``'s arguments."""
-        raise LilaError(f"a {self.action} model decodes no tool twist")
+        raise LilaError(f"{type(self).__name__} implements no decode_twist (its action: {self.action})")
 
 
 @dataclass(frozen=True)

@@ -182,10 +182,31 @@ def test_the_tool_controllers_refuse_a_joint_space_model_and_a_halt_above_the_sl
 
     trained, bank, ds = train_small(arch="lila-odd", latent=2)
     path = folder.save(trained, bank, ds.data_hz, tmp_path / "lila-odd", ds.tasks)
-    with pytest.raises(ConfigError, match="not the tool's motion"):
+    with pytest.raises(ConfigError, match="decodes joint velocities, not the tool's motion.*--controller lila$"):
         LilaToolController(LatentToolConfig(model=path))
     with pytest.raises(ValidationError, match="slows before it halts"):
         LatentToolConfig(model=path, slow_manipulability=0.01, halt_manipulability=0.02)
+    from lila_placo_ee.controller import EndEffConfig
+
+    with pytest.raises(ValidationError, match="slows before it halts"):  # end-effector control's own, equal
+        EndEffConfig(slow_manipulability=0.02, halt_manipulability=0.02)
+
+
+def test_nolang_tool_moves_without_an_instruction_and_refuses_an_arm_of_other_limits(panda, tmp_path):
+    from lila_placo_ee.latent import LatentToolConfig, NoLangToolController
+
+    trained, bank, ds = train_tool(panda, arch="nolang-tool", epochs=2)
+    path = folder.save(trained, bank, ds.data_hz, tmp_path / "nolang-tool", ds.tasks)
+    ctl = NoLangToolController(LatentToolConfig(model=path))
+    ctl.setup(panda)
+    state = panda.reset(0)
+    command = ctl.act(state, InputFrame(axes=(0.7, -0.4)), None)
+    assert np.linalg.norm(command.joint_velocity) > 1e-3 and np.linalg.norm(command.ee_twist) > 1e-4
+    limits = panda.limits()
+    other = folder.save(trained, bank, ds.data_hz, tmp_path / "other-arm", ds.tasks,
+                        (list(limits.q_min - 0.1), list(limits.q_max)))
+    with pytest.raises(ConfigError, match="joint limits differ"):
+        NoLangToolController(LatentToolConfig(model=other)).setup(panda)
 
 
 def test_the_speed_multiplies_a_joint_space_models_velocities(tmp_path):

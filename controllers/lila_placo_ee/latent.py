@@ -43,8 +43,12 @@ class LatentToolController(Controller):
         except LilaError as exc:
             raise ConfigError(f"controller.model: {exc}") from None
         if self.model.action != "tool_twist":
-            raise ConfigError(f"controller.model: {config.model} decodes {self.model.action}, not the tool's motion; "
-                              f"{name} drives a tool-space decoder (lila train --arch lila-tool or nolang-tool)")
+            other = ("; drive it with --controller " + ("lila" if self.model.conditioned else "nolang")
+                     if self.model.action == "joint_velocity" else "")
+            what = "joint velocities" if self.model.action == "joint_velocity" else self.model.action
+            raise ConfigError(f"controller.model: {config.model} decodes {what}, not "
+                              f"the tool's motion: {name} drives a tool-space decoder (lila train --arch {name})"
+                              f"{other}")
         if self.model.latent_dim < 1:
             raise ConfigError(f"controller.model: {config.model} has no latent input for the stick")
         if bool(self.model.conditioned) != self.needs_language:

@@ -87,8 +87,9 @@ def kinematics_of(robot_name: str, dataset: Dataset) -> tuple[Kinematics, Callab
         limits = robot.limits()
         if not (np.allclose(dataset.joint_range[0], limits.q_min, atol=1e-3)
                 and np.allclose(dataset.joint_range[1], limits.q_max, atol=1e-3)):
-            log.warning("--robot %s: its joint limits differ from those the demonstrations were recorded with; "
-                        "its kinematics are used anyway", robot_name)
+            log.warning("--robot %s: its joint limits differ from those the demonstrations were recorded with; its "
+                        "kinematics are used anyway, and the model keeps the demonstrations' limits (a controller "
+                        "refuses it on this robot unless controller.force=true)", robot_name)
     if why is not None:
         robot.close()
         raise ConfigError(f"--robot {robot_name}: {why}")
