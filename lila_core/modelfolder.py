@@ -70,6 +70,16 @@ def load_model(folder: Path, registry: Registry | None = None, where: str = "con
     return model
 
 
+def configured_model(folder: Path, where: str = "controller.model") -> LatentActionModel:
+    """``load_model`` for a setup's field: any problem with the folder is a ConfigError naming ``where``."""
+    try:
+        return load_model(folder, where=where)
+    except ConfigError:
+        raise
+    except LilaError as exc:
+        raise ConfigError(f"{where}: {exc}") from None
+
+
 def fit_to_arm(model: LatentActionModel, robot: RobotBackend, folder: Path, force: bool,
                where: str = "controller.model") -> None:
     """Refuse ``model`` on ``robot`` unless it drives the robot's joints inside the limits it was recorded with

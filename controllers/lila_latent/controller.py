@@ -16,7 +16,7 @@ import numpy as np
 from pydantic import BaseModel, ConfigDict, Field
 
 from lila_core import Command, ConfigError, Controller, Grounded, InputFrame, LilaError, RobotBackend, RobotState
-from lila_core.modelfolder import fit_to_arm, load_model
+from lila_core.modelfolder import configured_model, fit_to_arm
 
 
 class LearnedConfig(BaseModel):
@@ -32,12 +32,7 @@ class LearnedController(Controller):
 
     def __init__(self, config: LearnedConfig):
         self.config = config
-        try:
-            self.model = load_model(config.model)
-        except ConfigError:
-            raise
-        except LilaError as exc:
-            raise ConfigError(f"controller.model: {exc}") from None
+        self.model = configured_model(config.model)
         name = type(self).__name__.removesuffix("Controller").lower()
         if self.policy != (self.model.latent_dim == 0):
             want = "a policy with no latent input" if self.policy else "a latent-action decoder (latent_dim >= 1)"

@@ -14,7 +14,7 @@ import numpy as np
 from pydantic import Field
 
 from lila_core import Command, ConfigError, Controller, Grounded, InputFrame, LilaError, RobotBackend, RobotState
-from lila_core.modelfolder import fit_to_arm, load_model
+from lila_core.modelfolder import configured_model, fit_to_arm
 
 from .controller import Singularity, TwistSolver
 
@@ -36,12 +36,7 @@ class LatentToolController(Controller):
             raise ConfigError(f"controller.model: required: {name} drives a tool-space decoder, and none is bundled; "
                               f"train one (lila train --arch {name} --robot panda-bullet) and give --model DIR")
         self.folder: Path = config.model
-        try:
-            self.model = load_model(config.model)
-        except ConfigError:
-            raise
-        except LilaError as exc:
-            raise ConfigError(f"controller.model: {exc}") from None
+        self.model = configured_model(config.model)
         if self.model.action != "tool_twist":
             other = ("; drive it with --controller " + ("lila" if self.model.conditioned else "nolang")
                      if self.model.action == "joint_velocity" else "")
