@@ -23,7 +23,7 @@ from .model import LatentActionModel
 
 if TYPE_CHECKING:
     from .plugins import Registry
-    from .robot import RobotBackend
+    from .robot import RobotBackend, RobotLimits
 
 log = logging.getLogger("lila.model")
 
@@ -80,6 +80,12 @@ def configured_model(folder: Path, where: str = "controller.model") -> LatentAct
         raise ConfigError(f"{where}: {exc}") from None
 
 
+def joints_off(recorded: tuple[list[float], list[float]], limits: RobotLimits) -> list[int]:
+    """The joints whose limits differ (by over 1e-3 rad) between a recorded (q_min, q_max) and an arm's."""
+    return [j for j in range(len(limits.q_min)) if abs(recorded[0][j] - limits.q_min[j]) > 1e-3
+            or abs(recorded[1][j] - limits.q_max[j]) > 1e-3]
+
+
 def fit_to_arm(model: LatentActionModel, robot: RobotBackend, folder: Path, force: bool,
                where: str = "controller.model") -> None:
     """Refuse ``model`` on ``robot`` unless it drives the robot's joints inside the limits it was recorded with
@@ -90,8 +96,7 @@ def fit_to_arm(model: LatentActionModel, robot: RobotBackend, folder: Path, forc
     if recorded is None:
         return
     limits = robot.limits()
-    off = [j for j in range(robot.dof) if abs(recorded[0][j] - limits.q_min[j]) > 1e-3
-           or abs(recorded[1][j] - limits.q_max[j]) > 1e-3]
+    off = joints_off(recorded, limits)
     if not off:
         return
     j = off[0]

@@ -76,6 +76,7 @@ def kinematics_of(robot_name: str, dataset: Dataset) -> tuple[Kinematics, Callab
     """The kinematics of an installed robot, for a decoder of the tool's motion, and a function that closes the
     robot; a ConfigError when it cannot be the arm the demonstrations were recorded on."""
     from lila_core.assemble import robot_and_scene
+    from lila_core.modelfolder import joints_off
 
     robot, _, _ = robot_and_scene(registry(), None, robot_name)
     why = None
@@ -83,13 +84,10 @@ def kinematics_of(robot_name: str, dataset: Dataset) -> tuple[Kinematics, Callab
         why = f"it has {robot.dof} joints, the demonstrations {dataset.dof}"
     elif robot.forward(np.zeros(robot.dof)) is None or robot.jacobian(np.zeros(robot.dof)) is None:
         why = "it has no kinematics (forward and jacobian) to learn the tool's motion with"
-    elif dataset.joint_range is not None:
-        limits = robot.limits()
-        if not (np.allclose(dataset.joint_range[0], limits.q_min, atol=1e-3)
-                and np.allclose(dataset.joint_range[1], limits.q_max, atol=1e-3)):
-            log.warning("--robot %s: its joint limits differ from those the demonstrations were recorded with; its "
-                        "kinematics are used anyway, and the model keeps the demonstrations' limits (a controller "
-                        "refuses it on this robot unless controller.force=true)", robot_name)
+    elif dataset.joint_range is not None and joints_off(dataset.joint_range, robot.limits()):
+        log.warning("--robot %s: its joint limits differ from those the demonstrations were recorded with; its "
+                    "kinematics are used anyway, and the model keeps the demonstrations' limits (a controller "
+                    "refuses it on this robot unless controller.force=true)", robot_name)
     if why is not None:
         robot.close()
         raise ConfigError(f"--robot {robot_name}: {why}")
