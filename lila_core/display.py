@@ -98,15 +98,13 @@ MAX_INSTRUCTION = 300
 
 
 class TerminalPrompt:
-    """The terminal's one rewritten line, shared: an input device that reads the terminal sets ``typing`` (the
-    instruction a person is typing, as it should be shown) while they type, and a display that rewrites a
-    status line on the same terminal shows that instead of its status until it is None again."""
+    """The terminal's one rewritten line, shared: the display that rewrites a status line on the terminal
+    (``Display.status_line``) hands one to the device that reads that terminal (``InputDevice.reads_terminal``,
+    through ``from_display``); the device sets ``typing`` (the instruction a person is typing, as it should be
+    shown) while they type, and the display shows that instead of its status until it is None again."""
 
-    typing: str | None = None
-
-
-#: the session's terminal (there is one per process)
-TERMINAL = TerminalPrompt()
+    def __init__(self) -> None:
+        self.typing: str | None = None
 
 
 #: why a session ended (``summary.json``'s ``ended_by``), in a person's words
@@ -221,8 +219,9 @@ class Display(ABC):
         """The session is over; release what ``start`` acquired. Called once, also after errors."""
 
     def for_device(self) -> Any:
-        """What an input device whose frames come from this display (its ``needs_display`` names it) is handed
-        once the display started, before the device opens (``InputDevice.from_display``); None: nothing."""
+        """What an input device whose frames come from this display (its ``needs_display`` names it), or, from
+        the ``status_line`` display, the device that reads the same terminal, is handed once the display started,
+        before the device opens (``InputDevice.from_display``); None: nothing."""
         return None
 
 

@@ -249,6 +249,10 @@ def run_session(setup: Setup) -> tuple[dict[str, Any], Path]:
                 hub.open()  # a page that cannot serve stops the session here, before anything moves
             if device.needs_display is not None and (source := displays.get(device.needs_display)) is not None:
                 device.from_display(source.for_device())  # the page's pad gets the page it reads
+            if device.reads_terminal:  # the keyboard shares the terminal's line with the status line
+                for shown in displays.values():
+                    if shown.status_line:
+                        device.from_display(shown.for_device())
             if controller.needs_language and not s.instruction and not person and not at_page:
                 if _at_terminal(s.fast) and grounding is not None:
                     options.instruction = ask_instruction(grounding)

@@ -139,3 +139,24 @@ def test_typing_an_instruction(pty_keyboard):
     sim.t = 2.0
     os.write(master, b"w")
     assert dev.read().axes == (0.0, 0.4)
+
+
+def test_the_typed_line_is_shared_with_the_status_line(pty_keyboard):
+    """Handed the status line's prompt (``from_display``, as a session hands it), the keyboard sets what is typed
+    there, and clears it when the instruction is sent; anything else handed to it is ignored."""
+    import io
+
+    from lila_terminal.status import StatusLine
+
+    dev, master, _ = pty_keyboard
+    line = StatusLine(stream=io.StringIO())
+    dev.from_display(object())
+    assert dev.prompt is None
+    dev.from_display(line.for_device())
+    dev.attach(Context())
+    os.write(master, b"ipour")
+    dev.read()
+    assert line.prompt.typing == "instruction> pour  (Enter sends, Esc cancels)"
+    os.write(master, b"\r")
+    dev.read()
+    assert line.prompt.typing is None

@@ -26,9 +26,11 @@ from lila_core.session import MemoryLog
 BUNDLED = Path(__file__).resolve().parents[1] / "robots" / "lila_panda_bullet" / "models"
 
 
-def at_terminal(args: list[str], keys: list[tuple[float, bytes]] = (), timeout: float = 90.0) -> tuple[int, str]:
+def at_terminal(args: list[str], keys: list[tuple[float | str, bytes]] = (),
+                timeout: float = 90.0) -> tuple[int, str]:
     """Run ``lila-run ARGS`` with a pseudo-terminal as its stdin and stderr (as a person's shell gives it), type
-    ``keys`` (seconds after the start, bytes) and return (exit status, everything it wrote to the terminal)."""
+    ``keys`` (bytes, each once its time has come: seconds after the start, or once the terminal shows a text) and
+    return (exit status, everything it wrote to the terminal)."""
     master, slave = os.openpty()
     env = {k: v for k, v in os.environ.items() if k != "DISPLAY"}  # no display, as on a server or over SSH
     env.update(HF_HUB_OFFLINE="1", MPLBACKEND="Agg")
@@ -39,7 +41,8 @@ def at_terminal(args: list[str], keys: list[tuple[float, bytes]] = (), timeout: 
     try:
         while True:
             now = time.monotonic() - started
-            while pending and pending[0][0] <= now:
+            while pending and (pending[0][0] in out.decode(errors="replace") if isinstance(pending[0][0], str)
+                               else pending[0][0] <= now):
                 os.write(master, pending.pop(0)[1])
             ready, _, _ = select.select([master], [], [], 0.05)
             if ready:
@@ -148,6 +151,22 @@ def test_the_page_is_told_when_the_language_model_is_ready():
     _warm_up(SbertGrounding(SbertConfig(bank=BUNDLED / "lila")), hub)
     assert hub.notices[0].startswith("loading the language model")
     assert hub.notices[-1] == "the language model is ready: say what the arm should do"
+
+
+@pytest.mark.slow
+def test_what_is_typed_at_the_keyboard_stays_on_the_terminal_line(tmp_path):
+    """The session hands the keyboard the status line's shared line: while an instruction is typed, the status
+    line redraws what is typed (every redraw), never its status over it."""
+    typed = "instruction> put the ban  (Enter sends, Esc cancels)"
+    status, said = at_terminal(["--robot", "panda-bullet", "--input", "keyboard", "--ui", "none", "--duration", "3",
+                                "--log", str(tmp_path / "a")],
+                               # Enter at the instruction prompt (asked after the banner): start without one;
+                               # then, once the session runs, the keyboard's i and an instruction half typed
+                               keys=[("i type an instruction", b"\n"), ("no instruction yet", b"iput the ban")])
+    assert status == 0, said
+    # the keyboard writes it once as the keys arrive; the status line, redrawing every 0.25 s, writes it again
+    assert said.count(typed) >= 3, said
+    assert "no instruction yet" not in said.split(typed, 1)[1].split("session over", 1)[0], said
 
 
 @pytest.mark.slow
@@ -289,7 +308,6 @@ def test_the_status_line_gives_way_to_typing_and_log_lines_clear_it_first():
     from lila_terminal.status import StatusLine
 
     from lila_core.cli.common import _LineFormatter
-    from lila_core.display import TERMINAL
 
     class Terminal(io.StringIO):
         def isatty(self) -> bool:
@@ -300,13 +318,11 @@ def test_the_status_line_gives_way_to_typing_and_log_lines_clear_it_first():
     record = {"t": 1.0, "mode": None, "gripper": False, "events": [], "safety": [], "q": [0.0, 0.0]}
     line.step(record)
     assert "no instruction yet" in out.getvalue()
-    try:
-        TERMINAL.typing = "instruction> put the ban"
-        line.step(record)
-        line.step(record)
-        assert out.getvalue().endswith("\r\033[Kinstruction> put the ban")  # the typed line, not the status
-    finally:
-        TERMINAL.typing = None
+    line.for_device().typing = "instruction> put the ban"  # the keyboard, handed the line, types
+    line.step(record)
+    line.step(record)
+    assert out.getvalue().endswith("\r\033[Kinstruction> put the ban")  # the typed line, not the status
+    line.for_device().typing = None
     line.last_draw = 0.0
     line.step({**record, "events": ["speed:slow"]})
     assert "speed: slow\n" in out.getvalue() and "| speed slow |" in out.getvalue().rsplit("\n", 1)[-1]

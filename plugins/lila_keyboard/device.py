@@ -22,7 +22,7 @@ from pydantic import BaseModel, ConfigDict, Field
 
 import lila_core
 from lila_core import InputDevice, InputFrame, LilaError
-from lila_core.display import TERMINAL
+from lila_core.display import TerminalPrompt
 
 from .keys import decode
 
@@ -65,6 +65,7 @@ class KeyboardInput(InputDevice):
         self.config = config
         self.context = None
         self.typing: str | None = None  # the instruction being typed, or None
+        self.prompt: TerminalPrompt | None = None  # the status line's, when one shares this terminal
         self.fd: int | None = None
         self._own_fd = False
         self._saved: list | None = None
@@ -77,19 +78,29 @@ class KeyboardInput(InputDevice):
     def attach(self, context) -> None:  # type: ignore[no-untyped-def]
         self.context = context
 
+    def from_display(self, source: object) -> None:
+        """The status line on this terminal: it shows what is typed instead of the status while it is typed."""
+        if isinstance(source, TerminalPrompt):
+            self.prompt = source
+
+    def _show_typing(self, line: str | None) -> None:
+        if self.prompt is not None:
+            self.prompt.typing = line
+
     def _text(self, data: bytes) -> None:
         """Bytes while typing an instruction: Enter sends it, Esc cancels, Backspace deletes."""
         for b in data:
             if b in (0x0A, 0x0D):
                 text, self.typing = (self.typing or "").strip(), None
-                TERMINAL.typing = None
+                self._show_typing(None)
                 if text and self.context is not None:
                     self.context.submit_instruction(text)
                 sys.stderr.write(f"\r\x1b[Kinstruction> {text}\n")
                 sys.stderr.flush()
                 return
             if b == 0x1B:
-                self.typing = TERMINAL.typing = None
+                self.typing = None
+                self._show_typing(None)
                 sys.stderr.write("\r\x1b[Kinstruction: cancelled\n")
                 sys.stderr.flush()
                 return
@@ -98,8 +109,9 @@ class KeyboardInput(InputDevice):
             elif 0x20 <= b < 0x7F:
                 self.typing = (self.typing or "") + chr(b)
         # the status line shows this while it is set (it would otherwise redraw over what is typed)
-        TERMINAL.typing = f"instruction> {self.typing}  (Enter sends, Esc cancels)"
-        sys.stderr.write(f"\r\x1b[K{TERMINAL.typing}")
+        line = f"instruction> {self.typing}  (Enter sends, Esc cancels)"
+        self._show_typing(line)
+        sys.stderr.write(f"\r\x1b[K{line}")
         sys.stderr.flush()
 
     def open(self) -> None:
@@ -197,7 +209,8 @@ class KeyboardInput(InputDevice):
 
     def close(self) -> None:
         if self.typing is not None:  # a session that ended mid-instruction: the status line is the terminal's
-            self.typing = TERMINAL.typing = None
+            self.typing = None
+            self._show_typing(None)
         if self.fd is None:
             return
         if self._saved is not None:

@@ -16,7 +16,7 @@ import numpy as np
 from pydantic import BaseModel, ConfigDict, Field
 
 from lila_core import Display, DisplaySession
-from lila_core.display import AT_LIMIT, HOLDS, NO_MODES, TERMINAL, GraspCheck, ending, speed_of
+from lila_core.display import AT_LIMIT, HOLDS, NO_MODES, GraspCheck, TerminalPrompt, ending, speed_of
 
 #: the status line's rate is measured over this many of the latest steps (not since the session began, which
 #: counts the loading and the practice before the first step)
@@ -49,6 +49,11 @@ class StatusLine(Display):
         self.speed: str | None = None  # the device's speed setting, once it said one (``speed:NAME`` events)
         self.grasp = GraspCheck()
         self.limit_said: dict[str, float] = {}  # each joint-limit message, when (session time) it was last said
+        self.prompt = TerminalPrompt()  # what the device reading this terminal is typing (for_device)
+
+    def for_device(self) -> TerminalPrompt:
+        """The line this display shares with a device that reads the same terminal (the keyboard)."""
+        return self.prompt
 
     def start(self, session: DisplaySession) -> None:
         self.session = session
@@ -91,7 +96,7 @@ class StatusLine(Display):
         self._holds(record)
         wall = time.perf_counter()
         self.recent.append(wall)
-        typing = TERMINAL.typing
+        typing = self.prompt.typing
         due = wall - self.last_draw >= self.every_s  # (a log line may have cleared the line since)
         if self.live and typing is not None and (due or typing != self.shown):
             self.last_draw = wall  # a person typing at this terminal: their line, not the status
