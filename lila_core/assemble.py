@@ -7,7 +7,7 @@ from .errors import ConfigError
 from .plugins import Registry
 from .robot import RobotBackend, RobotConfig
 from .scene import Scene
-from .setups import build_section
+from .setups import build_section, parse_override
 
 
 def robot_and_scene(registry: Registry, scene_name: str | None, robot_name: str | None,
@@ -37,3 +37,15 @@ def robot_and_scene(registry: Registry, scene_name: str | None, robot_name: str 
             robot.close()
             raise
     return robot, scene, cast(RobotConfig, robot_section.config).control_hz
+
+
+def world_settings(pairs: list[str]) -> dict[str, dict[str, Any]]:
+    """A tool's ``--set robot.KEY=VALUE`` / ``scene.KEY=VALUE``: the robot's and the scene's config for every world
+    it builds (validated when the first one is built)."""
+    out: dict[str, dict[str, Any]] = {"robot": {}, "scene": {}}
+    for text in pairs:
+        path, value = parse_override(text)
+        if path[0] not in out or len(path) != 2 or path[1] == "type":
+            raise ConfigError(f"--set {text!r}: only robot.KEY=VALUE or scene.KEY=VALUE (e.g. scene.randomize=0)")
+        out[path[0]][path[1]] = value
+    return out

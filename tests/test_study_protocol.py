@@ -51,3 +51,29 @@ def test_the_paper_s_practice_covers_the_two_drawn_tasks_in_equal_shares(cli, tm
         assert set(mine[0]["practice_s_by_task"]) == drawn
         assert all(abs(s - 3.0) <= 0.5 for s in mine[0]["practice_s_by_task"].values()), mine[0]
         assert {e["practice_place"] for e in mine} == {0, 1}
+
+
+def test_a_study_s_worlds_set_from_the_command_line(cli, tmp_path):
+    """--set scene.KEY=VALUE builds every world (practice and episodes) with it, for every method alike: the
+    results, the report and plan.json say so, and lila inspect --study lays out the same scene."""
+    from lila_study.inspection import study_scene
+
+    base = ["lila", "study", "--scene", "cross", "--method", "direct", "--users", "2", "--max-seconds", "2",
+            "--user", "practice_s=2", "--workers", "1", "--json"]
+    usual = cli(*base)
+    near = cli(*base, "--set", "scene.distance=0.05", "--out", str(tmp_path / "near"))
+    assert usual.returncode == 0 and near.returncode == 0, usual.stderr + near.stderr
+    # every goal 5 cm from the start, within the 0.1 that counts: complete at once (not so 1 away, the default)
+    got, was = json.loads(near.stdout), json.loads(usual.stdout)
+    assert got["methods"]["direct"]["subtasks"]["complete"] == 1.0
+    assert got["methods"]["direct"]["time_s"] < was["methods"]["direct"]["time_s"]
+    assert got["settings"] == {"robot": {}, "scene": {"distance": 0.05}} and "settings" not in was
+    assert "Worlds set: scene.distance=0.05." in (tmp_path / "near" / "report.md").read_text()
+    assert study_scene(tmp_path / "near") == {"distance": 0.05}
+    again = cli(*base, "--set", "scene.distance=0.05", "--out", str(tmp_path / "near"), "--resume")
+    assert again.returncode == 0 and "read back" in again.stderr.lower(), again.stderr
+    other = cli(*base, "--set", "scene.distance=0.04", "--out", str(tmp_path / "near"), "--resume")
+    assert other.returncode == 2 and "another study" in other.stderr
+    for bad, said in (("scene.radius=-1", "radius"), ("scene.nope=1", "nope"), ("table.radius=1", "only robot.KEY")):
+        res = cli(*base, "--set", bad)
+        assert res.returncode == 2 and said in res.stderr and "Traceback" not in res.stderr, res.stderr

@@ -16,9 +16,8 @@ from tqdm import tqdm
 
 from lila_core import ConfigError
 from lila_core import annotations as ann
-from lila_core.assemble import robot_and_scene
+from lila_core.assemble import robot_and_scene, world_settings
 from lila_core.cli.common import EXIT_OK, EXIT_RUNTIME, load_plugins, print_json, scene_tasks
-from lila_core.setups import parse_override
 
 from .demos import record, replays
 from .person_demos import DEFAULT_CONTROLLER, record_person
@@ -64,17 +63,6 @@ def _attempt(task: str, style: str, seed: int, utterances: list[str], max_s: flo
         robot.close()
 
 
-def settings(pairs: list[str]) -> dict[str, dict]:
-    """``--set robot.KEY=VALUE`` / ``scene.KEY=VALUE``: the robot's and the scene's config for every attempt."""
-    out: dict[str, dict] = {"robot": {}, "scene": {}}
-    for text in pairs:
-        path, value = parse_override(text)
-        if path[0] not in out or len(path) != 2 or path[1] == "type":
-            raise ConfigError(f"--set {text!r}: only robot.KEY=VALUE or scene.KEY=VALUE (e.g. robot.reset_noise=0.1)")
-        out[path[0]][path[1]] = value
-    return out
-
-
 def demos(args: argparse.Namespace) -> int:
     if args.out is None:
         raise ConfigError("--out: required (the dataset folder to write)")
@@ -92,7 +80,7 @@ def demos(args: argparse.Namespace) -> int:
     registry = load_plugins(report=False).registry
     if args.per_task < 1 or args.workers is not None and args.workers < 1:
         raise ConfigError("--per-task and --workers must be ≥ 1")
-    configs = settings(args.set)
+    configs = world_settings(args.set)
     robot, scene, hz = robot_and_scene(registry, args.scene, args.robot, configs["robot"], configs["scene"])
     try:
         if scene is None:  # no scene named (an empty --scene)

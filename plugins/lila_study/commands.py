@@ -10,7 +10,7 @@ import time
 from pathlib import Path
 
 from lila_core import ConfigError, Scene
-from lila_core.assemble import robot_and_scene
+from lila_core.assemble import robot_and_scene, world_settings
 from lila_core.cli.common import EXIT_OK, load_plugins, print_json, scene_tasks
 from lila_core.setups import build_section, parse_override
 
@@ -101,7 +101,8 @@ def _run(registry, methods: list[Method], args: argparse.Namespace, user: dict, 
     """One study under one operator: (results, timing, episodes); with ``out`` its files and report there (with
     ``resume``, read back from there when they hold this study already)."""
     started = time.perf_counter()
-    robot, scene, hz = robot_and_scene(registry, args.scene, args.robot)
+    worlds = world_settings(args.set)  # a bad field fails here, building the first world
+    robot, scene, hz = robot_and_scene(registry, args.scene, args.robot, worlds["robot"], worlds["scene"])
     try:
         if scene is None:  # no scene named (an empty --scene)
             raise ConfigError("--scene: required")
@@ -109,7 +110,8 @@ def _run(registry, methods: list[Method], args: argparse.Namespace, user: dict, 
         prepared = [prepare(registry, m, args.scene) for m in methods if m.seed == 0]
         tasks = scene_tasks(scene, args.tasks)
         plan = Plan(args.scene, args.robot, tuple(methods), args.users, args.seed, args.max_seconds,
-                    tuple(sorted(user.items())), tasks, args.protocol)
+                    tuple(sorted(user.items())), tasks, args.protocol, tuple(sorted(worlds["robot"].items())),
+                    tuple(sorted(worlds["scene"].items())))
         preset = str(user.get("preset", "practised"))
         if resume and out is not None and (done := read_back(out, plan, scene.tasks, _operator(preset))) is not None:
             return done
@@ -118,6 +120,8 @@ def _run(registry, methods: list[Method], args: argparse.Namespace, user: dict, 
         result = aggregate(episodes, scene.subtasks, plan.methods)
         result["protocol"] = {"name": args.protocol, "what": PROTOCOLS[args.protocol]}
         result["operator"] = _operator(preset)
+        if worlds["robot"] or worlds["scene"]:  # the worlds were not the defaults: the report says how
+            result["settings"] = worlds
         # how often a controller overran its period depends on the machine's load, never on a command: it goes to
         # timing.json, so that results.json and episodes.jsonl are the same for the same study on any machine
         timing = {"overruns": {label: r.pop("overruns") for label, r in result["methods"].items()},
@@ -239,6 +243,9 @@ def add(cli) -> None:  # type: ignore[no-untyped-def]
                         "the study's states (lila inspect; minutes on one core); later: lila inspect MODEL --study OUT")
     p.add_argument("--user", action="append", default=[], metavar="KEY=VALUE",
                    help="a field of the simulated user, for every method alike (e.g. preset=novice, judge=linear)")
+    p.add_argument("--set", action="append", default=[], metavar="scene.KEY=VALUE",
+                   help="the config of every world's scene or robot, for every method alike (repeatable; e.g. "
+                        "scene.randomize=0: every object at its usual place; robot.dispatch_jitter_s=0.02)")
     p.add_argument("--seed", type=int, default=0, help="the study's seed: layouts and users follow it (default 0)")
     p.add_argument("--max-seconds", type=float, default=60.0,
                    help="longest episode (simulated time; default 60 s: a minute of a person's patience)")

@@ -48,8 +48,10 @@ def run(args: argparse.Namespace) -> int:
     methods = [method_for(f) for f in folders]
     if len({str(f.resolve()) for f in folders}) != len(folders):
         raise ConfigError("MODEL: each model once")
-    # demonstrations are laid out as they were recorded (their --set scene.…); a study's with the scene's defaults
+    # demonstrations are laid out as they were recorded (their --set scene.…), a study's as it ran (its --set)
     setting, demos = inspection.demo_paths(Path(args.demos)) if args.demos else ({}, None)
+    if args.study:
+        setting = inspection.study_scene(Path(args.study))
     robot, scene, hz = robot_and_scene(registry, args.scene, args.robot, scene_config=setting)
     results = {}
     try:

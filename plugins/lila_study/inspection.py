@@ -124,6 +124,15 @@ def save_states(path: Path, episodes) -> None:  # type: ignore[no-untyped-def]
     np.savez_compressed(path, **arrays)
 
 
+def study_scene(folder: Path) -> dict:
+    """The scene config a study folder's worlds were built with (its ``--set scene.…``; none: the defaults)."""
+    try:
+        plan = json.loads((folder / "plan.json").read_text()) if (folder / "plan.json").is_file() else {}
+    except ValueError as exc:
+        raise ConfigError(f"--study: {folder}/plan.json cannot be read ({exc})") from None
+    return dict(plan.get("scene_config") or {})
+
+
 def study_paths(folder: Path, method: str) -> list[tuple[str, int, list[tuple[np.ndarray, bool]]]]:
     """(task, layout seed, path) of every episode of ``method`` in a study folder."""
     if not (folder / "episodes.jsonl").is_file():

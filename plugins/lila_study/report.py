@@ -137,6 +137,9 @@ def write(out: Path, result: dict, episodes, subtasks: tuple[str, ...], command:
     protocol = result.get("protocol") or {"name": "every-task", "what": "every task once"}
     operator = (f"**Operator: {result.get('operator', 'simulated person')}.** Protocol: {protocol['name']} "
                 f"({protocol['what']}).")
+    if worlds := result.get("settings"):  # --set: not the worlds' defaults
+        operator += " Worlds set: " + ", ".join(f"{part}.{k}={v}" for part in ("robot", "scene")
+                                               for k, v in worlds.get(part, {}).items()) + "."
     mhead = ["method", "model", "completion [95 %]", "of"]
     mrows = [[label, k, f"{_fmt(one['complete'], True)} [{_fmt(one['complete_ci95'][0], True)}, "
                         f"{_fmt(one['complete_ci95'][1], True)}]", one["model"]]

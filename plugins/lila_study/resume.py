@@ -34,7 +34,10 @@ def plan_json(plan: Plan) -> dict:
             "methods": [[m.label, m.controller, None if m.model is None else str(Path(m.model).resolve()), m.seed]
                         for m in plan.methods],
             "user_config": [[k, v] for k, v in plan.user_config], "tasks": list(plan.tasks),
-            "protocol": plan.protocol}
+            "protocol": plan.protocol,
+            # only when given: a study with the worlds' defaults reads the same as before they could be set
+            **({"robot_config": dict(plan.robot_config)} if plan.robot_config else {}),
+            **({"scene_config": dict(plan.scene_config)} if plan.scene_config else {})}
 
 
 def _episode(line: dict) -> Episode:

@@ -147,6 +147,9 @@ class Plan:
     user_config: tuple[tuple[str, object], ...] = ()
     tasks: tuple[str, ...] = ()  # empty: all of the scene's
     protocol: str = "every-task"  # one of PROTOCOLS
+    #: ``--set robot.KEY=VALUE`` / ``scene.KEY=VALUE``: every world's robot and scene config (sorted items)
+    robot_config: tuple[tuple[str, object], ...] = ()
+    scene_config: tuple[tuple[str, object], ...] = ()
 
 
 #: how a study's episodes are chosen, by name: what each user does with each method after practising it
@@ -206,7 +209,8 @@ def practice(m: int, user: int) -> tuple[dict | None, dict]:
     prepared = prepare(registry, plan.methods[m], plan.scene)  # one controller and grounding for the practice
 
     def world() -> World:  # built once by practise(), which resets it for every attempt
-        robot, scene, _ = robot_and_scene(registry, plan.scene, plan.robot)
+        robot, scene, _ = robot_and_scene(registry, plan.scene, plan.robot, dict(plan.robot_config),
+                                          dict(plan.scene_config))
         assert scene is not None  # a study's plan names its scene (commands._run built it first)
         return World(robot, scene, prepared.controller)
 
@@ -230,7 +234,8 @@ def episode(m: int, user: int, t: int, experience: dict | None = None, trial: in
 
     w = _worker
     plan = w["plan"]
-    robot, scene, hz = robot_and_scene(w["registry"], plan.scene, plan.robot)
+    robot, scene, hz = robot_and_scene(w["registry"], plan.scene, plan.robot, dict(plan.robot_config),
+                                       dict(plan.scene_config))
     try:
         done = _episode(w["registry"], plan, prepare(w["registry"], plan.methods[m], plan.scene), robot, scene, hz,
                         user, t, experience, trial)
