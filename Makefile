@@ -9,9 +9,11 @@ TORCH ?= torch==2.13.0
 
 # quiet on stdout (the steps said on stderr): `make run ARGS=--json` prints the summary alone there, first run too
 $(VENV)/.installed: pyproject.toml
-	@echo "installing into $(VENV)" >&2
+	@echo "installing into $(VENV) (about 5 minutes; pip is quiet meanwhile)" >&2
 	@test -x $(PY) || python3 -m venv $(VENV) >&2
+	@echo "installing $(TORCH) (the CPU build)" >&2
 	@$(PIP) install $(TORCH) >&2
+	@echo "installing the project and its dependencies" >&2
 	@$(PIP) install -e '.[dev]' >&2
 	@touch $@
 

@@ -46,6 +46,7 @@ def world_settings(pairs: list[str]) -> dict[str, dict[str, Any]]:
     for text in pairs:
         path, value = parse_override(text)
         if path[0] not in out or len(path) != 2 or path[1] == "type":
-            raise ConfigError(f"--set {text!r}: only robot.KEY=VALUE or scene.KEY=VALUE (e.g. scene.randomize=0)")
+            raise ConfigError(f"--set {text!r}: only robot.KEY=VALUE or scene.KEY=VALUE (a field of the robot's or "
+                              "the scene's config)")
         out[path[0]][path[1]] = value
     return out

@@ -67,8 +67,9 @@ class InputDevice(ABC):
     def from_display(self, source: Any) -> None:
         """Before ``open``, for a device that ``needs_display``: what that display hands it
         (``Display.for_device``; the web page's pad is handed the page it reads); for a device that
-        ``reads_terminal``, what the status-line display on that terminal hands it (a
-        :class:`lila_core.display.TerminalPrompt`, to show what is being typed). The default keeps nothing."""
+        ``reads_terminal``, the status-line display's :class:`lila_core.display.TerminalPrompt` (to show what is
+        being typed). A device that both needs a display and reads the terminal is handed each: it tells them apart
+        by type. The default keeps nothing."""
 
     def open(self) -> None:
         """Acquire the device. Raise :class:`lila_core.LilaError` with a clear message when it is missing."""

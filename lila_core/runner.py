@@ -11,7 +11,7 @@ from typing import Any, cast
 import yaml
 
 from .controller import Controller
-from .display import NO_MODES, Display, DisplayHub
+from .display import NO_MODES, Display, DisplayHub, TerminalPrompt
 from .errors import ConfigError, LilaError
 from .grounding import Grounding
 from .inputs import InputDevice
@@ -251,8 +251,8 @@ def run_session(setup: Setup) -> tuple[dict[str, Any], Path]:
                 device.from_display(source.for_device())  # the page's pad gets the page it reads
             if device.reads_terminal:  # the keyboard shares the terminal's line with the status line
                 for shown in displays.values():
-                    if shown.status_line:
-                        device.from_display(shown.for_device())
+                    if shown.status_line and isinstance(prompt := shown.for_device(), TerminalPrompt):
+                        device.from_display(prompt)
             if controller.needs_language and not s.instruction and not person and not at_page:
                 if _at_terminal(s.fast) and grounding is not None:
                     options.instruction = ask_instruction(grounding)

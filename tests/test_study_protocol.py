@@ -54,9 +54,10 @@ def test_the_paper_s_practice_covers_the_two_drawn_tasks_in_equal_shares(cli, tm
 
 
 def test_a_study_s_worlds_set_from_the_command_line(cli, tmp_path):
-    """--set scene.KEY=VALUE builds every world (practice and episodes) with it, for every method alike: the
-    results, the report and plan.json say so, and lila inspect --study lays out the same scene."""
-    from lila_study.inspection import study_scene
+    """--set scene.KEY=VALUE builds every episode's world with it, for every method alike: the results, the report
+    and plan.json say so, --resume never mixes another study's worlds in (with plan.json or, for a folder written
+    before it, by its results), and lila inspect --study reads the study's worlds back."""
+    from lila_study.inspection import study_worlds
 
     base = ["lila", "study", "--scene", "cross", "--method", "direct", "--users", "2", "--max-seconds", "2",
             "--user", "practice_s=2", "--workers", "1", "--json"]
@@ -69,11 +70,36 @@ def test_a_study_s_worlds_set_from_the_command_line(cli, tmp_path):
     assert got["methods"]["direct"]["time_s"] < was["methods"]["direct"]["time_s"]
     assert got["settings"] == {"robot": {}, "scene": {"distance": 0.05}} and "settings" not in was
     assert "Worlds set: scene.distance=0.05." in (tmp_path / "near" / "report.md").read_text()
-    assert study_scene(tmp_path / "near") == {"distance": 0.05}
+    assert study_worlds(tmp_path / "near") == {"robot": {}, "scene": {"distance": 0.05}}
+    assert study_worlds(tmp_path / "nothing-here") == {"robot": {}, "scene": {}}
     again = cli(*base, "--set", "scene.distance=0.05", "--out", str(tmp_path / "near"), "--resume")
     assert again.returncode == 0 and "read back" in again.stderr.lower(), again.stderr
     other = cli(*base, "--set", "scene.distance=0.04", "--out", str(tmp_path / "near"), "--resume")
-    assert other.returncode == 2 and "another study" in other.stderr
+    assert other.returncode == 2 and "another study" in other.stderr and "in: scene_config" in other.stderr
+    (tmp_path / "near" / "plan.json").unlink()  # as a folder written before plan.json existed
+    for sets, status in (([], 2), (["--set", "scene.distance=0.04"], 2), (["--set", "scene.distance=0.05"], 0)):
+        res = cli(*base, *sets, "--out", str(tmp_path / "near"), "--resume")
+        assert res.returncode == status and ("other worlds" in res.stderr) == (status == 2), res.stderr
     for bad, said in (("scene.radius=-1", "radius"), ("scene.nope=1", "nope"), ("table.radius=1", "only robot.KEY")):
         res = cli(*base, "--set", bad)
         assert res.returncode == 2 and said in res.stderr and "Traceback" not in res.stderr, res.stderr
+
+
+def test_practice_builds_its_worlds_from_the_study_s_settings():
+    """A study's practice (as its episodes) builds every world with the plan's --set: a robot field set out of
+    range fails the practice's own world, naming the field."""
+    import dataclasses
+
+    import pytest
+    from lila_study.study import _start, practice
+
+    from lila_core import ConfigError
+
+    plan = Plan(scene="cross", robot=None, methods=(Method.parse("direct"),), users=1, seed=0, max_s=2.0,
+                user_config=(("practice_s", 2.0),), tasks=("up",), robot_config=(("max_speed", -1.0),))
+    _start(plan)
+    with pytest.raises(ConfigError, match="max_speed"):
+        practice(0, 0)
+    _start(dataclasses.replace(plan, robot_config=(("max_speed", 2.0),)))
+    _, done = practice(0, 0)
+    assert done["practice_s_by_task"]  # it practised, in a world of the set robot

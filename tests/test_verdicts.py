@@ -78,7 +78,7 @@ def test_lila_study_persons_writes_each_operator_and_the_verdicts_and_resumes(cl
     assert same.returncode == 0 and same.stderr.count(": read back") == 2, same.stderr
     assert json.loads(same.stdout)["verdicts"] == out["verdicts"]
     longer = cli(*study, "--resume", "--max-seconds", "2")
-    assert longer.returncode == 2 and "plan.json differs" in longer.stderr
+    assert longer.returncode == 2 and "plan.json differs" in longer.stderr and "in: max_s" in longer.stderr
     # stopped during the oracle's study, and the practised one from before plan.json: --resume runs the oracle only
     (tmp_path / "oracle" / "results.json").unlink()
     (tmp_path / "practised" / "plan.json").unlink()

@@ -125,8 +125,8 @@ class KeyboardInput(InputDevice):
             self.fd = sys.stdin.fileno()
         if not os.isatty(self.fd):
             self.close()
-            raise LilaError("keyboard: input is not a terminal; run lila-run in a terminal (SSH works), "
-                            "or use --input replay --set input.path=FILE")
+            raise LilaError("keyboard: input is not a terminal; run lila-run in a terminal (SSH works), or use "
+                            "--input web (the operator's page in a browser) or --input replay --set input.path=FILE")
         self._saved = termios.tcgetattr(self.fd)
         tty.setcbreak(self.fd)  # keys arrive one by one, no echo; Ctrl-C still interrupts
         attrs = termios.tcgetattr(self.fd)

@@ -15,7 +15,7 @@ from lila_core.cli.common import EXIT_OK, load_plugins, print_json, scene_tasks
 from lila_core.setups import build_section, parse_override
 
 from .operators import simulated_person
-from .resume import plan_json, read_back
+from .resume import plan_json, read_back, settings
 from .study import PROTOCOLS, Method, Plan, aggregate, prepare, run_study, trials
 
 log = logging.getLogger("lila.study")
@@ -120,8 +120,8 @@ def _run(registry, methods: list[Method], args: argparse.Namespace, user: dict, 
         result = aggregate(episodes, scene.subtasks, plan.methods)
         result["protocol"] = {"name": args.protocol, "what": PROTOCOLS[args.protocol]}
         result["operator"] = _operator(preset)
-        if worlds["robot"] or worlds["scene"]:  # the worlds were not the defaults: the report says how
-            result["settings"] = worlds
+        if (worlds_set := settings(plan)) is not None:  # the worlds were not the defaults: the report says how
+            result["settings"] = worlds_set
         # how often a controller overran its period depends on the machine's load, never on a command: it goes to
         # timing.json, so that results.json and episodes.jsonl are the same for the same study on any machine
         timing = {"overruns": {label: r.pop("overruns") for label, r in result["methods"].items()},

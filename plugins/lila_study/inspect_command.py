@@ -50,9 +50,8 @@ def run(args: argparse.Namespace) -> int:
         raise ConfigError("MODEL: each model once")
     # demonstrations are laid out as they were recorded (their --set scene.…), a study's as it ran (its --set)
     setting, demos = inspection.demo_paths(Path(args.demos)) if args.demos else ({}, None)
-    if args.study:
-        setting = inspection.study_scene(Path(args.study))
-    robot, scene, hz = robot_and_scene(registry, args.scene, args.robot, scene_config=setting)
+    worlds = inspection.study_worlds(Path(args.study)) if args.study else {"robot": {}, "scene": setting}
+    robot, scene, hz = robot_and_scene(registry, args.scene, args.robot, worlds["robot"], worlds["scene"])
     results = {}
     try:
         if scene is None:  # no scene named (an empty --scene)

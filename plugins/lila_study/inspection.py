@@ -124,13 +124,15 @@ def save_states(path: Path, episodes) -> None:  # type: ignore[no-untyped-def]
     np.savez_compressed(path, **arrays)
 
 
-def study_scene(folder: Path) -> dict:
-    """The scene config a study folder's worlds were built with (its ``--set scene.…``; none: the defaults)."""
+def study_worlds(folder: Path) -> dict[str, dict]:
+    """The robot and scene config a study folder's worlds were built with (its ``--set``, as results.json keeps
+    it: written before the report, so a study whose report failed says it too); none set: the defaults."""
     try:
-        plan = json.loads((folder / "plan.json").read_text()) if (folder / "plan.json").is_file() else {}
-    except ValueError as exc:
-        raise ConfigError(f"--study: {folder}/plan.json cannot be read ({exc})") from None
-    return dict(plan.get("scene_config") or {})
+        result = json.loads((folder / "results.json").read_text()) if (folder / "results.json").is_file() else {}
+        worlds = (result.get("settings") if isinstance(result, dict) else None) or {}
+        return {"robot": dict(worlds.get("robot") or {}), "scene": dict(worlds.get("scene") or {})}
+    except (ValueError, TypeError, AttributeError) as exc:
+        raise ConfigError(f"--study: {folder}/results.json cannot be read ({exc})") from None
 
 
 def study_paths(folder: Path, method: str) -> list[tuple[str, int, list[tuple[np.ndarray, bool]]]]:

@@ -127,8 +127,8 @@ def write(out: Path, result: dict, episodes, subtasks: tuple[str, ...], command:
              f"its 95 % Wilson interval. Wilcoxon signed-rank tests pair users (each user's mean over tasks), "
              f"two-sided, Holm-corrected across every comparison; the effect is the matched-pairs rank-biserial "
              f"correlation (positive: {methods[0]} higher). 'No difference shown' is not 'the same'. Controller "
-             f"steps that took longer than a period (simulated time: counted, the command kept): {overruns} "
-             f"(timing.json).")
+             f"steps of the episodes that took longer than a period (simulated time: counted, the command kept; "
+             f"the practice's are not counted): {overruns} (timing.json).")
 
     def table(h, rs):  # type: ignore[no-untyped-def]
         return "\n".join(["| " + " | ".join(h) + " |", "|" + " --- |" * len(h)]

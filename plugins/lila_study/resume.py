@@ -45,6 +45,13 @@ def _episode(line: dict) -> Episode:
     return Episode(**fields, trajectory=np.zeros((0, 3)))
 
 
+def settings(plan: Plan) -> dict | None:
+    """A plan's ``--set`` as results.json keeps it (``settings``), None when its worlds are the defaults."""
+    if not (plan.robot_config or plan.scene_config):
+        return None
+    return {"robot": dict(plan.robot_config), "scene": dict(plan.scene_config)}
+
+
 def read_back(folder: Path, plan: Plan, scene_tasks: Sequence[str],
               operator: str) -> tuple[dict, dict, list[Episode]] | None:
     """The folder's (results, timing, episodes) when it holds this plan's finished study under ``operator``;
@@ -63,10 +70,15 @@ def read_back(folder: Path, plan: Plan, scene_tasks: Sequence[str],
         raise ConfigError(f"--resume: {folder} holds a damaged study ({exc}); remove it to run it again") from None
     if saved is None and "with_report_s" not in timing:
         return None  # stopped before its report was done: run again
-    if saved is not None and saved != plan_json(plan):
-        raise ConfigError(f"--resume: {folder} holds another study (its plan.json differs from this command's)")
+    if saved is not None and saved != (wanted_plan := plan_json(plan)):
+        differ = sorted(k for k in {*saved, *wanted_plan} if saved.get(k) != wanted_plan.get(k))
+        raise ConfigError(f"--resume: {folder} holds another study (its plan.json differs from this command's in: "
+                          f"{', '.join(differ)})")
     if result.get("operator") != operator:
         raise ConfigError(f"--resume: {folder} was run under another operator ({result.get('operator')!r})")
+    if saved is None and result.get("settings") != settings(plan):  # no plan.json: its results say its worlds
+        raise ConfigError(f"--resume: {folder} holds a study on other worlds (--set: {result.get('settings')} "
+                          f"there, {settings(plan)} here)")
     tasks = plan.tasks or tuple(scene_tasks)
     wanted = sorted((m.label, m.seed, user, tasks[t], k,
                      episode_seed(plan.seed, user, list(scene_tasks).index(tasks[t]), k))

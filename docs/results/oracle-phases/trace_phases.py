@@ -27,7 +27,7 @@ OUT = os.environ.get("TRACE_OUT", "phases.jsonl")
 _step, _run = L.ControlLoop._step, L.ControlLoop.run
 
 
-def step(self, *args, **kwargs):
+def step(self: L.ControlLoop, *args: object, **kwargs: object) -> object:
     result = _step(self, *args, **kwargs)
     sc, dev = self.scene, self.device
     if sc is not None and sc.task and hasattr(dev, "phase"):  # the oracle keeps its waypoint's index
@@ -52,7 +52,7 @@ def step(self, *args, **kwargs):
     return result
 
 
-def run(self, *args, **kwargs):
+def run(self: L.ControlLoop, *args: object, **kwargs: object) -> dict:
     summary = _run(self, *args, **kwargs)
     if getattr(self, "_trace", None):
         self._trace["subtasks"] = summary.get("subtasks")
