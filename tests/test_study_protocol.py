@@ -69,7 +69,9 @@ def test_a_study_s_worlds_set_from_the_command_line(cli, tmp_path):
     assert got["methods"]["direct"]["subtasks"]["complete"] == 1.0
     assert got["methods"]["direct"]["time_s"] < was["methods"]["direct"]["time_s"]
     assert got["settings"] == {"robot": {}, "scene": {"distance": 0.05}} and "settings" not in was
-    assert "Worlds set: scene.distance=0.05." in (tmp_path / "near" / "report.md").read_text()
+    report = (tmp_path / "near" / "report.md").read_text()
+    assert "Worlds set: scene.distance=0.05." in report
+    assert "![control-space](control-space.png)" in report  # the study's picture of each control space, linked
     assert study_worlds(tmp_path / "near") == {"robot": {}, "scene": {"distance": 0.05}}
     assert study_worlds(tmp_path / "nothing-here") == {"robot": {}, "scene": {}}
     again = cli(*base, "--set", "scene.distance=0.05", "--out", str(tmp_path / "near"), "--resume")

@@ -157,7 +157,7 @@ def _write(out: Path, args: argparse.Namespace, result: dict, timing: dict, epis
     panels = [(p.method.label, p.controller,
                {t: p.grounding.understand(scene.requests(t)[0]) for t in scene.tasks} if p.grounding else {})
               for p in prepared]
-    plots.control_space(out / "control-space.png", robot, scene, panels, hz)
+    plots.control_space(out / "control-space.png", robot, scene, panels, hz, tasks)
     inspection.save_states(out / "states.npz", episodes)
     inspected = {}
     for p in prepared if args.inspect else []:  # each latent-action model's control space

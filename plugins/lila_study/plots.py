@@ -64,12 +64,15 @@ def trajectories(path: Path, episodes, scene) -> Path:  # type: ignore[no-untype
     return path
 
 
-def control_space(path: Path, robot, scene, panels, control_hz: float, seconds: float = 3.0) -> Path:  # type: ignore[no-untyped-def]
-    """``panels``: (label, controller, {task: Grounded or None}) per method."""
+def control_space(path: Path, robot, scene, panels, control_hz: float, tasks: tuple[str, ...] = (),  # type: ignore[no-untyped-def]
+                  seconds: float = 3.0) -> Path:
+    """``panels``: (label, controller, {task: Grounded or None}) per method; ``tasks``: the study's (default: the
+    scene's)."""
+    tasks = tuple(tasks) or tuple(scene.tasks)
     from lila_core import InputFrame, RobotState
 
     plt = _plt()
-    fig, axes = plt.subplots(1, len(panels), figsize=(4.2 * len(panels), 4.2), squeeze=False)
+    fig, axes = plt.subplots(1, len(panels), figsize=(4.2 * len(panels), 5.0), squeeze=False)
     start = robot.reset(0)
     dt = 1.0 / control_hz
     limits = robot.limits()
@@ -78,12 +81,12 @@ def control_space(path: Path, robot, scene, panels, control_hz: float, seconds: 
         n_axes = controller.input_axes or 2
         holds = [tuple(s * (i == k) for i in range(n_axes)) for k in range(min(n_axes, 2)) for s in (1.0, -1.0)]
         conditioned = bool(controller.needs_language)
-        for t, task in enumerate(scene.tasks):
+        for t, task in enumerate(tasks):
             goals = _goal_points(scene, task)
             if len(goals):
                 ax.plot(goals[-1, 0], goals[-1, 1], "*", color=COLOURS[t % len(COLOURS)] if conditioned else "k",
                         ms=14, mec="k")
-        for t, task in enumerate(scene.tasks if conditioned else scene.tasks[:1]):
+        for t, task in enumerate(tasks if conditioned else tasks[:1]):
             grounded = grounded_by_task.get(task) if conditioned else None
             name = task if conditioned else "any instruction"
             if robot.dof == 2:
@@ -109,13 +112,16 @@ def control_space(path: Path, robot, scene, panels, control_hz: float, seconds: 
                     pts.append(robot.forward(q)[:2])
                 xy = np.asarray(pts)
                 colour = COLOURS[(t if conditioned else h // 2) % len(COLOURS)]
-                ax.plot(xy[:, 0], xy[:, 1], color=colour, lw=2, ls="-" if h % 2 == 0 else "--",
+                ax.plot(xy[:, 0], xy[:, 1], color=colour, lw=2, ls=("-", "--", "-.", ":")[h % 4],
                         label=f"{name}: axis {h // 2 + 1} {'+' if h % 2 == 0 else '−'}")
         ax.set_title(label)
         ax.set_aspect("equal")
-        ax.legend(fontsize=6, loc="lower left")
-    fig.suptitle("Learned control spaces: paths while holding one input from the start")
+        ax.set_xlabel("x (m)" if robot.dof > 2 else "x")
+        ax.set_ylabel("y (m)" if robot.dof > 2 else "y")
+        ax.legend(fontsize=6, loc="upper center", bbox_to_anchor=(0.5, -0.2), ncol=2, frameon=False)
+    fig.suptitle("Learned control spaces from above: the tool's path while one input is held from the start "
+                 "(*: each task's goal)", fontsize=9)
     fig.tight_layout()
-    fig.savefig(path, dpi=110)
+    fig.savefig(path, dpi=110, bbox_inches="tight")  # the legends below the panels, whole
     plt.close(fig)
     return path

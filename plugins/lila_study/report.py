@@ -103,8 +103,9 @@ def write(out: Path, result: dict, episodes, subtasks: tuple[str, ...], command:
     """report.md and report.html; ``inspected``: each latent-action method's control space (lila inspect)."""
     methods = list(result["methods"])
     pictures = [_bars(out / "subtasks.png", result, subtasks), _time_jerk(out / "time-jerk.png", episodes, methods)]
-    if (out / "trajectories.png").is_file():
-        pictures.append(out / "trajectories.png")
+    for drawn in ("trajectories.png", "control-space.png"):  # drawn by the study before its report
+        if (out / drawn).is_file():
+            pictures.append(out / drawn)
     tests = wilcoxon_rows(episodes, methods) if len(methods) > 1 else []
     result["wilcoxon"] = tests
     head = ["method", *subtasks, "time (s)*", "jerk input", "jerk ee", "LDJ ee", "grounding failures", "episodes"]
