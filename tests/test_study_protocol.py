@@ -82,6 +82,9 @@ def test_a_study_s_worlds_set_from_the_command_line(cli, tmp_path):
     for sets, status in (([], 2), (["--set", "scene.distance=0.04"], 2), (["--set", "scene.distance=0.05"], 0)):
         res = cli(*base, *sets, "--out", str(tmp_path / "near"), "--resume")
         assert res.returncode == status and ("other worlds" in res.stderr) == (status == 2), res.stderr
+    (tmp_path / "near" / "plan.json").write_text('[["scene"]]')  # JSON, but not a plan: damaged, said so
+    res = cli(*base, "--set", "scene.distance=0.05", "--out", str(tmp_path / "near"), "--resume")
+    assert res.returncode == 2 and "damaged study" in res.stderr and "Traceback" not in res.stderr, res.stderr
     for bad, said in (("scene.radius=-1", "radius"), ("scene.nope=1", "nope"), ("table.radius=1", "only robot.KEY")):
         res = cli(*base, "--set", bad)
         assert res.returncode == 2 and said in res.stderr and "Traceback" not in res.stderr, res.stderr
@@ -93,15 +96,18 @@ def test_practice_builds_its_worlds_from_the_study_s_settings():
     import dataclasses
 
     import pytest
-    from lila_study.study import _start, practice
+    from lila_study.study import _start, _worker, practice
 
     from lila_core import ConfigError
 
     plan = Plan(scene="cross", robot=None, methods=(Method.parse("direct"),), users=1, seed=0, max_s=2.0,
                 user_config=(("practice_s", 2.0),), tasks=("up",), robot_config=(("max_speed", -1.0),))
-    _start(plan)
-    with pytest.raises(ConfigError, match="max_speed"):
-        practice(0, 0)
-    _start(dataclasses.replace(plan, robot_config=(("max_speed", 2.0),)))
-    _, done = practice(0, 0)
-    assert done["practice_s_by_task"]  # it practised, in a world of the set robot
+    try:
+        _start(plan)
+        with pytest.raises(ConfigError, match="max_speed"):
+            practice(0, 0)
+        _start(dataclasses.replace(plan, robot_config=(("max_speed", 2.0),)))
+        _, done = practice(0, 0)
+        assert done["practice_s_by_task"]  # it practised, in a world of the set robot
+    finally:
+        _worker.clear()  # this process is no study's worker after the test

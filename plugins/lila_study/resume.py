@@ -4,8 +4,8 @@ takes hours, and one that stopped part way should not run its finished persons a
 A folder holds a finished study when it has ``plan.json``, which a study writes last (after its results,
 episodes, report and the report's wall time in ``timing.json``), and that plan is this one. A folder from before
 ``plan.json`` was written counts as finished when its report and the report's wall time are there, and is checked
-on what its episodes show: the same operator, and for every episode the same method, model, user, task, trial and
-seed.
+on what its episodes and results show: the same operator, the same worlds (``--set``, results.json's
+``settings``), and for every episode the same method, model, user, task, trial and seed.
 """
 from __future__ import annotations
 
@@ -63,7 +63,8 @@ def read_back(folder: Path, plan: Plan, scene_tasks: Sequence[str],
         result, timing = json.loads(files[0].read_text()), json.loads(files[2].read_text())
         lines = [json.loads(line) for line in files[1].read_text().splitlines() if line.strip()]
         saved = json.loads((folder / "plan.json").read_text()) if (folder / "plan.json").is_file() else None
-        if not (isinstance(result, dict) and isinstance(timing, dict) and all(isinstance(x, dict) for x in lines)):
+        if not (isinstance(result, dict) and isinstance(timing, dict) and all(isinstance(x, dict) for x in lines)
+                and (saved is None or isinstance(saved, dict))):
             raise ValueError("not the JSON objects a study writes")
         episodes = [_episode(line) for line in lines]
     except (ValueError, TypeError) as exc:
@@ -88,5 +89,5 @@ def read_back(folder: Path, plan: Plan, scene_tasks: Sequence[str],
         raise ConfigError(f"--resume: {folder} holds another study (its {len(found)} episodes are not this "
                           f"command's {len(wanted)}: methods, models, users, tasks and seeds)")
     log.info("%s: read back (%d episodes%s)", folder, len(episodes),
-             "" if saved else "; no plan.json: checked on its episodes and operator")
+             "" if saved else "; no plan.json: checked on its episodes, operator and worlds")
     return result, timing, episodes
