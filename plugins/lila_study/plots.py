@@ -64,11 +64,9 @@ def trajectories(path: Path, episodes, scene) -> Path:  # type: ignore[no-untype
     return path
 
 
-def control_space(path: Path, robot, scene, panels, control_hz: float, tasks: tuple[str, ...] = (),  # type: ignore[no-untyped-def]
+def control_space(path: Path, robot, scene, panels, control_hz: float, tasks: tuple[str, ...],  # type: ignore[no-untyped-def]
                   seconds: float = 3.0) -> Path:
-    """``panels``: (label, controller, {task: Grounded or None}) per method; ``tasks``: the study's (default: the
-    scene's)."""
-    tasks = tuple(tasks) or tuple(scene.tasks)
+    """``panels``: (label, controller, {task: Grounded or None}) per method; ``tasks``: the study's."""
     from lila_core import InputFrame, RobotState
 
     plt = _plt()
