@@ -70,7 +70,10 @@ class LatentAutoencoder(nn.Module):
         return self.encode(s, a_in, self.films(embedding)[0])
 
     def _dec_tail(self, h: torch.Tensor, film) -> torch.Tensor:
-        return self.dec_out(F.gelu(_film(self.dec_mid(F.gelu(h)), film)))
+        # the layers' own products (nn.Linear's forward is F.linear), called directly: at control time a module's
+        # call costs more than its product
+        mid, out = self.dec_mid, self.dec_out
+        return F.linear(F.gelu(_film(F.linear(F.gelu(h), mid.weight, mid.bias), film)), out.weight, out.bias)
 
     def _from_halves(self, h_state: torch.Tensor, h_z: torch.Tensor, film) -> torch.Tensor:
         """The decoding from the first layer's state part (bias included) and latent part."""

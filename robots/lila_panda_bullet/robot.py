@@ -154,6 +154,22 @@ def draw_height(image: np.ndarray, tip: np.ndarray) -> None:
     image[:] = np.asarray(canvas)
 
 
+@functools.cache
+def _bound_client(base: type) -> type:
+    """PyBullet's client class, keeping each call it binds: the client looks a call up anew every time (an
+    attribute search, a builtin test and a new partial), which cost as much as the drive's arithmetic per physics
+    step and a tenth of a study's time in the scene's and the kinematics' reads."""
+
+    class Bound(base):  # type: ignore[misc, valid-type]
+        def __getattr__(self, name: str):  # type: ignore[no-untyped-def]
+            attribute = super().__getattr__(name)
+            if name != "disconnect":
+                self.__dict__[name] = attribute  # found in the instance from now on: no __getattr__
+            return attribute
+
+    return Bound
+
+
 class PandaBullet(RobotBackend):
     dof = 7
 
@@ -166,7 +182,8 @@ class PandaBullet(RobotBackend):
             except ImportError:
                 raise LilaError("panda-bullet needs pybullet (pip install pybullet)") from None
             gui = not config.headless and bool(os.environ.get("DISPLAY"))
-            self.sim = bullet_client.BulletClient(connection_mode=pybullet.GUI if gui else pybullet.DIRECT)
+            client = _bound_client(bullet_client.BulletClient)
+            self.sim = client(connection_mode=pybullet.GUI if gui else pybullet.DIRECT)
         self.gui = gui
         if not config.headless and not gui:
             log.debug("no display: PyBullet runs headless (the session says where to see the arm)")
@@ -174,12 +191,9 @@ class PandaBullet(RobotBackend):
         self.control_hz = config.control_hz
         self.period_steps = int(round(config.physics_hz / config.control_hz))  # physics steps per control period
         self.p = pybullet
-        # the calls of every physics step, bound once: the client's own lookup (an attribute search, a builtin
-        # test and a new partial per call) cost about as much as the drive's arithmetic
-        cid = self.sim._client
-        self._step_sim = functools.partial(pybullet.stepSimulation, physicsClientId=cid)
-        self._joint_states = functools.partial(pybullet.getJointStates, physicsClientId=cid)
-        self._motors = functools.partial(pybullet.setJointMotorControlArray, physicsClientId=cid)
+        self._step_sim = self.sim.stepSimulation  # the calls of every physics step, bound once (_bound_client)
+        self._joint_states = self.sim.getJointStates
+        self._motors = self.sim.setJointMotorControlArray
         self.sim.setAdditionalSearchPath(pybullet_data.getDataPath())
         self.sim.setGravity(0, 0, -9.81)
         self.sim.setTimeStep(1.0 / config.physics_hz)
