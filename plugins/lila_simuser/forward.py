@@ -219,12 +219,14 @@ class ForwardModel:
         res = residual[:, which].reshape(len(xs), -1)  # N × (W·6)
         local, support = np.zeros((len(inputs), res.shape[1])), np.zeros(len(inputs))
         todo = np.ones(len(inputs), dtype=bool)
+        flat = (codes[:, None] * res.shape[1] + np.arange(res.shape[1])).ravel()
         for scale in WIDER:  # the nearest postures that hold enough observations (as a person generalises)
             wx = np.exp(-0.5 * d2 / (scale * self.posture_width) ** 2) * same
             # each distinct input's posture-weighted sums: a Gaussian over inputs then weighs these
             weight = np.bincount(codes, wx, minlength=len(distinct))
-            moved = np.stack([np.bincount(codes, wx * res[:, j], minlength=len(distinct))
-                              for j in range(res.shape[1])], 1)
+            # every column's sums in one count (bin = input × column): each bin adds its rows in the same order
+            moved = np.bincount(flat, (wx[:, None] * res).ravel(),
+                                minlength=len(distinct) * res.shape[1]).reshape(len(distinct), res.shape[1])
             w = near[todo]
             s = w @ weight
             take = s >= ENOUGH if scale != WIDER[-1] else np.ones(len(s), dtype=bool)

@@ -38,6 +38,8 @@ SIGNS = np.array(list(itertools.product((-1.0, 1.0), repeat=3)))  # a box's corn
 TOUCH = 0.002  # m: slack for shapes at rest on or against each other, which PyBullet lets overlap (<0.1 mm here)
 TIP = 2.2  # rad: how far a pour tips the cup (about 125°)
 REST_S = 1.0  # how long a placed object (or poured marbles) must rest inside to count
+UPRIGHT = 0.9  # the least z-z entry of an upright object's rotation: its z axis within ~25° of vertical
+CUP_REACH = 0.06  # m: a marble nearer the blue cup's origin than this is in the cup, however it is held
 MARBLE_REST_SPEED = 0.1  # m/s: a marble slower than this, inside the cup, has landed (one in flight is faster)
 GRIPPER_OPEN = 0.06  # finger opening (m) that counts as let go: wider than any object here (fully open: 0.08)
 
@@ -196,14 +198,14 @@ class BreakfastScene(Scene):
     def _near_cup(self, marble: int) -> bool:
         """Whether a marble is in the blue cup (within its body's reach, however it is held)."""
         return bool(np.linalg.norm(np.asarray(self.sim.getBasePositionAndOrientation(marble)[0])
-                                   - self.position("cup")) < 0.06)
+                                   - self.position("cup")) < CUP_REACH)
 
     def _in_cup(self) -> int:
         return sum(self._near_cup(m) for m in self.marble_ids)
 
     def _upright(self, name: str) -> bool:
         quat = self.sim.getBasePositionAndOrientation(self.bodies[name])[1]
-        return float(self.sim.getMatrixFromQuaternion(quat)[8]) > 0.9  # its z axis within ~25° of vertical
+        return float(self.sim.getMatrixFromQuaternion(quat)[8]) > UPRIGHT
 
     def _settle(self, steps: int = 120) -> None:
         for _ in range(steps):
@@ -394,13 +396,15 @@ class BreakfastScene(Scene):
             return bool(np.all(np.linalg.norm(xy, axis=-1) < inside[0] + slack))
         return bool(np.all(np.abs(xy) < np.asarray(inside) + slack))
 
-    def _inside(self, p: np.ndarray, container: str) -> bool:
+    def _inside(self, p: np.ndarray, container: str,
+                frame: tuple[np.ndarray, np.ndarray] | None = None) -> bool:
         """Whether point ``p`` (a marble's centre) is within ``container``'s real inner volume, in the container's
-        own frame: inside its walls, between the top of its floor and its rim, the container upright (never a
-        cylinder above it, nor the space under an upturned one)."""
+        own frame (``_frame``, read here unless given): inside its walls, between the top of its floor and its rim,
+        the container upright (never a cylinder above it, nor the space under an upturned one)."""
         o = OPENINGS[container]
-        d = self._local(p, container)
-        return bool(self._upright(container) and self._within(d[:2], o.inside) and o.floor[2] < d[2] < o.rim[2])
+        c, r = self._frame(container) if frame is None else frame
+        d = (np.asarray(p) - c) @ r
+        return bool(r[2, 2] > UPRIGHT and self._within(d[:2], o.inside) and o.floor[2] < d[2] < o.rim[2])
 
     def _contained(self, name: str, container: str) -> bool:
         """Whether all of ``name`` lies inside ``container``, in the container's own frame: every corner inside its
@@ -458,8 +462,7 @@ class BreakfastScene(Scene):
             target = "bowl" if task == "pour-cereal" else "coffee"
             out["bring"] = taken and bool(np.linalg.norm(p[:2] - t[:2]) < 0.12 and p[2] > t[2] + 0.03)
             # poured: out of the blue cup (the full cup set down in the bowl is not a pour), in the target, landed
-            resting = sum(self._inside(np.asarray(self.sim.getBasePositionAndOrientation(m)[0]), target)
-                          and not self._near_cup(m) and self._at_rest(m, MARBLE_REST_SPEED) for m in self.marble_ids)
+            resting = self._poured(target)
             brought = self._brought(name, out["bring"])
             out["complete"] = self._rested(task, brought and bool(self.marble_ids)
                                            and resting * 2 >= len(self.marble_ids), state.t)
@@ -469,6 +472,14 @@ class BreakfastScene(Scene):
         out["complete"] = self._rested(task, brought and placed and opened and self._at_rest(self.bodies[name]),
                                        state.t)
         return out
+
+    def _poured(self, target: str) -> int:
+        """How many marbles rest inside ``target``'s volume, out of the blue cup (``_near_cup``). The target's and
+        the cup's poses are read once for all the marbles (per marble they were a tenth of a pour's scoring)."""
+        frame, cup = self._frame(target), self.position("cup")
+        positions = [np.asarray(self.sim.getBasePositionAndOrientation(m)[0]) for m in self.marble_ids]
+        return sum(self._inside(p, target, frame) and not np.linalg.norm(p - cup) < CUP_REACH
+                   and self._at_rest(m, MARBLE_REST_SPEED) for m, p in zip(self.marble_ids, positions))
 
     def _brought(self, name: str, now: bool) -> bool:
         """Whether ``name`` was brought to its target (after its grasp) at some step since the task's set-up."""
