@@ -163,8 +163,14 @@ def _bound_client(base: type) -> type:
     class Bound(base):  # type: ignore[misc, valid-type]
         def __getattr__(self, name: str):  # type: ignore[no-untyped-def]
             attribute = super().__getattr__(name)
-            if name != "disconnect":
+            kept = self.__dict__.setdefault("_kept", set())
+            if name == "disconnect":  # the calls bound to this connection's id go with it
+                for old in kept:
+                    del self.__dict__[old]
+                kept.clear()
+            else:
                 self.__dict__[name] = attribute  # found in the instance from now on: no __getattr__
+                kept.add(name)
             return attribute
 
     return Bound

@@ -88,6 +88,11 @@ SHEET_WORDS = {
     "pour-coffee": "Pick up the blue cup by its handle and pour its marbles into the yellow coffee cup."}
 
 
+def _in_reach(marble: np.ndarray, cup: np.ndarray) -> bool:
+    """Whether a marble at ``marble`` is in the blue cup standing at ``cup`` (its body's origin)."""
+    return bool(np.linalg.norm(marble - cup) < CUP_REACH)
+
+
 def quat(r: np.ndarray) -> tuple[float, float, float, float]:
     from .kinematics import quat_from_matrix
 
@@ -197,8 +202,7 @@ class BreakfastScene(Scene):
 
     def _near_cup(self, marble: int) -> bool:
         """Whether a marble is in the blue cup (within its body's reach, however it is held)."""
-        return bool(np.linalg.norm(np.asarray(self.sim.getBasePositionAndOrientation(marble)[0])
-                                   - self.position("cup")) < CUP_REACH)
+        return _in_reach(np.asarray(self.sim.getBasePositionAndOrientation(marble)[0]), self.position("cup"))
 
     def _in_cup(self) -> int:
         return sum(self._near_cup(m) for m in self.marble_ids)
@@ -478,7 +482,7 @@ class BreakfastScene(Scene):
         the cup's poses are read once for all the marbles (per marble they were a tenth of a pour's scoring)."""
         frame, cup = self._frame(target), self.position("cup")
         positions = [np.asarray(self.sim.getBasePositionAndOrientation(m)[0]) for m in self.marble_ids]
-        return sum(self._inside(p, target, frame) and not np.linalg.norm(p - cup) < CUP_REACH
+        return sum(self._inside(p, target, frame) and not _in_reach(p, cup)
                    and self._at_rest(m, MARBLE_REST_SPEED) for m, p in zip(self.marble_ids, positions))
 
     def _brought(self, name: str, now: bool) -> bool:

@@ -1,9 +1,10 @@
 """A work script (not a command of the project): PyBullet's physics time per control step, task by task, along one
 scripted demonstration each (the expert driving, style ``lila``, seed 0), with ``stepSimulation`` timed.
 
-    python docs/results/physics-rate/physics_by_task.py [physics_hz=120] [marbles=8] [iters=10] [dop=0]
+    python docs/results/physics-rate/physics_by_task.py [physics_hz=HZ] [marbles=N] [iters=N] [dop=0|1]
 
-``iters`` sets PyBullet's solver iterations, ``dop`` its deterministic overlapping pairs, after the robot is built.
+Each argument overrides a default (240 Hz, 10 marbles, 20 solver iterations, deterministic overlapping pairs on);
+``iters`` and ``dop`` are set on PyBullet after the robot is built.
 """
 import sys
 import time
