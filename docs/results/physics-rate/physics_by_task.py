@@ -10,10 +10,10 @@ import sys
 import time
 
 import numpy as np
+from lila_data.demos import record
 
 from lila_core.assemble import robot_and_scene
 from lila_core.cli.common import load_plugins
-from lila_data.demos import record
 
 TASKS = ["pick-banana", "pick-fruit-basket", "pick-cereal", "pour-cereal", "pour-coffee"]
 
