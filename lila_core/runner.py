@@ -57,10 +57,13 @@ def _controls(device: InputDevice, controller: Controller) -> list[str]:
 
 
 def ask_instruction(grounding: Grounding) -> str | None:
-    """Ask on the terminal until an instruction is accepted (an empty line starts without one)."""
+    """Ask on the terminal until an instruction is accepted (an empty line starts without one). The question goes
+    to stderr with the session's other words: stdout is the command's output, kept for what it prints."""
     while True:
+        print("What should the arm do? (e.g. 'put the banana in the basket') > ", end="", file=sys.stderr,
+              flush=True)
         try:
-            text = input("What should the arm do? (e.g. 'put the banana in the basket') > ").strip()
+            text = input().strip()
         except EOFError:
             return None
         if not text:

@@ -2,6 +2,7 @@
 the end of a session says why it ended (run as a person runs it: lila-run on a pseudo-terminal)."""
 from __future__ import annotations
 
+import io
 import json
 import os
 import re
@@ -537,3 +538,13 @@ def test_the_pictures_show_which_way_the_fingers_close():
         robot.close()
     turned = abs(angles[1] - angles[0])
     assert 70 < min(turned, 180 - turned) < 110, angles
+
+
+def test_the_instruction_question_goes_to_stderr_and_stdout_stays_the_commands(monkeypatch, capsys):
+    """`lila-run` asks on the terminal; its stdout is for what the command prints (``--json``), never the question."""
+    from lila_core.runner import ask_instruction
+
+    monkeypatch.setattr("sys.stdin", io.StringIO("put the banana in the basket\n"))
+    assert ask_instruction(None) == "put the banana in the basket"  # no grounding: the line as typed
+    out, err = capsys.readouterr()
+    assert out == "" and "What should the arm do?" in err
