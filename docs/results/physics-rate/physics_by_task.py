@@ -1,7 +1,9 @@
 """A work script (not a command of the project): PyBullet's physics time per control step, task by task, along one
 scripted demonstration each (the expert driving, style ``lila``, seed 0), with ``stepSimulation`` timed.
 
-    python docs/results/physics-rate/physics_by_task.py [physics_hz=HZ] [marbles=N] [iters=N] [dop=0|1]
+    .venv/bin/python docs/results/physics-rate/physics_by_task.py [physics_hz=HZ] [marbles=N] [iters=N] [dop=0|1]
+
+(the project's environment, from the repository's root).
 
 Each argument overrides a default (240 Hz, 10 marbles, 20 solver iterations, deterministic overlapping pairs on);
 ``iters`` and ``dop`` are set on PyBullet after the robot is built.
@@ -17,7 +19,16 @@ from lila_core.cli.common import load_plugins
 
 TASKS = ["pick-banana", "pick-fruit-basket", "pick-cereal", "pour-cereal", "pour-coffee"]
 
-args = {k: float(v) for k, v in (a.split("=") for a in sys.argv[1:])}
+KEYS = ("physics_hz", "marbles", "iters", "dop")
+if any(a in ("-h", "--help") for a in sys.argv[1:]):
+    print(__doc__)
+    sys.exit(0)
+try:
+    args = {k: float(v) for k, v in (a.split("=", 1) for a in sys.argv[1:])}
+except ValueError:
+    sys.exit(f"give KEY=NUMBER arguments, KEY one of {', '.join(KEYS)} (--help)")
+if set(args) - set(KEYS):
+    sys.exit(f"unknown {', '.join(sorted(set(args) - set(KEYS)))}: give one of {', '.join(KEYS)} (--help)")
 robot_cfg = {"physics_hz": args["physics_hz"]} if "physics_hz" in args else {}
 scene_cfg = {"marbles": int(args["marbles"])} if "marbles" in args else {}
 robot, scene, hz = robot_and_scene(load_plugins(report=False).registry, "breakfast", "panda-bullet", robot_cfg,
