@@ -299,6 +299,15 @@ def test_lila_train_cli(cli, tmp_path):
     assert not (tmp_path / "p").exists()
 
 
+def test_lila_train_says_when_nothing_is_held_out_for_validation(cli, tmp_path):
+    synthetic(n_demos=2).save(tmp_path / "ds")  # one demonstration of each task: none can be held out
+    res = cli("lila", "train", "--data", str(tmp_path / "ds"), "--arch", "nolang", "--latent-dim", "2",
+              "--epochs", "1", "--group-size", "16", "--out", str(tmp_path / "m"), "--json", timeout=300)
+    assert res.returncode == 0, res.stderr
+    assert json.loads(res.stdout)["val_loss"] is None
+    assert "no demonstration is held out for validation" in res.stderr and "lower, raise have only one" in res.stderr
+
+
 def test_learned_controller_holds_still_without_an_accepted_instruction(tmp_path):
     from lila_latent.controller import LearnedConfig, LilaController
 
