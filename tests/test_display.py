@@ -234,6 +234,23 @@ def test_a_joint_flickering_at_its_limit_is_said_once_in_a_while_not_every_step(
     assert len(said) == 3 and said[0].startswith("joint 1 at its limit"), said  # at 0, 5 and 10 s
 
 
+def test_a_joint_braked_and_then_stopped_at_its_limit_is_one_message():
+    """The filter brakes a joint before its stop and then holds it there: both are the same joint's limit."""
+    import io
+
+    import numpy as np
+    from lila_terminal.status import StatusLine
+
+    out = io.StringIO()
+    line = StatusLine(stream=out)
+    line.q_lo, line.q_hi = np.array([-1.0, -1.0]), np.array([1.0, 1.0])
+    for i, q1 in enumerate([0.9, 0.95, 0.99, 1.0, 1.0]):  # joint 2 braked on its way, then at the stop
+        line.step({"t": i * 0.05, "mode": None, "gripper": False, "events": [], "q": [0.0, q1],
+                   "safety": ["joint_limit"]})
+    said = [s for s in out.getvalue().splitlines() if "at its limit" in s]
+    assert len(said) == 1 and said[0].startswith("joint 2 at its limit"), said
+
+
 def test_the_completion_notice_has_no_choices_when_the_session_ends_on_it():
     from lila_core.display import completed
 

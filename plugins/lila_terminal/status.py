@@ -130,10 +130,13 @@ class StatusLine(Display):
         self.holding = events
 
     def _at_limit(self, q) -> list[int]:  # type: ignore[no-untyped-def]
+        """The joints at the filter's stop; while it only brakes one short of it, the joint nearest its stop (the
+        same joint is then named when it gets there, so one approach is one message, not two)."""
         if self.q_lo is None:
             return []
         q = np.asarray(q, dtype=float)
-        return [int(j) for j in np.flatnonzero((q <= self.q_lo) | (q >= self.q_hi))]
+        at = [int(j) for j in np.flatnonzero((q <= self.q_lo) | (q >= self.q_hi))]
+        return at or [int(np.argmin(np.minimum(q - self.q_lo, self.q_hi - q)))]
 
     def line(self, record: dict, wall: float) -> str:
         progress = " ".join(f"{k} {'✓' if v else '·'}" for k, v in record.get("progress", {}).items()) or "-"
