@@ -57,8 +57,7 @@ def _controls(device: InputDevice, controller: Controller) -> list[str]:
 
 
 def ask_instruction(grounding: Grounding) -> str | None:
-    """Ask on the terminal until an instruction is accepted (an empty line starts without one). The question goes
-    to stderr with the session's other words: stdout is the command's output, kept for what it prints."""
+    """Ask on the terminal (on stderr: stdout is the command's) until an instruction is accepted (empty: none)."""
     while True:
         print("What should the arm do? (e.g. 'put the banana in the basket') > ", end="", file=sys.stderr,
               flush=True)
