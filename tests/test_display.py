@@ -244,9 +244,10 @@ def test_a_joint_braked_and_then_stopped_at_its_limit_is_one_message():
     out = io.StringIO()
     line = StatusLine(stream=out)
     line.q_lo, line.q_hi = np.array([-1.0, -1.0]), np.array([1.0, 1.0])
-    for i, q1 in enumerate([0.9, 0.95, 0.99, 1.0, 1.0]):  # joint 2 braked on its way, then at the stop
-        line.step({"t": i * 0.05, "mode": None, "gripper": False, "events": [], "q": [0.0, q1],
-                   "safety": ["joint_limit"]})
+    for i, q1 in enumerate([0.9, 0.95, 0.99, 1.0, 1.0]):  # joint 2 braked on its way, then at the stop; joint 1
+        # nearer a stop than joint 2 at first, but driven away from it
+        line.step({"t": i * 0.05, "mode": None, "gripper": False, "events": [], "q": [0.97, q1],
+                   "cmd": [-0.5, 0.5], "safety": ["joint_limit"]})
     said = [s for s in out.getvalue().splitlines() if "at its limit" in s]
     assert len(said) == 1 and said[0].startswith("joint 2 at its limit"), said
 

@@ -131,7 +131,7 @@ def train(args: argparse.Namespace) -> int:
     log.info("%d training samples from %d demonstrations (%d held out), %d of them per epoch in whole groups of "
              "one utterance, built in %.1f s", len(trainer.train), trainer.n_train_demos, trainer.n_val_demos,
              trainer.samples_per_epoch, trainer.build_s)
-    alone = sorted(t for t in dataset.tasks if sum(d.task == t for d in dataset.demos) < 2)
+    alone = sorted(t for t, demos in dataset.by_task().items() if len(demos) < 2)
     if alone and trainer.n_val_demos == 0:
         log.warning("no demonstration is held out for validation (val_loss stays '-'): a task needs 2 or more "
                     "demonstrations to give one up, and %s %s only one", ", ".join(alone),

@@ -117,7 +117,7 @@ class StatusLine(Display):
         events = set(record["safety"])
         if "joint_limit" in events:
             events.discard("joint_limit")
-            events.add(f"joint_limit:{','.join(str(j + 1) for j in self._at_limit(record['q']))}")
+            events.add(f"joint_limit:{','.join(str(j + 1) for j in self._at_limit(record))}")
         for event in sorted(events - self.holding):
             if event.startswith("joint_limit:"):
                 t = float(record.get("t", 0.0))
@@ -129,14 +129,18 @@ class StatusLine(Display):
                 self._say(HOLDS[event])
         self.holding = events
 
-    def _at_limit(self, q) -> list[int]:  # type: ignore[no-untyped-def]
-        """The joints at the filter's stop; while it only brakes one short of it, the joint nearest its stop (the
-        same joint is then named when it gets there, so one approach is one message, not two)."""
+    def _at_limit(self, record: dict) -> list[int]:
+        """The joints at the filter's stop; while it only brakes one short of it, the joint the command drives
+        nearest a stop (the same joint is then named when it gets there: one approach is one message, not two)."""
         if self.q_lo is None:
             return []
-        q = np.asarray(q, dtype=float)
+        q = np.asarray(record["q"], dtype=float)
         at = [int(j) for j in np.flatnonzero((q <= self.q_lo) | (q >= self.q_hi))]
-        return at or [int(np.argmin(np.minimum(q - self.q_lo, self.q_hi - q)))]
+        if at or record.get("cmd") is None:
+            return at
+        v = np.asarray(record["cmd"], dtype=float)
+        room = np.where(v > 0, self.q_hi - q, np.where(v < 0, q - self.q_lo, np.inf))  # toward the stop it drives
+        return [int(np.argmin(room))] if np.isfinite(room).any() else []
 
     def line(self, record: dict, wall: float) -> str:
         progress = " ".join(f"{k} {'✓' if v else '·'}" for k, v in record.get("progress", {}).items()) or "-"

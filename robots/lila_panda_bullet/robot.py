@@ -158,7 +158,7 @@ def draw_height(image: np.ndarray, tip: np.ndarray) -> None:
 def _bound_client(base: type) -> type:
     """PyBullet's client class, keeping each call it binds: the client looks a call up anew every time (an
     attribute search, a builtin test and a new partial), which cost as much as the drive's arithmetic per physics
-    step, and more again in the scene's reads of its bodies every control step."""
+    step, and more in the scene's reads of its bodies for the scoring and the person's view every control step."""
 
     class Bound(base):  # type: ignore[misc, valid-type]
         def __getattr__(self, name: str):  # type: ignore[no-untyped-def]
