@@ -54,6 +54,8 @@ test-slow: $(VENV)/.installed
 # - paper-odd-varied: as paper-odd, the demonstrations from start postures varied about home and on layouts varied
 #   twice as much as a session's (as ours);
 # - paper-odd-noise: as paper-odd, trained with state noise 0.03 rad (as ours);
+# - paper-odd-hand: as paper-odd, the decoders also reading the hand's state (--hand: closed or open), so a posture
+#   passed empty-handed and again holding the object can move differently;
 # - paper-tool: as paper-odd, the decoders' output the tool's motion (lila-tool, nolang-tool: learned with the
 #   Panda's kinematics, driven through end-effector control's QP);
 # - ours (the bundled models' until issue 32): this project's back-and-forth style, each from a start posture
@@ -76,11 +78,14 @@ RECIPE_ARCHS_paper-odd-varied := $(RECIPE_ARCHS_paper-odd)
 RECIPE_DEMOS_paper-odd-noise := $(RECIPE_DEMOS_paper)
 RECIPE_TRAIN_paper-odd-noise := --data-hz 10 --noise-std 0.03 --stick range
 RECIPE_ARCHS_paper-odd-noise := $(RECIPE_ARCHS_paper-odd)
+RECIPE_DEMOS_paper-odd-hand := $(RECIPE_DEMOS_paper)
+RECIPE_TRAIN_paper-odd-hand := $(RECIPE_TRAIN_paper-odd) --hand
+RECIPE_ARCHS_paper-odd-hand := $(RECIPE_ARCHS_paper-odd)
 RECIPE_DEMOS_paper-tool := $(RECIPE_DEMOS_paper)
 RECIPE_TRAIN_paper-tool := $(RECIPE_TRAIN_paper-odd) --robot panda-bullet
 RECIPE_ARCHS_paper-tool := lila-tool nolang-tool
 ifeq ($(RECIPE_DEMOS_$(RECIPE)),)
-$(error RECIPE=$(RECIPE): give paper-odd, paper-odd-varied, paper-odd-noise, paper-tool, paper or ours)
+$(error RECIPE=$(RECIPE): give paper-odd, paper-odd-varied, paper-odd-noise, paper-odd-hand, paper-tool, paper or ours)
 endif
 LILA_DEMOS = $(RECIPE_DEMOS_$(RECIPE))
 LILA_TRAIN = $(RECIPE_TRAIN_$(RECIPE))

@@ -30,9 +30,13 @@ class LatentActionModel(ABC):
     #: the joint limits (q_min, q_max) of the arm its training data was recorded on, or None when unknown: a
     #: controller refuses the model on an arm with other limits (its motions were learned inside those)
     joint_range: tuple[list[float], list[float]] | None = None
+    #: whether the decoder also reads the hand's state: a controller then passes ``hand`` to ``decode`` (and
+    #: ``decode_twist``), and never to a model that leaves this False
+    reads_hand: bool = False
 
     @abstractmethod
-    def decode(self, state: np.ndarray, z: np.ndarray, embedding: np.ndarray | None) -> np.ndarray:
+    def decode(self, state: np.ndarray, z: np.ndarray, embedding: np.ndarray | None,
+               hand: np.ndarray | None = None) -> np.ndarray:
         """Joint velocities in rad/s, B×state_dim.
 
         :param state: B×state_dim joint positions.
@@ -40,9 +44,11 @@ class LatentActionModel(ABC):
             model's business.
         :param embedding: one sentence embedding (E) for every row, one per row (B×E), or None for an
             unconditioned model.
+        :param hand: for a model that ``reads_hand``, B flags: 1.0 where the hand is closed, 0.0 where open.
         """
 
-    def decode_twist(self, state: np.ndarray, z: np.ndarray, embedding: np.ndarray | None) -> np.ndarray:
+    def decode_twist(self, state: np.ndarray, z: np.ndarray, embedding: np.ndarray | None,
+                     hand: np.ndarray | None = None) -> np.ndarray:
         """For a ``"tool_twist"`` model, whose ``decode`` refuses: the tool's twists, B×6 (linear velocity in m/s,
         then angular velocity in rad/s, both in the world frame at the tool), from ``decode``'s arguments."""
         raise LilaError(f"{type(self).__name__} implements no decode_twist (its action: {self.action})")
@@ -56,6 +62,9 @@ class NetworkSpec:
     latent_dim: int
     hidden: int
     embedding_dim: int
+    #: the network also reads the hand's state (1 closed, −1 open) as one more input after the joints'
+    #: (``lila train --hand``); a network that cannot should raise
+    hand: bool = False
 
 
 class TrainableNetwork(Protocol):

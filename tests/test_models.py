@@ -261,6 +261,58 @@ def test_lila_learns_language_conditioned_directions(tmp_path):
     assert abs(strong_up[0]) > 3 * abs(strong_up[1]) and abs(strong_down[1]) > 3 * abs(strong_down[0])
     assert np.sign(up[0][0]) != np.sign(up[1][0])  # and the other direction of the stick goes back
 
+def crossing(n_demos=6, t=40, seed=0) -> Dataset:
+    """One task on a 3-joint arm whose demonstrations cross the same postures two ways: empty-handed along joint 0,
+    holding the object (the gripper closed from the first step) along joint 1, both through the middle."""
+    rng = np.random.default_rng(seed)
+    demos = []
+    for k in range(n_demos):
+        held = k % 2 == 1
+        q = np.zeros((t, 3))
+        q[:, 1 if held else 0] = np.linspace(-0.5, 0.5, t)
+        q += rng.normal(0, 0.002, q.shape)
+        demos.append(Demo("fetch", q, ["fetch it"], gripper=np.array([0] if held else [], dtype=np.int64)))
+    return Dataset(demos, 20.0)
+
+
+def test_a_decoder_that_reads_the_hand_moves_a_posture_as_the_hand_needs(tmp_path):
+    """lila train --hand: where the arm passes the same postures empty-handed and holding the object, one stick
+    axis drives joint 0 with the hand open and joint 1 with it closed; without the hand's state the decoder can
+    serve one of the two there. The controller tells the model the hand's state from the gripper's opening."""
+    from lila_latent.controller import LearnedConfig, LilaController
+
+    from lila_core import Grounded, InputFrame, RobotState
+
+    ds = crossing()
+    bank = bank_for(ds)
+    models = {}
+    for hand in (True, False):
+        recipe = Recipe(arch="lila-odd", latent_dim=1, epochs=30, seed=0, group_size=64, groups_per_batch=4,
+                        windows=4, hand=hand)
+        models[hand] = folder.save(Trainer(ds, bank, recipe).run(progress=False), bank, ds.data_hz,
+                                   tmp_path / str(hand), ds.tasks)
+    model = TrainedModel.from_folder(models[True])
+    assert model.reads_hand and not TrainedModel.from_folder(models[False]).reads_hand
+    q, z, emb = np.zeros((1, 3)), np.ones((1, 1)), bank.embeddings[0]
+    empty, holding = (model.decode(q, z, emb, np.array([h]))[0] for h in (0.0, 1.0))
+    assert abs(empty[0]) > 3 * abs(empty[1]) and abs(holding[1]) > 3 * abs(holding[0])
+    with pytest.raises(LilaError, match="hand"):
+        model.decode(q, z, emb)
+    plain = TrainedModel.from_folder(models[False]).decode(q, z, emb)[0]
+    assert min(abs(plain[0]), abs(plain[1])) < 0.5 * np.linalg.norm(plain)  # one phase's joint left behind
+    controller = LilaController(LearnedConfig(model=models[True]))
+    grounded = Grounded("fetch it", "fetch it", emb, "fetch", 1.0, True)
+    frame = InputFrame(axes=(1.0,), events=frozenset())
+    at = lambda width: RobotState(q=np.zeros(3), dq=np.zeros(3), ee_pose=np.zeros(7), gripper=width, t=0.0)  # noqa: E731
+    opened, closed = (controller.act(at(w), frame, grounded).joint_velocity for w in (0.08, 0.01))
+    assert np.allclose(opened, model.decode(q, z, emb, np.array([0.0]))[0])
+    assert np.allclose(closed, model.decode(q, z, emb, np.array([1.0]))[0])
+    meta = json.loads((models[True] / "model.json").read_text())
+    (models[True] / "model.json").write_text(json.dumps({**meta, "hand": "yes"}))
+    with pytest.raises(LilaError, match="hand must be"):
+        TrainedModel.from_folder(models[True])
+
+
 
 def test_corrupt_or_mismatched_folders_fail_clearly(tmp_path):
     trained, bank, ds = train_small()

@@ -24,6 +24,9 @@ class LearnedConfig(BaseModel):
     model: Path = Field(description="model folder (`lila train`, or any architecture a plugin registers)")
     speed: float = Field(1.0, gt=0, le=5, description="multiplies the decoded joint velocities")
     force: bool = Field(False, description="drive a model recorded on an arm with other joint limits anyway")
+    hand_closed_below_m: float = Field(0.06, gt=0, description="for a model that reads the hand's state "
+                                       "(`lila train --hand`): the hand counts as closed while its opening is "
+                                       "below this (m), wider than anything it holds")
 
 
 class LearnedController(Controller):
@@ -63,16 +66,24 @@ class LearnedController(Controller):
             return None
         return grounded.embedding
 
-    def _decode(self, q: np.ndarray, axes: np.ndarray, embedding: np.ndarray | None) -> np.ndarray:
+    def _hand(self, states: list[RobotState]) -> np.ndarray | None:
+        """The hand's state at each state (1.0 closed) for a model that reads it, else None."""
+        if not self.model.reads_hand:
+            return None
+        return np.array([s.gripper < self.config.hand_closed_below_m for s in states], dtype=np.float32)
+
+    def _decode(self, q: np.ndarray, axes: np.ndarray, embedding: np.ndarray | None,
+                hand: np.ndarray | None) -> np.ndarray:
         """rad/s (B×n), times ``speed``, at one state (n) or one state per input (B×n) for B inputs (B×k axes in
-        [-1, 1])."""
+        [-1, 1]); ``hand``: the hand's state at each (``_hand``)."""
         b, d = axes.shape[0], self.model.latent_dim
         z = np.zeros((b, d), dtype=np.float32)
         k = min(axes.shape[1], d)
         z[:, :k] = axes[:, :k]
         q = np.asarray(q, dtype=np.float32)
         states = q if q.ndim == 2 else np.repeat(q[None], b, axis=0)
-        v = np.asarray(self.model.decode(states, z, embedding), dtype=np.float64)
+        v = np.asarray(self.model.decode(states, z, embedding) if hand is None else
+                       self.model.decode(states, z, embedding, np.broadcast_to(hand, (b,))), dtype=np.float64)
         if v.shape != (b, self.model.state_dim):
             raise LilaError(f"the model returned velocities of shape {v.shape}, expected {(b, self.model.state_dim)}")
         return v * self.config.speed
@@ -85,9 +96,9 @@ class LearnedController(Controller):
             return Command(joint_velocity=np.zeros(dof), info={"waiting": embedding is None})
         if self.policy:
             gate = float(min(1.0, np.max(np.abs(axes))))
-            v = self._decode(state.q, np.zeros((1, 0)), embedding)[0] * gate
+            v = self._decode(state.q, np.zeros((1, 0)), embedding, None)[0] * gate
         else:
-            v = self._decode(state.q, axes, embedding)[0]
+            v = self._decode(state.q, axes, embedding, self._hand([state]))[0]
         return Command(joint_velocity=v)
 
     def act(self, state: RobotState, frame: InputFrame, grounded: Grounded | None) -> Command:
@@ -107,7 +118,7 @@ class LearnedController(Controller):
         for i, f in enumerate(frames):
             k = min(len(f.axes), axes.shape[1])
             axes[i, :k] = f.axes[:k]
-        v = self._decode(np.stack([s.q for s in states]), axes, embedding)
+        v = self._decode(np.stack([s.q for s in states]), axes, embedding, self._hand(states))
         v[~np.any(axes, axis=1)] = 0.0
         return [Command(joint_velocity=row) for row in v]
 

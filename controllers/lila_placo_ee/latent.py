@@ -24,6 +24,9 @@ class LatentToolConfig(Singularity):
                                                  "lila-tool --robot panda-bullet`; none is bundled)")
     speed: float = Field(1.0, gt=0, le=5, description="multiplies the decoded twist")
     force: bool = Field(False, description="drive a model recorded on an arm with other joint limits anyway")
+    hand_closed_below_m: float = Field(0.06, gt=0, description="for a model that reads the hand's state "
+                                       "(`lila train --hand`): the hand counts as closed while its opening is "
+                                       "below this (m), wider than anything it holds")
 
 
 class LatentToolController(Controller):
@@ -56,9 +59,11 @@ class LatentToolController(Controller):
         fit_to_arm(self.model, robot, self.folder, self.config.force)
         self.solver = TwistSolver(robot, "lila-tool" if self.needs_language else "nolang-tool", self.config)
 
-    def _twists(self, states: np.ndarray, frames: list[InputFrame], grounded: Grounded | None) -> np.ndarray:
-        """The decoded twists (B×6, times ``speed``) of B inputs at B states; zero for a zero input, and for
-        all while a language-conditioned model has no accepted instruction."""
+    def _twists(self, states: np.ndarray, frames: list[InputFrame], grounded: Grounded | None,
+                hand: np.ndarray | None = None) -> np.ndarray:
+        """The decoded twists (B×6, times ``speed``) of B inputs at B states (``hand``: the hand's state at each,
+        1.0 closed, for a model that reads it); zero for a zero input, and for all while a language-conditioned
+        model has no accepted instruction."""
         z = np.zeros((len(frames), self.model.latent_dim), dtype=np.float32)
         for i, f in enumerate(frames):
             k = min(len(f.axes), z.shape[1])
@@ -67,8 +72,9 @@ class LatentToolController(Controller):
         moving = np.any(z, axis=1)
         if (self.model.conditioned and embedding is None) or not moving.any():
             return np.zeros((len(frames), 6))
-        twist = np.asarray(self.model.decode_twist(states.astype(np.float32), z,
-                                                   embedding if self.model.conditioned else None), dtype=np.float64)
+        args = (states.astype(np.float32), z, embedding if self.model.conditioned else None)
+        twist = np.asarray(self.model.decode_twist(*args) if hand is None else self.model.decode_twist(*args, hand),
+                           dtype=np.float64)
         if twist.shape != (len(frames), 6):
             raise LilaError(f"the model returned twists of shape {twist.shape}, expected {(len(frames), 6)}")
         twist[~moving] = 0.0
@@ -80,7 +86,9 @@ class LatentToolController(Controller):
         if not frames:
             return []
         qs = np.stack([np.asarray(s.q, dtype=np.float64) for s in states])
-        twists = self._twists(qs, frames, grounded)
+        hand = (np.array([s.gripper < self.config.hand_closed_below_m for s in states], dtype=np.float32)
+                if self.model.reads_hand else None)
+        twists = self._twists(qs, frames, grounded, hand)
         return [Command(joint_velocity=self.solver.solve(q, t), ee_twist=t) for q, t in zip(qs, twists)]
 
     def preview_many(self, state: RobotState, frames: list[InputFrame], grounded: Grounded | None) -> list[Command]:

@@ -32,7 +32,7 @@ def recipe_from(args: argparse.Namespace):  # type: ignore[no-untyped-def]
 
     r = Recipe(arch=args.arch, seed=args.seed, latent_dim=0 if args.arch == "imitation" else 2)
     for name in ("latent_dim", "epochs", "lr", "windows", "group_size", "groups_per_batch", "hidden", "schedule",
-                 "noise_std", "rounds", "reverse", "stick", "robot"):
+                 "noise_std", "rounds", "reverse", "stick", "robot", "hand"):
         value = getattr(args, name, None)
         if value is not None:
             setattr(r, name, value)
@@ -41,6 +41,8 @@ def recipe_from(args: argparse.Namespace):  # type: ignore[no-untyped-def]
                           "from its reverse")
     if r.stick == "range" and r.has_latent() and r.latent_dim != 2:
         raise ConfigError("--stick range maps a 2-axis stick: it needs --latent-dim 2")
+    if r.hand and not r.has_latent():
+        raise ConfigError("--hand is for latent-action models: a policy has no stick to share between phases")
     if r.epochs < 1 or r.latent_dim < 0 or r.lr <= 0 or r.windows < 1 or r.group_size < 1:
         raise ConfigError("--epochs, --windows, --group-size must be ≥ 1, --latent-dim ≥ 0 and --lr > 0")
     return r
@@ -166,6 +168,9 @@ def add_recipe_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--noise-std", type=float, help="state-noise augmentation σ in rad (default 0.01, as in the paper)")
     p.add_argument("--reverse", action="store_true", default=None,
                    help="also train on every window run backwards, so an input's opposite undoes its motion")
+    p.add_argument("--hand", action="store_true", default=None,
+                   help="the decoder also reads the hand's state (closed or open, from the demonstrations' gripper), "
+                        "so a posture passed empty-handed and again holding the object can move differently")
     p.add_argument("--rounds", type=int, help="augmentation rounds, each with fresh noise (default 1; 3 for imitation)")
     p.add_argument("--group-size", type=int, help="samples per utterance group (default 512)")
     p.add_argument("--groups-per-batch", type=int, help="utterance groups per gradient step (default 16)")

@@ -35,6 +35,8 @@ def save(trained, bank: ExemplarBank, data_hz: float, folder: Path, tasks: list[
     for name in ("latent_support", "stick_map", "stick_coverage"):
         if getattr(trained, name) is not None:
             meta[name] = getattr(trained, name)
+    if r.hand:
+        meta["hand"] = True
     if trained.tool_std is not None:
         meta["tool_std"] = np.asarray(trained.tool_std).tolist()
     if joint_range is not None:
@@ -50,7 +52,12 @@ class LoadedModel:
         if f.arch not in ARCHS:
             raise LilaError(f"{folder}/model.json: arch {f.arch!r} is not a built-in ({', '.join(ARCHS)})")
         self.arch, self.folder = f.arch, Path(folder)
-        self.net = build(f.arch, f.state_dim, f.latent_dim, f.hidden_dim, f.embedding_dim)
+        #: whether the decoder reads the hand's state (``lila train --hand``)
+        self.hand = f.meta.get("hand", False)
+        if not isinstance(self.hand, bool) or (self.hand and f.arch == "imitation"):
+            raise LilaError(f"{folder}/model.json: hand must be true or false (and false for a policy), "
+                            f"not {self.hand!r}")
+        self.net = build(f.arch, f.state_dim, f.latent_dim, f.hidden_dim, f.embedding_dim, self.hand)
         expected = self.net.state_dict()
         problems = [k for k in expected if k not in f.tensors or tuple(f.tensors[k].shape) != tuple(expected[k].shape)]
         extra = [k for k in f.tensors if k not in expected]

@@ -43,16 +43,20 @@ class LatentAutoencoder(nn.Module):
     ``odd``: the decoder is g(s, z) − g(s, −z) for the paper's decoder g, so opposite inputs command exactly
     opposite motions and z = 0 commands none, by construction rather than by a loss term (the z = 0 term is then
     zero and not computed). ``action_dim``: the action's size when it is not the state's (a tool's motion).
+    ``hand``: encoder and decoder also read the hand's state (1 closed, −1 open) after the joints, so postures the
+    arm passes both empty-handed and holding the object can move differently (``lila train --hand``).
     """
 
     def __init__(self, state_dim: int, latent_dim: int, hidden: int = 30, embedding_dim: int = 384,
-                 film: bool = True, odd: bool = False, action_dim: int | None = None):
+                 film: bool = True, odd: bool = False, action_dim: int | None = None, hand: bool = False):
         super().__init__()
         self.state_dim, self.latent_dim, self.hidden, self.odd = state_dim, latent_dim, hidden, odd
         self.action_dim = action = action_dim or state_dim
-        self.enc_in = nn.Sequential(nn.Linear(state_dim + action, hidden), nn.GELU(), nn.Linear(hidden, hidden))
+        #: the inputs read as the state: the joints, and the hand's state after them with ``hand``
+        self.state_in = state_dim + int(hand)
+        self.enc_in = nn.Sequential(nn.Linear(self.state_in + action, hidden), nn.GELU(), nn.Linear(hidden, hidden))
         self.enc_out = nn.Linear(hidden, latent_dim)
-        self.dec_first = nn.Linear(state_dim + latent_dim, hidden)
+        self.dec_first = nn.Linear(self.state_in + latent_dim, hidden)
         self.dec_mid = nn.Linear(hidden, hidden)
         self.dec_out = nn.Linear(hidden, action)
         self.enc_film = FilmGenerator(embedding_dim, hidden) if film else None
@@ -84,8 +88,8 @@ class LatentAutoencoder(nn.Module):
         if not self.odd:  # one product over (s, z): the bundled models' decoding, bit for bit
             return self._dec_tail(self.dec_first(torch.cat([s, z], -1)), film)
         w = self.dec_first.weight
-        return self._from_halves(F.linear(s, w[:, : self.state_dim], self.dec_first.bias),
-                                 F.linear(z, w[:, self.state_dim:]), film)
+        return self._from_halves(F.linear(s, w[:, : self.state_in], self.dec_first.bias),
+                                 F.linear(z, w[:, self.state_in:]), film)
 
     def losses(self, s: torch.Tensor, a_in: torch.Tensor, a: torch.Tensor, embedding: torch.Tensor | None,
                zero_rows: int) -> tuple[torch.Tensor, torch.Tensor]:
@@ -97,8 +101,8 @@ class LatentAutoencoder(nn.Module):
         enc_film, dec_film = self.films(embedding)
         z = self.encode(s, a_in, enc_film)
         w = self.dec_first.weight
-        h_state = F.linear(s, w[:, : self.state_dim], self.dec_first.bias)
-        recon = self._from_halves(h_state, F.linear(z, w[:, self.state_dim:]), dec_film)
+        h_state = F.linear(s, w[:, : self.state_in], self.dec_first.bias)
+        recon = self._from_halves(h_state, F.linear(z, w[:, self.state_in:]), dec_film)
         if self.odd:
             return F.mse_loss(recon, a), torch.zeros((), dtype=s.dtype)
         zero = self._dec_tail(h_state[:, :zero_rows], dec_film)
@@ -123,11 +127,13 @@ class ImitationPolicy(nn.Module):
         return F.mse_loss(self.act(s, self.film(embedding)), a), torch.zeros((), dtype=s.dtype)
 
 
-def build(arch: str, state_dim: int, latent_dim: int, hidden: int,
-          embedding_dim: int) -> LatentAutoencoder | ImitationPolicy:
+def build(arch: str, state_dim: int, latent_dim: int, hidden: int, embedding_dim: int,
+          hand: bool = False) -> LatentAutoencoder | ImitationPolicy:
     if arch in ARCHS and arch != "imitation":
         return LatentAutoencoder(state_dim, latent_dim, hidden, embedding_dim, film=arch.startswith("lila"),
-                                 odd=arch in ODD, action_dim=TOOL_DIM if arch in TOOL else None)
+                                 odd=arch in ODD, action_dim=TOOL_DIM if arch in TOOL else None, hand=hand)
+    if hand:
+        raise ValueError("the hand's state is an input of the latent-action decoders, not of a policy")
     if arch == "imitation":
         return ImitationPolicy(state_dim, hidden, embedding_dim)
     raise ValueError(f"unknown architecture {arch!r}; expected one of {', '.join(ARCHS)}")
@@ -136,5 +142,5 @@ def build(arch: str, state_dim: int, latent_dim: int, hidden: int,
 def network(arch: str):  # type: ignore[no-untyped-def]
     """The ``network(spec)`` callable ``register_models`` takes, so ``lila train --arch`` can train ``arch``."""
     def make(spec) -> nn.Module:  # type: ignore[no-untyped-def]
-        return build(arch, spec.state_dim, spec.latent_dim, spec.hidden, spec.embedding_dim)
+        return build(arch, spec.state_dim, spec.latent_dim, spec.hidden, spec.embedding_dim, spec.hand)
     return make

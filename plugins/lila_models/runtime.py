@@ -32,6 +32,7 @@ class TrainedModel(LatentActionModel):
         self.action = "tool_twist" if loaded.tool_std is not None else "joint_velocity"
         self.bank: ExemplarBank = self.fields.bank
         self.joint_range = self.fields.joint_range
+        self.reads_hand = loaded.hand
         self._film_key: bytes | None = None
         self._film: tuple[Any, Any] | None = None
         stick = self.fields.meta.get("stick_map")
@@ -76,21 +77,35 @@ class TrainedModel(LatentActionModel):
             tasks = tasks * len(z) if len(tasks) == 1 else tasks
         return self.stick.latents(z, tasks)
 
-    def decode(self, state: np.ndarray, z: np.ndarray, embedding: np.ndarray | None) -> np.ndarray:
+    def decode(self, state: np.ndarray, z: np.ndarray, embedding: np.ndarray | None,
+               hand: np.ndarray | None = None) -> np.ndarray:
         if self.action != "joint_velocity":
             raise LilaError(f"{self.loaded.folder}: a {self.arch} model decodes the tool's motion (decode_twist), "
                             "not joint velocities")
-        return self._decoded(state, z, embedding)
+        return self._decoded(state, z, embedding, hand)
 
-    def decode_twist(self, state: np.ndarray, z: np.ndarray, embedding: np.ndarray | None) -> np.ndarray:
+    def decode_twist(self, state: np.ndarray, z: np.ndarray, embedding: np.ndarray | None,
+                     hand: np.ndarray | None = None) -> np.ndarray:
         if self.action != "tool_twist":
             raise LilaError(f"{self.loaded.folder}: a {self.arch} model decodes joint velocities, not the tool's "
                             "motion")
-        return self._decoded(state, z, embedding)
+        return self._decoded(state, z, embedding, hand)
+
+    def _inputs(self, state: np.ndarray, hand: np.ndarray | None) -> torch.Tensor:
+        """The network's state input: the normalised joints, and for a model that reads the hand its state
+        (training's 1 closed, −1 open) as the last column."""
+        s = self.fields.normalise(state)
+        if not self.reads_hand:
+            return torch.from_numpy(s)
+        if hand is None:
+            raise LilaError(f"{self.loaded.folder}: this model reads the hand's state; decode needs hand")
+        closed = np.asarray(hand, dtype=np.float32).reshape(-1, 1)
+        return torch.from_numpy(np.concatenate([s, np.broadcast_to(closed * 2.0 - 1.0, (len(s), 1))], 1))
 
     @torch.no_grad()
-    def _decoded(self, state: np.ndarray, z: np.ndarray, embedding: np.ndarray | None) -> np.ndarray:
-        s = torch.from_numpy(self.fields.normalise(state))
+    def _decoded(self, state: np.ndarray, z: np.ndarray, embedding: np.ndarray | None,
+                 hand: np.ndarray | None) -> np.ndarray:
+        s = self._inputs(state, hand)
         emb = None if embedding is None else np.atleast_2d(embedding)
         films = self._films(emb)
         # FiLM parameters broadcast over the second axis: (1, B, ·) for one embedding, (B, 1, ·) for one per row

@@ -17,7 +17,7 @@ import numpy as np
 import torch
 
 from lila_core.bank import ExemplarBank
-from lila_core.datasets import Demo
+from lila_core.datasets import Demo, gripper_closed
 
 #: the arm's kinematics at joint positions q: (tool pose: position + quaternion xyzw, 6×n Jacobian, linear rows
 #: first, world frame), as ``RobotBackend.forward`` and ``jacobian`` give them
@@ -66,12 +66,18 @@ class Samples:
     order: torch.Tensor      # S: sample indices sorted by utterance
     bounds: dict[int, tuple[int, int]]  # utterance -> its [start, end) range in ``order``
     tool: ToolPath | None = None  # for a decoder of the tool's motion: its targets are the tool's
+    hand: torch.Tensor | None = None  # M: the hand's state at each clean row (1 closed, −1 open), for ``--hand``
 
     def __len__(self) -> int:
         return int(self.src.shape[0])
 
     def states(self, idx: torch.Tensor) -> torch.Tensor:
         return self.clean[self.src[idx]] + self.noise[self.noise_row[idx]]
+
+    def hands(self, idx: torch.Tensor) -> torch.Tensor:
+        """The hand's state at each sample's state, as a last input column (…×1)."""
+        assert self.hand is not None  # built with hand=True
+        return self.hand[self.src[idx]].unsqueeze(-1)
 
     def actions(self, idx: torch.Tensor, noisy: torch.Tensor) -> torch.Tensor:
         if self.tool is not None:
@@ -81,10 +87,12 @@ class Samples:
 
 
 def build_samples(demos: list[Demo], bank: ExemplarBank, windows: int, rounds: int, noise_std: float,
-                  seed: int, reverse: bool = False, kinematics: Kinematics | None = None) -> Samples:
+                  seed: int, reverse: bool = False, kinematics: Kinematics | None = None,
+                  hand: bool = False) -> Samples:
     """``reverse`` adds each window run backwards, q[i + w] + ε to q[i]: joint motion undone is motion too, so
     the latent space gains the way back along every demonstration (one input's opposite then undoes it).
-    ``kinematics``: the targets are the tool's motions (``ToolPath``), not the joints'."""
+    ``kinematics``: the targets are the tool's motions (``ToolPath``), not the joints'. ``hand``: keep the hand's
+    state at every row (from the demonstrations' gripper toggles) as an input."""
     rng = np.random.default_rng(seed)
     key = {(u, t): i for i, (u, t) in enumerate(zip(bank.utterances, bank.tasks))}
     clean = np.concatenate([d.q for d in demos]).astype(np.float32)
@@ -120,7 +128,14 @@ def build_samples(demos: list[Demo], bank: ExemplarBank, windows: int, rounds: i
         start += c
     return Samples(clean=torch.from_numpy(clean), noise=torch.from_numpy(noise), src=cat(src), noise_row=cat(nrow),
                    dst=cat(dst), utt=utt_t, order=order, bounds=bounds,
-                   tool=None if kinematics is None else ToolPath.of(clean, kinematics))
+                   tool=None if kinematics is None else ToolPath.of(clean, kinematics),
+                   hand=_hand_column(demos) if hand else None)
+
+
+def _hand_column(demos: list[Demo]) -> torch.Tensor:
+    """The hand's state at every row of the demonstrations, 1 closed and −1 open (the gripper's toggles)."""
+    closed = np.concatenate([gripper_closed(d.gripper, len(d.q)) for d in demos])
+    return torch.from_numpy((closed * 2.0 - 1.0).astype(np.float32))
 
 
 def epoch_groups(samples: Samples, group_size: int, generator: torch.Generator) -> tuple[torch.Tensor, torch.Tensor]:

@@ -51,6 +51,7 @@ class Recipe:
     stick: str = "scale"  # "scale": ±1 is the 95th percentile of |z| (the paper's); "range": stick.fit's map
     seed: int = 0
     robot: str | None = None  # the arm whose kinematics a tool-space decoder learned its targets with (provenance)
+    hand: bool = False  # the decoder also reads the hand's state (closed or open): nets.LatentAutoencoder's hand
 
     #: architectures without a latent input (policies) have no latent scale
     def has_latent(self) -> bool:
@@ -124,9 +125,10 @@ class Trainer:
         train, val = split_by_demo(dataset, recipe.val_fraction)
         self.n_train_demos, self.n_val_demos = len(train), len(val)
         w, r = recipe.effective_windows(), recipe.augmentation_rounds()
-        self.train = build_samples(train, bank, w, r, recipe.noise_std, recipe.seed, recipe.reverse, kinematics)
-        self.val = (build_samples(val, bank, w, 1, recipe.noise_std, recipe.seed + 1, recipe.reverse, kinematics)
-                    if val else None)
+        self.train = build_samples(train, bank, w, r, recipe.noise_std, recipe.seed, recipe.reverse, kinematics,
+                                   recipe.hand)
+        self.val = (build_samples(val, bank, w, 1, recipe.noise_std, recipe.seed + 1, recipe.reverse, kinematics,
+                                  recipe.hand) if val else None)
         states = self.train.clean
         self.mean = states.mean(0)
         self.std = states.std(0).clamp_min(1e-3)
@@ -143,7 +145,7 @@ class Trainer:
             network = builtin(recipe.arch)
         self.state_dim = dataset.dof
         self.net = network(NetworkSpec(dataset.dof, recipe.latent_dim if recipe.has_latent() else 0,
-                                       recipe.hidden, bank.dim))
+                                       recipe.hidden, bank.dim, recipe.hand))
         self.opt = torch.optim.Adam(self.net.parameters(), lr=recipe.lr, foreach=True)
         self.sched: torch.optim.lr_scheduler.LRScheduler | None = None
         smallest = min(hi - lo for lo, hi in self.train.bounds.values())
@@ -153,10 +155,13 @@ class Trainer:
     def _inputs(self, samples: Samples, idx: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
         noisy = samples.states(idx)
         a = samples.actions(idx, noisy)
+        s = (noisy - self.mean) / self.std
+        if samples.hand is not None:
+            s = torch.cat([s, samples.hands(idx)], -1)
         if self.tool_std is not None:
             a = a / self.tool_std
-            return (noisy - self.mean) / self.std, a, a
-        return (noisy - self.mean) / self.std, a * self.action_scale, a
+            return s, a, a
+        return s, a * self.action_scale, a
 
     def _losses(self, samples: Samples, idx: torch.Tensor, owners: torch.Tensor):
         s, a_in, a = self._inputs(samples, idx)
