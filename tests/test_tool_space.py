@@ -3,6 +3,7 @@ end-effector control's QP. The real Panda's kinematics (PyBullet) and the real p
 from __future__ import annotations
 
 from collections.abc import Iterator
+from dataclasses import replace
 
 import numpy as np
 import pytest
@@ -173,6 +174,31 @@ def test_lila_tool_turns_the_decoded_twist_into_joint_velocities_with_the_qp(pan
         LilaToolController(LatentToolConfig())
     with pytest.raises(ConfigError, match="drive it with --controller lila-tool"):
         NoLangToolController(LatentToolConfig(model=path))
+
+
+def test_lila_tool_tells_a_decoder_that_reads_the_hand_whether_it_is_closed(panda, tmp_path):
+    """A tool-space decoder trained with --hand is told the hand's state from the gripper's opening, as the joint
+    decoders' controllers tell theirs (test_models.py): the command differs with the hand open and closed."""
+    from lila_placo_ee.latent import LatentToolConfig, LilaToolController
+
+    ds = panda_demos(panda)
+    for demo in ds.demos[1::2]:
+        demo.gripper = np.array([0], dtype=np.int64)  # held from the first step
+    bank = bank_for(ds)
+    recipe = Recipe(arch="lila-tool", latent_dim=2, epochs=3, seed=0, group_size=64, groups_per_batch=4, windows=4,
+                    hand=True)
+    trained = Trainer(ds, bank, recipe, kinematics=kinematics(panda)).run(progress=False)
+    ctl = LilaToolController(LatentToolConfig(model=folder.save(trained, bank, ds.data_hz, tmp_path / "m", ds.tasks)))
+    ctl.setup(panda)
+    assert ctl.model.reads_hand
+    state, grounded, frame = panda.reset(0), _grounded(bank, "sweep it"), InputFrame(axes=(0.8, 0.0))
+    twists = {}
+    for closed, width in ((0.0, 0.08), (1.0, 0.01)):
+        twists[closed] = ctl.model.decode_twist(state.q[None], np.array([[0.8, 0.0]]), grounded.embedding,
+                                                np.array([closed]))[0]
+        command = ctl.act(replace(state, gripper=width), frame, grounded)
+        assert np.allclose(command.ee_twist, twists[closed])
+    assert not np.allclose(twists[0.0], twists[1.0])
 
 
 def test_the_tool_controllers_refuse_a_joint_space_model_and_a_halt_above_the_slow_down(tmp_path):
