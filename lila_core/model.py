@@ -17,7 +17,8 @@ from .errors import LilaError
 
 
 class LatentActionModel(ABC):
-    """A decoder ``(state, z, embedding) -> joint velocities (rad/s)``; batched, numpy in and out."""
+    """A decoder ``(state, z, embedding) -> joint velocities (rad/s)``, and for one that ``reads_hand`` the hand's
+    state too; batched, numpy in and out."""
 
     #: what the model decodes: ``"joint_velocity"`` (``decode``), or ``"tool_twist"`` (``decode_twist``: the tool's
     #: motion, for a controller that solves the arm's kinematics; its ``decode`` raises ``LilaError``)

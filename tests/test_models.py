@@ -298,6 +298,8 @@ def test_a_decoder_that_reads_the_hand_moves_a_posture_as_the_hand_needs(tmp_pat
     assert abs(empty[0]) > 3 * abs(empty[1]) and abs(holding[1]) > 3 * abs(holding[0])
     with pytest.raises(LilaError, match="hand"):
         model.decode(q, z, emb)
+    with pytest.raises(LilaError, match="2 flags for 1 states"):
+        model.decode(q, z, emb, np.array([0.0, 1.0]))
     plain = TrainedModel.from_folder(models[False]).decode(q, z, emb)[0]
     assert min(abs(plain[0]), abs(plain[1])) < 0.5 * np.linalg.norm(plain)  # one phase's joint left behind
     controller = LilaController(LearnedConfig(model=models[True]))

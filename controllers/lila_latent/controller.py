@@ -2,7 +2,8 @@
 
 ``lila`` / ``nolang``: the joystick axes are the latent action z in [-1, 1]; the decoder, conditioned on the
 grounded exemplar for ``lila``, gives joint velocities. With no accepted instruction a language-conditioned
-controller holds still. All-zero input commands exactly zero.
+controller holds still. All-zero input commands exactly zero. A model that reads the hand's state (``lila train
+--hand``) is told it from the gripper's opening.
 
 ``imitation``: a policy (a model with no latent input) drives the arm by itself toward the instructed task
 while the person holds the joystick deflected (the deflection scales the speed, like a dead-man's handle);
@@ -83,7 +84,7 @@ class LearnedController(Controller):
         q = np.asarray(q, dtype=np.float32)
         states = q if q.ndim == 2 else np.repeat(q[None], b, axis=0)
         v = np.asarray(self.model.decode(states, z, embedding) if hand is None else
-                       self.model.decode(states, z, embedding, np.broadcast_to(hand, (b,))), dtype=np.float64)
+                       self.model.decode(states, z, embedding, hand), dtype=np.float64)
         if v.shape != (b, self.model.state_dim):
             raise LilaError(f"the model returned velocities of shape {v.shape}, expected {(b, self.model.state_dim)}")
         return v * self.config.speed

@@ -60,7 +60,7 @@ class LatentToolController(Controller):
         self.solver = TwistSolver(robot, "lila-tool" if self.needs_language else "nolang-tool", self.config)
 
     def _twists(self, states: np.ndarray, frames: list[InputFrame], grounded: Grounded | None,
-                hand: np.ndarray | None = None) -> np.ndarray:
+                hand: np.ndarray | None) -> np.ndarray:
         """The decoded twists (B×6, times ``speed``) of B inputs at B states (``hand``: the hand's state at each,
         1.0 closed, for a model that reads it); zero for a zero input, and for all while a language-conditioned
         model has no accepted instruction."""

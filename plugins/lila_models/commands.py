@@ -101,7 +101,7 @@ def kinematics_of(robot_name: str, dataset: Dataset) -> tuple[Kinematics, Callab
 
 def train(args: argparse.Namespace) -> int:
     from . import folder
-    from .nets import TOOL
+    from .nets import ARCHS, TOOL
     from .train import Trainer
 
     if args.out is None:
@@ -117,6 +117,9 @@ def train(args: argparse.Namespace) -> int:
 
         torch.set_num_threads(args.threads)
     network = trainable_network(args.arch)
+    if args.hand and args.arch not in ARCHS:
+        raise ConfigError(f"--hand: only the built-in latent-action architectures read the hand's state; "
+                          f"{args.arch!r} is a plugin's")
     grounding = embedding_grounding(args.grounding, args.embedding_model)
     try:
         dataset = Dataset.load(Path(args.data))

@@ -54,9 +54,10 @@ class LoadedModel:
         self.arch, self.folder = f.arch, Path(folder)
         #: whether the decoder reads the hand's state (``lila train --hand``)
         self.hand = f.meta.get("hand", False)
-        if not isinstance(self.hand, bool) or (self.hand and f.arch == "imitation"):
-            raise LilaError(f"{folder}/model.json: hand must be true or false (and false for a policy), "
-                            f"not {self.hand!r}")
+        if not isinstance(self.hand, bool):
+            raise LilaError(f"{folder}/model.json: hand must be true or false, not {self.hand!r}")
+        if self.hand and f.arch == "imitation":
+            raise LilaError(f"{folder}/model.json: hand is true, but a policy (imitation) reads no hand's state")
         self.net = build(f.arch, f.state_dim, f.latent_dim, f.hidden_dim, f.embedding_dim, self.hand)
         expected = self.net.state_dict()
         problems = [k for k in expected if k not in f.tensors or tuple(f.tensors[k].shape) != tuple(expected[k].shape)]

@@ -100,7 +100,9 @@ class TrainedModel(LatentActionModel):
         if hand is None:
             raise LilaError(f"{self.loaded.folder}: this model reads the hand's state; decode needs hand")
         closed = np.asarray(hand, dtype=np.float32).reshape(-1, 1)
-        return torch.from_numpy(np.concatenate([s, np.broadcast_to(closed * 2.0 - 1.0, (len(s), 1))], 1))
+        if len(closed) != len(s):
+            raise LilaError(f"hand: {len(closed)} flags for {len(s)} states (one per state)")
+        return torch.from_numpy(np.concatenate([s, closed * 2.0 - 1.0], 1))
 
     @torch.no_grad()
     def _decoded(self, state: np.ndarray, z: np.ndarray, embedding: np.ndarray | None,

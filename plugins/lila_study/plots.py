@@ -93,7 +93,7 @@ def control_space(path: Path, robot, scene, panels, control_hz: float, tasks: tu
                 vel = []
                 for x, y in grid:
                     st = RobotState(q=np.array([x, y]), dq=np.zeros(2), ee_pose=robot.forward(np.array([x, y])),
-                                    gripper=0.0, t=0.0)
+                                    gripper=start.gripper, t=0.0)
                     vel.append(controller.preview(st, InputFrame(axes=holds[0]), grounded).joint_velocity)
                 g, v = np.asarray(grid), np.asarray(vel)
                 ax.quiver(g[:, 0], g[:, 1], v[:, 0], v[:, 1], color=COLOURS[t % len(COLOURS)], alpha=0.25,
@@ -102,7 +102,7 @@ def control_space(path: Path, robot, scene, panels, control_hz: float, tasks: tu
                 q = start.q.astype(float).copy()
                 pts = [robot.forward(q)[:2]]
                 for _ in range(int(seconds * control_hz)):
-                    st = RobotState(q=q, dq=np.zeros_like(q), ee_pose=robot.forward(q), gripper=0.0, t=0.0)
+                    st = RobotState(q=q, dq=np.zeros_like(q), ee_pose=robot.forward(q), gripper=start.gripper, t=0.0)
                     v = controller.preview(st, InputFrame(axes=hold), grounded).joint_velocity
                     if v is None or not np.all(np.isfinite(v)):
                         break
