@@ -89,7 +89,8 @@ def test_decoder_plugin_from_the_guide_trains_and_drives_the_arm(tmp_path):
     assert res.returncode == 0, res.stderr
     assert json.loads((tmp_path / "lindec" / "model.json").read_text())["arch"] == "lindec"
     # its factory would not know to read the hand's state: refused before any training
-    hand = run("lila", "train", "--data", str(data), "--arch", "lindec", "--hand", "--out", str(tmp_path / "h"), env=env)
+    hand = run("lila", "train", "--data", str(data), "--arch", "lindec", "--hand", "--out", str(tmp_path / "h"),
+               env=env)
     assert hand.returncode == 2 and "--hand: only the built-in" in hand.stderr and not (tmp_path / "h").exists()
     steps = drive_panda(tmp_path, tmp_path / "lindec", env)
     assert abs(steps[-1]["q"][0] - steps[0]["q"][0]) > 0.02  # the decoder swept the base joint
