@@ -146,8 +146,9 @@ def train(args: argparse.Namespace) -> int:
     trained = trainer.run(progress=True)
     out = folder.save(trained, bank, dataset.data_hz, Path(args.out), dataset.tasks, dataset.joint_range)
     m = trained.metrics
-    log.info("trained %s in %.1f s (%.0f samples/s): train %.3e, val %s -> %s", args.arch, m["seconds"],
-             m["samples_per_s"], m["train_loss"], "-" if m["val_loss"] is None else f"{m['val_loss']:.3e}", out)
+    log.info("trained %s%s in %.1f s (%.0f samples/s): train %.3e, val %s -> %s", args.arch,
+             " (reading the hand's state)" if trained.recipe.hand else "", m["seconds"], m["samples_per_s"],
+             m["train_loss"], "-" if m["val_loss"] is None else f"{m['val_loss']:.3e}", out)
     if args.json:
         print_json({**{k: m[k] for k in REPORT}, "build_s": m["build_s"], "out": str(out)})
     return EXIT_OK
@@ -172,8 +173,10 @@ def add_recipe_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--reverse", action="store_true", default=None,
                    help="also train on every window run backwards, so an input's opposite undoes its motion")
     p.add_argument("--hand", action="store_true", default=None,
-                   help="the decoder also reads the hand's state (closed or open, from the demonstrations' gripper), "
-                        "so a posture passed empty-handed and again holding the object can move differently")
+                   help="latent-action models: encoder and decoder also read the hand's state (closed or open, from "
+                        "the demonstrations' gripper), so a posture passed empty-handed and again holding the object "
+                        "can move differently; at control time the hand counts as closed while the gripper opens "
+                        "less than controller.hand_closed_below_m (0.06 m)")
     p.add_argument("--rounds", type=int, help="augmentation rounds, each with fresh noise (default 1; 3 for imitation)")
     p.add_argument("--group-size", type=int, help="samples per utterance group (default 512)")
     p.add_argument("--groups-per-batch", type=int, help="utterance groups per gradient step (default 16)")
