@@ -64,7 +64,7 @@ class NetworkSpec:
     hidden: int
     embedding_dim: int
     #: the network also reads the hand's state (1 closed, −1 open) as one more input after the joints'
-    #: (``lila train --hand``); a network that cannot should raise
+    #: (``lila train --hand``, which asks it only of the built-in architectures)
     hand: bool = False
 
 
