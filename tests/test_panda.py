@@ -438,3 +438,30 @@ def _rotation(q):
     return np.array([[1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
                      [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
                      [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)]])
+
+
+def test_endeff_plans_inside_the_limits_the_filter_keeps():
+    """The QP plans with the robot's declared joint limits, kept a margin beyond the safety filter's (the URDF's
+    are wider: joint 4's reaches 0 and −π where the Panda stops at −0.07 and −3.07): going straight down near the
+    base, the elbow stays out of the band where the filter would stop it, and the other joints carry the tool."""
+    from lila_placo_ee.controller import EndEffConfig, EndEffController
+
+    from lila_core import InputFrame, RobotState
+
+    registry = PluginManager().registry
+    robot, _, _ = robot_and_scene(registry, None, "panda-bullet")
+    try:
+        ctl = EndEffController(EndEffConfig())
+        ctl.setup(robot)
+        lo = np.asarray(robot.limits().q_min) + EndEffConfig().limit_margin
+        q = np.array([0.19, -0.64, -0.70, -2.91, -0.54, 2.27, -0.71])  # over a bowl near the base, elbow folded
+        ctl.act(RobotState(q=q, dq=np.zeros(7), ee_pose=robot.forward(q), gripper=0.08, t=0.0),
+                InputFrame(axes=(0.0, 0.0), events=frozenset({"mode"})), None)  # to (z, roll)
+        z0 = float(robot.forward(q)[2])
+        for _ in range(30):  # 1.5 s of "down" at full deflection, followed kinematically
+            st = RobotState(q=q, dq=np.zeros(7), ee_pose=robot.forward(q), gripper=0.08, t=0.0)
+            q = q + ctl.act(st, InputFrame(axes=(-1.0, 0.0)), None).joint_velocity / robot.control_hz
+            assert np.all(q >= lo - 1e-6), np.round(q - lo, 3)
+        assert float(robot.forward(q)[2]) < z0 - 0.05  # and the tool went down all the same
+    finally:
+        robot.close()

@@ -27,6 +27,9 @@ class Singularity(BaseModel):
     model_config = ConfigDict(extra="forbid")
     slow_manipulability: float = Field(0.04, gt=0, description="below this manipulability, slow down")
     halt_manipulability: float = Field(0.01, gt=0, description="below this, refuse to move further in")
+    limit_margin: float = Field(0.12, ge=0, le=0.5, description="the QP keeps each joint this far (rad) inside "
+                                "the robot's limits: beyond the safety filter's joint_limit_margin (0.1), where "
+                                "the filter stops a joint moving toward its limit and the tool would stop short")
 
     @model_validator(mode="after")
     def _slow_above_halt(self) -> Singularity:
@@ -60,7 +63,10 @@ class TwistSolver:
         self.robot = robot
         self.slow, self.halt = singularity.slow_manipulability, singularity.halt_manipulability
         self.period = 1.0 / robot.control_hz
-        self.arm = PlacoArm(description, self.period)
+        limits = robot.limits()
+        lo, hi = np.asarray(limits.q_min, float), np.asarray(limits.q_max, float)
+        margin = np.minimum(singularity.limit_margin, 0.25 * (hi - lo))  # a short range keeps room to move
+        self.arm = PlacoArm(description, self.period, (lo + margin, hi - margin))
 
     def solve(self, q: np.ndarray, twist: np.ndarray) -> np.ndarray:
         """Joint velocities (rad/s) that move the tool by ``twist`` (m/s, rad/s; world frame, at the tool)."""

@@ -1,7 +1,10 @@
 """The controller's own placo model of the arm, built from the URDF a robot describes.
 
 A QP (placo's KinematicsSolver) over the driven joints, under joint-position and joint-velocity limits, with a
-soft frame task on the tool; the URDF's other joints (fingers) are masked out of the solve.
+soft frame task on the tool; the URDF's other joints (fingers) are masked out of the solve. The position limits
+are the ones the robot declares (``RobotBackend.limits``, which the safety filter enforces), not the URDF's, and
+can be kept a margin inside them: a QP that plans up to a limit the filter will not let a joint reach asks for
+motion that never happens, and the tool stops short.
 """
 from __future__ import annotations
 
@@ -11,7 +14,8 @@ from lila_core import LilaError, RobotDescription, kinematic_urdf
 
 
 class PlacoArm:
-    def __init__(self, description: RobotDescription, dt: float):
+    def __init__(self, description: RobotDescription, dt: float,
+                 limits: tuple[np.ndarray, np.ndarray] | None = None):
         try:
             import placo
         except ImportError:
@@ -22,6 +26,9 @@ class PlacoArm:
         self.solver.mask_fbase(True)
         for name in description.other_joints:
             self.solver.mask_dof(name)
+        if limits is not None:  # (q_min, q_max) per driven joint
+            for name, lo, hi in zip(self.joints, *limits):
+                self.wrapper.set_joint_limits(name, float(lo), float(hi))
         self.solver.enable_joint_limits(True)
         self.solver.enable_velocity_limits(True)
         self.solver.dt = dt
