@@ -328,8 +328,8 @@ def test_a_reset_starts_an_episode_over_time_and_jitter_included():
         robot.close()
 
 
-def test_endeff_halts_before_a_singularity():
-    from lila_placo_ee.controller import EndEffConfig, EndEffController
+def test_endeff_refuses_only_motion_further_into_a_singularity():
+    from lila_placo_ee.controller import EndEffConfig, EndEffController, manipulability
 
     from lila_core import InputFrame, RobotState
 
@@ -341,9 +341,14 @@ def test_endeff_halts_before_a_singularity():
         home = robot.reset(0)
         moving = ctl.act(home, InputFrame(axes=(1.0, 0.0)), None).joint_velocity
         assert np.linalg.norm(moving) > 0.05
-        straight = np.array([0.0, 0.0, 0.0, -0.0698, 0.0, 0.0, 0.0])  # arm stretched: a singular configuration
+        straight = np.array([0.0, 0.0, 0.0, -0.0698, 0.0, 0.0, 0.0])  # arm stretched up: near a singularity
         st = RobotState(q=straight, dq=np.zeros(7), ee_pose=robot.forward(straight), gripper=0.08, t=0.0)
-        assert not np.any(ctl.act(st, InputFrame(axes=(1.0, 0.0)), None).joint_velocity)
+        # sideways would take it further in: refused; forward bends it out of the singularity: allowed, so the
+        # arm can always back out (a halt that refused everything once held it there)
+        assert not np.any(ctl.act(st, InputFrame(axes=(0.0, 1.0)), None).joint_velocity)
+        out = ctl.act(st, InputFrame(axes=(1.0, 0.0)), None).joint_velocity
+        after = straight + out / robot.control_hz
+        assert manipulability(robot.jacobian(after)) > manipulability(robot.jacobian(straight))
         ctl.act(home, InputFrame(axes=(0.0, 0.0), events=frozenset({"mode"})), None)
         assert ctl.mode == "z-roll"
     finally:
@@ -463,5 +468,34 @@ def test_endeff_plans_inside_the_limits_the_filter_keeps():
             q = q + ctl.act(st, InputFrame(axes=(-1.0, 0.0)), None).joint_velocity / robot.control_hz
             assert np.all(q >= lo - 1e-6), np.round(q - lo, 3)
         assert float(robot.forward(q)[2]) < z0 - 0.05  # and the tool went down all the same
+    finally:
+        robot.close()
+
+
+def test_endeff_reaches_the_cereal_bowl_near_the_base():
+    """The expert's grasps of the cereal bowl close to the base lie at manipulability 0.005-0.011 (the elbow folded):
+    end-effector control must reach them from home, straight at the waypoint above and then down (an earlier halt
+    below 0.01 stopped it some 6 cm short, and every tool-space decoder with it)."""
+    from lila_placo_ee.controller import EndEffConfig, TwistSolver
+    from scipy.spatial.transform import Rotation
+
+    robot, _, _ = robot_and_scene(PluginManager().registry, None, "panda-bullet")
+    try:
+        solver = TwistSolver(robot, "endeff", EndEffConfig())
+        limits = robot.limits()
+        lo, hi = np.asarray(limits.q_min) + 0.1, np.asarray(limits.q_max) - 0.1  # where the filter stops a joint
+        down = Rotation.from_quat([0.7071, 0.7071, 0.0, 0.0])  # the grasp's orientation (x, y, z, w)
+        for grasp in ([0.274, -0.132, 0.039], [0.268, -0.097, 0.042], [0.300, -0.170, 0.044]):
+            q = robot.reset(0).q
+            for waypoint in ([grasp[0], grasp[1], grasp[2] + 0.12], grasp):
+                for _ in range(200):
+                    pose = robot.forward(q)
+                    off = np.asarray(waypoint) - pose[:3]
+                    turn = (down * Rotation.from_quat(pose[3:]).inv()).as_rotvec()
+                    d, a = np.linalg.norm(off), np.linalg.norm(turn)
+                    twist = np.concatenate([off / max(d, 1e-9) * min(0.1, 20 * d),
+                                            turn / max(a, 1e-9) * min(0.5, 20 * a)])
+                    q = np.clip(q + solver.solve(q, twist) / robot.control_hz, lo, hi)
+            assert np.linalg.norm(robot.forward(q)[:3] - grasp) < 0.01, (grasp, np.round(q, 2))
     finally:
         robot.close()

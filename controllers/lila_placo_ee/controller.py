@@ -2,7 +2,8 @@
 
 Modes (x, y), (z, roll), (pitch, yaw), cycled by the ``mode`` event. Every step placo's KinematicsSolver solves a
 QP with a frame task that moves the tool by twist × dt, under joint-position and joint-velocity limits. Near a
-singularity (low manipulability) the twist is scaled down, and it halts before one. A failed solve is a
+singularity (low manipulability) a motion that would lower the manipulability further is slowed, and halted before
+one; a motion that keeps or raises it is not, so the arm can always back out. A failed solve is a
 ``controller_fault`` for that step, never a crash.
 
 It knows the arm only through ``RobotBackend``: the URDF of ``robot.description()`` for its own placo model, and
@@ -25,8 +26,12 @@ class Singularity(BaseModel):
     """Where a twist is slowed and halted near a singularity (``TwistSolver``)."""
 
     model_config = ConfigDict(extra="forbid")
-    slow_manipulability: float = Field(0.04, gt=0, description="below this manipulability, slow down")
-    halt_manipulability: float = Field(0.01, gt=0, description="below this, refuse to move further in")
+    # The breakfast tasks need postures well below the 0.04 / 0.01 these once were: the expert's every grasp of the
+    # cereal bowl near the base lies at 0.005-0.011, its coffee pours pass 0.0002 (docs/breakfast.md).
+    slow_manipulability: float = Field(0.004, gt=0, description="below this manipulability, slow a motion that "
+                                       "would lower it further")
+    halt_manipulability: float = Field(0.001, gt=0, description="below this, refuse a motion that would lower it "
+                                       "further (one that raises it, out of the singularity, goes on)")
     limit_margin: float = Field(0.12, ge=0, le=0.5, description="the QP keeps each joint this far (rad) inside "
                                 "the robot's limits: beyond the safety filter's joint_limit_margin (0.1), where "
                                 "the filter stops a joint moving toward its limit and the tool would stop short")
@@ -68,16 +73,23 @@ class TwistSolver:
         margin = np.minimum(singularity.limit_margin, 0.25 * (hi - lo))  # a short range keeps room to move
         self.arm = PlacoArm(description, self.period, (lo + margin, hi - margin))
 
+    def _manipulability(self, q: np.ndarray) -> float:
+        jac = self.robot.jacobian(q)
+        assert jac is not None  # checked when built
+        return manipulability(jac)
+
     def solve(self, q: np.ndarray, twist: np.ndarray) -> np.ndarray:
         """Joint velocities (rad/s) that move the tool by ``twist`` (m/s, rad/s; world frame, at the tool)."""
         if not np.any(twist):
             return np.zeros(self.robot.dof)
-        jac = self.robot.jacobian(q)
-        assert jac is not None  # checked when built
-        m = manipulability(jac)
-        if m < self.halt:
-            return np.zeros(self.robot.dof)
-        twist = twist * min(1.0, (m - self.halt) / (self.slow - self.halt))
+        dq = self._step(q, twist)
+        m = self._manipulability(q)
+        if m < self.slow and self._manipulability(q + dq * self.period) < m:  # further in: slowed, then halted
+            dq = dq * max(0.0, (m - self.halt) / (self.slow - self.halt))
+        return dq
+
+    def _step(self, q: np.ndarray, twist: np.ndarray) -> np.ndarray:
+        """The QP's joint velocities toward the tool moved by ``twist`` over one period."""
         T = self.arm.tool(q)
         target = T.copy()
         target[:3, 3] += twist[:3] * self.period
