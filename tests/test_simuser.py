@@ -121,3 +121,62 @@ def test_the_user_types_its_request_when_none_was_given():
     with clock.use(clock.SimClock()):
         user.open()
     assert ctx.submitted == ["lift it up"] and user.types_instructions
+
+
+class Turntable(Point):
+    """q = (x, y, z, yaw): a tool that turns about the vertical."""
+
+    dof = 4
+
+    def __init__(self):
+        self.q = np.zeros(4)
+
+    def forward(self, q):
+        return np.array([q[0], q[1], q[2], 0.0, 0.0, np.sin(q[3] / 2), np.cos(q[3] / 2)])
+
+    def limits(self):
+        return RobotLimits(np.full(4, -5.0), np.full(4, 5.0), np.ones(4))
+
+
+class Coupled(Controller):
+    """A control space that turns the tool as it moves it: the first axis moves along x and turns 1 rad/s, the
+    second only turns (a person or the oracle can push both to move without turning)."""
+
+    input_axes = 2
+
+    def preview(self, state, frame, grounded):
+        a, b = frame.axes
+        return Command(joint_velocity=np.array([0.2 * a, 0.0, 0.0, 1.0 * a + 1.0 * b]))
+
+    act = preview
+
+
+class Carry(Table):
+    """Reach the object square, grasp it, carry it along x, keeping it square."""
+
+    def subgoals(self, task):
+        square = (0.0, 0.0, 0.0, 1.0)
+        return [Subgoal("move", (0.3, 0.0, 0.0), square, 0.01), Subgoal("grasp", (0.3, 0.0, 0.0)),
+                Subgoal("move", (0.6, 0.0, 0.0), square, 0.02)]
+
+
+def test_the_oracle_keeps_what_it_carries_square():
+    """While carrying, the orientation counts as it does lining up for the grasp (a held object turned about the
+    vertical no longer fits where it goes): over the carry the coupled stick would turn the tool 1.5 rad."""
+    scene = Carry([True])
+    ctx = Context(scene)
+    ctx.robot, ctx.controller = Turntable(), Coupled()
+    user = SimUser(SimUserConfig(preset="oracle", seed=1, axes=2))
+    user.attach(ctx)
+    sim = clock.SimClock()
+    with clock.use(sim):
+        user.open()
+        for k in range(20 * 30):
+            sim.t = k * 0.05
+            frame = user.read()
+            if "gripper" in frame.events:
+                ctx.gripper_closed = scene.closed = not ctx.gripper_closed
+                scene.attempt += ctx.gripper_closed
+            ctx.robot.q = ctx.robot.q + ctx.controller.act(None, frame, None).joint_velocity * 0.05
+    assert user.phase == 3 and abs(ctx.robot.q[0] - 0.6) < 0.03
+    assert abs(ctx.robot.q[3]) < 0.6  # within the lining-up slack (0.5 rad), not the 1.5 rad the carry turns

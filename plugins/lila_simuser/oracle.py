@@ -199,7 +199,9 @@ class OracleUser(InputDevice):
     @staticmethod
     def _turn_matters(goals: list[Subgoal], i: int) -> str:
         """Orientation counts only where the task needs it: lining up for a grasp (the moves before the first
-        grasp: "align"), and where a waypoint turns the tool (a pour's tilt and its return: "turn")."""
+        grasp: "align"), where a waypoint turns the tool (a pour's tilt and its return: "turn"), and while carrying
+        (the later moves that keep the grasp's orientation: "align" too, within the same slack; a held object turned
+        about the vertical no longer fits where it goes, and a person sees it turning)."""
         goal = goals[i]
         if goal.orientation is None:
             return "no"
@@ -211,7 +213,7 @@ class OracleUser(InputDevice):
             return "turn"
         assert before.orientation is not None  # chosen for having one
         dot = abs(float(np.dot(goal.orientation, before.orientation)))
-        return "turn" if 2 * math.acos(min(1.0, dot)) > 0.3 else "no"
+        return "turn" if 2 * math.acos(min(1.0, dot)) > 0.3 else "align"
 
     # -- judging inputs --------------------------------------------------------------------------------------
     def _pose(self, state: RobotState) -> np.ndarray:
