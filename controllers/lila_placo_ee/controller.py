@@ -22,8 +22,9 @@ MODES = (("x", "y"), ("z", "roll"), ("pitch", "yaw"))
 AXIS = {"x": 0, "y": 1, "z": 2, "roll": 3, "pitch": 4, "yaw": 5}
 
 
-class Singularity(BaseModel):
-    """Where a twist is slowed and halted near a singularity (``TwistSolver``)."""
+class TwistSolverConfig(BaseModel):
+    """How ``TwistSolver`` turns a twist into joint velocities: how far inside the joint limits it plans, and where
+    a motion further into a singularity is slowed and refused."""
 
     model_config = ConfigDict(extra="forbid")
     # The breakfast tasks need postures well below the 0.04 / 0.01 these once were: the expert's every grasp of the
@@ -37,14 +38,14 @@ class Singularity(BaseModel):
                                 "the filter stops a joint moving toward its limit and the tool would stop short")
 
     @model_validator(mode="after")
-    def _slow_above_halt(self) -> Singularity:
+    def _slow_above_halt(self) -> TwistSolverConfig:
         if self.slow_manipulability <= self.halt_manipulability:
             raise ValueError(f"slow_manipulability ({self.slow_manipulability:g}) must be above "
                              f"halt_manipulability ({self.halt_manipulability:g}): the arm slows before it halts")
         return self
 
 
-class EndEffConfig(Singularity):
+class EndEffConfig(TwistSolverConfig):
     linear_speed: float = Field(0.15, gt=0, le=0.25, description="m/s at full deflection")
     angular_speed: float = Field(0.5, gt=0, le=1.0, description="rad/s at full deflection")
 
@@ -55,10 +56,10 @@ def manipulability(jac: np.ndarray) -> float:
 
 class TwistSolver:
     """A tool twist to joint velocities: one QP step of the arm's placo model toward the tool moved by twist × dt,
-    slowed and halted near a singularity (``Singularity``). Shared by this plugin's controllers, whose command is
-    the tool's motion: ``endeff`` and ``lila-tool`` / ``nolang-tool`` (``latent.py``)."""
+    slowed and halted near a singularity (``TwistSolverConfig``). Shared by this plugin's controllers, whose command
+    is the tool's motion: ``endeff`` and ``lila-tool`` / ``nolang-tool`` (``latent.py``)."""
 
-    def __init__(self, robot: RobotBackend, who: str, singularity: Singularity):
+    def __init__(self, robot: RobotBackend, who: str, config: TwistSolverConfig):
         description = robot.description()
         if description is None or robot.jacobian(np.zeros(robot.dof)) is None:
             raise LilaError(f"the {who} controller needs a robot with a kinematic description and a Jacobian; "
@@ -66,11 +67,11 @@ class TwistSolver:
         if len(description.joints) != robot.dof:
             raise LilaError(f"the robot's description names {len(description.joints)} joints, it drives {robot.dof}")
         self.robot = robot
-        self.slow, self.halt = singularity.slow_manipulability, singularity.halt_manipulability
+        self.slow, self.halt = config.slow_manipulability, config.halt_manipulability
         self.period = 1.0 / robot.control_hz
         limits = robot.limits()
         lo, hi = np.asarray(limits.q_min, float), np.asarray(limits.q_max, float)
-        margin = np.minimum(singularity.limit_margin, 0.25 * (hi - lo))  # a short range keeps room to move
+        margin = np.minimum(config.limit_margin, 0.25 * (hi - lo))  # a short range keeps room to move
         self.arm = PlacoArm(description, self.period, (lo + margin, hi - margin))
 
     def _manipulability(self, q: np.ndarray) -> float:

@@ -16,10 +16,10 @@ from pydantic import Field
 from lila_core import Command, ConfigError, Controller, Grounded, InputFrame, LilaError, RobotBackend, RobotState
 from lila_core.modelfolder import configured_model, fit_to_arm
 
-from .controller import Singularity, TwistSolver
+from .controller import TwistSolver, TwistSolverConfig
 
 
-class LatentToolConfig(Singularity):
+class LatentToolConfig(TwistSolverConfig):
     model: Path | None = Field(None, description="model folder of a tool-space decoder (`lila train --arch "
                                                  "lila-tool --robot panda-bullet`; none is bundled)")
     speed: float = Field(1.0, gt=0, le=5, description="multiplies the decoded twist")
