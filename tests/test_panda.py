@@ -459,6 +459,7 @@ def test_endeff_plans_inside_the_limits_the_filter_keeps():
         ctl = EndEffController(EndEffConfig())
         ctl.setup(robot)
         lo = np.asarray(robot.limits().q_min) + EndEffConfig().limit_margin
+        hi = np.asarray(robot.limits().q_max) - EndEffConfig().limit_margin
         q = np.array([0.19, -0.64, -0.70, -2.91, -0.54, 2.27, -0.71])  # over a bowl near the base, elbow folded
         ctl.act(RobotState(q=q, dq=np.zeros(7), ee_pose=robot.forward(q), gripper=0.08, t=0.0),
                 InputFrame(axes=(0.0, 0.0), events=frozenset({"mode"})), None)  # to (z, roll)
@@ -466,8 +467,16 @@ def test_endeff_plans_inside_the_limits_the_filter_keeps():
         for _ in range(30):  # 1.5 s of "down" at full deflection, followed kinematically
             st = RobotState(q=q, dq=np.zeros(7), ee_pose=robot.forward(q), gripper=0.08, t=0.0)
             q = q + ctl.act(st, InputFrame(axes=(-1.0, 0.0)), None).joint_velocity / robot.control_hz
-            assert np.all(q >= lo - 1e-6), np.round(q - lo, 3)
+            assert np.all(q >= lo - 1e-6) and np.all(q <= hi + 1e-6), np.round(q - lo, 3)
         assert float(robot.forward(q)[2]) < z0 - 0.05  # and the tool went down all the same
+        # a posture beyond the QP's limits (the filter allows 0.1 rad) is planned from without an infeasible QP,
+        # and the limits are the QP's own again for the next posture inside them
+        beyond = q.copy()
+        beyond[3] = robot.limits().q_min[3] + 0.02
+        ctl.solver.solve(beyond, np.array([0.0, 0.0, -0.1, 0.0, 0.0, 0.0]))
+        ctl.solver.solve(q, np.array([0.0, 0.0, -0.1, 0.0, 0.0, 0.0]))
+        arm = ctl.solver.arm
+        assert np.allclose([arm.wrapper.get_joint_limits(n)[0] for n in arm.joints], lo)
     finally:
         robot.close()
 
@@ -479,11 +488,14 @@ def test_endeff_reaches_the_cereal_bowl_near_the_base():
     from lila_placo_ee.controller import EndEffConfig, TwistSolver
     from scipy.spatial.transform import Rotation
 
+    from lila_core.safety import SafetyConfig
+
     robot, _, _ = robot_and_scene(PluginManager().registry, None, "panda-bullet")
     try:
         solver = TwistSolver(robot, "endeff", EndEffConfig())
         limits = robot.limits()
-        lo, hi = np.asarray(limits.q_min) + 0.1, np.asarray(limits.q_max) - 0.1  # where the filter stops a joint
+        margin = SafetyConfig().joint_limit_margin  # where the filter stops a joint moving toward its limit
+        lo, hi = np.asarray(limits.q_min) + margin, np.asarray(limits.q_max) - margin
         down = Rotation.from_quat([0.7071, 0.7071, 0.0, 0.0])  # the grasp's orientation (x, y, z, w)
         for grasp in ([0.274, -0.132, 0.039], [0.268, -0.097, 0.042], [0.300, -0.170, 0.044]):
             q = robot.reset(0).q

@@ -28,14 +28,16 @@ class TwistSolverConfig(BaseModel):
 
     model_config = ConfigDict(extra="forbid")
     # The breakfast tasks need postures well below the 0.04 / 0.01 these once were: the expert's every grasp of the
-    # cereal bowl near the base lies at 0.005-0.011, its coffee pours pass 0.0002 (docs/breakfast.md).
+    # cereal bowl near the base lies at 0.005-0.011 (its coffee pours dip to 0.0002, below even these: a pour has
+    # to pass that dip another way; docs/breakfast.md).
     slow_manipulability: float = Field(0.004, gt=0, description="below this manipulability, slow a motion that "
                                        "would lower it further")
     halt_manipulability: float = Field(0.001, gt=0, description="below this, refuse a motion that would lower it "
                                        "further (one that raises it, out of the singularity, goes on)")
     limit_margin: float = Field(0.12, ge=0, le=0.5, description="the QP keeps each joint this far (rad) inside "
-                                "the robot's limits: beyond the safety filter's joint_limit_margin (0.1), where "
-                                "the filter stops a joint moving toward its limit and the tool would stop short")
+                                "the robot's limits: keep it above the safety filter's joint_limit_margin (0.1), "
+                                "where the filter stops a joint moving toward its limit and the tool would stop "
+                                "short")
 
     @model_validator(mode="after")
     def _slow_above_halt(self) -> TwistSolverConfig:
@@ -71,6 +73,8 @@ class TwistSolver:
         self.period = 1.0 / robot.control_hz
         limits = robot.limits()
         lo, hi = np.asarray(limits.q_min, float), np.asarray(limits.q_max, float)
+        if lo.shape != (robot.dof,) or hi.shape != (robot.dof,):
+            raise LilaError(f"the robot declares limits for {lo.size} and {hi.size} joints, it drives {robot.dof}")
         margin = np.minimum(config.limit_margin, 0.25 * (hi - lo))  # a short range keeps room to move
         self.arm = PlacoArm(description, self.period, (lo + margin, hi - margin))
 
@@ -85,7 +89,8 @@ class TwistSolver:
             return np.zeros(self.robot.dof)
         dq = self._step(q, twist)
         m = self._manipulability(q)
-        if m < self.slow and self._manipulability(q + dq * self.period) < m:  # further in: slowed, then halted
+        # the way it starts (a tenth of the step): a whole step could pass through the singularity and end higher
+        if m < self.slow and self._manipulability(q + dq * self.period * 0.1) < m:  # further in: slowed, halted
             dq = dq * max(0.0, (m - self.halt) / (self.slow - self.halt))
         return dq
 

@@ -14,8 +14,8 @@ from lila_core import LilaError, RobotDescription, kinematic_urdf
 
 
 class PlacoArm:
-    def __init__(self, description: RobotDescription, dt: float,
-                 limits: tuple[np.ndarray, np.ndarray] | None = None):
+    def __init__(self, description: RobotDescription, dt: float, limits: tuple[np.ndarray, np.ndarray]):
+        """``limits``: (q_min, q_max) of the driven joints, the ones the QP plans within."""
         try:
             import placo
         except ImportError:
@@ -26,10 +26,9 @@ class PlacoArm:
         self.solver.mask_fbase(True)
         for name in description.other_joints:
             self.solver.mask_dof(name)
-        self.limits = None if limits is None else (np.asarray(limits[0], float), np.asarray(limits[1], float))
+        self.limits = (np.asarray(limits[0], float), np.asarray(limits[1], float))
         self._widened = False  # whether the limits last set had to include a posture beyond them
-        if self.limits is not None:
-            self._set_limits(*self.limits)
+        self._set_limits(*self.limits)
         self.solver.enable_joint_limits(True)
         self.solver.enable_velocity_limits(True)
         self.solver.dt = dt
@@ -46,14 +45,13 @@ class PlacoArm:
         for name, value in zip(self.joints, q):
             self.wrapper.set_joint(name, float(value))
         self.wrapper.update_kinematics()
-        if self.limits is not None:
-            # a posture already beyond a limit (inside the margin) widens it to the posture for this solve: the
-            # joint may not go further, and is not asked to jump back faster than it can (an infeasible QP)
-            lo, hi = np.minimum(self.limits[0], q), np.maximum(self.limits[1], q)
-            outside = bool(np.any(q < self.limits[0]) or np.any(q > self.limits[1]))
-            if outside or self._widened:
-                self._set_limits(lo, hi)
-                self._widened = outside
+        # a posture already beyond a limit (inside the margin) widens it to the posture for this solve: the joint
+        # may not go further, and is not asked to jump back faster than it can (an infeasible QP)
+        lo, hi = np.minimum(self.limits[0], q), np.maximum(self.limits[1], q)
+        outside = bool(np.any(q < self.limits[0]) or np.any(q > self.limits[1]))
+        if outside or self._widened:
+            self._set_limits(lo, hi)
+            self._widened = outside
 
     def tool(self, q: np.ndarray) -> np.ndarray:
         """The tool's 4×4 pose in the world at ``q``."""

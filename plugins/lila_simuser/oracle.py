@@ -199,9 +199,10 @@ class OracleUser(InputDevice):
     @staticmethod
     def _turn_matters(goals: list[Subgoal], i: int) -> str:
         """Orientation counts only where the task needs it: lining up for a grasp (the moves before the first
-        grasp: "align"), where a waypoint turns the tool (a pour's tilt and its return: "turn"), and while carrying
-        (the later moves that keep the grasp's orientation: "align" too, within the same slack; a held object turned
-        about the vertical no longer fits where it goes, and a person sees it turning)."""
+        grasp: "align"), where a waypoint turns the tool (a pour's tilt and its return: "turn"), and after the grasp
+        (the later moves that keep its orientation, the carry and the retreat after the release: "align" too, within
+        the same slack; a held object turned about the vertical no longer fits where it goes, and a person sees it
+        turning)."""
         goal = goals[i]
         if goal.orientation is None:
             return "no"
