@@ -24,6 +24,8 @@ from .session import SessionLog, jsonable, read_steps, session_dir
 from .setups import Section, Setup
 
 log = logging.getLogger("lila.run")
+#: the bound of a simulated person's session that names none (the embedded default session's minute)
+PERSON_SESSION_S = 60.0
 
 
 def _build(section: Section, what: str) -> Any:
@@ -226,6 +228,11 @@ def run_session(setup: Setup) -> tuple[dict[str, Any], Path]:
         at_page = any(d.takes_instructions for d in displays.values())  # the person types them on a display
         person = device.types_instructions  # a simulated person types its own
         s = setup.session
+        if device.plays_person and s.steps is None and s.duration_s is None:
+            # nobody is at the terminal to end a simulated person's session: it ends as the default one does
+            s = s.model_copy(update={"duration_s": PERSON_SESSION_S, "stop_on_complete": True})
+            log.warning("session: a simulated person's session without --duration or --steps ends when the task "
+                        "is complete, or after %g s", PERSON_SESSION_S)
         console = s.console
         if console is None:  # a person at a terminal, with a device that does not read the terminal itself
             at_terminal = _at_keyboard(s.fast) and not device.reads_terminal

@@ -472,3 +472,16 @@ def test_a_simulated_person_with_no_task_to_learn_is_refused_not_left_waiting(tm
                  "session.task=pick-banana", "--duration", "1", "--fast", "--set", "log.pictures=false", "--log",
                  str(tmp_path / "c")])
     assert code == 0
+
+
+@pytest.mark.slow
+def test_a_simulated_person_s_session_with_no_bound_ends(cli, tmp_path):
+    """Nobody is at the terminal to end a simulated person's session: without --duration or --steps it ends as the
+    default one does, at the task's completion or after 60 s (a newcomer's `--input sim-user --fast` ran 2,790
+    simulated seconds, 92 MB, until it was killed; here a session that does not end fails by the timeout)."""
+    res = cli("lila-run", "--controller", "endeff", "--input", "sim-user", "--set", "input.practice_s=0", "--set",
+              "session.task=pick-banana", "--fast", "--set", "log.pictures=false", "--log", str(tmp_path / "s"),
+              "--json", timeout=240)
+    assert res.returncode == 0 and "ends when the task is complete, or after 60 s" in res.stderr, res.stderr
+    summary = json.loads(res.stdout)
+    assert summary["duration_s"] <= 60.0 + 1e-6 and summary["ended_by"] in ("complete", "duration"), summary
