@@ -230,9 +230,11 @@ def run_session(setup: Setup) -> tuple[dict[str, Any], Path]:
         s = setup.session
         if device.plays_person and s.steps is None and s.duration_s is None:
             # nobody is at the terminal to end a simulated person's session: it ends as the default one does
-            s = s.model_copy(update={"duration_s": PERSON_SESSION_S, "stop_on_complete": True})
-            log.warning("session: a simulated person's session without --duration or --steps ends when the task "
-                        "is complete, or after %g s", PERSON_SESSION_S)
+            keep = "stop_on_complete" in s.model_fields_set  # a choice given is kept; the bound is added
+            s = s.model_copy(update={"duration_s": PERSON_SESSION_S,
+                                     "stop_on_complete": s.stop_on_complete if keep else True})
+            log.warning("session: a simulated person's session without --duration or --steps ends %safter %g s",
+                        "when the task is complete, or " if s.stop_on_complete else "", PERSON_SESSION_S)
         console = s.console
         if console is None:  # a person at a terminal, with a device that does not read the terminal itself
             at_terminal = _at_keyboard(s.fast) and not device.reads_terminal

@@ -477,6 +477,7 @@ def test_endeff_plans_inside_the_limits_the_filter_keeps():
         ctl.solver.solve(q, np.array([0.0, 0.0, -0.1, 0.0, 0.0, 0.0]))
         arm = ctl.solver.arm
         assert np.allclose([arm.wrapper.get_joint_limits(n)[0] for n in arm.joints], lo)
+        assert np.allclose([arm.wrapper.get_joint_limits(n)[1] for n in arm.joints], hi)
     finally:
         robot.close()
 
