@@ -47,10 +47,9 @@ class PlacoArm:
         self.wrapper.update_kinematics()
         # a posture already beyond a limit (inside the margin) widens it to the posture for this solve: the joint
         # may not go further, and is not asked to jump back faster than it can (an infeasible QP)
-        lo, hi = np.minimum(self.limits[0], q), np.maximum(self.limits[1], q)
         outside = bool(np.any(q < self.limits[0]) or np.any(q > self.limits[1]))
         if outside or self._widened:
-            self._set_limits(lo, hi)
+            self._set_limits(np.minimum(self.limits[0], q), np.maximum(self.limits[1], q))
             self._widened = outside
 
     def tool(self, q: np.ndarray) -> np.ndarray:
