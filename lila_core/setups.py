@@ -231,7 +231,9 @@ def _pydantic_problems(prefix: str, exc: ValidationError, model: type[BaseModel]
         if err["type"] == "extra_forbidden":
             msg = "unknown key" + (f"; known: {', '.join(sorted(model.model_fields))}"
                                    if model is not None and len(err["loc"]) == 1 else "")
-        elif "input" in err and not isinstance(err["input"], dict | list):
+        elif err["type"] == "value_error":  # a validator's own sentence, without pydantic's "Value error, "
+            msg = str(err.get("ctx", {}).get("error", msg))
+        if err["type"] != "extra_forbidden" and "input" in err and not isinstance(err["input"], dict | list):
             msg += f" (got {err['input']!r})"
         problems.append(f"{loc}: {msg}")
     return problems

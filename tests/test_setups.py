@@ -62,6 +62,9 @@ def test_a_valid_setup_builds(registry, tmp_path):
     ({"robot": {"type": "cross2d"}, "robots": {}}, "robots: unknown section"),
     ({"robot": {"control_hz": 20}}, "robot.type: missing; available: cross2d"),
     ({"robot": "cross2d"}, "robot: must be a mapping"),
+    # a validator's own sentence, as it wrote it (pydantic's "Value error, " prefix dropped)
+    ({"controller": {"type": "endeff", "halt_manipulability": 0.01}},
+     "controller: slow_manipulability (0.004) must be above halt_manipulability (0.01)"),
 ])
 def test_each_problem_names_its_field(registry, data, expected):
     base = {"robot": {"type": "cross2d"}, "input": {"type": "keyboard"}, "controller": {"type": "direct"}}
