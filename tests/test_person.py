@@ -7,7 +7,6 @@ import ast
 import json
 import math
 import sys
-from dataclasses import replace
 from pathlib import Path
 
 import lila_simuser
@@ -15,7 +14,7 @@ import numpy as np
 import pytest
 from lila_simuser.config import SimUserConfig
 from lila_simuser.forward import ForwardModel
-from lila_simuser.person import SimPerson, posture
+from lila_simuser.person import SimPerson
 
 from lila_core import clock
 from lila_core.view import Look, Opening, Part, Seen, TaskSheet
@@ -152,7 +151,7 @@ def test_a_practised_person_puts_the_box_in_the_bin():
     assert np.linalg.norm(world.box[:2] - world.bin[:2]) < 0.06 and world.box[2] == 0.0 and not world.held
     assert world.grasps == 1
     now = person.looks[-1]
-    motion, _ = person.model.predict((None, person.view.task), posture(now), np.array([[1.0, 0.0, 0.0]]),
+    motion, _ = person.model.predict((None, person.view.task), world.tool, np.array([[1.0, 0.0, 0.0]]),
                                      person.frames[now.t])
     assert np.linalg.norm(motion[0, :3] - TURN[:, 0] * 0.2) < 0.06  # it learned the turn it was never told
     assert person.model.frame(None) == "world"  # the motion is the world's: no other frame predicts it better
@@ -383,28 +382,6 @@ class _Sheetless:
 def _looked(objects: dict, closed: bool = False, tool=(0.5, 0.0, 0.3, 0.0, 0.0, 0.0, 1.0), eye=None,
             t: float = 0.0) -> Look:
     return Look(t=t, q=(0.0,) * 7, tool=tool, gripper=0.0, gripper_closed=closed, objects=objects, eye=eye)
-
-
-def test_what_the_stick_does_with_the_hand_closed_is_remembered_apart_from_with_it_open():
-    """A decoder that reads the hand may move the tool one way empty-handed and another way carrying, at the same
-    joints: the person, who sees the hand, predicts each from its own observations; keyed on the joints alone it
-    could only average the two."""
-    rng = np.random.default_rng(2)
-    stick = np.array([[1.0, 0.0], [-1.0, 0.0], [0.0, 1.0], [0.0, -1.0]])
-    keyed, joints_only = ForwardModel(), ForwardModel()
-    for _ in range(300):
-        closed = bool(rng.integers(2))
-        look = replace(_looked({}, closed=closed), q=tuple(rng.normal(0.0, 0.05, 7)))
-        u = stick[rng.integers(len(stick))]
-        v = np.r_[(-1.0 if closed else 1.0) * 0.1 * u, 0.0, 0.0, 0.0, 0.0]
-        keyed.observe((None, "t"), posture(look), u, v)
-        joints_only.observe((None, "t"), np.asarray(look.q), u, v)
-    for closed, sign in ((False, 1.0), (True, -1.0)):
-        look = _looked({}, closed=closed)
-        motion, _ = keyed.predict((None, "t"), posture(look), stick)
-        assert np.allclose(motion[:, :2], sign * 0.1 * stick, atol=0.03)
-        averaged, _ = joints_only.predict((None, "t"), np.asarray(look.q), stick)
-        assert np.all(np.abs(averaged[:, :2]) < 0.03)  # the premise: without the hand the two cancel
 
 
 def test_depth_along_the_line_of_sight_is_judged_worse_than_across_it():

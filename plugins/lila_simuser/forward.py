@@ -1,8 +1,7 @@
 """What the simulated person has learned its inputs do: "this input, with the arm like this, moves the tool like
 that", fitted to its own observations only.
 
-Each observation is one held input: the arm's posture as seen when the input began (the caller's vector: the
-person's holds the joints and the hand), the input, the task it was
+Each observation is one held input: the arm's posture as seen when the input began, the input, the task it was
 doing (as the console understood it, else its own), and the tool's motion seen while it was held (linear velocity
 and turning rate). A prediction is what the input does on the whole (a fit over all of its observations, linear
 in the input and in its size, with the task a feature: a shared part and a part of each task's own) corrected by

@@ -42,17 +42,6 @@ LAG_S = 0.1
 WINDOW_S = 0.15
 #: an object this near the closed hand, when last seen, is taken to be in it while it cannot be seen
 HELD_M = 0.12
-#: the posture a person remembers an input's motion by includes whether the hand was closed, as one more
-#: coordinate this many radians from open (two and a half posture widths): what the stick did while carrying
-#: hardly counts (a twentieth) beside what it did empty-handed at the same joints, and the reverse, until postures
-#: twice as far are asked (then about half). A person sees the hand; a method whose motion does not depend on it
-#: loses only the local sharing across the two, and its whole-fit part is shared as before.
-HAND_APART = 0.75
-
-
-def posture(look: Look) -> np.ndarray:
-    """The arm's joints as seen, and the hand: what the person keys an input's motion on."""
-    return np.r_[look.q, HAND_APART if look.gripper_closed else 0.0]
 
 
 class SimPerson(InputDevice):
@@ -279,7 +268,7 @@ class SimPerson(InputDevice):
                 v = (np.asarray(b.tool[:3]) - np.asarray(a.tool[:3])) / dt
                 w = rotvec(rotation(b.tool[3:7]) @ rotation(a.tool[3:7]).T) / dt
                 # a hold's first observation is also a test of each frame: its neighbours were all seen before it
-                self.model.observe((a.mode, self._task_of(a)), posture(a), u, np.concatenate([v, w]),
+                self.model.observe((a.mode, self._task_of(a)), np.asarray(a.q), u, np.concatenate([v, w]),
                                    self.frames.get(a.t), judge=begin == start)
         self.pending = keep
         remembered = now - self.config.delay_s - 3.0  # what it still remembers seeing
@@ -339,7 +328,7 @@ class SimPerson(InputDevice):
         """Each input's cost after ``horizon_s`` by the learned model (inf where it knows nothing), and its
         support."""
         h = self.config.horizon_s
-        motion, support = self.model.predict(key, posture(seen), inputs, self.frames.get(seen.t))
+        motion, support = self.model.predict(key, np.asarray(seen.q), inputs, self.frames.get(seen.t))
         tool = np.asarray(seen.tool[:3])
         point = self._plan.point(seen, goal.point)
         arm = point - tool
