@@ -19,6 +19,9 @@ from .scene import quat
 SPEED, TURN = 0.12, 0.6  # m/s, rad/s
 HOLD_S = 0.6  # gripper closing / opening time
 PATIENCE_S = 5.0  # a waypoint not reached by then (blocked by contact) is passed
+#: s: how long the hand's wander (``wander``) keeps its direction; it fades within FADE_M of the next waypoint, so
+#: grasps, releases and pours stay as precise as without it
+WANDER_S, FADE_M = 1.0, 0.1
 
 
 def _axis_angle(r: np.ndarray) -> tuple[np.ndarray, float]:
@@ -101,7 +104,8 @@ def repeating(goals: list[Subgoal], home: Subgoal) -> list[Subgoal]:
 
 
 class PandaExpert:
-    def __init__(self, robot, scene, task: str, style: str, rng: np.random.Generator):  # type: ignore[no-untyped-def]
+    def __init__(self, robot, scene, task: str, style: str, rng: np.random.Generator,  # type: ignore[no-untyped-def]
+                 wander: float = 0.0):
         self.robot, self.scene, self.task = robot, scene, task
         goals = scene.subgoals(task)
         self.kin = robot.kin
@@ -119,6 +123,9 @@ class PandaExpert:
         self.speed = SPEED * float(rng.uniform(0.85, 1.1))
         self.index, self.wait, self.gripper = 0, 0.0, False
         self.spent = 0.0
+        #: the hand's drift off the path (m/s), an Ornstein-Uhlenbeck process of spread ``wander`` (DART's noise
+        #: injection: Laskey et al. 2017, "DART: noise injection for robust imitation learning", CoRL)
+        self.wander, self.drift, self.rng = wander, np.zeros(3), rng
 
     def act(self, state: RobotState) -> Command | None:
         q = np.asarray(state.q, dtype=float)
@@ -144,10 +151,18 @@ class PandaExpert:
             dist = float(np.linalg.norm(delta))
             step = delta / max(dist, 1e-9) * min(dist, self.speed * self.dt, max(0.3 * dist, 0.004))
             target = T.copy()
-            target[:3, 3] += step
+            target[:3, 3] += step + self._drift(dist) * self.dt
             target[:3, :3] = _rotate(axis, min(angle, TURN * self.dt)) @ T[:3, :3]
             self.frame.T_world_frame = target
             self.solver.solve(True)
             v = (self.kin.arm_q() - q) / self.dt
             return Command(joint_velocity=v, gripper=self.gripper)
         return None
+
+    def _drift(self, dist: float) -> np.ndarray:
+        """This step's wander (m/s), faded near the waypoint ``dist`` m away."""
+        if self.wander <= 0:
+            return self.drift
+        keep = math.exp(-self.dt / WANDER_S)
+        self.drift = keep * self.drift + self.wander * math.sqrt(1 - keep ** 2) * self.rng.normal(0.0, 1.0, 3)
+        return self.drift * min(1.0, dist / FADE_M)

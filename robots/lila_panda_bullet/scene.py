@@ -501,4 +501,4 @@ class BreakfastScene(Scene):
     def expert(self, robot, task: str, style: str, rng):  # type: ignore[no-untyped-def]
         from .expert import PandaExpert
 
-        return PandaExpert(robot, self, task, style, rng)
+        return PandaExpert(robot, self, task, style, rng, wander=self.config.expert_wander)
