@@ -8,6 +8,7 @@ from collections.abc import Iterator
 import numpy as np
 import pytest
 from conftest import read_steps, write_trace
+from lila_panda_bullet.expert import PandaExpert
 from test_replay import hostile_trace, window
 
 from lila_core import Command
@@ -81,6 +82,35 @@ def _at_the_banana(robot, scene, hz: float):  # type: ignore[no-untyped-def]
         robot.step(1 / hz)
         state = robot.state()
     return state
+
+
+def _expert_path(robot, scene, hz: float, wander: float) -> tuple[np.ndarray, np.ndarray]:  # type: ignore[no-untyped-def]
+    """The tool's path of the expert's pure pick-banana at seed 0, up to its grasp, and where it closed the hand."""
+    robot.reset(0)
+    scene.reset(0)
+    scene.arrange("pick-banana")
+    expert = PandaExpert(robot, scene, "pick-banana", "il", np.random.default_rng(0), wander=wander)
+    expert.goals = expert.goals[:3]  # above the banana, down to its grasp point, close
+    state, path = robot.state(), []
+    while (command := expert.act(state)) is not None:
+        robot.apply(command)
+        robot.step(1 / hz)
+        state = robot.state()
+        path.append(state.ee_pose[:3])
+    return np.array(path), np.asarray(state.ee_pose[:3])
+
+
+def test_a_wandering_expert_strays_from_its_path_and_still_reaches_the_grasp(breakfast):
+    """``scene.expert_wander``: demonstrations that show the way back from beside the path. Off, the expert's path
+    is what it always was (the bundled models' demonstrations are re-recorded bit for bit elsewhere)."""
+    robot, scene, hz = breakfast
+    plain, grasped = _expert_path(robot, scene, hz, 0.0)
+    again, _ = _expert_path(robot, scene, hz, 0.0)
+    assert np.array_equal(plain, again)
+    strayed, at = _expert_path(robot, scene, hz, 0.05)
+    off = np.array([np.min(np.linalg.norm(plain - p, axis=1)) for p in strayed])
+    assert np.percentile(off, 90) > 0.02  # away from the path by centimetres, not millimetres
+    assert np.linalg.norm(at - grasped) < 0.01  # faded near the waypoint: the grasp where it would have been
 
 
 def test_a_grasp_holds_the_object_where_the_fingers_closed_on_it(breakfast):
