@@ -41,9 +41,6 @@ class ExemplarBank:
         order = np.argsort(-sims, kind="stable")[:k]
         return [(int(i), float(sims[i])) for i in order]
 
-    def index_of(self, utterance: str) -> int:
-        return self.utterances.index(utterance)
-
     def to_json(self) -> dict[str, Any]:
         return {"embedding_model": self.embedding_model, "utterances": self.utterances, "tasks": self.tasks,
                 "embeddings": [[round(float(x), 7) for x in row] for row in self.embeddings]}
