@@ -96,6 +96,31 @@ def test_a_failed_or_missed_write_leaves_the_folder_as_it_was(tmp_path):
     assert "pace" not in json.loads((model / "model.json").read_text())
 
 
+def test_a_speed_not_proportional_to_the_gain_is_corrected_until_it_is_at_the_target(tmp_path):
+    """A decoder through a QP slows its faster motions a little (limits, the singularity guard): the gain that a
+    proportional model would need is corrected by the speed measured with it, and the one written gives the
+    target."""
+    import argparse
+
+    from lila_study.inspect_command import method_for
+
+    from lila_core.cli.common import load_plugins
+
+    model = _copy(BUNDLED / "nolang", tmp_path / "nolang")
+    args = argparse.Namespace(target=pace.TARGET_M_S, demos=str(tmp_path / "demos"), scene="breakfast")
+    registry = load_plugins(report=False).registry
+
+    def sublinear(prepared):  # 0.05 m/s at gain 1, growing as the gain to the power 0.8
+        gain = json.loads((model / "model.json").read_text())["pace"]["gain"]
+        return {"pick-banana": 0.05 * gain ** 0.8}
+
+    first = pace.TARGET_M_S / 0.05  # what a proportional speed would need: 16 % slow with it
+    meta = json.loads((model / "model.json").read_text())
+    gain, after = pace._write_checked(registry, method_for(model), model, meta, first, args, sublinear)
+    assert gain > first and abs(after - pace.TARGET_M_S) <= pace.TOLERANCE * pace.TARGET_M_S
+    assert json.loads((model / "model.json").read_text())["pace"]["gain"] == pytest.approx(gain)
+
+
 def test_an_infinite_target_is_refused(cli, tmp_path):
     res = cli("lila", "pace", str(BUNDLED / "nolang"), "--scene", "breakfast", "--demos", str(tmp_path),
               "--target", "inf", timeout=60)

@@ -33,8 +33,11 @@ log = logging.getLogger("lila.pace")
 
 TARGET_M_S = 0.15  # end-effector control's linear speed at full deflection (controllers/lila_placo_ee)
 EVERY_S = 0.5
-#: a re-measured pace this far from the target means the model's architecture does not apply ``pace``
-TOLERANCE = 0.02
+#: a re-measured speed this far from the target is corrected (the gain scaled by target / speed, and measured
+#: again), up to ROUNDS measurements in all: a decoder through a QP (``lila-tool``) is not quite proportional to
+#: its gain, its limits and singularity guard slowing the faster motion; still off after them, the model's
+#: architecture does not apply ``pace``
+TOLERANCE, ROUNDS = 0.02, 4
 
 
 def speeds(robot, scene, controller, grounding, tasks: tuple[str, ...],  # type: ignore[no-untyped-def]
@@ -93,9 +96,9 @@ def run(args: argparse.Namespace) -> int:
                 raise LilaError(f"{folder}: its stick moves the tool at no speed along the demonstrations")
             result = {"speed_m_s": speed, "by_task": measured, "gain_before": before, "gain": gain}
             if args.write:
-                result["speed_after_m_s"] = _write_checked(registry, method, folder, meta, gain, args,
-                                                           lambda p: speeds(robot, scene, p.controller, p.grounding,
-                                                                            tasks, demos, hz))
+                result["gain"], result["speed_after_m_s"] = _write_checked(
+                    registry, method, folder, meta, gain, args,
+                    lambda p: speeds(robot, scene, p.controller, p.grounding, tasks, demos, hz))
             results[str(folder)] = result
     finally:
         robot.close()
@@ -109,21 +112,28 @@ def run(args: argparse.Namespace) -> int:
 
 
 def _write_checked(registry, method, folder: Path, meta: dict, gain: float, args: argparse.Namespace,  # type: ignore[no-untyped-def]
-                   measure) -> float:
-    """Write ``gain`` and measure the speed again with it; on a speed off the target, or any failure on the way
-    (an interrupt included), the folder's model.json is put back as it was."""
-    _write(folder, meta, gain, args)
-    try:
-        after = float(np.median(list(measure(prepare(registry, method, args.scene)).values())))
-    except BaseException:
-        _write(folder, meta, None, args)
-        raise
-    if abs(after - args.target) > TOLERANCE * args.target:
-        _write(folder, meta, None, args)
-        raise LilaError(f"{folder}: with pace {gain:.3f} its speed is {after:.3f} m/s, not {args.target:g}: its "
-                        "architecture does not apply model.json's pace (the folder is left as it was)")
-    log.info("%s: pace %.3f written (%.3f m/s at full deflection)", folder, gain, after)
-    return after
+                   measure) -> tuple[float, float]:
+    """Write ``gain`` and measure the speed again with it, correcting the gain while the speed is off the target
+    (up to ``ROUNDS`` measurements); (the gain written, the speed it gives). Still off, or any failure on the way
+    (an interrupt included): the folder's model.json is put back as it was."""
+    for measured in range(1, ROUNDS + 1):
+        _write(folder, meta, gain, args)
+        try:
+            after = float(np.median(list(measure(prepare(registry, method, args.scene)).values())))
+        except BaseException:
+            _write(folder, meta, None, args)
+            raise
+        if abs(after - args.target) <= TOLERANCE * args.target:
+            log.info("%s: pace %.3f written (%.3f m/s at full deflection)", folder, gain, after)
+            return gain, after
+        if measured == ROUNDS or not after > 0:
+            break
+        log.info("%s: with pace %.3f its speed is %.3f m/s: corrected", folder, gain, after)
+        gain *= args.target / after
+    _write(folder, meta, None, args)
+    raise LilaError(f"{folder}: with pace {gain:.3f} its speed is {after:.3f} m/s, not {args.target:g} (measured "
+                    f"{measured} times): its architecture does not apply model.json's pace (the folder is left "
+                    "as it was)")
 
 
 def _write(folder: Path, meta: dict, gain: float | None, args: argparse.Namespace) -> None:
