@@ -90,7 +90,7 @@ def test_a_failed_or_missed_write_leaves_the_folder_as_it_was(tmp_path):
         pace._write_checked(registry, method_for(model), model, json.loads(before), 2.0, args, interrupted)
     assert (model / "model.json").read_text().replace(" ", "").replace("\n", "") == \
         before.replace(" ", "").replace("\n", "")
-    with pytest.raises(LilaError, match="does not apply"):  # the speed measured with the gain is off the target
+    with pytest.raises(LilaError, match="measured 4 times.*does not apply"):  # whatever the gain, the same speed
         pace._write_checked(registry, method_for(model), model, json.loads(before), 2.0, args,
                             lambda prepared: {"pick-banana": 0.5 * pace.TARGET_M_S})
     assert "pace" not in json.loads((model / "model.json").read_text())
@@ -114,11 +114,19 @@ def test_a_speed_not_proportional_to_the_gain_is_corrected_until_it_is_at_the_ta
         gain = json.loads((model / "model.json").read_text())["pace"]["gain"]
         return {"pick-banana": 0.05 * gain ** 0.8}
 
-    first = pace.TARGET_M_S / 0.05  # what a proportional speed would need: 16 % slow with it
+    first = pace.TARGET_M_S / 0.05  # what a proportional speed would need: 20 % slow with it
     meta = json.loads((model / "model.json").read_text())
     gain, after = pace._write_checked(registry, method_for(model), model, meta, first, args, sublinear)
     assert gain > first and abs(after - pace.TARGET_M_S) <= pace.TOLERANCE * pace.TARGET_M_S
     assert json.loads((model / "model.json").read_text())["pace"]["gain"] == pytest.approx(gain)
+
+    def saturating(prepared):  # never faster than 0.1 m/s, whatever the gain
+        gain = json.loads((model / "model.json").read_text())["pace"]["gain"]
+        return {"pick-banana": min(0.1, 0.03 * gain)}
+
+    with pytest.raises(LilaError, match="did not come to the target"):
+        pace._write_checked(registry, method_for(model), model, meta, 2.0, args, saturating)
+    assert "pace" not in json.loads((model / "model.json").read_text())
 
 
 def test_an_infinite_target_is_refused(cli, tmp_path):

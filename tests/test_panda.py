@@ -8,7 +8,7 @@ from collections.abc import Iterator
 import numpy as np
 import pytest
 from conftest import read_steps, write_trace
-from lila_panda_bullet.expert import PandaExpert
+from lila_panda_bullet.expert import WANDER_S, PandaExpert
 from test_replay import hostile_trace, window
 
 from lila_core import Command
@@ -85,11 +85,13 @@ def _at_the_banana(robot, scene, hz: float):  # type: ignore[no-untyped-def]
 
 
 def _expert_path(robot, scene, hz: float, wander: float) -> tuple[np.ndarray, np.ndarray]:  # type: ignore[no-untyped-def]
-    """The tool's path of the expert's pure pick-banana at seed 0, up to its grasp, and where it closed the hand."""
+    """The tool's path of the expert's pure pick-banana at seed 0, up to its grasp, and where it closed the hand
+    (the expert made by the scene, from its config)."""
     robot.reset(0)
     scene.reset(0)
+    scene.config = scene.config.model_copy(update={"expert_wander": wander})
     scene.arrange("pick-banana")
-    expert = PandaExpert(robot, scene, "pick-banana", "il", np.random.default_rng(0), wander=wander)
+    expert = scene.expert(robot, "pick-banana", "il", np.random.default_rng(0))
     expert.goals = expert.goals[:3]  # above the banana, down to its grasp point, close
     state, path = robot.state(), []
     while (command := expert.act(state)) is not None:
@@ -100,17 +102,34 @@ def _expert_path(robot, scene, hz: float, wander: float) -> tuple[np.ndarray, np
     return np.array(path), np.asarray(state.ee_pose[:3])
 
 
-def test_a_wandering_expert_strays_from_its_path_and_still_reaches_the_grasp(breakfast):
-    """``scene.expert_wander``: demonstrations that show the way back from beside the path. Off, the expert's path
-    is what it always was (the bundled models' demonstrations are re-recorded bit for bit elsewhere)."""
+def test_a_wandering_expert_strays_from_its_path_and_still_closes_where_it_would_have(breakfast):
+    """``scene.expert_wander``: demonstrations that pass beside the path. The drift fades near the waypoint, so
+    the hand closes where the plain expert's does (without the fade: 5 mm away, measured)."""
     robot, scene, hz = breakfast
-    plain, grasped = _expert_path(robot, scene, hz, 0.0)
-    again, _ = _expert_path(robot, scene, hz, 0.0)
-    assert np.array_equal(plain, again)
-    strayed, at = _expert_path(robot, scene, hz, 0.05)
+    before = scene.config
+    try:
+        plain, grasped = _expert_path(robot, scene, hz, 0.0)
+        strayed, at = _expert_path(robot, scene, hz, 0.05)
+    finally:
+        scene.config = before
     off = np.array([np.min(np.linalg.norm(plain - p, axis=1)) for p in strayed])
     assert np.percentile(off, 90) > 0.02  # away from the path by centimetres, not millimetres
-    assert np.linalg.norm(at - grasped) < 0.01  # faded near the waypoint: the grasp where it would have been
+    assert np.linalg.norm(at - grasped) < 0.003
+
+
+def test_the_expert_s_drift_has_its_spread_and_time_and_fades_at_a_waypoint(breakfast):
+    robot, scene, _ = breakfast
+    expert = PandaExpert(robot, scene, "pick-banana", "il", np.random.default_rng(0), wander=0.05)
+    drift = np.array([expert._drift(1.0) for _ in range(20000)])
+    assert np.std(drift) == pytest.approx(0.05, rel=0.15)  # per axis, m/s
+    lag = int(round(WANDER_S / expert.dt))  # correlated over WANDER_S: e^-1 at that lag
+    assert np.corrcoef(drift[:-lag, 0], drift[lag:, 0])[0, 1] == pytest.approx(np.exp(-1.0), abs=0.1)
+    raw = expert.drift.copy()
+    assert np.allclose(expert._drift(0.0), 0.0) and not np.allclose(raw, 0.0)
+    rng = np.random.default_rng(1)
+    plain = PandaExpert(robot, scene, "pick-banana", "il", rng, wander=0.0)
+    state = rng.bit_generator.state
+    assert np.allclose(plain._drift(1.0), 0.0) and rng.bit_generator.state == state  # off: no draw at all
 
 
 def test_a_grasp_holds_the_object_where_the_fingers_closed_on_it(breakfast):

@@ -107,7 +107,8 @@ def run(args: argparse.Namespace) -> int:
     else:
         for name, r in results.items():
             print(f"{name}: {r['speed_m_s']:.3f} m/s at full deflection with pace {r['gain_before']:.3f}; "
-                  f"pace {r['gain']:.3f} gives {args.target:g} m/s" + (" (written)" if args.write else ""))
+                  + (f"pace {r['gain']:.3f} gives {r['speed_after_m_s']:.3f} m/s (written)" if args.write else
+                     f"pace {r['gain']:.3f} would give {args.target:g} m/s were the speed proportional to it"))
     return EXIT_OK
 
 
@@ -116,13 +117,15 @@ def _write_checked(registry, method, folder: Path, meta: dict, gain: float, args
     """Write ``gain`` and measure the speed again with it, correcting the gain while the speed is off the target
     (up to ``ROUNDS`` measurements); (the gain written, the speed it gives). Still off, or any failure on the way
     (an interrupt included): the folder's model.json is put back as it was."""
+    seen: list[float] = []  # the speed each measurement gave
     for measured in range(1, ROUNDS + 1):
-        _write(folder, meta, gain, args)
         try:
+            _write(folder, meta, gain, args)
             after = float(np.median(list(measure(prepare(registry, method, args.scene)).values())))
         except BaseException:
             _write(folder, meta, None, args)
             raise
+        seen.append(after)
         if abs(after - args.target) <= TOLERANCE * args.target:
             log.info("%s: pace %.3f written (%.3f m/s at full deflection)", folder, gain, after)
             return gain, after
@@ -131,9 +134,11 @@ def _write_checked(registry, method, folder: Path, meta: dict, gain: float, args
         log.info("%s: with pace %.3f its speed is %.3f m/s: corrected", folder, gain, after)
         gain *= args.target / after
     _write(folder, meta, None, args)
+    moved = max(seen) - min(seen) > TOLERANCE * args.target  # other gains gave other speeds
+    why = ("its speed did not come to the target in as many measurements" if moved else
+           "its architecture does not apply model.json's pace")
     raise LilaError(f"{folder}: with pace {gain:.3f} its speed is {after:.3f} m/s, not {args.target:g} (measured "
-                    f"{measured} times): its architecture does not apply model.json's pace (the folder is left "
-                    "as it was)")
+                    f"{measured} times): {why} (the folder is left as it was)")
 
 
 def _write(folder: Path, meta: dict, gain: float | None, args: argparse.Namespace) -> None:

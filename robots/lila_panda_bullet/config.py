@@ -36,9 +36,9 @@ class BreakfastConfig(BaseModel):
     randomize: float = Field(0.02, ge=0, le=0.08, description="std (m) of object placement noise per seed")
     marbles: int = Field(10, ge=8, le=30, description="marbles in the blue cup")
     expert_wander: float = Field(
-        0.0, ge=0, le=0.1, description="m/s: the scripted expert's hand wanders off its path (a drift of this "
-                                       "spread, correlated over WANDER_S, fading within 10 cm of a waypoint) and it "
-                                       "goes on from wherever it is, so its demonstrations show the way back from "
+        0.0, ge=0, le=0.1, description="m/s: the scripted expert's hand drifts off its path (standard deviation per "
+                                       "axis; the drift keeps its direction for about 1 s and fades within 10 cm of "
+                                       "a waypoint) and goes on from wherever it is, so its demonstrations pass "
                                        "beside the path too (0: none)")
     pour_pivot: Literal["hand", "lip"] = Field(
         "hand", description="the pour's waypoints tip the cup about the hand, or about its lip held over the "

@@ -123,8 +123,9 @@ class PandaExpert:
         self.speed = SPEED * float(rng.uniform(0.85, 1.1))
         self.index, self.wait, self.gripper = 0, 0.0, False
         self.spent = 0.0
-        #: the hand's drift off the path (m/s), an Ornstein-Uhlenbeck process of spread ``wander`` (DART's noise
-        #: injection: Laskey et al. 2017, "DART: noise injection for robust imitation learning", CoRL)
+        #: the hand's drift off the path (m/s), an Ornstein-Uhlenbeck process of standard deviation ``wander`` per
+        #: axis: noise injected while recording, after DART (Laskey et al. 2017, CoRL), except that what is recorded
+        #: is the motion, drift included (DART labels the expert's own command)
         self.wander, self.drift, self.rng = wander, np.zeros(3), rng
 
     def act(self, state: RobotState) -> Command | None:

@@ -1,8 +1,8 @@
 """A work script, not a command of the project: run ``lila ARGS`` (a study) with the loop wrapped so that every
-episode of the simulated person writes one JSON line to TRACE_OUT: the controller, the task, the seconds it spent
-in each phase of its own plan, the phases in order (with the time each began), the grasps it tried, and, the last
-time it was lining up for a grasp or going down to it, how far the tool was from the part (``off``, m; ``dz``, its
-height over it) and how far it was turned from the grip it wanted (``turn``, rad).
+episode of the simulated person writes one JSON line to TRACE_OUT: the controller (``ctl``), the task, the seconds
+it spent in each phase of its own plan, the phases in order (with the time each began), the grasps it tried, and,
+the last time it was lining up for a grasp or going down to it, how far the tool was from the part (``off``, m;
+``dz``, its height over it) and how far it was turned from the grip it wanted (``turn``, rad).
 
     TRACE_OUT=phases.jsonl python trace_person.py study --scene breakfast --users 10 --persons practised \\
         --workers 2 --method tool-hand:lila-tool=MODEL --out runs/traced
@@ -35,7 +35,7 @@ def step(self: L.ControlLoop, *args: object, **kwargs: object) -> object:
         return result
     trace = getattr(self, "_person_trace", None)
     if trace is None or trace["task"] != plan.sheet.task:
-        trace = self._person_trace = {"controller": type(self.controller).__name__, "task": plan.sheet.task,
+        trace = self._person_trace = {"ctl": type(self.controller).__name__, "task": plan.sheet.task,
                                       "phase_s": collections.Counter(), "path": []}
     trace["phase_s"][plan.phase] += STEP_S
     if not trace["path"] or trace["path"][-1][0] != plan.phase:
