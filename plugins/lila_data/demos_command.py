@@ -176,7 +176,7 @@ def add(cli) -> None:  # type: ignore[no-untyped-def]
     p.add_argument("--style", choices=["paper", "lila", "il"], default="lila",
                    help="paper: the paper's back off and repeat (reach, back to home, reach again; lift, lower, "
                         "lift; a pour tilted, turned back, tilted again); lila: this project's earlier back-and-forth "
-                        "(the bundled models'); il: pure forward demonstrations (default lila)")
+                        "(the bundled models' before the paper's; the default); il: pure forward demonstrations")
     p.add_argument("--per-task", type=int, default=10, metavar="N",
                    help="demonstrations wanted per task (default 10; each tried up to --max-attempts times)")
     p.add_argument("--seed", type=int, default=None, help="scripted: the attempts' seeds (default 0); a person's: "
@@ -191,7 +191,9 @@ def add(cli) -> None:  # type: ignore[no-untyped-def]
                         "done every waypoint (pours turned upright again, the hand lifted away)")
     p.add_argument("--set", action="append", default=[], metavar="robot.KEY=VALUE",
                    help="the robot's or the scene's config for every demonstration, e.g. robot.reset_noise=0.1 "
-                        "(start postures varied about home) or scene.randomize=0.04 (layouts); with --input any "
+                        "(start postures varied about home), scene.randomize=0.04 (layouts) or "
+                        "scene.expert_wander=0.05 (the expert's hand drifting off its path, docs/breakfast.md); "
+                        "with --input any "
                         "setup key (e.g. robot.host=172.16.0.2); repeatable")
     p.add_argument("--out", metavar="DIR", help="the dataset folder to write (required)")
     p.add_argument("--json", action="store_true",
