@@ -22,9 +22,12 @@ run: $(VENV)/.installed
 
 # OpenBLAS picks its kernels by CPU, and its AVX-512 ones round differently from its AVX2 ones: the bundled models
 # (and the fingerprints that check them, tests/test_bundled_models.py) were made with the AVX2 (Haswell) kernels,
-# which every x86-64 machine here has, so tests and `make models` use those everywhere
+# which every x86-64 machine here has, so tests and `make models` use those everywhere. torch's oneDNN does the
+# same for the decoders' layers: on a machine with AVX-512 the bundled models decoded other last digits
+# (tests/test_models.py's hashes, and the recorded session that replays through them), so it is held to AVX2 too.
 ifeq ($(shell uname -m),x86_64)
 export OPENBLAS_CORETYPE ?= Haswell
+export ONEDNN_MAX_CPU_ISA ?= AVX2
 endif
 
 # `make test`: the unit tests and the end-to-end ones that take seconds (the sim really steps in many of them);
@@ -58,6 +61,9 @@ test-slow: $(VENV)/.installed
 #   passed empty-handed and again holding the object can move differently;
 # - paper-tool: as paper-odd, the decoders' output the tool's motion (lila-tool, nolang-tool: learned with the
 #   Panda's kinematics, driven through end-effector control's QP);
+# - paper-tool-hand: as paper-tool, the decoders also reading the hand's state (--hand);
+# - paper-tool-hand-wander: as paper-tool-hand, the expert's hand drifting off its path while it records
+#   (scene.expert_wander=0.05 m/s), so the demonstrations pass beside the path too;
 # - ours (the bundled models' until issue 32): this project's back-and-forth style, each from a start posture
 #   varied about home, on layouts varied twice as much as a session's, state noise 0.03 rad, every window also run
 #   backwards (--reverse: an input's opposite undoes its motion).
@@ -84,8 +90,14 @@ RECIPE_ARCHS_paper-odd-hand := $(RECIPE_ARCHS_paper-odd)
 RECIPE_DEMOS_paper-tool := $(RECIPE_DEMOS_paper)
 RECIPE_TRAIN_paper-tool := $(RECIPE_TRAIN_paper-odd) --robot panda-bullet
 RECIPE_ARCHS_paper-tool := lila-tool nolang-tool
+RECIPE_DEMOS_paper-tool-hand := $(RECIPE_DEMOS_paper)
+RECIPE_TRAIN_paper-tool-hand := $(RECIPE_TRAIN_paper-tool) --hand
+RECIPE_ARCHS_paper-tool-hand := $(RECIPE_ARCHS_paper-tool)
+RECIPE_DEMOS_paper-tool-hand-wander := $(RECIPE_DEMOS_paper) --set scene.expert_wander=0.05
+RECIPE_TRAIN_paper-tool-hand-wander := $(RECIPE_TRAIN_paper-tool-hand)
+RECIPE_ARCHS_paper-tool-hand-wander := $(RECIPE_ARCHS_paper-tool)
 ifeq ($(RECIPE_DEMOS_$(RECIPE)),)
-$(error RECIPE=$(RECIPE): give paper-odd, paper-odd-varied, paper-odd-noise, paper-odd-hand, paper-tool, paper or ours)
+$(error RECIPE=$(RECIPE): give paper-odd, paper-odd-varied, paper-odd-noise, paper-odd-hand, paper-tool, paper-tool-hand, paper-tool-hand-wander, paper or ours)
 endif
 LILA_DEMOS = $(RECIPE_DEMOS_$(RECIPE))
 LILA_TRAIN = $(RECIPE_TRAIN_$(RECIPE))
@@ -115,8 +127,8 @@ MODELS := robots/lila_panda_bullet/models
 DEMOS := build/models
 CANDIDATES ?= 5
 # the bundled models and the study's seeds are driven by lila and nolang: a recipe of tool-space decoders has none
-BUNDLED_RECIPE = @test "$(RECIPE)" != paper-tool || { echo "make $@: RECIPE=paper-tool's decoders are driven by \
-  lila-tool / nolang-tool, not by the lila / nolang the bundled models and study seeds serve; use make recipe-seeds" >&2; exit 2; }
+BUNDLED_RECIPE = @case "$(RECIPE)" in paper-tool*) echo "make $@: RECIPE=$(RECIPE)'s decoders are driven by \
+  lila-tool / nolang-tool, not by the lila / nolang the bundled models and study seeds serve; use make recipe-seeds" >&2; exit 2;; esac
 models: $(VENV)/.installed
 	$(BUNDLED_RECIPE)
 	@test $(CANDIDATES) -ge 2 || { echo "make models: CANDIDATES=$(CANDIDATES): give 2 or more (they are ranked)" >&2; exit 2; }

@@ -45,10 +45,11 @@ NO_MODES = "this controller has no modes: the mode key does nothing here"
 AT_LIMIT = "at its limit: the arm goes no further that way; move it back the way it came"
 
 
-def completed(task: str, ends: bool = False) -> str:
-    """What the person is told when the task scores complete (the terminal's log line, a display's notice);
-    ``ends``: the session ends on completion, so there is nothing to choose."""
-    if ends:
+def completed(task: str, advise: bool = True) -> str:
+    """What the person is told when the task scores complete (the terminal's log line, a display's notice), with
+    what they may do next unless ``advise`` is False: the session ends on completion, or runs in simulated time,
+    where nobody at it chooses (a demonstration, a study's episode)."""
+    if not advise:
         return f"task complete: {task}"
     return (f"task complete: {task}; reset to try it again, give a new instruction, or end the session "
             "(Ctrl-C)")
@@ -112,9 +113,11 @@ ENDINGS = {"complete": "the task is done", "duration": "its time is up", "steps"
            "done": "the controller is done", "interrupted": "Ctrl-C", "error": "an error"}
 
 
-def holds(safety_events: list[str]) -> list[str]:
-    """Why safety holds the arm this step, in a person's words (empty when nothing holds it)."""
-    return [HOLDS[e] for e in safety_events if e in HOLDS]
+def holds(safety_events: list[str], reconnect: str | None = None) -> list[str]:
+    """Why safety holds the arm this step, in a person's words (empty when nothing holds it); ``reconnect``: what
+    connects the session's device again (``DisplaySession.reconnect``), when it is not plugging it back in."""
+    said = {**HOLDS, "input_disconnected": f"the input device is disconnected: {reconnect}"} if reconnect else HOLDS
+    return [said[e] for e in safety_events if e in said]
 
 
 def ending(ended_by: str | None) -> str:
@@ -154,6 +157,8 @@ class DisplaySession:
         self.tasks: list[str] = list(scene.tasks) if scene is not None else []
         self.control_hz = float(loop.options.control_hz)
         self.has_grounding = loop.grounding is not None
+        #: what the person does to connect the input device again (``InputDevice.reconnect``)
+        self.reconnect = str(loop.device.reconnect)
         #: the dead-man switch must be held on the input device (``safety.require_enable``): a display with a
         #: pad of its own shows its hold-to-move control
         self.require_enable = bool(loop.options.safety.require_enable)
@@ -346,7 +351,7 @@ class DisplayHub(Observer):
                 self._broadcast("grounded", grounded_info(self.grounded))
         complete = bool(loop.achieved.get("complete"))
         if complete and not self.complete_said and loop.task is not None:
-            self.notify(completed(loop.task, loop.options.stop_on_complete))
+            self.notify(completed(loop.task, not loop.options.stop_on_complete))
         self.complete_said = complete
         while self.warnings_seen < len(loop.warnings):
             self._broadcast("warning", {"message": loop.warnings[self.warnings_seen]})

@@ -33,6 +33,8 @@ class InputDevice(ABC):
 
     #: False while the device is unplugged or its stream has ended; the loop logs ``input_disconnected``
     connected: bool = True
+    #: what the person does to connect it again, as the displays say while it is not (the page's pad: open the page)
+    reconnect: str = "plug it back in"
     #: True: ``open`` reads the running session (a simulated person's view, the page's pad), so the device is
     #: opened only when the session starts. False (a device of its own): the runner opens and closes it once
     #: first, so that a missing device is said before anything is asked or written

@@ -506,7 +506,8 @@ class ControlLoop:
 
     def _score(self, state: RobotState) -> None:
         if self.scoring.score(self.scene, self.task, state) and self.task is not None:
-            log.info(completed(self.task, self.options.stop_on_complete))  # once per attempt: the session runs on
+            o = self.options  # said once per attempt: the session runs on
+            log.info(completed(self.task, advise=not (o.stop_on_complete or o.fast)))
 
     def _done(self) -> str | None:
         o = self.options

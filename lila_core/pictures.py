@@ -95,7 +95,7 @@ class PictureRecorder(Observer):
         loop = self.loop
         if loop is None:
             return [f"{t:5.1f} s"]
-        said = f'"{loop.instruction}"' if loop.instruction else "no instruction yet"
+        said = f'"{loop.instruction}"' if loop.instruction else "no instruction yet" if loop.grounding else ""
         progress = "  ".join(f"{k} {'yes' if v else '-'}" for k, v in loop.achieved.items())
         return [f"{t:5.1f} s   {said}", progress or (loop.task or "")]
 

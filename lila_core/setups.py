@@ -117,12 +117,15 @@ def _read_yaml(path: Path) -> dict[str, Any]:
 
 
 def deep_merge(base: dict[str, Any], over: dict[str, Any]) -> dict[str, Any]:
-    """``over`` wins; mappings merge key by key, a changed component ``type`` replaces its whole section."""
+    """``over`` wins; mappings merge key by key, a changed component ``type`` replaces its whole section, and
+    settings given to a component named by its type alone (``robot.scene: breakfast``) are added to it."""
     out = copy.deepcopy(base)
     for key, value in over.items():
         old = out.get(key)
         if isinstance(old, dict) and isinstance(value, dict) and not _type_changes(old, value):
             out[key] = deep_merge(old, value)
+        elif isinstance(old, str) and isinstance(value, dict) and "type" not in value:
+            out[key] = deep_merge({"type": old}, value)  # a component named by its type alone, given settings
         else:
             out[key] = copy.deepcopy(value)
     return out
@@ -212,6 +215,8 @@ def apply_overrides(data: dict[str, Any], overrides: list[tuple[list[str], Any]]
             child = node.get(part)
             if child is None:
                 child = node[part] = {}
+            elif isinstance(child, str) and part != "type":  # a component named by its type alone (robot.scene)
+                child = node[part] = {"type": child}
             if not isinstance(child, dict):
                 raise ConfigError(f"--set {'.'.join(path)}: {'.'.join(path[: i + 1])} is not a section")
             node = child
@@ -405,7 +410,9 @@ def build(data: dict[str, Any], registry: Registry) -> Setup:
     data = with_preset({k: copy.deepcopy(v) for k, v in data.items() if k != ORIGINS}, registry)
     for key in data:
         if key not in TOP_LEVEL:
-            problems.append(f"{key}: unknown section; expected one of {', '.join(TOP_LEVEL[1:])}")
+            hint = " (a session's scene is its robot's: robot.scene, --set robot.scene.KEY=VALUE)" \
+                if key == "scene" else ""
+            problems.append(f"{key}: unknown section; expected one of {', '.join(TOP_LEVEL[1:])}{hint}")
     ui_off = isinstance(data.get("ui"), dict) and data["ui"].get("type") == NO_DISPLAY
     if ui_off:
         if set(data["ui"]) - {"type"}:

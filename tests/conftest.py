@@ -13,6 +13,9 @@ import pytest
 
 os.environ.setdefault("HF_HUB_OFFLINE", "1")
 os.environ.setdefault("MPLBACKEND", "Agg")
+# torch's oneDNN kernels chosen by CPU round differently with AVX-512 (tests/README.md, "Bit for bit"); read at its
+# first use, so set before any test imports torch, and inherited by every lila-run a test starts
+os.environ.setdefault("ONEDNN_MAX_CPU_ISA", "AVX2")
 # one embedding cache per test session: the first use really runs the model, later ones reuse its vectors
 os.environ["LILA_CACHE"] = tempfile.mkdtemp(prefix="lila-cache-")
 # the suite started as a background job (`make test-slow &`) inherits SIGINT ignored, and so would every lila-run it

@@ -104,7 +104,8 @@ def test_the_task_s_completion_is_said_once_on_the_displays_and_the_terminal(tmp
     notices = [info["message"] for name, info in Recorder.last.events if name == "notice"]
     said = [m for m in notices if m.startswith("task complete: up")]
     assert len(said) == 1 and "reset to try it again" in said[0]
-    assert caplog.text.count("task complete: up") == 1
+    # the terminal's line, in simulated time where nobody at it chooses what next, says no more than that
+    assert caplog.text.count("task complete: up") == 1 and "reset to try it again" not in caplog.text
 
 
 def test_a_display_sees_every_step_and_the_session_events_on_its_own_thread(tmp_path):
@@ -255,7 +256,7 @@ def test_a_joint_braked_and_then_stopped_at_its_limit_is_one_message():
 def test_the_completion_notice_has_no_choices_when_the_session_ends_on_it():
     from lila_core.display import completed
 
-    assert completed("up", ends=True) == "task complete: up"
+    assert completed("up", advise=False) == "task complete: up"
     assert "reset to try it again" in completed("up")
 
 
@@ -266,3 +267,51 @@ def test_the_last_line_says_whether_the_task_was_done(cli, tmp_path):
     assert done.returncode == cut.returncode == 0, done.stderr + cut.stderr
     assert "task right: complete;" in done.stderr.splitlines()[-1]
     assert "task right: not complete (" in cut.stderr.splitlines()[-1]
+
+
+def _status_line(device=None, grounding=None):  # type: ignore[no-untyped-def]
+    """The terminal's status line started on a real session's DisplaySession (cross2d, task up)."""
+    import io
+
+    from lila_cross2d.robot import Cross2D, Cross2DConfig
+    from lila_cross2d.scene import CrossConfig, CrossScene
+    from lila_direct.controller import DirectConfig, DirectController
+    from lila_terminal.status import StatusLine
+
+    from lila_core.display import DisplaySession
+    from lila_core.loop import ControlLoop, LoopOptions
+
+    class Still(lila_core.InputDevice):
+        def read(self):  # type: ignore[no-untyped-def]
+            return None
+
+    loop = ControlLoop(Cross2D(Cross2DConfig()), device or Still(), DirectController(DirectConfig()),
+                       LoopOptions(fast=True, task="up"), scene=CrossScene(CrossConfig()), grounding=grounding)
+    line = StatusLine(stream=io.StringIO())
+    line.start(DisplaySession(loop, []))
+    return line
+
+
+RECORD = {"t": 0.0, "mode": None, "gripper": False, "events": [], "safety": [], "q": [0.0, 0.0], "task": "up"}
+
+
+@pytest.mark.parametrize("grounding", [False, True])
+def test_the_status_line_asks_for_an_instruction_only_where_one_is_read(grounding):
+    """End-effector control reads no instruction: its status line named none "yet" for a session given its task."""
+
+    class Nearest(lila_core.Grounding):
+        def ground(self, utterance):  # type: ignore[no-untyped-def]
+            return lila_core.Grounded(utterance, "go up", None, "up", 1.0, True)
+
+    shown = _status_line(grounding=Nearest() if grounding else None).line(RECORD, time.perf_counter())
+    assert ("no instruction yet" in shown) is grounding and ("task up" in shown) is not grounding, shown
+
+
+def test_a_disconnected_device_is_said_in_its_own_words():
+    """The page's pad is disconnected until the page is open: "plug it back in" sent newcomers to a cable."""
+    from lila_web.pad import PadConfig, WebPad
+
+    for device, words in ((None, "disconnected: plug it back in"), (WebPad(PadConfig()), "open the operator's page")):
+        line = _status_line(device)
+        line.step({**RECORD, "safety": ["input_disconnected"]})
+        assert words in line.stream.getvalue(), line.stream.getvalue()

@@ -379,6 +379,7 @@ class _EnableSession:
     tasks: list = []
     has_grounding = False
     require_enable = True
+    reconnect = "plug it back in"
 
     def __init__(self) -> None:
         self.events: list[str] = []

@@ -61,6 +61,9 @@ def test_lila_pace_brings_a_model_to_the_target_and_keeps_it_there(cli, tmp_path
     assert abs(first["gain"] * first["speed_m_s"] - pace.TARGET_M_S) < 1e-9
     written = cli("lila", "pace", str(model), *args, "--write", timeout=300)
     assert written.returncode == 0, written.stderr
+    # the progress names the model and the measurement (several models, each measured twice, said "pace" only)
+    assert f"pace {model}: 1 of 1 done" in measured.stderr, measured.stderr
+    assert f"pace {model} (measured again with the pace written): 1 of 1 done" in written.stderr, written.stderr
     after = json.loads(written.stdout)[str(model)]
     assert abs(after["speed_after_m_s"] - pace.TARGET_M_S) < 0.02 * pace.TARGET_M_S
     stored = json.loads((model / "model.json").read_text())["pace"]

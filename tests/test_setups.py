@@ -171,6 +171,19 @@ def test_robot_preset_brings_scene_controller_and_bundled_models():
     assert mine.scene is None  # a setup's own field wins over the preset
 
 
+def test_the_preset_s_scene_takes_settings_and_a_top_level_scene_is_pointed_to_it(registry):
+    """`--set robot.scene.randomize=...` beside the preset's `robot.scene: breakfast` lost the scene's type, and
+    `--set scene.KEY=VALUE` (as the tools take it) was an unknown section with no word of where the scene is."""
+    over = apply_overrides({"robot": {"type": "panda-bullet"}, "input": {"type": "keyboard"}},
+                           [parse_override("robot.scene.randomize=0.01")])
+    setup = build(over, registry)
+    assert setup.scene.component.name == "breakfast" and setup.scene.config.randomize == 0.01
+    named = apply_overrides({"robot": {"type": "cross2d", "scene": "cross"}}, [parse_override("robot.scene.x=1")])
+    assert named["robot"]["scene"] == {"type": "cross", "x": 1}  # as a setup file names it
+    with pytest.raises(ConfigError, match=r"scene: unknown section.*robot\.scene\.KEY=VALUE"):
+        build({**over, "scene": {"randomize": 0.01}}, registry)
+
+
 def test_secrets_are_never_written_to_the_session_folder(registry):
     """A field a component declares secret (the page's token) is kept as ``<set>`` in the saved setup."""
     data = {"robot": {"type": "cross2d", "scene": "cross"}, "input": {"type": "keyboard"},

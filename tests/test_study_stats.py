@@ -53,3 +53,14 @@ def test_a_study_away_from_a_terminal_logs_its_progress_by_tenths(caplog, monkey
     lines = [r.getMessage() for r in caplog.records if r.name == "lila.study"]
     assert lines[0] == "episodes: 2 of 25 done" and lines[-1] == "episodes: 25 of 25 done"
     assert len(lines) == 13  # every second job of 25, and the last
+
+
+@pytest.mark.parametrize("complete", [1.0, 0.5])
+def test_the_summary_says_failures_count_at_the_limit_only_where_there_are_some(capsys, complete):
+    from lila_study.commands import _print
+
+    method = {"subtasks": {"reach": 1.0, "complete": complete}, "time_s": 12.5, "jerk_input": 0.1, "jerk_ee": 0.2,
+              "episodes": 2}
+    _print({"operator": "the simulated person", "methods": {"direct": method}})
+    line = capsys.readouterr().out.splitlines()[-1]
+    assert "time 12.5 s" in line and ("failures at the limit" in line) is (complete < 1), line

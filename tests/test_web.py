@@ -39,6 +39,7 @@ class Session:
     tasks: list = []
     has_grounding = True
     require_enable = False
+    reconnect = "plug it back in"
 
     def __init__(self) -> None:
         self.instructions: list[str] = []

@@ -86,7 +86,8 @@ def _print(result: dict) -> None:
     print(f"operator: {result['operator']}")
     for label, r in result["methods"].items():
         rates = ", ".join(f"{k} {v:.0%}" for k, v in r["subtasks"].items())
-        time_s = f"{r['time_s']:.1f} s (failures at the limit)"
+        failed = r["subtasks"].get("complete", 1.0) < 1.0  # a failure's time is the episode's limit
+        time_s = f"{r['time_s']:.1f} s{' (failures at the limit)' if failed else ''}"
         print(f"{label}: {rates}; time {time_s}; jerk input {r['jerk_input']:.2f}, ee {r['jerk_ee']:.2f} "
               f"({r['episodes']} episode{'' if r['episodes'] == 1 else 's'})")
 

@@ -41,9 +41,10 @@ TOLERANCE, ROUNDS = 0.02, 4
 
 
 def speeds(robot, scene, controller, grounding, tasks: tuple[str, ...],  # type: ignore[no-untyped-def]
-           demos: list[tuple[str, int, list]], hz: float, every_s: float = EVERY_S) -> dict[str, float]:
+           demos: list[tuple[str, int, list]], hz: float, every_s: float = EVERY_S,
+           desc: str = "pace") -> dict[str, float]:
     """Per task, the median over the demonstrations' states (one per ``every_s``) of the median probe
-    direction's weighted tool speed at full deflection (m/s)."""
+    direction's weighted tool speed at full deflection (m/s); ``desc`` names the model in the progress."""
     try:
         controller.setup(robot)
     except LilaError as exc:  # a model for another arm: the arguments do not fit together
@@ -53,7 +54,7 @@ def speeds(robot, scene, controller, grounding, tasks: tuple[str, ...],  # type:
     every = max(1, int(round(every_s * hz)))
     found: dict[str, list[float]] = {}
     jobs = [(t, seed, path) for t, seed, path in demos if t in tasks]
-    shown = JobsProgress(len(jobs), "pace", "demonstration", log)
+    shown = JobsProgress(len(jobs), desc, "demonstration", log)
     for task, seed, path in jobs:
         wide = robot.reset(seed).gripper
         for q, closed in path[::every]:
@@ -83,7 +84,8 @@ def run(args: argparse.Namespace) -> int:
             meta = read_meta(folder)
             before = pace_gain(meta, folder / "model.json")
             prepared = prepare(registry, method, args.scene)
-            measured = speeds(robot, scene, prepared.controller, prepared.grounding, tasks, demos, hz)
+            measured = speeds(robot, scene, prepared.controller, prepared.grounding, tasks, demos, hz,
+                              desc=f"pace {folder}")
             if not measured:
                 raise ConfigError(f"--demos: no demonstration of {', '.join(tasks)} in {args.demos}")
             missing = [t for t in tasks if t not in measured]
@@ -98,7 +100,8 @@ def run(args: argparse.Namespace) -> int:
             if args.write:
                 result["gain"], result["speed_after_m_s"] = _write_checked(
                     registry, method, folder, meta, gain, args,
-                    lambda p: speeds(robot, scene, p.controller, p.grounding, tasks, demos, hz))
+                    lambda p: speeds(robot, scene, p.controller, p.grounding, tasks, demos, hz,
+                                     desc=f"pace {folder} (measured again with the pace written)"))
             results[str(folder)] = result
     finally:
         robot.close()

@@ -16,7 +16,7 @@ import numpy as np
 from pydantic import BaseModel, ConfigDict, Field
 
 from lila_core import Display, DisplaySession
-from lila_core.display import AT_LIMIT, HOLDS, NO_MODES, GraspCheck, TerminalPrompt, ending, speed_of
+from lila_core.display import AT_LIMIT, HOLDS, NO_MODES, GraspCheck, TerminalPrompt, ending, holds, speed_of
 
 #: the status line's rate is measured over this many of the latest steps (not since the session began, which
 #: counts the loading and the practice before the first step)
@@ -126,7 +126,7 @@ class StatusLine(Display):
                     joints = event.split(":", 1)[1]
                     self._say(f"joint {joints} {AT_LIMIT}" if joints else f"a joint is {AT_LIMIT}")
             elif event in HOLDS:
-                self._say(HOLDS[event])
+                self._say(holds([event], self.session.reconnect if self.session else None)[0])
         self.holding = events
 
     def _at_limit(self, record: dict) -> list[int]:
@@ -149,7 +149,10 @@ class StatusLine(Display):
         rate = f"{(len(self.recent) - 1) / span:4.1f} Hz" if len(self.recent) >= 5 and span > 0 else "  -- Hz"
         mode = f" | mode {record['mode']}" if record["mode"] else ""
         speed = f" | speed {self.speed}" if self.speed else ""
-        return (f"{record['t']:6.1f} s | {self.said}{mode}{speed} | gripper "
+        said = self.said
+        if self.session is not None and not self.session.has_grounding:  # no instruction is read: the task is set
+            said = f"task {record['task']}" if record.get("task") else "no task"
+        return (f"{record['t']:6.1f} s | {said}{mode}{speed} | gripper "
                 f"{'closed' if record['gripper'] else 'open'} | {progress} | {rate}")
 
     def close(self) -> None:

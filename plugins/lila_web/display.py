@@ -133,7 +133,7 @@ class WebDisplay(Display):
     # -- what the session tells the page -------------------------------------------------------------------
     def step(self, record: dict) -> None:
         safety = list(record.get("safety") or [])
-        reasons = holds(safety)
+        reasons = holds(safety, self.session.reconnect if self.session is not None else None)
         if "joint_limit" in safety:
             reasons.append(f"a joint is {AT_LIMIT}")
         if record.get("ramp"):  # the session's end: why it ended, never a STOP nobody pressed

@@ -29,6 +29,7 @@ class WebPad(InputDevice):
     #: a session with this input serves the web page by default (``ui.type: web``)
     needs_display = "web"
     needs_session = True  # it reads the page the session serves
+    reconnect = "open the operator's page (its link is above)"
 
     def __init__(self, config: PadConfig):
         self.config = config
