@@ -100,8 +100,8 @@ def run(args: argparse.Namespace) -> int:
             if args.write:
                 result["gain"], result["speed_after_m_s"] = _write_checked(
                     registry, method, folder, meta, gain, args,
-                    lambda p: speeds(robot, scene, p.controller, p.grounding, tasks, demos, hz,
-                                     desc=f"pace {folder} (measured again with the pace written)"))
+                    lambda p, again=f"pace {folder} (measured again with the pace written)":
+                    speeds(robot, scene, p.controller, p.grounding, tasks, demos, hz, desc=again))
             results[str(folder)] = result
     finally:
         robot.close()
