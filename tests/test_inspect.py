@@ -209,6 +209,8 @@ def test_lila_inspect_gives_the_geometry_of_several_models_and_their_spread(cli,
     assert res.returncode == 0, res.stderr
     out = json.loads(res.stdout)
     assert set(out) == {"models", "spread", "ranking"} and len(out["models"]) == 2
+    for arch in ("lila", "nolang"):  # the progress names the model it measures (it said "inspect" for each)
+        assert f"inspect {BUNDLED}/{arch}: 1 of 1 done" in res.stderr, res.stderr
     assert sorted(r["model"] for r in out["ranking"]) == sorted(out["models"])
     assert out["ranking"][0]["score"] >= out["ranking"][1]["score"]
     for result in out["models"].values():

@@ -63,7 +63,7 @@ def run(args: argparse.Namespace) -> int:
             prepared = prepare(registry, method, args.scene)
             study = inspection.study_paths(Path(args.study), args.method or method.label) if args.study else None
             result = inspection.inspect(robot, scene, prepared.controller, prepared.grounding, tasks, hz,
-                                        args.layouts, study, args.every, demos)
+                                        args.layouts, study, args.every, demos, desc=f"inspect {folder}")
             if not any(result.values()):
                 raise ConfigError(f"nothing to measure: no {'demonstration' if demos else 'episode'} of "
                                   f"{', '.join(tasks)} reached a state that needs a motion")

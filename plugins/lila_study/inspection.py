@@ -181,9 +181,10 @@ def demo_paths(folder: Path) -> tuple[dict, list[tuple[str, int, list[tuple[np.n
 
 def inspect(robot, scene, controller, grounding, tasks: tuple[str, ...], hz: float, layouts: int = 3,  # type: ignore[no-untyped-def]
             study: list[tuple[str, int, list]] | None = None, every_s: float = EVERY_S,
-            demos: list[tuple[str, int, list]] | None = None) -> dict:
+            demos: list[tuple[str, int, list]] | None = None, desc: str = "inspect") -> dict:
     """{"expert": per task and phase along the expert's path (or "demos": along recorded demonstrations, when
-    given), "study": the same at a study's states (when given)}, one state per ``every_s`` of each path."""
+    given), "study": the same at a study's states (when given)}, one state per ``every_s`` of each path;
+    ``desc`` names the model in the progress."""
     controller.setup(robot)
     grounded = {t: grounded_for(grounding, scene, t) for t in tasks}
     if demos is None:
@@ -193,7 +194,7 @@ def inspect(robot, scene, controller, grounding, tasks: tuple[str, ...], hz: flo
         jobs = [("demos", t, seed, path) for t, seed, path in demos if t in tasks]
     jobs += [("study", t, seed, path) for t, seed, path in (study or []) if t in tasks]
     rows: dict[str, list[tuple[str, Measured]]] = {}
-    shown = JobsProgress(len(jobs), "inspect", "path", log)
+    shown = JobsProgress(len(jobs), desc, "path", log)
     for source, task, seed, path in jobs:
         if path is None:
             path = expert_path(robot, scene, task, seed, hz)
