@@ -1,6 +1,7 @@
 """The recipe table of results.md from this folder's `lila inspect --json` files: per task, the mean ± sd over the
 three models of each recipe of the whole task's row, along the plain held-out demonstrations and along those
-recorded with the expert's wander (beside the path). Run: python3 docs/results/recipes/paper-tool-hand-wander/table.py"""
+recorded with the expert's wander (beside the path).
+Run: python3 docs/results/recipes/paper-tool-hand-wander/table.py"""
 import json
 from pathlib import Path
 
@@ -17,7 +18,8 @@ def over_models(recipe: str, along: str, key: str, task: str, phase: str = "all"
     return f"{np.mean(values):.2f} ± {np.std(values, ddof=1):.2f}"
 
 
-print("| task | recipe | reach, on the path | reach, beside it | stuck, beside | alignment, beside | linearity, beside |")
+print("| task | recipe | reach, on the path | reach, beside it | stuck, beside | alignment, beside "
+      "| linearity, beside |")
 print("| --- | --- | --- | --- | --- | --- | --- |")
 for task in TASKS:
     for recipe, name in RECIPES.items():
