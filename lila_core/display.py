@@ -22,7 +22,7 @@ from typing import Any
 import numpy as np
 
 from .grounding import Grounded
-from .inputs import CORE_EVENTS
+from .inputs import CORE_EVENTS, InputDevice
 from .observer import Observer
 from .pictures import open_renderer, render
 from .session import jsonable
@@ -32,7 +32,7 @@ log = logging.getLogger("lila.display")
 #: what a person is told when safety holds the arm, by safety event (every display says the same)
 HOLDS = {"stop": "stopped (STOP): press reset to go on", "nonfinite": "stopped: a non-finite value; press reset",
          "stale_input": "holding: no fresh input from the device", "input_disconnected": "the input device is "
-         "disconnected: plug it back in", "controller_fault": "holding: the controller failed this step",
+         f"disconnected: {InputDevice.reconnect}", "controller_fault": "holding: the controller failed this step",
          "not_enabled": "holding: press the enable (dead-man) button to move",
          "kinematics_fault": "holding: the arm's kinematics failed this step",
          "robot_fault": "stopped by the robot (its error is in the log): press reset to recover"}
@@ -351,7 +351,8 @@ class DisplayHub(Observer):
                 self._broadcast("grounded", grounded_info(self.grounded))
         complete = bool(loop.achieved.get("complete"))
         if complete and not self.complete_said and loop.task is not None:
-            self.notify(completed(loop.task, not loop.options.stop_on_complete))
+            o = loop.options  # as the loop's own line says it
+            self.notify(completed(loop.task, advise=not (o.stop_on_complete or o.fast)))
         self.complete_said = complete
         while self.warnings_seen < len(loop.warnings):
             self._broadcast("warning", {"message": loop.warnings[self.warnings_seen]})

@@ -506,8 +506,8 @@ class ControlLoop:
 
     def _score(self, state: RobotState) -> None:
         if self.scoring.score(self.scene, self.task, state) and self.task is not None:
-            o = self.options  # said once per attempt: the session runs on
-            log.info(completed(self.task, advise=not (o.stop_on_complete or o.fast)))
+            o = self.options
+            log.info(completed(self.task, advise=not (o.stop_on_complete or o.fast)))  # once per attempt
 
     def _done(self) -> str | None:
         o = self.options

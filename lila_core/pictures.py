@@ -95,9 +95,12 @@ class PictureRecorder(Observer):
         loop = self.loop
         if loop is None:
             return [f"{t:5.1f} s"]
-        said = f'"{loop.instruction}"' if loop.instruction else "no instruction yet" if loop.grounding else ""
+        if loop.instruction:
+            said = f'   "{loop.instruction}"'
+        else:  # a session that reads no instruction is given its task (the second line)
+            said = "   no instruction yet" if loop.grounding is not None else ""
         progress = "  ".join(f"{k} {'yes' if v else '-'}" for k, v in loop.achieved.items())
-        return [f"{t:5.1f} s   {said}", progress or (loop.task or "")]
+        return [f"{t:5.1f} s{said}", progress or (loop.task or "")]
 
     def capture(self, t: float, name: str | None = None, scale: float | None = None,
                 image: np.ndarray | None = None) -> Path | None:

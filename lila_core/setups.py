@@ -116,16 +116,21 @@ def _read_yaml(path: Path) -> dict[str, Any]:
     return data
 
 
-def deep_merge(base: dict[str, Any], over: dict[str, Any]) -> dict[str, Any]:
+#: the one component a setup may name by its type alone (``robot.scene: breakfast``): settings given to it later
+#: (``--set robot.scene.randomize=0.04``, a file that extends it) are added to that type
+NAMED_ALONE = ("robot", "scene")
+
+
+def deep_merge(base: dict[str, Any], over: dict[str, Any], at: tuple[str, ...] = ()) -> dict[str, Any]:
     """``over`` wins; mappings merge key by key, a changed component ``type`` replaces its whole section, and
-    settings given to a component named by its type alone (``robot.scene: breakfast``) are added to it."""
+    settings given to a scene named by its type alone are added to it (``NAMED_ALONE``)."""
     out = copy.deepcopy(base)
     for key, value in over.items():
-        old = out.get(key)
+        old, path = out.get(key), (*at, key)
         if isinstance(old, dict) and isinstance(value, dict) and not _type_changes(old, value):
-            out[key] = deep_merge(old, value)
-        elif isinstance(old, str) and isinstance(value, dict) and "type" not in value:
-            out[key] = deep_merge({"type": old}, value)  # a component named by its type alone, given settings
+            out[key] = deep_merge(old, value, path)
+        elif path == NAMED_ALONE and isinstance(old, str) and isinstance(value, dict) and "type" not in value:
+            out[key] = deep_merge({"type": old}, value, path)
         else:
             out[key] = copy.deepcopy(value)
     return out
@@ -215,7 +220,7 @@ def apply_overrides(data: dict[str, Any], overrides: list[tuple[list[str], Any]]
             child = node.get(part)
             if child is None:
                 child = node[part] = {}
-            elif isinstance(child, str) and part != "type":  # a component named by its type alone (robot.scene)
+            elif isinstance(child, str) and tuple(path[: i + 1]) == NAMED_ALONE:
                 child = node[part] = {"type": child}
             if not isinstance(child, dict):
                 raise ConfigError(f"--set {'.'.join(path)}: {'.'.join(path[: i + 1])} is not a section")

@@ -5,6 +5,7 @@ from __future__ import annotations
 import logging
 import threading
 import time
+from pathlib import Path
 
 import pytest
 from conftest import ROOT, read_steps, write_trace
@@ -95,17 +96,18 @@ def test_a_display_s_enable_never_releases_the_dead_man_switch(tmp_path, caplog)
     assert read_steps(folder)[-1]["q"][0] > 0.2  # the device's own dead-man button moves it
 
 
-def test_the_task_s_completion_is_said_once_on_the_displays_and_the_terminal(tmp_path, caplog):
-    """The session runs on after the task completes (no stop_on_complete): the person is told, once."""
+@pytest.mark.parametrize("fast", [True, False])
+def test_the_task_s_completion_is_said_once_on_the_displays_and_the_terminal(tmp_path, caplog, fast):
+    """The session runs on after the task completes (no stop_on_complete): the person is told, once, with what
+    they may do next; in simulated time (a demonstration, a study's episode) nobody at it chooses, so no advice."""
     caplog.set_level(logging.INFO, logger="lila")
     up = [{"t": k * 0.05, "axes": [0.0, 1.0]} for k in range(120)]
-    summary, _ = _session(tmp_path, steps=120, trace=up, extra={"session": {"steps": 120, "fast": True, "task": "up"}})
+    summary, _ = _session(tmp_path, steps=120, trace=up, extra={"session": {"steps": 120, "fast": fast, "task": "up"}})
     assert summary["subtasks"]["complete"] and summary["ended_by"] == "steps"
     notices = [info["message"] for name, info in Recorder.last.events if name == "notice"]
     said = [m for m in notices if m.startswith("task complete: up")]
-    assert len(said) == 1 and "reset to try it again" in said[0]
-    # the terminal's line, in simulated time where nobody at it chooses what next, says no more than that
-    assert caplog.text.count("task complete: up") == 1 and "reset to try it again" not in caplog.text
+    assert len(said) == 1 and ("reset to try it again" in said[0]) is not fast, said
+    assert caplog.text.count("task complete: up") == 1 and ("reset to try it again" in caplog.text) is not fast
 
 
 def test_a_display_sees_every_step_and_the_session_events_on_its_own_thread(tmp_path):
@@ -269,26 +271,39 @@ def test_the_last_line_says_whether_the_task_was_done(cli, tmp_path):
     assert "task right: not complete (" in cut.stderr.splitlines()[-1]
 
 
-def _status_line(device=None, grounding=None):  # type: ignore[no-untyped-def]
-    """The terminal's status line started on a real session's DisplaySession (cross2d, task up)."""
-    import io
+class Nearest(lila_core.Grounding):
+    """Every utterance is the cross's "go up"."""
 
+    def ground(self, utterance):  # type: ignore[no-untyped-def]
+        return lila_core.Grounded(utterance, "go up", None, "up", 1.0, True)
+
+
+def _loop(device=None, grounding=None):  # type: ignore[no-untyped-def]
+    """A real session's loop, not run (cross2d, task up)."""
     from lila_cross2d.robot import Cross2D, Cross2DConfig
     from lila_cross2d.scene import CrossConfig, CrossScene
     from lila_direct.controller import DirectConfig, DirectController
-    from lila_terminal.status import StatusLine
 
-    from lila_core.display import DisplaySession
     from lila_core.loop import ControlLoop, LoopOptions
 
     class Still(lila_core.InputDevice):
         def read(self):  # type: ignore[no-untyped-def]
             return None
 
-    loop = ControlLoop(Cross2D(Cross2DConfig()), device or Still(), DirectController(DirectConfig()),
+    return ControlLoop(Cross2D(Cross2DConfig()), device or Still(), DirectController(DirectConfig()),
                        LoopOptions(fast=True, task="up"), scene=CrossScene(CrossConfig()), grounding=grounding)
+
+
+def _status_line(device=None, grounding=None):  # type: ignore[no-untyped-def]
+    """The terminal's status line started on that session's DisplaySession."""
+    import io
+
+    from lila_terminal.status import StatusLine
+
+    from lila_core.display import DisplaySession
+
     line = StatusLine(stream=io.StringIO())
-    line.start(DisplaySession(loop, []))
+    line.start(DisplaySession(_loop(device, grounding), []))
     return line
 
 
@@ -297,21 +312,24 @@ RECORD = {"t": 0.0, "mode": None, "gripper": False, "events": [], "safety": [], 
 
 @pytest.mark.parametrize("grounding", [False, True])
 def test_the_status_line_asks_for_an_instruction_only_where_one_is_read(grounding):
-    """End-effector control reads no instruction: its status line named none "yet" for a session given its task."""
-
-    class Nearest(lila_core.Grounding):
-        def ground(self, utterance):  # type: ignore[no-untyped-def]
-            return lila_core.Grounded(utterance, "go up", None, "up", 1.0, True)
+    """End-effector control reads no instruction: its status line and its pictures' captions asked for one "yet" in
+    a session given its task."""
+    from lila_core.pictures import PictureRecorder
 
     shown = _status_line(grounding=Nearest() if grounding else None).line(RECORD, time.perf_counter())
     assert ("no instruction yet" in shown) is grounding and ("task up" in shown) is not grounding, shown
+    loop = _loop(grounding=Nearest() if grounding else None)
+    caption = PictureRecorder(loop.robot, Path("unused"), loop=loop)._lines(1.0)
+    assert caption == ["  1.0 s   no instruction yet" if grounding else "  1.0 s", "up"], caption
 
 
 def test_a_disconnected_device_is_said_in_its_own_words():
     """The page's pad is disconnected until the page is open: "plug it back in" sent newcomers to a cable."""
+    from lila_keyboard.device import KeyboardConfig, KeyboardInput
     from lila_web.pad import PadConfig, WebPad
 
-    for device, words in ((None, "disconnected: plug it back in"), (WebPad(PadConfig()), "open the operator's page")):
+    for device, words in ((None, "disconnected: plug it back in"), (WebPad(PadConfig()), "open the operator's page"),
+                          (KeyboardInput(KeyboardConfig()), "its terminal closed")):
         line = _status_line(device)
         line.step({**RECORD, "safety": ["input_disconnected"]})
         assert words in line.stream.getvalue(), line.stream.getvalue()

@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 import json
+import os
 
 import numpy as np
 import pytest
@@ -228,7 +229,9 @@ def test_the_bundled_models_decode_bit_for_bit_as_they_did():
     # the bundle of issue 32 (recipe paper-odd, make models' first-ranked of five), paced (`lila pace`: gains 2.385,
     # 2.078); unpaced it hashed to lila e87173898d83d0c2, nolang 0ca0871e6b77bb1b; the one before (recipe ours) to
     # lila 6e960206d66eda15, nolang 3dbbaa0ff15b7686
-    assert digests == {"lila": "ea70f542d1dd4bd0", "nolang": "3bd37507f8147134"}
+    # (torch's oneDNN rounds otherwise with AVX-512: conftest.py holds it to AVX2, tests/README.md)
+    assert digests == {"lila": "ea70f542d1dd4bd0", "nolang": "3bd37507f8147134"}, \
+        f"{digests} with ONEDNN_MAX_CPU_ISA={os.environ.get('ONEDNN_MAX_CPU_ISA', 'unset')}"
 
 
 def test_training_at_the_release_rate_takes_every_other_state():

@@ -180,6 +180,8 @@ def test_the_preset_s_scene_takes_settings_and_a_top_level_scene_is_pointed_to_i
     assert setup.scene.component.name == "breakfast" and setup.scene.config.randomize == 0.01
     named = apply_overrides({"robot": {"type": "cross2d", "scene": "cross"}}, [parse_override("robot.scene.x=1")])
     assert named["robot"]["scene"] == {"type": "cross", "x": 1}  # as a setup file names it
+    with pytest.raises(ConfigError, match="session.instruction is not a section"):  # no other text is a component
+        apply_overrides({"session": {"instruction": "go"}}, [parse_override("session.instruction.x=1")])
     with pytest.raises(ConfigError, match=r"scene: unknown section.*robot\.scene\.KEY=VALUE"):
         build({**over, "scene": {"randomize": 0.01}}, registry)
 

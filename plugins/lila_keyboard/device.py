@@ -53,6 +53,8 @@ class KeyboardConfig(BaseModel):
 class KeyboardInput(InputDevice):
     #: the session's console stays off: this device reads the terminal, instructions included
     reads_terminal = True
+    #: what ends its input (the terminal closed, stdin at its end) cannot be plugged back in
+    reconnect = "its terminal closed: end the session (Ctrl-C) and start it again at a terminal"
     #: a terminal shows no arm: on a robot with no window of its own the session opens the operator's page
     default_display = "web"
 

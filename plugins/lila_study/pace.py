@@ -98,10 +98,11 @@ def run(args: argparse.Namespace) -> int:
                 raise LilaError(f"{folder}: its stick moves the tool at no speed along the demonstrations")
             result = {"speed_m_s": speed, "by_task": measured, "gain_before": before, "gain": gain}
             if args.write:
+                again = f"pace {folder} (measured again with the pace written)"
                 result["gain"], result["speed_after_m_s"] = _write_checked(
                     registry, method, folder, meta, gain, args,
-                    lambda p, again=f"pace {folder} (measured again with the pace written)":
-                    speeds(robot, scene, p.controller, p.grounding, tasks, demos, hz, desc=again))
+                    lambda p, again=again: speeds(robot, scene, p.controller, p.grounding, tasks, demos, hz,
+                                                  desc=again))
             results[str(folder)] = result
     finally:
         robot.close()

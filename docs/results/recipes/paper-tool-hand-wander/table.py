@@ -18,11 +18,11 @@ def over_models(recipe: str, along: str, key: str, task: str, phase: str = "all"
     return f"{np.mean(values):.2f} ± {np.std(values, ddof=1):.2f}"
 
 
-print("| task | recipe | reach, on the path | reach, beside it | stuck, beside | alignment, beside "
+print("| task | recipe | reach, on the path | reach, beside it | stuck, beside | span, beside | evenness, beside "
       "| linearity, beside |")
-print("| --- | --- | --- | --- | --- | --- | --- |")
+print("| --- | --- | --- | --- | --- | --- | --- | --- |")
 for task in TASKS:
     for recipe, name in RECIPES.items():
         cells = [over_models(recipe, "plain", "reach", task)] + [
-            over_models(recipe, "wander", k, task) for k in ("reach", "stuck", "alignment", "linearity")]
+            over_models(recipe, "wander", k, task) for k in ("reach", "stuck", "span", "evenness", "linearity")]
         print(f"| {task} | `{name}` | " + " | ".join(cells) + " |")
