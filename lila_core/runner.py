@@ -181,8 +181,9 @@ def _person_has_a_task(setup: Setup, device: InputDevice, grounding: Grounding |
     ``--instruction``) grounded to one; without either it would wait for ever, so the setup is refused."""
     tasks = ", ".join(scene.tasks)
     if grounding is None:
-        raise ConfigError(f"session.task: controller {setup.controller.component.name!r} reads no instruction, so the "
-                          f"simulated person ({setup.input.component.name!r}) has no task: say it with --set "
+        given = " (nor --instruction's)" if setup.session.instruction else ""
+        raise ConfigError(f"session.task: controller {setup.controller.component.name!r} reads no instruction{given}, "
+                          f"so the simulated person ({setup.input.component.name!r}) has no task: say it with --set "
                           f"session.task=NAME ({tasks})")
     if not (device.types_instructions or setup.session.instruction):
         raise ConfigError(f"session.task: the simulated person ({setup.input.component.name!r}) has no request to "

@@ -243,6 +243,9 @@ def _pydantic_problems(prefix: str, exc: ValidationError, model: type[BaseModel]
                                    if model is not None and len(err["loc"]) == 1 else "")
         elif err["type"] == "value_error":  # a validator's own sentence, without pydantic's "Value error, "
             msg = str(err.get("ctx", {}).get("error", msg))
+        elif err["type"] == "missing" and model is not None and len(err["loc"]) == 1 and \
+                (field := model.model_fields.get(str(err["loc"][0]))) is not None and field.description:
+            msg += f": {field.description}"  # what to give ("input.path: Field required" named no trace file)
         if err["type"] != "extra_forbidden" and "input" in err and not isinstance(err["input"], dict | list):
             msg += f" (got {err['input']!r})"
         problems.append(f"{loc}: {msg}")
@@ -290,7 +293,7 @@ def _validate_component(registry: Registry, section: str, kind: str, raw: Any,
     try:
         return Section(component, component.config.model_validate(raw))
     except ValidationError as exc:
-        problems.extend(_pydantic_problems(section, exc))
+        problems.extend(_pydantic_problems(section, exc, component.config))
         return None
 
 

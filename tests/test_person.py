@@ -465,6 +465,10 @@ def test_a_simulated_person_with_no_task_to_learn_is_refused_not_left_waiting(tm
 
     code = main(["--controller", "endeff", "--input", "sim-user", "--fast", "--log", str(tmp_path / "a")])
     assert code == 2 and "--set session.task=NAME (pick-banana" in capsys.readouterr().err
+    # an instruction given is said to be unread too (a newcomer took the refusal for one of the instruction)
+    code = main(["--controller", "endeff", "--input", "sim-user", "--fast", "--instruction", "put the banana in the "
+                 "basket", "--log", str(tmp_path / "a")])
+    assert code == 2 and "reads no instruction (nor --instruction's)" in capsys.readouterr().err
     assert not (tmp_path / "a").exists()  # refused before anything was written
     code = main(["--controller", "lila", "--input", "sim-user", "--fast", "--log", str(tmp_path / "b")])
     assert code == 2 and "has no request to make: give one with --instruction TEXT" in capsys.readouterr().err

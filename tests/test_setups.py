@@ -186,6 +186,13 @@ def test_the_preset_s_scene_takes_settings_and_a_top_level_scene_is_pointed_to_i
         build({**over, "scene": {"randomize": 0.01}}, registry)
 
 
+def test_a_missing_field_says_what_it_is(registry):
+    """`input.path: Field required` named no trace file: the field's own description follows."""
+    with pytest.raises(ConfigError, match="input.path: Field required: the JSON-lines trace"):
+        build({"robot": {"type": "cross2d", "scene": "cross"}, "input": {"type": "replay"},
+               "controller": {"type": "direct"}}, registry)
+
+
 def test_secrets_are_never_written_to_the_session_folder(registry):
     """A field a component declares secret (the page's token) is kept as ``<set>`` in the saved setup."""
     data = {"robot": {"type": "cross2d", "scene": "cross"}, "input": {"type": "keyboard"},

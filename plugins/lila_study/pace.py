@@ -90,8 +90,8 @@ def run(args: argparse.Namespace) -> int:
                 raise ConfigError(f"--demos: no demonstration of {', '.join(tasks)} in {args.demos}")
             missing = [t for t in tasks if t not in measured]
             if missing:
-                log.warning("%s: no demonstration of %s in %s: paced on the other tasks", folder,
-                            ", ".join(missing), args.demos)
+                log.warning("%s: no demonstration of %s in %s: paced on %s only", folder,
+                            ", ".join(missing), args.demos, ", ".join(measured))
             speed = float(np.median(list(measured.values())))
             gain = before * args.target / speed if speed > 0 else math.inf
             if not math.isfinite(gain):
