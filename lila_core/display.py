@@ -115,9 +115,9 @@ ENDINGS = {"complete": "the task is done", "duration": "its time is up", "steps"
 
 def holds(safety_events: list[str], reconnect: str | None = None) -> list[str]:
     """Why safety holds the arm this step, in a person's words (empty when nothing holds it); ``reconnect``: what
-    connects the session's device again (``DisplaySession.reconnect``), when it is not plugging it back in."""
-    said = {**HOLDS, "input_disconnected": f"the input device is disconnected: {reconnect}"} if reconnect else HOLDS
-    return [said[e] for e in safety_events if e in said]
+    connects the session's device again (``DisplaySession.reconnect``; default: plug it back in)."""
+    return [f"the input device is disconnected: {reconnect}" if e == "input_disconnected" and reconnect else HOLDS[e]
+            for e in safety_events if e in HOLDS]
 
 
 def ending(ended_by: str | None) -> str:
@@ -351,8 +351,7 @@ class DisplayHub(Observer):
                 self._broadcast("grounded", grounded_info(self.grounded))
         complete = bool(loop.achieved.get("complete"))
         if complete and not self.complete_said and loop.task is not None:
-            o = loop.options  # as the loop's own line says it
-            self.notify(completed(loop.task, advise=not (o.stop_on_complete or o.fast)))
+            self.notify(completed(loop.task, advise=loop.options.someone_chooses))
         self.complete_said = complete
         while self.warnings_seen < len(loop.warnings):
             self._broadcast("warning", {"message": loop.warnings[self.warnings_seen]})

@@ -92,6 +92,12 @@ class LoopOptions:
     on_sigterm: bool = False
     safety: SafetyConfig = field(default_factory=SafetyConfig)
 
+    @property
+    def someone_chooses(self) -> bool:
+        """A person at the session chooses what comes after the task's completion (the displays and the terminal
+        advise them): not when it ends on completion, nor in simulated time (a demonstration, a study's episode)."""
+        return not (self.stop_on_complete or self.fast)
+
 
 def _clean_axes(axes: tuple[Any, ...]) -> tuple[float, ...]:
     """Axes for the controller: non-finite values become 0 (the safety filter has latched on them), the rest
@@ -506,8 +512,7 @@ class ControlLoop:
 
     def _score(self, state: RobotState) -> None:
         if self.scoring.score(self.scene, self.task, state) and self.task is not None:
-            o = self.options
-            log.info(completed(self.task, advise=not (o.stop_on_complete or o.fast)))  # once per attempt
+            log.info(completed(self.task, advise=self.options.someone_chooses))  # once per attempt
 
     def _done(self) -> str | None:
         o = self.options
